@@ -1,0 +1,5 @@
+# The multimesh command line: one file per command (cmd_<name>.cpp), registered in main.cpp.
+add_executable(multimesh
+  main.cpp
+)
+target_link_libraries(multimesh PRIVATE mm_data CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)

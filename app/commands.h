@@ -1,0 +1,12 @@
+#pragma once
+// Each command of the multimesh program adds itself to the CLI11 app through one function here;
+// main.cpp calls them all. A command parses its flags, calls the libraries and reports: its callback
+// stores the process exit code in `exit_code`. Errors are thrown and reported by main.
+
+#include <CLI/CLI.hpp>
+
+namespace mm::app {
+
+// Add one line per command as it lands.
+
+}  // namespace mm::app

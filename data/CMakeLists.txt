@@ -1,0 +1,12 @@
+add_library(mm_data
+  src/pose.cpp
+  src/mesh.cpp
+  src/trajectory.cpp
+  src/pose_graph.cpp
+  src/atomic_file.cpp
+  src/progress.cpp
+)
+target_include_directories(mm_data PUBLIC include)
+target_link_libraries(mm_data
+  PUBLIC Eigen3::Eigen
+  PRIVATE yaml-cpp opencv_core opencv_imgcodecs opencv_imgproc assimp::assimp spdlog::spdlog)

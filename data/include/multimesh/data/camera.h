@@ -1,0 +1,29 @@
+#pragma once
+// Pinhole camera with the optical frame of dataset-format.md: x right, y down, z forward.
+
+#include <Eigen/Core>
+
+namespace mm {
+
+struct PinholeCamera {
+  int width = 0;
+  int height = 0;
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  /// Raw 16-bit depth value / depth_scale = metres.
+  double depth_scale = 1000.0;
+
+  /// Point in the camera frame seen at pixel (u, v) (pixel centres at integer coordinates) at z-depth z.
+  Eigen::Vector3d unproject(double u, double v, double z) const {
+    return {(u - cx) * z / fx, (v - cy) * z / fy, z};
+  }
+  /// Pixel coordinates of a camera-frame point with z > 0.
+  Eigen::Vector2d project(const Eigen::Vector3d& p) const {
+    return {fx * p.x() / p.z() + cx, fy * p.y() / p.z() + cy};
+  }
+  bool contains(double u, double v) const {
+    return u >= -0.5 && v >= -0.5 && u < width - 0.5 && v < height - 0.5;
+  }
+  bool valid() const { return width > 0 && height > 0 && fx > 0 && fy > 0 && depth_scale > 0; }
+};
+
+}  // namespace mm

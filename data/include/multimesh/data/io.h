@@ -1,0 +1,54 @@
+#pragma once
+// File formats: images, trajectories, meshes, pose graphs. Every writer writes to a temporary name in
+// the target folder and renames it into place, so a file is written whole or not at all.
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "multimesh/data/image.h"
+#include "multimesh/data/mesh.h"
+#include "multimesh/data/pose_graph.h"
+#include "multimesh/data/trajectory.h"
+
+namespace mm {
+
+/// 16-bit single-channel PNG; value / depth_scale = metres, 0 = none. Throws InputError on a missing
+/// file or wrong bit depth / channel count.
+DepthImage read_depth_png(const std::filesystem::path& file, double depth_scale);
+void write_depth_png(const std::filesystem::path& file, const DepthImage& depth, double depth_scale);
+/// 8-bit PNG or JPEG, converted to RGB.
+ColorImage read_color_image(const std::filesystem::path& file);
+void write_color_png(const std::filesystem::path& file, const ColorImage& image);
+
+/// TUM trajectory `timestamp tx ty tz qx qy qz qw`. Throws InputError (file:line) on malformed
+/// lines, NaN, zero quaternions, unsorted or duplicate timestamps.
+Trajectory read_tum_trajectory(const std::filesystem::path& file);
+void write_tum_trajectory(const std::filesystem::path& file, const Trajectory& trajectory);
+
+enum class MeshFormat { kPly, kObj };
+/// The format named by a file's extension (.ply or .obj); throws InputError otherwise.
+MeshFormat mesh_format_of(const std::filesystem::path& file);
+/// Binary little-endian PLY (positions, normals, colours, robot ids when present) or OBJ (with
+/// vertex colours as the common `v x y z r g b` extension).
+void write_mesh(const std::filesystem::path& file, const TriangleMesh& mesh);
+/// PLY or OBJ, through assimp; vertices shared between faces are kept shared.
+TriangleMesh read_mesh(const std::filesystem::path& file);
+
+/// g2o VERTEX_SE3:QUAT / EDGE_SE3:QUAT. Several files may be read into one graph (multi-robot sets);
+/// vertices that appear in more than one file must agree. Throws InputError (file:line).
+PoseGraph read_g2o(const std::vector<std::filesystem::path>& files);
+/// Vertices first, then edges, so any g2o tool can read it.
+void write_g2o(const std::filesystem::path& file, const PoseGraph& graph);
+
+/// Writes `contents` to `file` through a temporary name and a rename (for JSON reports and the like).
+void write_text_file_atomically(const std::filesystem::path& file, const std::string& contents);
+
+/// Calls `write(temporary_path)` and renames the temporary file onto `file` if it returns normally;
+/// on an exception the temporary file is removed and the exception goes on. Throws OutputError if the
+/// rename fails.
+void write_file_atomically(const std::filesystem::path& file,
+                           const std::function<void(const std::filesystem::path&)>& write);
+
+}  // namespace mm

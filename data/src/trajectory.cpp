@@ -1,0 +1,22 @@
+#include "multimesh/data/trajectory.h"
+
+#include <algorithm>
+
+namespace mm {
+
+std::optional<Pose> Trajectory::at(double t) const {
+  if (poses_.empty() || t < poses_.front().timestamp || t > poses_.back().timestamp) {
+    return std::nullopt;
+  }
+  // First entry with timestamp >= t; the entry before it brackets t from below.
+  auto upper = std::lower_bound(poses_.begin(), poses_.end(), t,
+                                [](const StampedPose& p, double time) { return p.timestamp < time; });
+  if (upper->timestamp == t) return upper->pose;
+  const StampedPose& after = *upper;
+  const StampedPose& before = *(upper - 1);
+  const double gap = after.timestamp - before.timestamp;
+  if (gap > kMaxInterpolationGap) return std::nullopt;
+  return interpolate(before.pose, after.pose, (t - before.timestamp) / gap);
+}
+
+}  // namespace mm

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages multimesh builds, tests and benchmarks with. Idempotent: installs only what is
+# missing, so `make test` on a ready machine costs a few dpkg queries and no network.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config git
+  libopenvdb-dev libboost-iostreams-dev zlib1g-dev libtbb-dev
+  libceres-dev libeigen3-dev
+  libassimp-dev libembree-dev libosmesa6-dev libopencv-dev
+  libnanoflann-dev libyaml-cpp-dev libcli11-dev libspdlog-dev
+  libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev
+)
+# Benchmark anchors only (Open3D, the reference we measure against); not needed to build or test.
+bench_packages=(python3-open3d python3-numpy)
+
+want=("${packages[@]}")
+if [[ "${1:-}" == "--bench" ]]; then want+=("${bench_packages[@]}"); fi
+
+missing=()
+for p in "${want[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]} == 0)); then
+  exit 0
+fi
+echo "install-deps: installing ${missing[*]}"
+SUDO=""
+if [[ $(id -u) -ne 0 ]]; then SUDO=sudo; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null

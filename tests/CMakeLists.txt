@@ -1,0 +1,16 @@
+# One test executable per module, run through CTest. Tests that read ../shared/data fail when it is
+# missing under CI=true and skip elsewhere (see shared_data.h).
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(MM_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "The shared folder beside the clone")
+
+function(mm_add_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE MM_SHARED_DIR="${MM_SHARED_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+endfunction()
+
+# One line per module.
