@@ -1,0 +1,40 @@
+#pragma once
+// Distances between surfaces, for accuracy and completeness figures and for cross-checks between
+// meshes (ours against Open3D's, a fused map against a ground-truth mesh).
+
+#include <cstddef>
+#include <cstdint>
+
+#include "multimesh/data/mesh.h"
+
+namespace mm::meshing {
+
+struct SurfaceSampling {
+  double spacing = 0.005;      ///< target distance between samples on the surface, metres
+  std::uint64_t seed = 1;      ///< samples are drawn deterministically from this seed
+  std::size_t max_samples = 2'000'000;
+};
+
+struct SurfaceDistance {
+  double mean = 0;
+  double median = 0;
+  double rms = 0;
+  double p90 = 0;
+  std::size_t samples = 0;
+};
+
+/// One-sided: distances from points sampled uniformly by area on `from` to the surface of `to`
+/// (nearest point on its triangles). Accuracy of a map is surface_distance(map, ground_truth).
+SurfaceDistance surface_distance(const TriangleMesh& from, const TriangleMesh& to,
+                                 const SurfaceSampling& sampling = {});
+
+/// Mean of the two one-sided mean distances.
+double symmetric_mean_distance(const TriangleMesh& a, const TriangleMesh& b,
+                               const SurfaceSampling& sampling = {});
+
+/// Fraction of the reference surface (by area, through samples) within `threshold` of `map`.
+/// Completeness of a map is completeness(ground_truth, map, 0.05).
+double completeness(const TriangleMesh& reference, const TriangleMesh& map, double threshold,
+                    const SurfaceSampling& sampling = {});
+
+}  // namespace mm::meshing
