@@ -5,6 +5,7 @@ add_library(mm_data
   src/pose_graph.cpp
   src/atomic_file.cpp
   src/progress.cpp
+  src/image_io.cpp
 )
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data

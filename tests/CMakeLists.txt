@@ -14,3 +14,4 @@ function(mm_add_test name)
 endfunction()
 
 # One line per module.
+mm_add_test(test_data mm_data)

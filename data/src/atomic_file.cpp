@@ -36,7 +36,9 @@ void write_file_atomically(const fs::path& file,
   std::error_code ec;
   fs::rename(tmp, file, ec);
   if (ec) {
-    fs::remove(tmp, ec);
+    // A separate error code: reusing `ec` here would replace the rename's reason in the message.
+    std::error_code ignored;
+    fs::remove(tmp, ignored);
     throw OutputError(file, "cannot move the finished file into place: " + ec.message());
   }
 }

@@ -1,0 +1,226 @@
+// Tests of data/: file formats round-trip, bad inputs name their file and line or frame, writes are
+// atomic, and the shared real data reads as documented.
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "multimesh/data/error.h"
+#include "multimesh/data/io.h"
+#include "multimesh/data/pose.h"
+#include "multimesh/data/trajectory.h"
+#include "shared_data.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// A fresh folder under the system's temporary directory, removed with everything in it at the end.
+class TempDir {
+ public:
+  TempDir() {
+    static std::atomic<int> counter{0};
+    const auto now = std::chrono::steady_clock::now().time_since_epoch().count();
+    path_ = fs::temp_directory_path() /
+            ("mm_test_data_" + std::to_string(now) + "_" + std::to_string(counter++));
+    fs::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ignored;
+    fs::remove_all(path_, ignored);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  fs::path operator/(const std::string& name) const { return path_ / name; }
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+void write_text(const fs::path& file, const std::string& text) {
+  fs::create_directories(file.parent_path());
+  std::ofstream out(file, std::ios::binary);
+  out << text;
+}
+
+std::size_t count_entries(const fs::path& dir) {
+  return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir), {}));
+}
+
+/// Runs `f`, expects it to throw E, and returns the message (empty if it did not throw).
+template <typename E, typename F>
+std::string message_of(F&& f) {
+  try {
+    f();
+  } catch (const E& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "expected an exception";
+  return {};
+}
+
+#define EXPECT_HAS(haystack, needle) \
+  EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << (haystack)
+
+mm::Pose make_pose(double tx, double ty, double tz, const Eigen::Vector3d& axis, double angle) {
+  mm::Pose p = mm::Pose::Identity();
+  p.linear() = Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
+  p.translation() = Eigen::Vector3d(tx, ty, tz);
+  return p;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Images
+
+TEST(ImageIo, DepthRoundTripWithinOneStep) {
+  TempDir dir;
+  const double scale = 5000.0;
+  mm::DepthImage depth(7, 5);
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<float> metres(0.3f, 6.0f);
+  for (float& d : depth.data) d = metres(rng);
+  depth.at(0, 0) = 0.0f;  // "no measurement" must survive as exactly 0
+  mm::write_depth_png(dir / "d.png", depth, scale);
+  const mm::DepthImage back = mm::read_depth_png(dir / "d.png", scale);
+  ASSERT_EQ(back.width, 7);
+  ASSERT_EQ(back.height, 5);
+  EXPECT_EQ(back.at(0, 0), 0.0f);
+  for (std::size_t i = 0; i < depth.data.size(); ++i) {
+    // Rounding to the nearest raw step loses at most half a step (1/scale); float adds ~1e-7.
+    EXPECT_NEAR(back.data[i], depth.data[i], 0.5 / scale + 1e-6) << i;
+  }
+}
+
+TEST(ImageIo, DepthClampsAndZeroesInvalid) {
+  TempDir dir;
+  mm::DepthImage depth(3, 1);
+  depth.at(0, 0) = 100.0f;  // 100 m * 1000 > 65535: saturates instead of wrapping
+  depth.at(1, 0) = -1.0f;   // negative: not a measurement
+  depth.at(2, 0) = std::nanf("");
+  mm::write_depth_png(dir / "d.png", depth, 1000.0);
+  const mm::DepthImage back = mm::read_depth_png(dir / "d.png", 1000.0);
+  EXPECT_FLOAT_EQ(back.at(0, 0), 65.535f);
+  EXPECT_EQ(back.at(1, 0), 0.0f);
+  EXPECT_EQ(back.at(2, 0), 0.0f);
+}
+
+TEST(ImageIo, ColorRoundTripExact) {
+  TempDir dir;
+  mm::ColorImage image(4, 3);
+  for (std::size_t i = 0; i < image.data.size(); ++i) image.data[i] = std::uint8_t(i * 17 % 251);
+  image.at(0, 0, 0) = 255;  // pure red at (0,0): catches an RGB/BGR swap
+  image.at(0, 0, 1) = 0;
+  image.at(0, 0, 2) = 0;
+  mm::write_color_png(dir / "c.png", image);
+  const mm::ColorImage back = mm::read_color_image(dir / "c.png");
+  ASSERT_EQ(back.width, 4);
+  ASSERT_EQ(back.height, 3);
+  EXPECT_EQ(back.data, image.data);  // PNG is lossless: exact
+}
+
+TEST(ImageIo, BadImagesNameTheFile) {
+  TempDir dir;
+  const std::string missing =
+      message_of<mm::InputError>([&] { mm::read_depth_png(dir / "nope.png", 1000.0); });
+  EXPECT_HAS(missing, "nope.png");
+
+  // An 8-bit colour PNG where a 16-bit depth PNG is expected.
+  mm::write_color_png(dir / "colour.png", mm::ColorImage(2, 2));
+  const std::string wrong =
+      message_of<mm::InputError>([&] { mm::read_depth_png(dir / "colour.png", 1000.0); });
+  EXPECT_HAS(wrong, "colour.png");
+  EXPECT_HAS(wrong, "8-bit unsigned with 3 channel(s)");
+
+  write_text(dir / "garbage.png", "not a png");
+  const std::string corrupt =
+      message_of<mm::InputError>([&] { mm::read_color_image(dir / "garbage.png"); });
+  EXPECT_HAS(corrupt, "garbage.png");
+
+  // A 16-bit depth PNG where an 8-bit colour image is expected.
+  mm::write_depth_png(dir / "depth.png", mm::DepthImage(2, 2, 1.0f), 1000.0);
+  const std::string deep =
+      message_of<mm::InputError>([&] { mm::read_color_image(dir / "depth.png"); });
+  EXPECT_HAS(deep, "depth.png");
+  EXPECT_HAS(deep, "16-bit");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Atomic writes
+
+TEST(AtomicWrite, ThrowingWriterLeavesNothing) {
+  TempDir dir;
+  EXPECT_THROW(mm::write_file_atomically(dir / "out.txt",
+                                         [](const fs::path& tmp) {
+                                           std::ofstream(tmp) << "half a file";
+                                           throw std::runtime_error("writer failed");
+                                         }),
+               std::runtime_error);
+  EXPECT_FALSE(fs::exists(dir / "out.txt"));
+  EXPECT_EQ(count_entries(dir.path()), 0u);  // no temporary left behind either
+}
+
+TEST(AtomicWrite, ReplacesWholeFile) {
+  TempDir dir;
+  mm::write_text_file_atomically(dir / "a.txt", "first version, longer");
+  mm::write_text_file_atomically(dir / "a.txt", "second");
+  std::ifstream in(dir / "a.txt");
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_EQ(text, "second");
+  EXPECT_EQ(count_entries(dir.path()), 1u);
+}
+
+TEST(AtomicWrite, FailedRenameReportsItsOwnReason) {
+  TempDir dir;
+  // A non-empty folder in the way: rename(file, folder) fails with EISDIR.
+  write_text(dir / "target" / "inside.txt", "x");
+  const std::string message = message_of<mm::OutputError>(
+      [&] { mm::write_text_file_atomically(dir / "target", "contents"); });
+  EXPECT_HAS(message, "target");
+  // Regression: the error code was reused by the clean-up and the message said "Success".
+  EXPECT_EQ(message.find(std::error_code().message()), std::string::npos) << message;
+  EXPECT_EQ(count_entries(dir.path()), 1u);  // only the folder: the temporary was removed
+}
+
+// ---------------------------------------------------------------------------------------------
+// Trajectory interpolation
+
+TEST(Trajectory, MidpointInterpolation) {
+  const Eigen::Vector3d axis(0.3, -0.5, 0.8);
+  const mm::Pose a = make_pose(1.0, 2.0, 3.0, axis, 0.2);
+  const mm::Pose b = make_pose(2.0, 0.0, 5.0, axis, 0.6);
+  const mm::Trajectory trajectory({{10.0, a}, {10.4, b}});
+  const std::optional<mm::Pose> mid = trajectory.at(10.2);
+  ASSERT_TRUE(mid.has_value());
+  // Linear in translation: the average. Slerp about a shared axis: the angle halfway, 0.4 rad.
+  // 1e-12: a handful of double operations on O(1) values.
+  EXPECT_NEAR((mid->translation() - Eigen::Vector3d(1.5, 1.0, 4.0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(mm::rotation_angle_between(*mid, a), 0.2, 1e-12);
+  EXPECT_NEAR(mm::rotation_angle_between(*mid, b), 0.2, 1e-12);
+  const Eigen::AngleAxisd aa(mid->linear());
+  EXPECT_NEAR(aa.angle(), 0.4, 1e-12);
+  EXPECT_NEAR((aa.axis() - axis.normalized()).norm(), 0.0, 1e-12);
+  // At an entry's own stamp the pose is that entry, exactly.
+  EXPECT_TRUE(trajectory.at(10.0)->isApprox(a, 0.0));
+}
+
+TEST(Trajectory, NoPoseOutsideSpanOrInGap) {
+  const mm::Pose p = mm::Pose::Identity();
+  const mm::Trajectory trajectory({{0.0, p}, {0.1, p}, {0.7, p}, {0.8, p}});
+  EXPECT_FALSE(trajectory.at(-0.01).has_value());
+  EXPECT_FALSE(trajectory.at(0.81).has_value());
+  EXPECT_FALSE(trajectory.at(0.4).has_value());  // between 0.1 and 0.7: a 0.6 s gap > 0.5 s
+  EXPECT_TRUE(trajectory.at(0.05).has_value());
+  EXPECT_TRUE(trajectory.at(0.8).has_value());
+  // Regression: a NaN time passed the span check and read before the first entry.
+  EXPECT_FALSE(trajectory.at(std::nan("")).has_value());
+  EXPECT_FALSE(mm::Trajectory().at(0.0).has_value());
+}
