@@ -6,6 +6,8 @@ add_library(mm_data
   src/atomic_file.cpp
   src/progress.cpp
   src/image_io.cpp
+  src/line_reader.cpp
+  src/trajectory_io.cpp
 )
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data

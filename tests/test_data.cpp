@@ -224,3 +224,61 @@ TEST(Trajectory, NoPoseOutsideSpanOrInGap) {
   EXPECT_FALSE(trajectory.at(std::nan("")).has_value());
   EXPECT_FALSE(mm::Trajectory().at(0.0).has_value());
 }
+
+// ---------------------------------------------------------------------------------------------
+// TUM trajectories
+
+TEST(TumTrajectory, RoundTripWithin1e9) {
+  TempDir dir;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> uniform(-3.0, 3.0);
+  std::vector<mm::StampedPose> poses;
+  for (int i = 0; i < 50; ++i) {
+    const Eigen::Vector3d axis(uniform(rng), uniform(rng), uniform(rng));
+    poses.push_back({1305031102.175304 + i / 30.0,
+                     make_pose(uniform(rng), uniform(rng), uniform(rng), axis, uniform(rng))});
+  }
+  mm::write_tum_trajectory(dir / "t.txt", mm::Trajectory(poses));
+  const mm::Trajectory back = mm::read_tum_trajectory(dir / "t.txt");
+  ASSERT_EQ(back.size(), poses.size());
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    // Stamps: %.9f keeps 1e-9 s (and a Unix stamp's double has ~2.4e-7 s steps anyway, so it is
+    // exact). Poses: %.17g is exact for each value; re-normalising the quaternion costs ~1e-16.
+    EXPECT_NEAR(back.poses()[i].timestamp, poses[i].timestamp, 1e-9);
+    EXPECT_NEAR((back.poses()[i].pose.matrix() - poses[i].pose.matrix()).norm(), 0.0, 1e-9);
+  }
+}
+
+TEST(TumTrajectory, CommentsAndBlankLines) {
+  TempDir dir;
+  write_text(dir / "t.txt",
+             "# header\n\n  \n0.5 1 2 3 0 0 0 2  # unnormalised quaternion is normalised\n"
+             "\t0.6 1 2 3 0 0 1 0\r\n");
+  const mm::Trajectory t = mm::read_tum_trajectory(dir / "t.txt");
+  ASSERT_EQ(t.size(), 2u);
+  EXPECT_EQ(t.poses()[0].timestamp, 0.5);
+  EXPECT_TRUE(t.poses()[0].pose.linear().isIdentity(1e-15));
+  EXPECT_NEAR(t.poses()[1].pose.linear()(0, 0), -1.0, 1e-15);  // 180 degrees about z
+}
+
+TEST(TumTrajectory, BadLinesNameFileAndLine) {
+  TempDir dir;
+  const std::string good = "# comment\n0.0 0 0 0 0 0 0 1\n";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"0.1 0 0 0 0 0 1\n", "expected 8 fields"},
+      {"0.1 0 0 zero 0 0 0 1\n", "'zero'"},
+      {"0.1 0 0 nan 0 0 0 1\n", "not finite"},
+      {"0.1 0 0 0 0 0 0 0\n", "zero quaternion"},
+      {"0.0 0 0 0 0 0 0 1\n", "duplicate timestamp"},
+      {"-0.1 0 0 0 0 0 0 1\n", "unsorted timestamp"},
+  };
+  for (const auto& [line, expected] : cases) {
+    write_text(dir / "bad.txt", good + line);
+    const std::string message =
+        message_of<mm::InputError>([&] { mm::read_tum_trajectory(dir / "bad.txt"); });
+    EXPECT_HAS(message, "bad.txt:3:");
+    EXPECT_HAS(message, expected);
+  }
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_tum_trajectory(dir / "none.txt"); }),
+             "none.txt");
+}
