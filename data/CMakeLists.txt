@@ -8,6 +8,8 @@ add_library(mm_data
   src/image_io.cpp
   src/line_reader.cpp
   src/trajectory_io.cpp
+  src/dataset.cpp
+  src/loop_closure_io.cpp
 )
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data

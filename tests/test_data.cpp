@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/pose.h"
@@ -281,4 +282,162 @@ TEST(TumTrajectory, BadLinesNameFileAndLine) {
   }
   EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_tum_trajectory(dir / "none.txt"); }),
              "none.txt");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Dataset manifests
+
+namespace {
+
+const char* const kCamera =
+    "camera:\n  width: 64\n  height: 48\n  fx: 50.0\n  fy: 51.0\n  cx: 31.5\n  cy: 23.5\n"
+    "  depth_scale: 5000.0\n";
+
+/// A dataset folder with the named robot folders (empty) and `manifest` as dataset.yaml.
+void make_dataset(const TempDir& dir, const std::string& manifest,
+                  const std::vector<std::string>& folders = {"ra", "rb"}) {
+  for (const std::string& f : folders) fs::create_directories(dir / f);
+  write_text(dir / "dataset.yaml", manifest);
+}
+
+std::string load_error(const TempDir& dir) {
+  return message_of<mm::InputError>([&] { mm::load_dataset(dir.path()); });
+}
+
+}  // namespace
+
+TEST(Dataset, LoadsRobotsCamerasAndPaths) {
+  TempDir dir;
+  write_text(dir / "ra" / "odometry.txt", "");
+  write_text(dir / "lc.txt", "");
+  make_dataset(dir, std::string("name: demo\n") + kCamera +
+                        "robots:\n"
+                        "  - id: 0\n    sequence: ra\n    odometry: ra/odometry.txt\n"
+                        "  - id: \"b\"\n    sequence: ./rb\n"
+                        "    camera:\n      fx: 60.0\n"  // a partial override
+                        "loop_closures: lc.txt\nfuture_key: 3\n");
+  const mm::DatasetManifest d = mm::load_dataset(dir.path());
+  EXPECT_EQ(d.name, "demo");
+  ASSERT_EQ(d.robots.size(), 2u);
+  EXPECT_EQ(d.robots[0].id, "0");  // a YAML number reads as the string it is written as
+  EXPECT_EQ(d.robots[1].id, "b");
+  EXPECT_EQ(d.robots[0].camera.width, 64);
+  EXPECT_EQ(d.robots[0].camera.fx, 50.0);
+  EXPECT_EQ(d.robots[0].camera.depth_scale, 5000.0);
+  EXPECT_EQ(d.robots[1].camera.fx, 60.0);  // overridden
+  EXPECT_EQ(d.robots[1].camera.fy, 51.0);  // inherited from the shared block
+  EXPECT_TRUE(d.robots[0].sequence_dir.is_absolute());
+  EXPECT_TRUE(fs::equivalent(d.robots[1].sequence_dir, dir / "rb"));
+  ASSERT_TRUE(d.robots[0].odometry.has_value());
+  EXPECT_TRUE(fs::equivalent(*d.robots[0].odometry, dir / "ra" / "odometry.txt"));
+  EXPECT_FALSE(d.robots[1].odometry.has_value());
+  ASSERT_TRUE(d.loop_closures.has_value());
+  EXPECT_TRUE(d.loop_closures->is_absolute());
+  EXPECT_FALSE(d.ground_truth_mesh.has_value());
+  EXPECT_EQ(&d.robot("b"), &d.robots[1]);
+  EXPECT_HAS(message_of<mm::InputError>([&] { d.robot("zz"); }), "'zz'");
+  // The manifest file itself may be given instead of its folder.
+  EXPECT_EQ(mm::load_dataset(dir / "dataset.yaml").robots.size(), 2u);
+}
+
+TEST(Dataset, BadManifestsNameTheProblem) {
+  {
+    TempDir dir;
+    EXPECT_HAS(load_error(dir), "dataset.yaml");  // no manifest in the folder
+  }
+  {
+    TempDir dir;
+    make_dataset(dir, std::string(kCamera) + "robots:\n  - id: a\n    sequence: [ra\n");
+    const std::string e = load_error(dir);
+    EXPECT_HAS(e, "dataset.yaml:");
+    EXPECT_HAS(e, "YAML syntax error");
+  }
+  {
+    TempDir dir;  // line 1 "camera:", fx is missing; the message names the key
+    make_dataset(dir,
+                 "camera:\n  width: 64\n  height: 48\n  fy: 1\n  cx: 1\n  cy: 1\n"
+                 "  depth_scale: 1000\nrobots:\n  - id: a\n    sequence: ra\n");
+    const std::string e = load_error(dir);
+    EXPECT_HAS(e, "dataset.yaml:2:");
+    EXPECT_HAS(e, "missing key 'fx'");
+  }
+  {
+    TempDir dir;
+    make_dataset(dir, std::string(kCamera) +
+                          "robots:\n  - id: a\n    sequence: ra\n    camera:\n"
+                          "      fx: fast\n");
+    const std::string e = load_error(dir);
+    EXPECT_HAS(e, "dataset.yaml:13:");
+    EXPECT_HAS(e, "'fx' is not a number: 'fast'");
+  }
+  {
+    TempDir dir;
+    make_dataset(dir, std::string(kCamera) +
+                          "robots:\n  - id: a\n    sequence: ra\n"
+                          "  - id: a\n    sequence: rb\n");
+    const std::string e = load_error(dir);
+    EXPECT_HAS(e, "dataset.yaml:12:");  // the second entry's line
+    EXPECT_HAS(e, "robot id 'a' is given twice");
+  }
+  {
+    TempDir dir;
+    make_dataset(dir, std::string(kCamera) + "robots:\n  - id: a\n    sequence: nowhere\n");
+    const std::string e = load_error(dir);
+    EXPECT_HAS(e, "dataset.yaml:11:");
+    EXPECT_HAS(e, "nowhere");
+  }
+  {
+    TempDir dir;
+    make_dataset(dir, std::string(kCamera) + "robots: []\n");
+    EXPECT_HAS(load_error(dir), "no robots");
+  }
+  {
+    TempDir dir;
+    make_dataset(dir, "robots:\n  - id: a\n    sequence: ra\n");
+    EXPECT_HAS(load_error(dir), "no 'camera'");
+  }
+  {
+    TempDir dir;
+    make_dataset(dir, std::string(kCamera) +
+                          "robots:\n  - id: a\n    sequence: ra\n    groundtruth: gt.txt\n");
+    EXPECT_HAS(load_error(dir), "gt.txt");  // a named optional file must exist
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Loop closures
+
+TEST(LoopClosures, RoundTripAndBadLines) {
+  TempDir dir;
+  std::vector<mm::LoopClosure> closures(2);
+  closures[0] = {"a", 1000.366667, "b", 1004.1,
+                 make_pose(0.412, -0.031, 0.118, Eigen::Vector3d(1, 2, 3), 0.05)};
+  closures[1] = {"0", 0.5, "0", 12.25, make_pose(-1, 0, 2, Eigen::Vector3d(0, 0, 1), -2.5)};
+  mm::write_loop_closures(dir / "lc.txt", closures);
+  const std::vector<mm::LoopClosure> back = mm::read_loop_closures(dir / "lc.txt");
+  ASSERT_EQ(back.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(back[i].robot_i, closures[i].robot_i);
+    EXPECT_EQ(back[i].robot_j, closures[i].robot_j);
+    // Stamps of up to 9 decimals are written exactly; %.17g keeps the pose to the last bit
+    // (up to the quaternion's re-normalisation, ~1e-16).
+    EXPECT_EQ(back[i].stamp_i, closures[i].stamp_i);
+    EXPECT_EQ(back[i].stamp_j, closures[i].stamp_j);
+    EXPECT_NEAR((back[i].T_ci_cj.matrix() - closures[i].T_ci_cj.matrix()).norm(), 0.0, 1e-12);
+  }
+  write_text(dir / "bad.txt",
+             "# robot_i ...\na 1.0 b 2.0 0 0 0 0 0 0 1\na 1.0 b 2.0 0 0 0 0 0 0\n");
+  std::string e = message_of<mm::InputError>([&] { mm::read_loop_closures(dir / "bad.txt"); });
+  EXPECT_HAS(e, "bad.txt:3:");
+  EXPECT_HAS(e, "expected 11 fields");
+  write_text(dir / "bad.txt", "a 1.0 b x 0 0 0 0 0 0 1\n");
+  e = message_of<mm::InputError>([&] { mm::read_loop_closures(dir / "bad.txt"); });
+  EXPECT_HAS(e, "bad.txt:1:");
+  EXPECT_HAS(e, "stamp_j");
+  write_text(dir / "bad.txt", "a 1.0 b 2 0 0 0 0 0 0 0\n");
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_loop_closures(dir / "bad.txt"); }),
+             "zero quaternion");
+  closures[0].robot_i = "has space";
+  EXPECT_THROW(mm::write_loop_closures(dir / "out.txt", closures), mm::OutputError);
+  EXPECT_FALSE(fs::exists(dir / "out.txt"));
 }
