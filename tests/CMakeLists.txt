@@ -15,3 +15,4 @@ endfunction()
 
 # One line per module.
 mm_add_test(test_data mm_data)
+mm_add_test(test_meshing mm_meshing TBB::tbb)
