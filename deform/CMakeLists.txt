@@ -1,1 +1,13 @@
-# Filled in by the deform work: one library, mm_deform, with its public header under include/multimesh/deform/.
+# Deformation graph (seed eq. 11-13) and the merge of the robots' corrected meshes.
+add_library(mm_deform
+  src/keyframes.cpp
+  src/control_nodes.cpp
+  src/visibility.cpp
+  src/interpolation.cpp
+  src/deformation_graph.cpp
+  src/merge.cpp
+)
+target_include_directories(mm_deform PUBLIC include PRIVATE src)
+target_link_libraries(mm_deform
+  PUBLIC mm_data Eigen3::Eigen
+  PRIVATE Ceres::ceres nanoflann::nanoflann TBB::tbb)

@@ -16,3 +16,4 @@ endfunction()
 # One line per module.
 mm_add_test(test_data mm_data)
 mm_add_test(test_meshing mm_meshing TBB::tbb)
+mm_add_test(test_deform mm_deform)
