@@ -10,6 +10,7 @@ add_library(mm_data
   src/trajectory_io.cpp
   src/dataset.cpp
   src/loop_closure_io.cpp
+  src/sequence.cpp
 )
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data

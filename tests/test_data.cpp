@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -15,6 +16,7 @@
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/pose.h"
+#include "multimesh/data/sequence.h"
 #include "multimesh/data/trajectory.h"
 #include "shared_data.h"
 
@@ -440,4 +442,243 @@ TEST(LoopClosures, RoundTripAndBadLines) {
   closures[0].robot_i = "has space";
   EXPECT_THROW(mm::write_loop_closures(dir / "out.txt", closures), mm::OutputError);
   EXPECT_FALSE(fs::exists(dir / "out.txt"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Image lists, association, sequences
+
+TEST(ImageList, BadLinesNameFileAndLine) {
+  TempDir dir;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"0.2 depth/b.png extra\n", "expected 2 fields"},
+      {"0.2\n", "expected 2 fields"},
+      {"later depth/b.png\n", "'later'"},
+      {"0.1 depth/b.png\n", "duplicate timestamp"},
+      {"0.05 depth/b.png\n", "unsorted timestamp"},
+  };
+  for (const auto& [line, expected] : cases) {
+    write_text(dir / "depth.txt", "# header\n0.1 depth/a.png\n" + line);
+    const std::string e =
+        message_of<mm::InputError>([&] { mm::read_image_list(dir / "depth.txt"); });
+    EXPECT_HAS(e, "depth.txt:3:");
+    EXPECT_HAS(e, expected);
+  }
+}
+
+TEST(Associate, NearestWithinMaxDt) {
+  auto list = [](std::vector<double> stamps) {
+    std::vector<mm::ImageEntry> entries;
+    for (double t : stamps) entries.push_back({t, "x.png"});
+    return entries;
+  };
+  // 0.5 +- 2^-7 are exact binary fractions: a true tie.
+  const auto result = mm::associate(list({0.0, 0.1, 0.2, 0.3, 0.5}),
+                                    list({0.005, 0.095, 0.13, 0.31, 0.4921875, 0.5078125}), 0.02);
+  ASSERT_EQ(result.size(), 5u);
+  EXPECT_EQ(result[0], std::optional<std::size_t>(0));
+  EXPECT_EQ(result[1], std::optional<std::size_t>(1));
+  EXPECT_FALSE(result[2].has_value());  // nearest is 70 ms away
+  EXPECT_EQ(result[3], std::optional<std::size_t>(3));
+  EXPECT_EQ(result[4], std::optional<std::size_t>(4));  // a 7.8 ms tie: the earlier one
+
+  // Against brute force on random stamps: the chosen colour is the nearest one (ties aside).
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0.0, 10.0);
+  std::vector<double> ds(300), cs(280);
+  for (double& t : ds) t = u(rng);
+  for (double& t : cs) t = u(rng);
+  std::sort(ds.begin(), ds.end());
+  std::sort(cs.begin(), cs.end());
+  const auto fast = mm::associate(list(ds), list(cs), 0.02);
+  for (std::size_t i = 0; i < ds.size(); ++i) {
+    double best = 1e9;
+    for (double c : cs) best = std::min(best, std::abs(c - ds[i]));
+    ASSERT_EQ(fast[i].has_value(), best <= 0.02) << i;
+    if (fast[i]) {
+      EXPECT_EQ(std::abs(cs[*fast[i]] - ds[i]), best) << i;
+    }
+  }
+}
+
+namespace {
+
+/// A 5-frame sequence at 10 Hz (stamps 1.0 .. 1.4) with an 8x6 camera; colour for frames 0-3.
+mm::RobotRecording make_sequence(const TempDir& dir) {
+  mm::RobotRecording robot;
+  robot.id = "a";
+  robot.sequence_dir = dir / "seq";
+  robot.camera.width = 8;
+  robot.camera.height = 6;
+  robot.camera.fx = robot.camera.fy = 10;
+  robot.camera.depth_scale = 1000;
+  std::string depth_list = "# stamp path\n";
+  std::string rgb_list;
+  for (int i = 0; i < 5; ++i) {
+    const std::string name = std::to_string(i) + ".png";
+    mm::write_depth_png(robot.sequence_dir / "depth" / name, mm::DepthImage(8, 6, 1.0f + i), 1000);
+    depth_list += std::to_string(1.0 + 0.1 * i) + " depth/" + name + "\n";
+    if (i < 4) {
+      mm::write_color_png(robot.sequence_dir / "rgb" / name,
+                          mm::ColorImage(8, 6, static_cast<std::uint8_t>(10 * i)));
+      rgb_list += std::to_string(1.005 + 0.1 * i) + " rgb/" + name + "\n";
+    }
+  }
+  write_text(robot.sequence_dir / "depth.txt", depth_list);
+  write_text(robot.sequence_dir / "rgb.txt", rgb_list);
+  return robot;
+}
+
+/// Poses from 1.05 s to 1.5 s: frame 0 (1.0 s) has none.
+mm::Trajectory make_poses() {
+  std::vector<mm::StampedPose> poses;
+  for (int i = 0; i < 10; ++i) {
+    poses.push_back({1.05 + 0.05 * i, make_pose(i, 0, 0, Eigen::Vector3d::UnitZ(), 0.0)});
+  }
+  return mm::Trajectory(poses);
+}
+
+}  // namespace
+
+TEST(SequenceReader, StreamsFramesWithPosesAndColour) {
+  TempDir dir;
+  const mm::RobotRecording robot = make_sequence(dir);
+  mm::SequenceReader reader(robot, make_poses(), {});
+  EXPECT_EQ(reader.total_frames(), 5u);
+  EXPECT_EQ(reader.frames_to_visit(), 5u);
+  std::vector<mm::Frame> frames;
+  mm::Frame frame;
+  while (reader.next(frame)) frames.push_back(frame);
+  ASSERT_EQ(frames.size(), 4u);
+  EXPECT_EQ(reader.frames_skipped(), 1u);
+  ASSERT_EQ(reader.skip_reasons().size(), 1u);
+  EXPECT_HAS(reader.skip_reasons()[0], "frame 0 (1.000000000, depth/0.png): no pose");
+  EXPECT_EQ(frames[0].index, 1u);
+  EXPECT_EQ(frames[0].depth_path, "depth/1.png");
+  EXPECT_NEAR(frames[0].depth.at(3, 2), 2.0f, 1e-6);  // written as 2 m at 1 mm steps: exact
+  // Pose at 1.1 s, interpolated between 1.10 (x = 1) and ... : entries every 50 ms, x =
+  // (t-1.05)/0.05.
+  EXPECT_NEAR(frames[0].T_world_camera.translation().x(), 1.0, 1e-9);
+  EXPECT_NEAR(frames[2].T_world_camera.translation().x(), 5.0, 1e-9);
+  ASSERT_TRUE(frames[0].color.has_value());
+  EXPECT_EQ(frames[0].color->at(0, 0, 0), 10);
+  EXPECT_FALSE(frames[3].color.has_value());  // frame 4 has no colour entry
+  EXPECT_EQ(reader.color_size_mismatches(), 0u);
+
+  mm::SequenceReader strided(robot, make_poses(), {true, 2, 0});
+  EXPECT_EQ(strided.frames_to_visit(), 3u);  // frames 0, 2, 4
+  std::vector<std::size_t> indices;
+  while (strided.next(frame)) indices.push_back(frame.index);
+  EXPECT_EQ(indices, (std::vector<std::size_t>{2, 4}));  // 0 has no pose
+  mm::SequenceReader capped(robot, make_poses(), {false, 1, 3});
+  EXPECT_EQ(capped.frames_to_visit(), 3u);
+  indices.clear();
+  while (capped.next(frame)) {
+    indices.push_back(frame.index);
+    EXPECT_FALSE(frame.color.has_value());  // load_color = false
+  }
+  EXPECT_EQ(indices, (std::vector<std::size_t>{1, 2}));
+}
+
+TEST(SequenceReader, BrokenRecordingsNameFrameAndFile) {
+  {
+    TempDir dir;
+    mm::RobotRecording robot = make_sequence(dir);
+    robot.camera.width = 9;  // every depth image is 8 wide
+    mm::SequenceReader reader(robot, make_poses(), {});
+    mm::Frame frame;
+    const std::string e = message_of<mm::InputError>([&] { reader.next(frame); });
+    EXPECT_HAS(e, "frame 1 ");
+    EXPECT_HAS(e, "1.png");
+    EXPECT_HAS(e, "8x6");
+    EXPECT_HAS(e, "9x6");
+  }
+  {
+    TempDir dir;
+    const mm::RobotRecording robot = make_sequence(dir);
+    fs::remove(robot.sequence_dir / "depth" / "2.png");
+    mm::SequenceReader reader(robot, make_poses(), {});
+    mm::Frame frame;
+    EXPECT_TRUE(reader.next(frame));
+    const std::string e = message_of<mm::InputError>([&] { reader.next(frame); });
+    EXPECT_HAS(e, "frame 2 ");
+    EXPECT_HAS(e, "2.png");
+    EXPECT_HAS(e, "not found");
+  }
+  {
+    TempDir dir;
+    const mm::RobotRecording robot = make_sequence(dir);
+    fs::remove(robot.sequence_dir / "rgb" / "1.png");
+    mm::SequenceReader reader(robot, make_poses(), {});
+    mm::Frame frame;
+    const std::string e = message_of<mm::InputError>([&] { reader.next(frame); });
+    EXPECT_HAS(e, "rgb.txt");
+    EXPECT_HAS(e, "rgb/1.png");
+  }
+  {
+    TempDir dir;  // a colour image of another size is kept, and counted
+    const mm::RobotRecording robot = make_sequence(dir);
+    mm::write_color_png(robot.sequence_dir / "rgb" / "1.png", mm::ColorImage(16, 12));
+    mm::SequenceReader reader(robot, make_poses(), {});
+    mm::Frame frame;
+    ASSERT_TRUE(reader.next(frame));
+    ASSERT_TRUE(frame.color.has_value());
+    EXPECT_EQ(frame.color->width, 16);
+    EXPECT_EQ(reader.color_size_mismatches(), 1u);
+  }
+  {
+    TempDir dir;  // no rgb.txt: frames come without colour
+    const mm::RobotRecording robot = make_sequence(dir);
+    fs::remove(robot.sequence_dir / "rgb.txt");
+    mm::SequenceReader reader(robot, make_poses(), {});
+    mm::Frame frame;
+    ASSERT_TRUE(reader.next(frame));
+    EXPECT_FALSE(frame.color.has_value());
+  }
+}
+
+TEST(SharedData, SevenScenes1000) {
+  MM_REQUIRE_SHARED("rgbd/sevenscenes_1000");
+  const mm::DatasetManifest dataset = mm::load_dataset(mm_shared_path);
+  ASSERT_EQ(dataset.robots.size(), 1u);
+  const mm::RobotRecording& robot = dataset.robot("0");
+  ASSERT_TRUE(robot.groundtruth.has_value());
+  const mm::Trajectory groundtruth = mm::read_tum_trajectory(*robot.groundtruth);
+  // Every depth stamp has a pose: checked on the lists, without decoding 1000 images (~30 s here).
+  const auto depth_entries = mm::read_image_list(robot.sequence_dir / "depth.txt");
+  ASSERT_EQ(depth_entries.size(), 1000u);
+  for (const mm::ImageEntry& e : depth_entries)
+    EXPECT_TRUE(groundtruth.at(e.timestamp)) << e.timestamp;
+
+  // Frames 0, 250, 500, 750 through the reader.
+  mm::SequenceReader reader(robot, groundtruth, {true, 250, 0});
+  EXPECT_EQ(reader.total_frames(), 1000u);
+  EXPECT_EQ(reader.frames_to_visit(), 4u);
+  mm::Frame frame;
+  ASSERT_TRUE(reader.next(frame));
+  EXPECT_EQ(frame.index, 0u);
+  EXPECT_EQ(frame.depth.width, 640);
+  EXPECT_EQ(frame.depth.height, 480);
+  // Frame 0 sits at groundtruth line 1's stamp: its pose is that line, not an interpolation.
+  // Line 1: 0.000000 -0.340456340 0.016469818 0.296569170 -0.000212229 -0.160835970 ...
+  EXPECT_EQ(frame.timestamp, groundtruth.poses()[0].timestamp);
+  EXPECT_TRUE(frame.T_world_camera.isApprox(groundtruth.poses()[0].pose, 1e-15));
+  EXPECT_NEAR(frame.T_world_camera.translation().x(), -0.340456340, 1e-12);
+  ASSERT_TRUE(frame.color.has_value());
+  EXPECT_EQ(frame.color->width, 640);
+  std::size_t yielded = 0;
+  do {
+    ++yielded;
+    std::vector<float> valid;
+    for (float d : frame.depth.data) {
+      if (d > 0) valid.push_back(d);
+    }
+    ASSERT_GT(valid.size(), frame.depth.data.size() / 2);  // Kinect v1 sees most pixels indoors
+    std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
+    const float median = valid[valid.size() / 2];
+    // An indoor 7-Scenes view: metres, not millimetres (a depth_scale mistake gives 1000x).
+    EXPECT_GT(median, 0.5f) << frame.index;
+    EXPECT_LT(median, 4.0f) << frame.index;
+  } while (reader.next(frame));
+  EXPECT_EQ(yielded, 4u);
+  EXPECT_EQ(reader.frames_skipped(), 0u);
 }

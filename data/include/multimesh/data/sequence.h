@@ -19,8 +19,8 @@ struct ImageEntry {
   std::string relative_path;
 };
 
-/// Reads a `timestamp path` list; '#' starts a comment. Throws InputError (file:line) on a malformed
-/// line, and on unsorted or duplicate timestamps.
+/// Reads a `timestamp path` list; '#' starts a comment. Throws InputError (file:line) on a
+/// malformed line, and on unsorted or duplicate timestamps.
 std::vector<ImageEntry> read_image_list(const std::filesystem::path& file);
 
 /// For each depth entry, the index of the colour entry nearest in time if within `max_dt` seconds.
@@ -29,13 +29,16 @@ std::vector<std::optional<std::size_t>> associate(const std::vector<ImageEntry>&
                                                   double max_dt = 0.02);
 
 /// Yields a recording's frames in depth.txt order with their pose from a trajectory, reading images
-/// only when asked. Frames with no pose (outside the trajectory, or in a gap) or an unusable image are
-/// skipped and counted; an image of the wrong size or bit depth throws InputError naming the frame.
+/// only when asked. Frames with no pose (outside the trajectory, or in a gap) are skipped and
+/// counted; a missing or unreadable image, or a depth image of the wrong size or bit depth, throws
+/// InputError naming the frame and the file (a recording that names a file it lacks is broken).
+/// A colour image of another size than its depth image is kept (counted in
+/// color_size_mismatches()).
 class SequenceReader {
  public:
   struct Options {
     bool load_color = true;
-    std::size_t every = 1;  ///< keep one depth frame in `every`
+    std::size_t every = 1;       ///< keep one depth frame in `every`
     std::size_t max_frames = 0;  ///< 0 = all
   };
 
@@ -44,12 +47,16 @@ class SequenceReader {
   /// Next usable frame, or false at the end.
   bool next(Frame& frame);
 
-  std::size_t total_frames() const { return depth_.size(); }   ///< entries in depth.txt
-  std::size_t frames_to_visit() const;                          ///< after `every` and `max_frames`
+  std::size_t total_frames() const { return depth_.size(); }  ///< entries in depth.txt
+  std::size_t frames_to_visit() const;                        ///< after `every` and `max_frames`
   std::size_t frames_skipped() const { return skipped_; }
   const std::vector<std::string>& skip_reasons() const { return skip_reasons_; }
+  /// Frames yielded so far whose colour image differs in size from the depth image.
+  std::size_t color_size_mismatches() const { return color_size_mismatches_; }
 
  private:
+  void load_color(std::size_t index, Frame& frame);
+
   RobotRecording robot_;
   Trajectory poses_;
   Options options_;
@@ -60,6 +67,7 @@ class SequenceReader {
   std::size_t visited_ = 0;
   std::size_t skipped_ = 0;
   std::vector<std::string> skip_reasons_;
+  std::size_t color_size_mismatches_ = 0;
 };
 
 }  // namespace mm
