@@ -11,6 +11,11 @@ add_library(mm_data
   src/dataset.cpp
   src/loop_closure_io.cpp
   src/sequence.cpp
+  src/mesh_io.cpp
+  src/ply_writer.cpp
+  src/ply_reader.cpp
+  src/obj_writer.cpp
+  src/assimp_reader.cpp
 )
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <random>
 #include <string>
 #include <vector>
@@ -681,4 +682,144 @@ TEST(SharedData, SevenScenes1000) {
   } while (reader.next(frame));
   EXPECT_EQ(yielded, 4u);
   EXPECT_EQ(reader.frames_skipped(), 0u);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Meshes
+
+namespace {
+
+/// A small bumpy grid (distinct positions, so vertices can be matched by position) with every
+/// attribute.
+mm::TriangleMesh make_grid_mesh(int n) {
+  mm::TriangleMesh m;
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      m.vertices.emplace_back(0.1f * i, -0.37f * j, std::sin(0.7f * i + 0.3f * j) / 3.0f);
+      m.colors.emplace_back(std::uint8_t(i * 37), std::uint8_t(j * 59), std::uint8_t(i * j));
+      m.robot_ids.push_back(std::uint16_t(i < n / 2 ? 0 : 65535));
+    }
+  }
+  for (int j = 0; j + 1 < n; ++j) {
+    for (int i = 0; i + 1 < n; ++i) {
+      const int a = j * n + i;
+      m.triangles.emplace_back(a, a + 1, a + n);
+      m.triangles.emplace_back(a + 1, a + n + 1, a + n);
+    }
+  }
+  mm::compute_vertex_normals(m);
+  return m;
+}
+
+}  // namespace
+
+TEST(MeshIo, PlyRoundTripIsExact) {
+  TempDir dir;
+  const mm::TriangleMesh full = make_grid_mesh(9);
+  mm::TriangleMesh bare = full;  // and the same without any optional attribute
+  bare.normals.clear();
+  bare.colors.clear();
+  bare.robot_ids.clear();
+  for (const mm::TriangleMesh* m : {&full, static_cast<const mm::TriangleMesh*>(&bare)}) {
+    mm::write_mesh(dir / "m.PLY", *m);  // the extension is case-insensitive
+    const mm::TriangleMesh back = mm::read_mesh(dir / "m.PLY");
+    // Binary float32 / uint8 / uint16 in, the same out: bit-exact, same order.
+    EXPECT_EQ(back.vertices, m->vertices);
+    EXPECT_EQ(back.normals, m->normals);
+    EXPECT_EQ(back.colors, m->colors);
+    EXPECT_EQ(back.robot_ids, m->robot_ids);
+    EXPECT_EQ(back.triangles, m->triangles);
+  }
+}
+
+TEST(MeshIo, ObjRoundTripKeepsGeometryAndColour) {
+  TempDir dir;
+  mm::TriangleMesh mesh = make_grid_mesh(7);
+  mesh.robot_ids.clear();  // OBJ has no robot ids
+  mm::write_mesh(dir / "m.obj", mesh);
+  const mm::TriangleMesh back = mm::read_mesh(dir / "m.obj");
+  ASSERT_EQ(back.num_vertices(), mesh.num_vertices());
+  ASSERT_EQ(back.num_triangles(), mesh.num_triangles());
+  ASSERT_TRUE(back.has_colors());
+  ASSERT_TRUE(back.has_normals());
+  // assimp re-orders vertices by first use: match them by position (distinct in this grid).
+  std::map<std::tuple<float, float, float>, int> original;
+  for (std::size_t i = 0; i < mesh.num_vertices(); ++i) {
+    const Eigen::Vector3f& v = mesh.vertices[i];
+    original[{v.x(), v.y(), v.z()}] = int(i);
+  }
+  std::vector<int> to_original(back.num_vertices(), -1);
+  for (std::size_t i = 0; i < back.num_vertices(); ++i) {
+    const Eigen::Vector3f& v = back.vertices[i];
+    const auto it = original.find({v.x(), v.y(), v.z()});
+    ASSERT_NE(it, original.end()) << "vertex " << i
+                                  << " is not bit-exact (%.9g is exact for float)";
+    to_original[i] = it->second;
+    EXPECT_EQ(back.colors[i], mesh.colors[it->second]);  // 6 digits of c/255 recover c exactly
+    // Normals in %.9g are exact too; assimp re-normalises them (float rounding, ~1e-7).
+    EXPECT_NEAR((back.normals[i] - mesh.normals[it->second]).norm(), 0.0f, 1e-6f);
+  }
+  for (std::size_t f = 0; f < back.num_triangles(); ++f) {
+    const Eigen::Vector3i t = back.triangles[f];
+    EXPECT_EQ(Eigen::Vector3i(to_original[t[0]], to_original[t[1]], to_original[t[2]]),
+              mesh.triangles[f]);  // same faces, same winding, same order
+  }
+}
+
+TEST(MeshIo, AsciiPlyWithPolygonsAndFloatColours) {
+  TempDir dir;
+  write_text(dir / "quad.ply",
+             "ply\r\nformat ascii 1.0\ncomment from another tool\nelement vertex 4\n"
+             "property double x\nproperty double y\nproperty double z\n"
+             "property float red\nproperty float green\nproperty float blue\n"
+             "property float confidence\n"
+             "element face 1\nproperty list uchar uint vertex_index\nproperty uchar flags\n"
+             "element edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n"
+             "0 0 0 1 0 0 0.5\n1 0 0 0 1 0 0.5\n1 1 0 0 0 1 0.5\n0 1 0 1 1 1 0.5\n"
+             "4 0 1 2 3 7\n0 1\n");
+  const mm::TriangleMesh m = mm::read_mesh(dir / "quad.ply");
+  ASSERT_EQ(m.num_vertices(), 4u);
+  EXPECT_EQ(m.vertices[2], Eigen::Vector3f(1, 1, 0));
+  ASSERT_TRUE(m.has_colors());
+  EXPECT_EQ(m.colors[1], mm::Rgb8(0, 255, 0));
+  EXPECT_FALSE(m.has_normals());
+  ASSERT_EQ(m.num_triangles(), 2u);  // the quad as a fan
+  EXPECT_EQ(m.triangles[0], Eigen::Vector3i(0, 1, 2));
+  EXPECT_EQ(m.triangles[1], Eigen::Vector3i(0, 2, 3));
+}
+
+TEST(MeshIo, BadMeshesNameTheFile) {
+  TempDir dir;
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_mesh(dir / "none.ply"); }), "none.ply");
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_mesh(dir / "none.obj"); }), "none.obj");
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::mesh_format_of("x.stl"); }), "x.stl");
+  EXPECT_EQ(mm::mesh_format_of("a/b.Obj"), mm::MeshFormat::kObj);
+
+  mm::write_mesh(dir / "m.ply", make_grid_mesh(4));
+  {  // truncated: the file ends inside the faces
+    std::ifstream in(dir / "m.ply", std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    write_text(dir / "cut.ply", bytes.substr(0, bytes.size() - 5));
+  }
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_mesh(dir / "cut.ply"); }), "cut.ply");
+  write_text(dir / "badface.ply",
+             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+             "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+             "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
+  const std::string e = message_of<mm::InputError>([&] { mm::read_mesh(dir / "badface.ply"); });
+  EXPECT_HAS(e, "badface.ply:13:");
+  EXPECT_HAS(e, "names vertex 3");
+  write_text(dir / "header.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float8 x\n");
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_mesh(dir / "header.ply"); }),
+             "header.ply:4:");
+
+  mm::TriangleMesh inconsistent = make_grid_mesh(3);
+  inconsistent.colors.pop_back();
+  EXPECT_THROW(mm::write_mesh(dir / "bad.ply", inconsistent), mm::OutputError);
+  inconsistent = make_grid_mesh(3);
+  inconsistent.triangles[0][1] = 9;
+  EXPECT_THROW(mm::write_mesh(dir / "bad.obj", inconsistent), mm::OutputError);
+  EXPECT_THROW(mm::write_mesh(dir / "bad.stl", make_grid_mesh(3)), mm::OutputError);
+  EXPECT_FALSE(fs::exists(dir / "bad.ply"));
+  EXPECT_FALSE(fs::exists(dir / "bad.obj"));
 }

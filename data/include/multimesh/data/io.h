@@ -33,7 +33,9 @@ MeshFormat mesh_format_of(const std::filesystem::path& file);
 /// Binary little-endian PLY (positions, normals, colours, robot ids when present) or OBJ (with
 /// vertex colours as the common `v x y z r g b` extension).
 void write_mesh(const std::filesystem::path& file, const TriangleMesh& mesh);
-/// PLY or OBJ, through assimp; vertices shared between faces are kept shared.
+/// PLY or OBJ; vertices shared between faces are kept shared. PLY (ascii or binary) is read by our
+/// own reader, exactly and in file order, with robot ids; OBJ and any other extension go through
+/// assimp (all its meshes merged, vertex order that of first use in the faces).
 TriangleMesh read_mesh(const std::filesystem::path& file);
 
 /// g2o VERTEX_SE3:QUAT / EDGE_SE3:QUAT. Several files may be read into one graph (multi-robot sets);
