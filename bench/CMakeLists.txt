@@ -3,3 +3,5 @@
 find_package(benchmark REQUIRED)
 
 # One block per benchmark.
+add_executable(bench_deform bench_deform.cpp)
+target_link_libraries(bench_deform PRIVATE mm_deform benchmark::benchmark)

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <vector>
 
 #include "multimesh/data/error.h"
@@ -277,6 +278,7 @@ TEST_F(DeformTest, NodesBehindAWallAreNotObserved) {
 // trajectory it must end near the true wall.
 struct BentWallResult {
   double mean_before = 0, mean_after = 0, max_after = 0;
+  Eigen::Vector3f worst_vertex = Eigen::Vector3f::Zero();  ///< true position of the worst vertex
 };
 
 BentWallResult bent_wall(bool node_rotations) {
@@ -329,26 +331,36 @@ BentWallResult bent_wall(bool node_rotations) {
     r.mean_before += (fused.vertices[v] - truth.vertices[v]).norm();
     const double after = (corrected.vertices[v] - truth.vertices[v]).norm();
     r.mean_after += after;
-    r.max_after = std::max(r.max_after, after);
+    if (after > r.max_after) {
+      r.max_after = after;
+      r.worst_vertex = truth.vertices[v];
+    }
   }
   r.mean_before /= truth.num_vertices();
   r.mean_after /= truth.num_vertices();
-  std::printf("bent wall (node rotations %s): mean error %.4f m -> %.4f m, max after %.4f m\n",
-              node_rotations ? "on" : "off", r.mean_before, r.mean_after, r.max_after);
+  std::printf(
+      "bent wall (node rotations %s): mean error %.4f m -> %.4f m, max after %.4f m at x = %.2f, "
+      "z = %.2f\n",
+      node_rotations ? "on" : "off", r.mean_before, r.mean_after, r.max_after, r.worst_vertex.x(),
+      r.worst_vertex.z());
   return r;
 }
 
 TEST_F(DeformTest, BentWallEndsCloserToTheTrueWall) {
-  const BentWallResult r = bent_wall(false);
-  EXPECT_GT(r.mean_before, 0.15);  // the drift really bends the wall
-  EXPECT_LT(r.mean_after, 0.1 * r.mean_before);
-  EXPECT_LT(r.mean_after, 0.02);
+  const BentWallResult r = bent_wall(/*node_rotations=*/true);  // the default
+  EXPECT_GT(r.mean_before, 0.15);  // the drift really bends the wall (0.153 m measured)
+  // Measured 1.2 mm mean, 6.5 mm max: the bounds leave 2.5x for solver and platform differences
+  // and are still 50x under the error before correction.
+  EXPECT_LT(r.mean_after, 0.003);
+  EXPECT_LT(r.max_after, 0.015);
 }
 
-TEST_F(DeformTest, BentWallWithNodeRotations) {
-  const BentWallResult r = bent_wall(true);
-  EXPECT_LT(r.mean_after, 0.1 * r.mean_before);
-  EXPECT_LT(r.mean_after, 0.02);
+TEST_F(DeformTest, BentWallWithTranslationOnlyNodes) {
+  const BentWallResult r = bent_wall(/*node_rotations=*/false);
+  // Measured 3.3 mm mean, 42 mm max (at the wall's ends, where the yaw has turned most and the
+  // nodes cannot turn): bounds with 1.5-2x margin.
+  EXPECT_LT(r.mean_after, 0.006);
+  EXPECT_LT(r.max_after, 0.065);
 }
 
 TEST(SelectKeyframes, ByStrideAndByMotion) {

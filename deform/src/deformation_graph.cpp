@@ -13,6 +13,7 @@
 #include "control_nodes.h"
 #include "interpolation.h"
 #include "multimesh/data/error.h"
+#include "multimesh/data/progress.h"
 #include "residuals.h"
 #include "visibility.h"
 
@@ -91,6 +92,19 @@ Pose correction(const Keyframe& kf) {
   return kf.T_world_camera_optimised * kf.T_odom_camera.inverse();
 }
 
+/// Reports Levenberg-Marquardt iterations as they happen.
+class ProgressCallback : public ceres::IterationCallback {
+ public:
+  explicit ProgressCallback(Progress& progress) : progress_(progress) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    progress_.advance();
+    return ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  Progress& progress_;
+};
+
 }  // namespace
 
 DeformationGraph DeformationGraph::build(const TriangleMesh& mesh_in_odom_frame,
@@ -118,7 +132,8 @@ DeformationGraph DeformationGraph::build(const TriangleMesh& mesh_in_odom_frame,
     visibility.max_depth = options.max_depth;
     visibility.downsample = options.visibility_downsample;
     visibility.occlusion_tolerance = options.node_grid;
-    graph.observed_ = deform::observed_nodes(nodes, odom_poses, camera, visibility);
+    Progress progress("deformation graph: visibility", odom_poses.size(), "keyframes");
+    graph.observed_ = deform::observed_nodes(nodes, odom_poses, camera, visibility, &progress);
     graph.node_positions_ = std::move(nodes.positions);
     graph.edges_ = std::move(nodes.edges);
   });
@@ -250,8 +265,12 @@ void DeformationGraph::optimize() {
   solver.parameter_tolerance = 1e-12;
   solver.logging_type = ceres::SILENT;
   solver.minimizer_progress_to_stdout = false;
+  Progress progress("deformation graph: optimisation", 0, "iterations");
+  ProgressCallback callback(progress);
+  solver.callbacks.push_back(&callback);
   ceres::Solver::Summary summary;
   ceres::Solve(solver, &problem, &summary);
+  progress.finish();
 
   for (std::size_t i = 0; i < m; ++i) {
     Pose X = Pose::Identity();
@@ -282,7 +301,15 @@ TriangleMesh DeformationGraph::deform(const TriangleMesh& mesh_in_odom_frame) co
     }
   }
   const Interpolator interpolator(node_positions_, node_translations_, node_rotations_, options_.k);
-  run_with_threads(options_.num_threads, [&] { interpolator.deform_in_place(out); });
+  Progress progress("deformation: interpolation", out.vertices.size(), "vertices");
+  constexpr std::size_t kBatch = std::size_t{1} << 16;
+  run_with_threads(options_.num_threads, [&] {
+    for (std::size_t first = 0; first < out.vertices.size(); first += kBatch) {
+      const std::size_t last = std::min(first + kBatch, out.vertices.size());
+      interpolator.deform_in_place(out, first, last);
+      progress.advance(last - first);
+    }
+  });
   return out;
 }
 

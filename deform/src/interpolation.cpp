@@ -85,9 +85,9 @@ int Interpolator::weights(const Eigen::Vector3d& v, std::uint32_t* nodes, double
   return interpolation_weights(distances, found, k_, weights);
 }
 
-void Interpolator::deform_in_place(TriangleMesh& mesh) const {
+void Interpolator::deform_in_place(TriangleMesh& mesh, std::size_t begin, std::size_t end) const {
   const bool turn_normals = has_rotations_ && mesh.normals.size() == mesh.vertices.size();
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, mesh.vertices.size(), 1024),
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(begin, end, 1024),
                     [&](const tbb::blocked_range<std::size_t>& range) {
                       std::uint32_t nodes[64];
                       double w[64];

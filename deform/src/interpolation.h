@@ -25,9 +25,10 @@ class Interpolator {
   /// must hold k + 1 entries (the (k+1)-th nearest node is looked up for dmax).
   int weights(const Eigen::Vector3d& v, std::uint32_t* nodes, double* weights) const;
 
-  /// Eq. 12 on every vertex of `mesh` (in parallel over vertices, in the current TBB arena).
-  /// Normals turn with the weighted sum of the node rotations, renormalised.
-  void deform_in_place(TriangleMesh& mesh) const;
+  /// Eq. 12 on vertices [begin, end) of `mesh` (in parallel, in the current TBB arena; each vertex
+  /// on its own, so the result does not depend on the thread count). Normals, if the mesh has
+  /// them, turn with the weighted sum of the node rotations, renormalised.
+  void deform_in_place(TriangleMesh& mesh, std::size_t begin, std::size_t end) const;
 
  private:
   struct Tree;

@@ -113,14 +113,21 @@ std::vector<std::uint32_t> nodes_seen_from(const ControlNodes& nodes, const Pose
 std::vector<std::vector<std::uint32_t>> observed_nodes(const ControlNodes& nodes,
                                                        const std::vector<Pose>& T_odom_camera,
                                                        const PinholeCamera& camera,
-                                                       const VisibilityOptions& options) {
+                                                       const VisibilityOptions& options,
+                                                       Progress* progress) {
   std::vector<std::vector<std::uint32_t>> seen(T_odom_camera.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, T_odom_camera.size()),
-                    [&](const tbb::blocked_range<std::size_t>& range) {
-                      for (std::size_t i = range.begin(); i < range.end(); ++i) {
-                        seen[i] = nodes_seen_from(nodes, T_odom_camera[i], camera, options);
-                      }
-                    });
+  // Batches keep the progress report on this thread; each pose's result is its own slot.
+  constexpr std::size_t kBatch = 64;
+  for (std::size_t first = 0; first < T_odom_camera.size(); first += kBatch) {
+    const std::size_t last = std::min(first + kBatch, T_odom_camera.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(first, last, 1),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        for (std::size_t i = range.begin(); i < range.end(); ++i) {
+                          seen[i] = nodes_seen_from(nodes, T_odom_camera[i], camera, options);
+                        }
+                      });
+    if (progress != nullptr) progress->advance(last - first);
+  }
   return seen;
 }
 

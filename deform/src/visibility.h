@@ -7,6 +7,7 @@
 #include "control_nodes.h"
 #include "multimesh/data/camera.h"
 #include "multimesh/data/pose.h"
+#include "multimesh/data/progress.h"
 
 namespace mm::deform {
 
@@ -23,10 +24,11 @@ struct VisibilityOptions {
 /// For each pose T_odom_camera, the sorted indices of the nodes that lie in the camera's frustum
 /// between the depths and are not hidden behind the simplified mesh `nodes.triangles` (a z-buffer
 /// rasterised at 1/downsample of the image resolution). Runs in parallel over the poses; the
-/// result does not depend on the thread count.
+/// result does not depend on the thread count. `progress`, if given, advances per pose.
 std::vector<std::vector<std::uint32_t>> observed_nodes(const ControlNodes& nodes,
                                                        const std::vector<Pose>& T_odom_camera,
                                                        const PinholeCamera& camera,
-                                                       const VisibilityOptions& options);
+                                                       const VisibilityOptions& options,
+                                                       Progress* progress = nullptr);
 
 }  // namespace mm::deform

@@ -31,10 +31,12 @@ struct DeformationOptions {
   double node_grid = 0.5;
   /// Nodes per vertex in the interpolation (eq. 12-13); dmax is the distance to the (k+1)-th.
   int k = 4;
-  /// Give each control node a rotation R_k as well as a translation t_k. Off (Kimera-Multi's
-  /// choice), a rotating correction is followed only to first order: the residual error grows with
-  /// the correction's rotation times the node spacing (docs/deformation.md gives measured numbers).
-  bool node_rotations = false;
+  /// Give each control node a rotation R_k as well as a translation t_k (6 instead of 3 unknowns
+  /// per node). On by default: on the bent-wall test (10 m, 3 degrees of yaw drift) it ends at
+  /// 1.2 mm mean / 6.5 mm max error against 3.3 mm / 42 mm with translations only (Kimera-Multi's
+  /// choice), for about 2 s more optimisation on a 1M-vertex room (docs/deformation.md). Without
+  /// rotations a turning correction is followed only to first order (angle x node spacing).
+  bool node_rotations = true;
   /// Information weights (1 / variance) of the three terms of eq. 11. The anchor is strong so that
   /// keyframes end on the optimised trajectory; rigidity and observation are balanced as in
   /// Kimera-PGMO (same variance for both). Translation residuals are in metres, rotation residuals
@@ -107,7 +109,8 @@ class DeformationGraph {
   TriangleMesh deform(const TriangleMesh& mesh_in_odom_frame) const;
 
   /// The nodes that move vertex `v` (odometry frame) and their weights (eq. 13), nearest first;
-  /// the weights sum to one. Empty if the graph has no nodes.
+  /// the weights sum to one. Empty if the graph has no nodes. Builds a k-d tree per call: for
+  /// inspection and tests, not for loops over vertices (deform() does those).
   std::vector<NodeWeight> interpolation_weights(const Eigen::Vector3d& v) const;
 
   std::size_t num_nodes() const { return node_positions_.size(); }
