@@ -16,6 +16,7 @@ add_library(mm_data
   src/ply_reader.cpp
   src/obj_writer.cpp
   src/assimp_reader.cpp
+  src/g2o_io.cpp
 )
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <map>
 #include <random>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -822,4 +823,171 @@ TEST(MeshIo, BadMeshesNameTheFile) {
   EXPECT_THROW(mm::write_mesh(dir / "bad.stl", make_grid_mesh(3)), mm::OutputError);
   EXPECT_FALSE(fs::exists(dir / "bad.ply"));
   EXPECT_FALSE(fs::exists(dir / "bad.obj"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// g2o pose graphs
+
+namespace {
+
+const std::string kInfo21 =
+    " 1 0 0 0 0 0  1 0 0 0 0  1 0 0 0  1 0 0  1 0  1";  // identity, upper triangle
+
+std::string g2o_vertex(mm::Key id, double x) {
+  return "VERTEX_SE3:QUAT " + std::to_string(id) + " " + std::to_string(x) + " 0 0 0 0 0 1\n";
+}
+std::string g2o_edge(mm::Key from, mm::Key to, const std::string& info = kInfo21) {
+  return "EDGE_SE3:QUAT " + std::to_string(from) + " " + std::to_string(to) + " 1 0 0 0 0 0 1" +
+         info + "\n";
+}
+
+}  // namespace
+
+TEST(G2o, RoundTripIsExact) {
+  TempDir dir;
+  mm::PoseGraph graph;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  for (char robot : {'a', 'b'}) {
+    for (std::uint64_t i = 0; i < 5; ++i) {
+      graph.vertices[mm::make_key(robot, i)] =
+          make_pose(u(rng), u(rng), u(rng), Eigen::Vector3d(u(rng), u(rng), u(rng)), u(rng));
+    }
+  }
+  mm::PoseGraphEdge edge;
+  edge.from = mm::make_key('a', 3);
+  edge.to = mm::make_key('b', 1);
+  edge.measurement = make_pose(0.1, 0.2, 0.3, Eigen::Vector3d(1, 0, 0), 0.3);
+  Eigen::Matrix<double, 6, 6> a = Eigen::Matrix<double, 6, 6>::Random();
+  edge.information = a * a.transpose() + Eigen::Matrix<double, 6, 6>::Identity();  // SPD
+  graph.edges.push_back(edge);
+  edge.from = mm::make_key('a', 0);
+  edge.to = mm::make_key('a', 1);
+  graph.edges.push_back(edge);
+  mm::write_g2o(dir / "g.g2o", graph);
+  const mm::PoseGraph back = mm::read_g2o({dir / "g.g2o"});
+  ASSERT_EQ(back.vertices.size(), 10u);
+  ASSERT_EQ(back.edges.size(), 2u);
+  for (const auto& [key, pose] : graph.vertices) {
+    ASSERT_EQ(back.vertices.count(key), 1u);
+    // %.17g is exact; the quaternion <-> matrix conversions cost a few 1e-16.
+    EXPECT_NEAR((back.vertices.at(key).matrix() - pose.matrix()).norm(), 0.0, 1e-12);
+  }
+  EXPECT_EQ(back.edges[0].from, graph.edges[0].from);
+  EXPECT_EQ(back.edges[0].to, graph.edges[0].to);
+  EXPECT_EQ(back.edges[0].information, graph.edges[0].information);  // symmetric, exact
+  EXPECT_NEAR((back.edges[0].measurement.matrix() - edge.measurement.matrix()).norm(), 0.0, 1e-12);
+  EXPECT_EQ(back.edges[0].kind, mm::EdgeKind::kLoopClosure);  // inter-robot
+  EXPECT_EQ(back.edges[1].kind, mm::EdgeKind::kOdometry);     // a0 -> a1
+  // Vertices come first in the file, so that any g2o tool can read it.
+  std::ifstream in(dir / "g.g2o");
+  std::string first;
+  in >> first;
+  EXPECT_EQ(first, "VERTEX_SE3:QUAT");
+}
+
+TEST(G2o, MultiRobotFilesMergeAndDropRepeatedInterRobotEdges) {
+  TempDir dir;
+  const mm::Key a0 = mm::make_key('a', 0), a1 = mm::make_key('a', 1);
+  const mm::Key b0 = mm::make_key('b', 0), b1 = mm::make_key('b', 1);
+  // Each robot's file holds its vertices, its odometry and the shared inter-robot edge a1-b0,
+  // and robot b's file repeats vertex a1 (the same value).
+  write_text(dir / "0.g2o", g2o_vertex(a0, 0) + g2o_vertex(a1, 1) + g2o_edge(a0, a1) +
+                                g2o_edge(a1, b0) + "FIX " + std::to_string(a0) + "\n");
+  write_text(dir / "1.g2o", g2o_vertex(b0, 5) + g2o_vertex(b1, 6) + g2o_vertex(a1, 1) +
+                                g2o_edge(b0, b1) + g2o_edge(a1, b0) + g2o_edge(a1, b0));
+  const mm::PoseGraph graph = mm::read_g2o({dir / "0.g2o", dir / "1.g2o"});
+  EXPECT_EQ(graph.vertices.size(), 4u);
+  // 2 odometry + a1-b0 once from file 0 + twice from file 1, of which one is the copy of
+  // file 0's and the other a second measurement within file 1.
+  EXPECT_EQ(graph.edges.size(), 4u);
+  EXPECT_EQ(mm::key_robot(graph.vertices.begin()->first), 'a');
+}
+
+TEST(G2o, BadGraphsNameFileAndLine) {
+  TempDir dir;
+  const std::string head = g2o_vertex(0, 0) + g2o_vertex(1, 1);  // lines 1-2
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"VERTEX_SE3:QUAT 2 0 0 0 0 0 1\n", "must have 9 fields"},
+      {"EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 0 0\n", "must have 31 fields"},
+      {"VERTEX_SE3:QUAT -2 0 0 0 0 0 0 1\n", "vertex id"},
+      {"VERTEX_SE3:QUAT 2 nan 0 0 0 0 0 1\n", "not finite"},
+      {"VERTEX_SE3:QUAT 2 0 0 0 0 0 0 0\n", "zero quaternion"},
+      {g2o_edge(0, 1, " 1 0 0 0 0 0  1 0 0 0 0  1 0 0 0  1 0 0  1 0  -1"), "positive definite"},
+      {g2o_edge(0, 1, " 1 0 0 0 0 0  1 0 0 0 0  1 0 0 0  1 0 0  1 0  0"), "positive definite"},
+      {g2o_edge(0, 7), "vertex 7, which no file defines"},
+      {g2o_vertex(1, 1.5), "vertex 1 was defined differently at"},
+  };
+  for (const auto& [line, expected] : cases) {
+    write_text(dir / "bad.g2o", head + line);
+    const std::string e = message_of<mm::InputError>([&] { mm::read_g2o({dir / "bad.g2o"}); });
+    EXPECT_HAS(e, "bad.g2o:3:");
+    EXPECT_HAS(e, expected);
+  }
+  // Indefinite only through the translation-rotation cross block (as 5021 edges of SE-Sync's
+  // cubicle.g2o): read as SE-Sync does, with the cross block dropped.
+  write_text(dir / "cross.g2o",
+             head + g2o_edge(0, 1, " 1 0 0 5 0 0  1 0 0 0 0  1 0 0 0  1 0 0  1 0  1"));
+  const mm::PoseGraph cross = mm::read_g2o({dir / "cross.g2o"});
+  ASSERT_EQ(cross.edges.size(), 1u);
+  EXPECT_EQ(cross.edges[0].information, (Eigen::Matrix<double, 6, 6>::Identity()));
+  // An edge to a vertex that only a later file defines is fine; one that no file defines names
+  // the edge's own file and line.
+  write_text(dir / "a.g2o", g2o_vertex(0, 0) + g2o_edge(0, 1) + g2o_edge(0, 2));
+  write_text(dir / "b.g2o", g2o_vertex(1, 1));
+  const std::string e = message_of<mm::InputError>([&] {
+    mm::read_g2o({dir / "a.g2o", dir / "b.g2o"});
+  });
+  EXPECT_HAS(e, "a.g2o:3:");
+  EXPECT_HAS(e, "vertex 2");
+  // The same vertex in two files with different values names both places.
+  write_text(dir / "c.g2o", g2o_vertex(1, 1.001));
+  const std::string conflict = message_of<mm::InputError>([&] {
+    mm::read_g2o({dir / "b.g2o", dir / "c.g2o"});
+  });
+  EXPECT_HAS(conflict, "c.g2o:1:");
+  EXPECT_HAS(conflict, "b.g2o:1");
+}
+
+TEST(SharedData, EveryPoseGraphReads) {
+  MM_REQUIRE_SHARED("pose_graphs");
+  // A folder of per-robot files (0.g2o, 1.g2o, ...) is one graph; any other file stands alone.
+  std::map<fs::path, std::vector<fs::path>> robot_sets;
+  std::vector<fs::path> single;
+  for (const auto& entry : fs::recursive_directory_iterator(mm_shared_path)) {
+    if (entry.path().extension() != ".g2o") continue;
+    const std::string stem = entry.path().stem().string();
+    const bool per_robot = std::all_of(stem.begin(), stem.end(), ::isdigit);
+    if (per_robot) {
+      robot_sets[entry.path().parent_path()].push_back(entry.path());
+    } else {
+      single.push_back(entry.path());
+    }
+  }
+  std::map<std::string, std::pair<std::size_t, std::size_t>> counts;
+  for (const fs::path& file : single) {
+    const mm::PoseGraph g = mm::read_g2o({file});
+    EXPECT_FALSE(g.edges.empty()) << file;
+    counts[file.stem().string()] = {g.vertices.size(), g.edges.size()};
+  }
+  for (auto& [folder, files] : robot_sets) {
+    std::sort(files.begin(), files.end());
+    const mm::PoseGraph g = mm::read_g2o(files);
+    // Each robot's file adds one robot character to the keys.
+    std::set<char> robots;
+    for (const auto& [key, pose] : g.vertices) robots.insert(mm::key_robot(key));
+    EXPECT_EQ(robots.size(), files.size()) << folder;
+    const fs::path full = folder / "fullGraph.g2o";
+    if (fs::exists(full)) {
+      // The per-robot files, with repeated inter-robot edges dropped, are the full graph.
+      const mm::PoseGraph whole = mm::read_g2o({full});
+      EXPECT_EQ(g.vertices.size(), whole.vertices.size()) << folder;
+      EXPECT_EQ(g.edges.size(), whole.edges.size()) << folder;
+    }
+  }
+  EXPECT_GE(robot_sets.size(), 13u);
+  // SE-Sync's tables (reference-notes.md): poses / edges.
+  EXPECT_EQ(counts["sphere2500"], std::make_pair(std::size_t(2500), std::size_t(4949)));
+  EXPECT_EQ(counts["torus3D"], std::make_pair(std::size_t(5000), std::size_t(9048)));
+  EXPECT_EQ(counts["cubicle"], std::make_pair(std::size_t(5750), std::size_t(16869)));
 }
