@@ -1,0 +1,11 @@
+# mm_pipeline: the whole multi-robot run (`multimesh run`): config, per-robot fusion and meshing,
+# pose graph, robust back end, trajectory correction, deformation, merge, renders, metrics, report.
+add_library(mm_pipeline
+  src/config.cpp
+  src/pose_graph_builder.cpp
+  src/trajectory_correction.cpp
+)
+target_include_directories(mm_pipeline PUBLIC include PRIVATE src)
+target_link_libraries(mm_pipeline
+  PUBLIC mm_data mm_tsdf mm_pgo mm_deform Eigen3::Eigen
+  PRIVATE yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb)

@@ -1,0 +1,102 @@
+#pragma once
+// Every value of a `multimesh run`, with built-in defaults, read from YAML (`--config FILE.yaml`),
+// settable one key at a time (`--set section.key=value`), and written back as the effective config
+// (OUT/config.yaml). The stage libraries' own option structs are embedded, so their defaults are
+// the pipeline's unless the constructor of PipelineConfig says otherwise (and why).
+
+#include <cstddef>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "multimesh/deform/deformation_graph.h"
+#include "multimesh/deform/keyframes.h"
+#include "multimesh/pgo/optimize.h"
+#include "multimesh/tsdf/tsdf_volume.h"
+
+namespace mm::pipeline {
+
+struct FusionConfig {
+  tsdf::TsdfOptions tsdf;
+  std::size_t every = 1;       ///< fuse one depth frame in `every`
+  std::size_t max_frames = 0;  ///< per robot, 0 = all
+  /// Marching cubes skips voxels whose accumulated weight is below this (noise seen once).
+  double min_weight = 0.0;
+};
+
+/// Standard deviations of the relative-pose measurements, turned into g2o information matrices
+/// diag(1/sigma_t^2 x3, 1/sigma_r^2 x3) (rotation in radians of geodesic angle, as the pgo stage
+/// reads it: kappa = 1/(2 sigma_r^2) makes the chordal rotation cost theta^2 / sigma_r^2).
+struct PoseGraphNoise {
+  /// Odometry between two nodes a path length d apart: sigma^2 = floor^2 + per_sqrt_m^2 * d, the
+  /// variance of a random walk, so that closely spaced nodes (a closure frame next to a keyframe)
+  /// are not over-trusted relative to long ones.
+  double odometry_translation_sigma = 0.002;            ///< metres, floor
+  double odometry_translation_sigma_per_sqrt_m = 0.01;  ///< metres per sqrt(metre)
+  double odometry_rotation_sigma = 0.002;               ///< radians, floor
+  double odometry_rotation_sigma_per_sqrt_m = 0.005;    ///< radians per sqrt(metre)
+  double loop_translation_sigma = 0.02;                 ///< metres
+  double loop_rotation_sigma = 0.015;                   ///< radians
+};
+
+struct RenderConfig {
+  bool enabled = true;
+  /// Consistency images for one keyframe in `every_keyframes` of each robot (before and after).
+  std::size_t every_keyframes = 10;
+  /// Residual statistics are pooled over every `stats_every`-th depth frame of each robot.
+  std::size_t stats_every = 10;
+  int overview_width = 1024;
+  int overview_height = 768;
+  int overview_views = 2;  ///< orbit views, plus one top-down view
+};
+
+struct OutputConfig {
+  bool ply = true;
+  bool obj = true;
+};
+
+struct EvaluationConfig {
+  /// Where the dataset has ground truth: also fuse every robot with its true poses (the reference
+  /// that completeness and --reintegrate are compared against).
+  bool groundtruth_fusion = true;
+  double completeness_threshold = 0.05;  ///< metres
+  double sample_spacing = 0.01;          ///< metres between surface samples for the mesh metrics
+};
+
+struct PipelineConfig {
+  PipelineConfig();
+
+  FusionConfig fusion;
+  deform::KeyframeSelection keyframes;
+  PoseGraphNoise pose_graph;
+  pgo::PgoOptions pgo;
+  deform::DeformationOptions deformation;
+  RenderConfig render;
+  OutputConfig output;
+  EvaluationConfig evaluation;
+  /// Also re-fuse every robot with its optimised poses (the exact reference for the deformation).
+  bool reintegrate = false;
+  int threads = 0;  ///< 0 = every core; results do not depend on it
+};
+
+/// Reads `file` on top of `base`: keys it names replace base's values, others stay. Unknown keys
+/// warn (naming the file and line); a value of the wrong type or out of range, or a file that is
+/// not YAML, throws InputError naming the file, line and key.
+PipelineConfig load_config(const std::filesystem::path& file, const PipelineConfig& base = {});
+
+/// Sets one value by its dotted key ("fusion.voxel_size") from text as it would appear in YAML.
+/// Throws InputError naming `source` (e.g. "--set") and the key for an unknown key or a bad value.
+void set_config_value(PipelineConfig& config, const std::string& key, const std::string& value,
+                      const std::string& source = "--set");
+
+/// The effective config as YAML that load_config() reads back to the same values.
+std::string config_to_yaml(const PipelineConfig& config);
+
+/// Every dotted key, in the order config_to_yaml writes them.
+std::vector<std::string> config_keys();
+
+/// Checks values that constrain each other (depth range, truncation against voxel size); throws
+/// InputError naming `source` and the keys.
+void check_config(const PipelineConfig& config, const std::string& source);
+
+}  // namespace mm::pipeline

@@ -1,0 +1,237 @@
+// The multi-robot pose graph (seed section 3.1 (2)): odometry edges from each robot's own
+// estimate, loop closures from the dataset, nodes at exactly the frames the closures name.
+
+#include "multimesh/pipeline/pose_graph_builder.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <set>
+
+#include "multimesh/data/error.h"
+
+namespace mm::pipeline {
+namespace fs = std::filesystem;
+
+std::map<std::string, char> robot_key_characters(const std::vector<std::string>& robot_ids) {
+  std::map<std::string, char> characters;
+  std::set<char> used;
+  bool single_characters = true;
+  for (const std::string& id : robot_ids) {
+    if (id.size() != 1 || !std::isalnum(static_cast<unsigned char>(id[0])) ||
+        !used.insert(id[0]).second) {
+      single_characters = false;
+      break;
+    }
+  }
+  if (single_characters) {
+    for (const std::string& id : robot_ids) characters[id] = id[0];
+    return characters;
+  }
+  constexpr std::size_t kLetters = 26;
+  if (robot_ids.size() > 2 * kLetters) {
+    throw InputError("robot ids: " + std::to_string(robot_ids.size()) +
+                     " robots with multi-character ids; at most 52 can be given key characters");
+  }
+  for (std::size_t i = 0; i < robot_ids.size(); ++i) {
+    characters[robot_ids[i]] = static_cast<char>(i < kLetters ? 'a' + i : 'A' + (i - kLetters));
+  }
+  return characters;
+}
+
+std::vector<NumberedClosure> read_numbered_closures(const fs::path& file) {
+  const std::vector<LoopClosure> closures = read_loop_closures(file);
+  // The data reader's rule (line_reader.cpp): a line is a record unless it is blank or its first
+  // token starts with '#'. Number the records by the same rule.
+  std::ifstream in(file, std::ios::binary);
+  std::vector<std::size_t> record_lines;
+  std::string line;
+  for (std::size_t number = 1; std::getline(in, line); ++number) {
+    const std::size_t first = line.find_first_not_of(" \t\r\v\f");
+    if (first != std::string::npos && line[first] != '#') record_lines.push_back(number);
+  }
+  std::vector<NumberedClosure> numbered(closures.size());
+  for (std::size_t i = 0; i < closures.size(); ++i) {
+    numbered[i].closure = closures[i];
+    numbered[i].line = i < record_lines.size() ? record_lines[i] : 0;
+  }
+  return numbered;
+}
+
+namespace {
+
+Eigen::Matrix<double, 6, 6> diagonal_information(double sigma_t, double sigma_r) {
+  Eigen::Matrix<double, 6, 1> d;
+  d << Eigen::Vector3d::Constant(1.0 / (sigma_t * sigma_t)),
+      Eigen::Vector3d::Constant(1.0 / (sigma_r * sigma_r));
+  return d.asDiagonal();
+}
+
+/// Length of the odometry path between two stamps (both with a pose).
+double path_length(const Trajectory& odometry, double from, double to) {
+  const auto& poses = odometry.poses();
+  Eigen::Vector3d last = odometry.at(from)->translation();
+  double length = 0;
+  auto it = std::upper_bound(poses.begin(), poses.end(), from,
+                             [](double t, const StampedPose& p) { return t < p.timestamp; });
+  for (; it != poses.end() && it->timestamp < to; ++it) {
+    length += (it->pose.translation() - last).norm();
+    last = it->pose.translation();
+  }
+  return length + (odometry.at(to)->translation() - last).norm();
+}
+
+struct StampRequest {
+  double stamp;
+  bool keyframe;
+};
+
+/// Sorted stamps merged within kSameStampTolerance (a keyframe flag survives the merge).
+std::vector<GraphNode> merge_stamps(std::vector<StampRequest> requests, const Trajectory& odometry,
+                                    char character) {
+  std::sort(requests.begin(), requests.end(),
+            [](const StampRequest& a, const StampRequest& b) { return a.stamp < b.stamp; });
+  std::vector<GraphNode> nodes;
+  for (const StampRequest& r : requests) {
+    if (!nodes.empty() && r.stamp - nodes.back().stamp <= kSameStampTolerance) {
+      nodes.back().keyframe = nodes.back().keyframe || r.keyframe;
+      continue;
+    }
+    GraphNode node;
+    node.stamp = r.stamp;
+    node.T_odom_camera = *odometry.at(r.stamp);
+    node.keyframe = r.keyframe;
+    node.key = make_key(character, nodes.size());
+    nodes.push_back(node);
+  }
+  return nodes;
+}
+
+/// Index of the node at `stamp` (one exists: every closure stamp was made a node).
+std::size_t node_at(const std::vector<GraphNode>& nodes, double stamp) {
+  auto it = std::lower_bound(nodes.begin(), nodes.end(), stamp - kSameStampTolerance,
+                             [](const GraphNode& n, double t) { return n.stamp < t; });
+  return static_cast<std::size_t>(it - nodes.begin());
+}
+
+}  // namespace
+
+Eigen::Matrix<double, 6, 6> odometry_information(const PoseGraphNoise& noise, double path_m) {
+  const double d = std::max(path_m, 0.0);
+  const double st = std::sqrt(noise.odometry_translation_sigma * noise.odometry_translation_sigma +
+                              noise.odometry_translation_sigma_per_sqrt_m *
+                                  noise.odometry_translation_sigma_per_sqrt_m * d);
+  const double sr = std::sqrt(noise.odometry_rotation_sigma * noise.odometry_rotation_sigma +
+                              noise.odometry_rotation_sigma_per_sqrt_m *
+                                  noise.odometry_rotation_sigma_per_sqrt_m * d);
+  return diagonal_information(st, sr);
+}
+
+Eigen::Matrix<double, 6, 6> loop_closure_information(const PoseGraphNoise& noise) {
+  return diagonal_information(noise.loop_translation_sigma, noise.loop_rotation_sigma);
+}
+
+BuiltPoseGraph build_pose_graph(const std::vector<RobotOdometry>& robots,
+                                const std::vector<NumberedClosure>& closures,
+                                const fs::path& closures_file, const PoseGraphNoise& noise) {
+  BuiltPoseGraph built;
+  std::vector<std::string> ids;
+  std::map<std::string, const RobotOdometry*> by_id;
+  for (const RobotOdometry& r : robots) {
+    ids.push_back(r.id);
+    by_id[r.id] = &r;
+  }
+  built.key_characters = robot_key_characters(ids);
+
+  // Which closures can be used, and the stamps they add.
+  std::map<std::string, std::vector<StampRequest>> requests;
+  std::vector<bool> usable(closures.size(), false);
+  for (std::size_t c = 0; c < closures.size(); ++c) {
+    const LoopClosure& lc = closures[c].closure;
+    const std::string where = closures_file.string() + ":" + std::to_string(closures[c].line);
+    bool ok = true;
+    const std::pair<const std::string*, double> ends[2] = {{&lc.robot_i, lc.stamp_i},
+                                                           {&lc.robot_j, lc.stamp_j}};
+    for (const auto& [id_ptr, stamp] : ends) {
+      const std::string& id = *id_ptr;
+      if (!ok) break;
+      auto robot = by_id.find(id);
+      if (robot == by_id.end()) {
+        spdlog::warn("{}: loop closure names robot '{}', which is not in the dataset; skipped",
+                     where, id);
+        ok = false;
+      } else if (!robot->second->odometry.at(stamp)) {
+        spdlog::warn(
+            "{}: loop closure names robot '{}' at stamp {:.6f}, where its odometry has no "
+            "pose; skipped",
+            where, id, stamp);
+        ok = false;
+      }
+    }
+    if (ok && lc.robot_i == lc.robot_j &&
+        std::abs(lc.stamp_i - lc.stamp_j) <= kSameStampTolerance) {
+      spdlog::warn("{}: loop closure joins a frame to itself; skipped", where);
+      ok = false;
+    }
+    if (!ok) {
+      ++built.closures_skipped;
+      continue;
+    }
+    usable[c] = true;
+    requests[lc.robot_i].push_back({lc.stamp_i, false});
+    requests[lc.robot_j].push_back({lc.stamp_j, false});
+  }
+
+  // Nodes and odometry edges, robot by robot.
+  for (const RobotOdometry& robot : robots) {
+    std::vector<StampRequest>& r = requests[robot.id];
+    for (double stamp : robot.keyframe_stamps) {
+      if (robot.odometry.at(stamp)) {
+        r.push_back({stamp, true});
+      } else {
+        spdlog::warn("robot {}: keyframe at stamp {:.6f} has no odometry pose; dropped", robot.id,
+                     stamp);
+      }
+    }
+    if (r.empty()) throw InputError("robot " + robot.id + ": no keyframe has an odometry pose");
+    std::vector<GraphNode> nodes =
+        merge_stamps(std::move(r), robot.odometry, built.key_characters.at(robot.id));
+    for (std::size_t i = 0; i < nodes.size(); ++i) {
+      built.graph.vertices[nodes[i].key] = nodes[i].T_odom_camera;
+      if (i == 0) continue;
+      PoseGraphEdge edge;
+      edge.from = nodes[i - 1].key;
+      edge.to = nodes[i].key;
+      edge.measurement = nodes[i - 1].T_odom_camera.inverse() * nodes[i].T_odom_camera;
+      edge.information = odometry_information(
+          noise, path_length(robot.odometry, nodes[i - 1].stamp, nodes[i].stamp));
+      edge.kind = EdgeKind::kOdometry;
+      built.graph.edges.push_back(edge);
+      ++built.odometry_edges;
+    }
+    built.nodes[robot.id] = std::move(nodes);
+  }
+
+  // Loop-closure edges, in file order.
+  for (std::size_t c = 0; c < closures.size(); ++c) {
+    if (!usable[c]) continue;
+    const LoopClosure& lc = closures[c].closure;
+    const auto& nodes_i = built.nodes.at(lc.robot_i);
+    const auto& nodes_j = built.nodes.at(lc.robot_j);
+    PoseGraphEdge edge;
+    edge.from = nodes_i[node_at(nodes_i, lc.stamp_i)].key;
+    edge.to = nodes_j[node_at(nodes_j, lc.stamp_j)].key;
+    edge.measurement = lc.T_ci_cj;
+    edge.information = loop_closure_information(noise);
+    edge.kind = EdgeKind::kLoopClosure;
+    built.edge_of_closure.push_back(built.graph.edges.size());
+    built.closure_of_edge.push_back(c);
+    built.graph.edges.push_back(edge);
+  }
+  return built;
+}
+
+}  // namespace mm::pipeline

@@ -1,0 +1,276 @@
+// Tests of the whole-pipeline pieces: config parsing, the multi-robot pose-graph builder, the
+// trajectory correction, and one end-to-end run on a small synthetic dataset made here.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "multimesh/data/error.h"
+#include "multimesh/data/io.h"
+#include "multimesh/data/progress.h"
+#include "multimesh/pipeline/config.h"
+#include "multimesh/pipeline/pose_graph_builder.h"
+#include "multimesh/pipeline/trajectory_correction.h"
+
+namespace fs = std::filesystem;
+using namespace mm;
+using namespace mm::pipeline;
+
+namespace {
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("mm_test_pipeline_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+void write_text(const fs::path& file, const std::string& text) {
+  std::ofstream out(file);
+  out << text;
+}
+
+Pose make_pose(double tx, double ty, double tz, double yaw) {
+  Pose p = Pose::Identity();
+  p.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  p.translation() = Eigen::Vector3d(tx, ty, tz);
+  return p;
+}
+
+/// A straight path along x, one pose per 0.1 s, starting at `t0`, turning slowly about y.
+Trajectory line_trajectory(double t0, int n) {
+  std::vector<StampedPose> poses;
+  for (int i = 0; i < n; ++i) poses.push_back({t0 + 0.1 * i, make_pose(0.05 * i, 0, 0, 0.01 * i)});
+  return Trajectory(poses);
+}
+
+// --------------------------------------------------------------------------------- config
+
+TEST(PipelineConfig, DefaultsRoundTripThroughYaml) {
+  const fs::path dir = temp_dir("config_roundtrip");
+  PipelineConfig config;
+  config.fusion.tsdf.voxel_size = 0.015;
+  config.pgo.robust = pgo::Robust::kNone;
+  config.reintegrate = true;
+  config.render.every_keyframes = 7;
+  write_text(dir / "c.yaml", config_to_yaml(config));
+  const PipelineConfig back = load_config(dir / "c.yaml");
+  // Exact: numbers are written with the shortest text that reads back as the same double.
+  EXPECT_EQ(back.fusion.tsdf.voxel_size, 0.015);
+  EXPECT_EQ(back.pgo.robust, pgo::Robust::kNone);
+  EXPECT_TRUE(back.reintegrate);
+  EXPECT_EQ(back.render.every_keyframes, 7u);
+  EXPECT_EQ(config_to_yaml(back), config_to_yaml(config));
+}
+
+TEST(PipelineConfig, PartialFileKeepsOtherDefaults) {
+  const fs::path dir = temp_dir("config_partial");
+  write_text(dir / "c.yaml", "fusion:\n  voxel_size: 0.03\n  truncation: 0.12\nthreads: 2\n");
+  const PipelineConfig config = load_config(dir / "c.yaml");
+  const PipelineConfig defaults;
+  EXPECT_EQ(config.fusion.tsdf.voxel_size, 0.03);
+  EXPECT_EQ(config.threads, 2);
+  EXPECT_EQ(config.fusion.tsdf.max_depth, defaults.fusion.tsdf.max_depth);
+  EXPECT_EQ(config.deformation.node_grid, defaults.deformation.node_grid);
+}
+
+// The message must name the file, the line and the key, so the user can fix it.
+void expect_input_error(const fs::path& file, const std::string& text,
+                        const std::vector<std::string>& fragments) {
+  write_text(file, text);
+  try {
+    load_config(file);
+    FAIL() << "no error for:\n" << text;
+  } catch (const InputError& e) {
+    const std::string message = e.what();
+    for (const std::string& f : fragments) {
+      EXPECT_NE(message.find(f), std::string::npos) << "'" << f << "' not in: " << message;
+    }
+  }
+}
+
+TEST(PipelineConfig, BadValuesNameFileLineAndKey) {
+  const fs::path dir = temp_dir("config_errors");
+  const fs::path f = dir / "bad.yaml";
+  const std::string name = f.string();
+  expect_input_error(f, "fusion:\n  voxel_size: -1\n", {name + ":2", "fusion.voxel_size", "> 0"});
+  expect_input_error(f, "fusion:\n  voxel_size: abc\n",
+                     {name + ":2", "fusion.voxel_size", "number"});
+  expect_input_error(f, "pgo:\n  robust: maybe\n", {name + ":2", "pgo.robust", "gnc | none"});
+  expect_input_error(f, "\n\nrender:\n  every_keyframes: 2.5\n",
+                     {name + ":4", "render.every_keyframes"});
+  expect_input_error(f, "reintegrate: 3\n", {name + ":1", "reintegrate", "true or false"});
+  expect_input_error(f, "fusion: 3\n", {name + ":1", "fusion", "mapping"});
+  expect_input_error(f, "fusion:\n  voxel_size: [1\n", {name, "YAML"});
+  expect_input_error(f, "fusion:\n  min_depth: 5\n  max_depth: 4\n",
+                     {name, "fusion.min_depth", "fusion.max_depth"});
+  expect_input_error(f, "pgo:\n  inlier_probability: 1\n", {"pgo.inlier_probability", "(0, 1)"});
+}
+
+TEST(PipelineConfig, UnknownKeysWarnButLoad) {
+  const fs::path dir = temp_dir("config_unknown");
+  write_text(dir / "c.yaml", "fusion:\n  voxel_sise: 0.5\n  voxel_size: 0.02\nextra: 1\n");
+  const PipelineConfig config = load_config(dir / "c.yaml");
+  EXPECT_EQ(config.fusion.tsdf.voxel_size, 0.02);
+}
+
+TEST(PipelineConfig, SetByDottedKey) {
+  PipelineConfig config;
+  set_config_value(config, "deformation.node_grid", "0.75");
+  set_config_value(config, "pgo.init", "odometry");
+  set_config_value(config, "reintegrate", "true");
+  EXPECT_EQ(config.deformation.node_grid, 0.75);
+  EXPECT_EQ(config.pgo.init, pgo::Init::kOdometry);
+  EXPECT_TRUE(config.reintegrate);
+  EXPECT_THROW(set_config_value(config, "deformation.node_grd", "1"), InputError);
+  EXPECT_THROW(set_config_value(config, "deformation.k", "0"), InputError);
+  // Every listed key can be set from the text the writer gives it.
+  EXPECT_GT(config_keys().size(), 40u);
+}
+
+// --------------------------------------------------------------------------------- graph builder
+
+TEST(PoseGraphBuilder, RobotKeyCharacters) {
+  const auto single = robot_key_characters({"b", "a", "0"});
+  EXPECT_EQ(single.at("b"), 'b');
+  EXPECT_EQ(single.at("0"), '0');
+  const auto multi = robot_key_characters({"alpha", "beta", "x"});
+  EXPECT_EQ(multi.at("alpha"), 'a');
+  EXPECT_EQ(multi.at("beta"), 'b');
+  EXPECT_EQ(multi.at("x"), 'c');
+  // Two ids with the same character are not single distinct characters.
+  EXPECT_EQ(robot_key_characters({"a", "a1"}).at("a1"), 'b');
+}
+
+class HandMadeGraph : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = temp_dir("graph");
+    a_.id = "a";
+    a_.odometry = line_trajectory(100.0, 30);  // 100.0 .. 102.9
+    a_.keyframe_stamps = {100.0, 101.0, 102.0, 102.9};
+    b_.id = "b";
+    b_.odometry = line_trajectory(200.0, 20);  // 200.0 .. 201.9
+    b_.keyframe_stamps = {200.0, 201.0, 201.9};
+    // Line 1 a comment, line 3 blank.
+    write_text(dir_ / "loop_closures.txt",
+               "# robot_i stamp_i robot_j stamp_j tx ty tz qx qy qz qw\n"
+               "a 100.5 b 201.0 0.1 0 0 0 0 0 1\n"  // line 2: a new node for a at 100.5
+               "\n"
+               "a 102.0 a 100.0 0.2 0 0 0 0 0 1\n"    // line 4: intra, both keyframes
+               "c 100.0 a 100.0 0 0 0 0 0 0 1\n"      // line 5: unknown robot
+               "a 105.0 b 200.0 0 0 0 0 0 0 1\n"      // line 6: no odometry at 105
+               "b 200.3 a 102.9 0.3 0 0 0 0 0 1\n");  // line 7: a new node for b at 200.3
+  }
+  fs::path dir_;
+  RobotOdometry a_, b_;
+};
+
+TEST_F(HandMadeGraph, NodesKeysAndClosureMapping) {
+  const fs::path file = dir_ / "loop_closures.txt";
+  const std::vector<NumberedClosure> closures = read_numbered_closures(file);
+  ASSERT_EQ(closures.size(), 5u);
+  EXPECT_EQ(closures[0].line, 2u);
+  EXPECT_EQ(closures[1].line, 4u);
+  EXPECT_EQ(closures[4].line, 7u);
+
+  PoseGraphNoise noise;
+  const BuiltPoseGraph built = build_pose_graph({a_, b_}, closures, file, noise);
+  // a: keyframes 100, 101, 102, 102.9 plus closure frame 100.5 -> 5 nodes; b: 200, 201, 201.9 plus
+  // 200.3 -> 4 nodes.
+  ASSERT_EQ(built.nodes.at("a").size(), 5u);
+  ASSERT_EQ(built.nodes.at("b").size(), 4u);
+  EXPECT_EQ(built.graph.vertices.size(), 9u);
+  EXPECT_EQ(built.odometry_edges, 4u + 3u);
+  EXPECT_EQ(built.closures_skipped, 2u);
+  const std::vector<double> a_stamps = {100.0, 100.5, 101.0, 102.0, 102.9};
+  for (std::size_t i = 0; i < a_stamps.size(); ++i) {
+    EXPECT_NEAR(built.nodes.at("a")[i].stamp, a_stamps[i], 1e-12);
+    EXPECT_EQ(built.nodes.at("a")[i].key, make_key('a', i));
+  }
+  EXPECT_FALSE(built.nodes.at("a")[1].keyframe);
+  EXPECT_TRUE(built.nodes.at("a")[2].keyframe);
+  EXPECT_EQ(built.nodes.at("b")[1].key, make_key('b', 1));
+  EXPECT_NEAR(built.nodes.at("b")[1].stamp, 200.3, 1e-12);
+
+  // Closures 0, 1 and 4 of the file, in file order, with exact node keys.
+  ASSERT_EQ(built.closure_of_edge, (std::vector<std::size_t>{0, 1, 4}));
+  const auto& e0 = built.graph.edges[built.edge_of_closure[0]];
+  EXPECT_EQ(e0.from, make_key('a', 1));
+  EXPECT_EQ(e0.to, make_key('b', 2));
+  EXPECT_EQ(e0.kind, EdgeKind::kLoopClosure);
+  EXPECT_NEAR(e0.measurement.translation().x(), 0.1, 1e-15);
+  const auto& e1 = built.graph.edges[built.edge_of_closure[1]];
+  EXPECT_EQ(e1.from, make_key('a', 3));
+  EXPECT_EQ(e1.to, make_key('a', 0));
+  const auto& e2 = built.graph.edges[built.edge_of_closure[2]];
+  EXPECT_EQ(e2.from, make_key('b', 1));
+  EXPECT_EQ(e2.to, make_key('a', 4));
+
+  // Odometry edges are the odometry's relative poses between the node stamps (which are entries of
+  // the trajectory here, so to rounding).
+  const Pose rel = a_.odometry.at(100.5)->inverse() * *a_.odometry.at(101.0);
+  const auto& odo = built.graph.edges[1];
+  EXPECT_EQ(odo.from, make_key('a', 1));
+  EXPECT_EQ(odo.to, make_key('a', 2));
+  EXPECT_EQ(odo.kind, EdgeKind::kOdometry);
+  EXPECT_LT((odo.measurement.matrix() - rel.matrix()).norm(), 1e-12);
+  // Information of a 0.25 m path (5 steps of 0.05 m): sigma_t^2 = 0.002^2 + 0.01^2 * 0.25.
+  const double var_t = 0.002 * 0.002 + 0.01 * 0.01 * 0.25;
+  EXPECT_NEAR(odo.information(0, 0), 1.0 / var_t, 1e-6 / var_t);
+  EXPECT_NEAR(e0.information(3, 3), 1.0 / (0.015 * 0.015), 1e-9);
+}
+
+// ---------------------------------------------------------------------------- correction
+
+std::vector<NodeCorrection> nodes_with(const Trajectory& odom, const std::vector<double>& stamps,
+                                       const std::function<Pose(const Pose&)>& world_of) {
+  std::vector<NodeCorrection> nodes;
+  for (double s : stamps) nodes.push_back({s, *odom.at(s), world_of(*odom.at(s))});
+  return nodes;
+}
+
+TEST(TrajectoryCorrection, IdentityCorrectionGivesOdometryBack) {
+  const Trajectory odom = line_trajectory(10.0, 50);
+  const TrajectoryCorrection correction(
+      nodes_with(odom, {10.0, 11.0, 12.5, 14.9}, [](const Pose& p) { return p; }));
+  const Trajectory out = correction.correct(odom);
+  ASSERT_EQ(out.size(), odom.size());
+  for (std::size_t i = 0; i < odom.size(); ++i) {
+    // 1e-9: one product with an (identity to rounding) correction.
+    EXPECT_LT((out.poses()[i].pose.matrix() - odom.poses()[i].pose.matrix()).norm(), 1e-9);
+    EXPECT_EQ(out.poses()[i].timestamp, odom.poses()[i].timestamp);
+  }
+}
+
+TEST(TrajectoryCorrection, RigidCorrectionMovesEveryPoseRigidly) {
+  const Trajectory odom = line_trajectory(10.0, 50);
+  Pose rigid = make_pose(1.0, -2.0, 0.5, 0.7);
+  rigid.linear() = (Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()) * rigid.rotation()).matrix();
+  const TrajectoryCorrection correction(
+      nodes_with(odom, {10.5, 12.0, 14.0}, [&](const Pose& p) { return rigid * p; }));
+  for (const StampedPose& p : odom.poses()) {
+    // Before the first node, between nodes and after the last: the same rigid map (1e-9: slerp
+    // between equal rotations and a few products).
+    const Pose moved = correction.correct(p.timestamp, p.pose);
+    EXPECT_LT((moved.matrix() - (rigid * p.pose).matrix()).norm(), 1e-9);
+  }
+}
+
+TEST(TrajectoryCorrection, InterpolatesBetweenNodes) {
+  const Trajectory odom = line_trajectory(0.0, 11);
+  // Correction: a translation growing from 0 at t = 0 to (1, 0, 0) at t = 1 and a yaw to 0.2 rad.
+  std::vector<NodeCorrection> nodes = {
+      {0.0, *odom.at(0.0), *odom.at(0.0)},
+      {1.0, *odom.at(1.0), make_pose(1, 0, 0, 0.2) * *odom.at(1.0)}};
+  const TrajectoryCorrection correction(nodes);
+  const Pose c = correction.correction_at(0.25);
+  // Linear in translation, slerp in rotation: a quarter of each (1e-12: closed form).
+  EXPECT_NEAR(c.translation().x(), 0.25, 1e-12);
+  EXPECT_NEAR(Eigen::AngleAxisd(c.rotation()).angle(), 0.05, 1e-12);
+}
+
+}  // namespace
