@@ -116,9 +116,9 @@ double rigid_correction_error(const Pose& T, bool node_rotations) {
   for (Keyframe& kf : keyframes) kf.T_world_camera_optimised = T * kf.T_odom_camera;
   DeformationOptions options;
   options.node_rotations = node_rotations;
-  DeformationGraph graph = DeformationGraph::build(mesh, keyframes, test_camera(), options);
-  graph.optimize();
-  const TriangleMesh out = graph.deform(mesh);
+  DeformationStats stats;
+  const TriangleMesh out = correct_mesh(mesh, keyframes, test_camera(), options, &stats);
+  EXPECT_TRUE(stats.converged);
   double worst = 0;
   for (std::size_t i = 0; i < mesh.num_vertices(); ++i) {
     const Eigen::Vector3d expected = T * mesh.vertices[i].cast<double>();

@@ -324,4 +324,14 @@ std::vector<NodeWeight> DeformationGraph::interpolation_weights(const Eigen::Vec
   return result;
 }
 
+TriangleMesh correct_mesh(const TriangleMesh& mesh_in_odom_frame,
+                          const std::vector<Keyframe>& keyframes, const PinholeCamera& camera,
+                          const DeformationOptions& options, DeformationStats* stats) {
+  DeformationGraph graph = DeformationGraph::build(mesh_in_odom_frame, keyframes, camera, options);
+  graph.optimize();
+  TriangleMesh corrected = graph.deform(mesh_in_odom_frame);
+  if (stats != nullptr) *stats = graph.stats();
+  return corrected;
+}
+
 }  // namespace mm::deform

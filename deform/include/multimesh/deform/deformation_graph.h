@@ -141,6 +141,13 @@ class DeformationGraph {
   DeformationStats stats_;
 };
 
+/// build() + optimize() + deform() in one call: `mesh_in_odom_frame` moved onto the optimised
+/// keyframe poses. Fills `stats` if given.
+TriangleMesh correct_mesh(const TriangleMesh& mesh_in_odom_frame,
+                          const std::vector<Keyframe>& keyframes, const PinholeCamera& camera,
+                          const DeformationOptions& options = {},
+                          DeformationStats* stats = nullptr);
+
 /// Eq. 13 on sorted distances: `sorted_distances` holds the distances from a vertex to its nearest
 /// nodes, ascending, `count` of them (at most k + 1 are read). Writes the weights of the nodes used
 /// into `weights` and returns how many are used:
