@@ -8,7 +8,7 @@
 namespace mm {
 namespace {
 std::atomic<bool> g_enabled{true};
-constexpr double kLogIntervalSeconds = 5.0;    // when stderr is a file or pipe
+constexpr double kLogIntervalSeconds = 5.0;  // when stderr is a file or pipe
 constexpr double kTerminalIntervalSeconds = 0.2;
 }  // namespace
 

@@ -1,6 +1,6 @@
 #pragma once
-// File formats: images, trajectories, meshes, pose graphs. Every writer writes to a temporary name in
-// the target folder and renames it into place, so a file is written whole or not at all.
+// File formats: images, trajectories, meshes, pose graphs. Every writer writes to a temporary name
+// in the target folder and renames it into place, so a file is written whole or not at all.
 
 #include <filesystem>
 #include <functional>
@@ -14,10 +14,11 @@
 
 namespace mm {
 
-/// 16-bit single-channel PNG; value / depth_scale = metres, 0 = none. Throws InputError on a missing
-/// file or wrong bit depth / channel count.
+/// 16-bit single-channel PNG; value / depth_scale = metres, 0 = none. Throws InputError on a
+/// missing file or wrong bit depth / channel count.
 DepthImage read_depth_png(const std::filesystem::path& file, double depth_scale);
-void write_depth_png(const std::filesystem::path& file, const DepthImage& depth, double depth_scale);
+void write_depth_png(const std::filesystem::path& file, const DepthImage& depth,
+                     double depth_scale);
 /// 8-bit PNG or JPEG, converted to RGB.
 ColorImage read_color_image(const std::filesystem::path& file);
 void write_color_png(const std::filesystem::path& file, const ColorImage& image);
@@ -38,18 +39,23 @@ void write_mesh(const std::filesystem::path& file, const TriangleMesh& mesh);
 /// assimp (all its meshes merged, vertex order that of first use in the faces).
 TriangleMesh read_mesh(const std::filesystem::path& file);
 
-/// g2o VERTEX_SE3:QUAT / EDGE_SE3:QUAT. Several files may be read into one graph (multi-robot sets);
-/// vertices that appear in more than one file must agree. Throws InputError (file:line).
+/// g2o VERTEX_SE3:QUAT / EDGE_SE3:QUAT. Several files may be read into one graph (multi-robot
+/// sets); vertices that appear in more than one file must agree. Throws InputError (file:line). An
+/// edge repeated in another file with the same value (the inter-robot edges of per-robot files) is
+/// kept once; repeats within one file are kept. Other tags (FIX, VERTEX_SE2, ...) are skipped with
+/// one warning per tag. An information matrix that is indefinite only through its
+/// translation-rotation cross block (SE-Sync's cubicle.g2o) is read block-diagonal, like SE-Sync.
 PoseGraph read_g2o(const std::vector<std::filesystem::path>& files);
 /// Vertices first, then edges, so any g2o tool can read it.
 void write_g2o(const std::filesystem::path& file, const PoseGraph& graph);
 
-/// Writes `contents` to `file` through a temporary name and a rename (for JSON reports and the like).
+/// Writes `contents` to `file` through a temporary name and a rename (for JSON reports and the
+/// like).
 void write_text_file_atomically(const std::filesystem::path& file, const std::string& contents);
 
 /// Calls `write(temporary_path)` and renames the temporary file onto `file` if it returns normally;
-/// on an exception the temporary file is removed and the exception goes on. Throws OutputError if the
-/// rename fails.
+/// on an exception the temporary file is removed and the exception goes on. Throws OutputError if
+/// the rename fails.
 void write_file_atomically(const std::filesystem::path& file,
                            const std::function<void(const std::filesystem::path&)>& write);
 
