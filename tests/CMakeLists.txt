@@ -15,6 +15,7 @@ endfunction()
 
 # One line per module.
 mm_add_test(test_data mm_data)
+mm_add_test(test_tsdf mm_tsdf TBB::tbb)
 mm_add_test(test_meshing mm_meshing TBB::tbb)
 mm_add_test(test_deform mm_deform)
 mm_add_test(test_pipeline mm_pipeline)

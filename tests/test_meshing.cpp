@@ -1,16 +1,194 @@
-// Tests of meshing/: the surface distance metrics.
+// Tests of meshing/: marching cubes on analytically rendered scenes, and the surface distance
+// metrics.
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
+#include <map>
+#include <set>
+#include <tuple>
 
+#include "../meshing/src/mc_tables.h"
+#include "fusion_scene.h"
+#include "multimesh/meshing/marching_cubes.h"
 #include "multimesh/meshing/surface_distance.h"
 
 namespace {
 
+using mm::Pose;
 using mm::TriangleMesh;
 using mm::meshing::completeness;
+using mm::meshing::extract_mesh;
+using mm::test::Box;
+using mm::test::Plane;
+using mm::test::Sphere;
+using mm::tsdf::TsdfVolume;
+
+constexpr double kVoxel = 0.02;
+
+/// Fuses analytic depth of `shapes` seen from `poses` (2 cm voxels, 8 cm truncation).
+template <typename... Shapes>
+TsdfVolume fuse(const std::vector<Pose>& poses, const Shapes&... shapes) {
+  const auto camera = mm::test::test_camera();
+  TsdfVolume volume;
+  mm::ColorImage color(camera.width, camera.height, 0);
+  for (int v = 0; v < camera.height; ++v) {
+    for (int u = 0; u < camera.width; ++u) color.at(u, v, 0) = std::uint8_t(u % 256);
+  }
+  for (const Pose& pose : poses) {
+    volume.integrate(mm::test::render_depth(camera, pose, shapes...), &color, camera, pose);
+  }
+  return volume;
+}
+
+template <typename Distance>
+double max_vertex_distance(const TriangleMesh& mesh, Distance&& distance) {
+  double worst = 0;
+  for (const auto& v : mesh.vertices) worst = std::max(worst, distance(v.cast<double>()));
+  return worst;
+}
+
+/// Each undirected edge and how often it is used in each direction.
+std::map<std::pair<int, int>, std::pair<int, int>> edge_uses(const TriangleMesh& mesh) {
+  std::map<std::pair<int, int>, std::pair<int, int>> uses;
+  for (const auto& f : mesh.triangles) {
+    for (int c = 0; c < 3; ++c) {
+      const int a = f[c], b = f[(c + 1) % 3];
+      auto& u = uses[{std::min(a, b), std::max(a, b)}];
+      (a < b ? u.first : u.second) += 1;
+    }
+  }
+  return uses;
+}
+
+TEST(MarchingCubes, TablesAreComplete) {
+  // Every one of the 254 non-trivial cases has triangles; the counts of the classic cases:
+  // a cut corner 1, a cut edge (quad) 2, a face's four corners (quad across) 2, the 3D checkerboard
+  // of four separated corners 4. Each case has (crossed edges) - 2 * (loops) triangles.
+  const auto& cases = mm::meshing::mc::cases();
+  EXPECT_EQ(cases[0].count, 0);
+  EXPECT_EQ(cases[255].count, 0);
+  EXPECT_EQ(cases[1].count, 1);
+  EXPECT_EQ(cases[3].count, 2);
+  EXPECT_EQ(cases[15].count, 2);
+  EXPECT_EQ(cases[0x5A].count, 4);
+  int most = 0;
+  for (int c = 1; c < 255; ++c) {
+    EXPECT_GT(cases[c].count, 0) << c;
+    most = std::max(most, int(cases[c].count));
+  }
+  // Lorensen-Cline never needs more than 5 triangles in a cube.
+  EXPECT_LE(most, 5);
+}
+
+TEST(MarchingCubes, PlaneVerticesLieOnThePlane) {
+  // A tilted plane seen from five poses, up to 35 degrees off its normal.
+  const Eigen::Vector3d n = Eigen::Vector3d(0.2, -0.3, 1.0).normalized();
+  const Plane plane{n, 1.23};
+  std::vector<Pose> poses;
+  const Eigen::Vector3d target = n * 1.23;
+  for (const Eigen::Vector3d& offset :
+       {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.6, 0, 0), Eigen::Vector3d(-0.6, 0, 0),
+        Eigen::Vector3d(0, 0.6, 0), Eigen::Vector3d(0, -0.6, 0)}) {
+    poses.push_back(mm::test::look_at(target - 1.3 * n + offset, target, Eigen::Vector3d::UnitY()));
+  }
+  const TriangleMesh mesh = extract_mesh(fuse(poses, plane));
+  EXPECT_GT(mesh.num_triangles(), 5000u);
+  // Projective distances of a plane are linear along every ray, so the zero crossing is exact up
+  // to the nearest-pixel lookup; required: within a tenth of a voxel.
+  EXPECT_LT(max_vertex_distance(mesh, [&](const Eigen::Vector3d& p) { return plane.distance(p); }),
+            0.1 * kVoxel);
+  // Normals face the cameras (the observed side): against the plane's normal.
+  for (const auto& normal : mesh.normals) ASSERT_LT(normal.cast<double>().dot(n), -0.9);
+  ASSERT_EQ(mesh.colors.size(), mesh.vertices.size());
+}
+
+TEST(MarchingCubes, FullyObservedSphereIsClosedAndOriented) {
+  const Sphere sphere{{0.013, -0.007, 0.004}, 0.3};
+  const TriangleMesh mesh = extract_mesh(fuse(mm::test::views_around(sphere.center, 1.2), sphere));
+  ASSERT_GT(mesh.num_triangles(), 5000u);
+  // Accuracy. A projective TSDF overestimates |sdf| along oblique rays, more so just inside a
+  // convex surface (the ray entered it far back) than just outside, so near the limbs of each view
+  // the zero crossing moves outward: measured median 1.8 mm, 99th percentile 5.6 mm, worst 7.4 mm
+  // (2 cm voxels, 26 views, 30 cm radius). We require the median within a tenth of a voxel and
+  // every vertex within 0.4 voxel.
+  std::vector<double> errors;
+  for (const auto& v : mesh.vertices) errors.push_back(sphere.distance(v.cast<double>()));
+  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
+  EXPECT_LT(errors[errors.size() / 2], 0.1 * kVoxel);
+  EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.4 * kVoxel);
+  // Closed and consistently oriented: every edge has exactly two triangles, which traverse it in
+  // opposite directions; Euler characteristic V - E + F = 2 (a sphere).
+  const auto uses = edge_uses(mesh);
+  for (const auto& [edge, count] : uses) {
+    ASSERT_EQ(count.first, 1) << edge.first << "-" << edge.second;
+    ASSERT_EQ(count.second, 1) << edge.first << "-" << edge.second;
+  }
+  EXPECT_EQ(long(mesh.num_vertices()) - long(uses.size()) + long(mesh.num_triangles()), 2);
+  // No duplicate vertices: every position is distinct.
+  std::set<std::tuple<float, float, float>> positions;
+  for (const auto& v : mesh.vertices) positions.emplace(v.x(), v.y(), v.z());
+  EXPECT_EQ(positions.size(), mesh.num_vertices());
+  // Normals and windings face outward, the observed side.
+  for (std::size_t i = 0; i < mesh.num_vertices(); ++i) {
+    ASSERT_GT((mesh.vertices[i].cast<double>() - sphere.center)
+                  .normalized()
+                  .dot(mesh.normals[i].cast<double>()),
+              0.9);
+  }
+}
+
+TEST(MarchingCubes, BoxFacesFromSeveralPoses) {
+  const Box box{{-0.25, -0.2, -0.15}, {0.25, 0.2, 0.15}};
+  const TriangleMesh mesh = extract_mesh(fuse(mm::test::views_around({0, 0, 0}, 1.3), box));
+  ASSERT_GT(mesh.num_triangles(), 5000u);
+  // On the faces, farther than truncation + 1 voxel (10 cm) from the box's edges, the surface is a
+  // plane and must be within a tenth of a voxel. Near a convex edge, any projective TSDF (ours,
+  // Open3D's, Voxblox's) carves wrongly: a grazing view sees voxels just outside one face as
+  // "behind" the adjacent face, with sdf in (-truncation, 0), and the surface bulges there; those
+  // vertices are only required to stay within the truncation distance.
+  const double trunc = 0.08;
+  double flat_worst = 0, edge_worst = 0;
+  std::size_t flat = 0;
+  for (const auto& v : mesh.vertices) {
+    const Eigen::Vector3d p = v.cast<double>();
+    const Eigen::Vector3d c = 0.5 * (box.lo + box.hi), h = 0.5 * (box.hi - box.lo);
+    const Eigen::Vector3d q = h - (p - c).cwiseAbs();  // per axis: distance inside the slab
+    int near_faces = 0;
+    for (int a = 0; a < 3; ++a) near_faces += std::abs(q[a]) < trunc + kVoxel;
+    const bool on_flat = near_faces <= 1;
+    flat += on_flat;
+    double& worst = on_flat ? flat_worst : edge_worst;
+    worst = std::max(worst, box.distance(p));
+  }
+  EXPECT_GT(flat, mesh.num_vertices() / 10);  // the flat parts are a real share of the mesh
+  EXPECT_LT(flat_worst, 0.1 * kVoxel);
+  EXPECT_LT(edge_worst, trunc);
+}
+
+TEST(MarchingCubes, MinWeightDropsFacesAndOrderIsDeterministic) {
+  const Sphere sphere{{0, 0, 0}, 0.3};
+  const auto poses = mm::test::views_around(sphere.center, 1.2);
+  const TsdfVolume volume = fuse(poses, sphere);
+  mm::meshing::MeshingOptions strict;
+  strict.min_weight = 1000;  // more than the 26 frames could give
+  EXPECT_EQ(extract_mesh(volume, strict).num_triangles(), 0u);
+  TriangleMesh one, two;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = extract_mesh(volume);
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    two = extract_mesh(volume);
+  }
+  ASSERT_EQ(one.num_vertices(), two.num_vertices());
+  EXPECT_TRUE(one.vertices == two.vertices);
+  EXPECT_TRUE(one.triangles == two.triangles);
+  EXPECT_TRUE(one.colors == two.colors);
+}
 using mm::meshing::surface_distance;
 using mm::meshing::symmetric_mean_distance;
 

@@ -1,0 +1,159 @@
+// Tests of tsdf/: projective integration on analytically rendered depth.
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <stdexcept>
+
+#include "fusion_scene.h"
+#include "multimesh/tsdf/tsdf_volume.h"
+
+namespace {
+
+using mm::DepthImage;
+using mm::Pose;
+using mm::test::Box;
+using mm::test::Plane;
+using mm::test::Sphere;
+using mm::tsdf::TsdfOptions;
+using mm::tsdf::TsdfVolume;
+using mm::tsdf::Weighting;
+
+/// Camera at the origin looking along +z at the plane z = `distance`.
+DepthImage frontal_plane(double distance) {
+  const Plane plane{Eigen::Vector3d::UnitZ(), distance};
+  return mm::test::render_depth(mm::test::test_camera(), Pose::Identity(), plane);
+}
+
+/// The voxel on the optical axis at depth z (voxel size 2 cm).
+Eigen::Vector3i on_axis(double z) { return {0, 0, int(std::lround(z / 0.02))}; }
+
+TEST(Tsdf, FrontalPlaneGivesTruncatedDistance) {
+  TsdfVolume volume;  // 2 cm voxels, 8 cm truncation, constant weight, band-only update
+  const auto stats =
+      volume.integrate(frontal_plane(1.0), nullptr, mm::test::test_camera(), Pose::Identity());
+  EXPECT_EQ(stats.valid_pixels, 160u * 120u);  // every 2nd pixel on each axis is searched
+  // The axis voxel projects to pixel (160, 120), whose ray has length 1.0000030 per unit z:
+  // distances agree with (1 - z) to 1e-5 m (float arithmetic).
+  EXPECT_NEAR(volume.voxel(on_axis(0.94)).distance, 0.06, 1e-5);
+  EXPECT_NEAR(volume.voxel(on_axis(0.96)).distance, 0.04, 1e-5);
+  EXPECT_NEAR(volume.voxel(on_axis(1.00)).distance, 0.00, 1e-5);
+  EXPECT_NEAR(volume.voxel(on_axis(1.04)).distance, -0.04, 1e-5);
+  EXPECT_FLOAT_EQ(volume.voxel(on_axis(1.00)).weight, 1.0f);
+  // Outside the band [-8, 8] cm: not observed (the block of 0.90 m was touched, its voxel not).
+  EXPECT_EQ(volume.voxel(on_axis(0.90)).weight, 0.0f);
+  EXPECT_EQ(volume.voxel(on_axis(1.10)).weight, 0.0f);
+
+  // With free-space carving, voxels in front of the band get +truncation.
+  TsdfOptions carve;
+  carve.carve_free_space = true;
+  TsdfVolume carved(carve);
+  carved.integrate(frontal_plane(1.0), nullptr, mm::test::test_camera(), Pose::Identity());
+  EXPECT_NEAR(carved.voxel(on_axis(0.90)).distance, 0.08, 1e-6);
+  EXPECT_FLOAT_EQ(carved.voxel(on_axis(0.90)).weight, 1.0f);
+  EXPECT_EQ(carved.voxel(on_axis(1.10)).weight, 0.0f);
+}
+
+TEST(Tsdf, InverseSquareWeightWithDropOffBehindTheSurface) {
+  TsdfOptions options;
+  options.weighting = Weighting::kInverseSquareDepth;
+  TsdfVolume volume(options);
+  for (int i = 0; i < 3; ++i) {
+    volume.integrate(frontal_plane(2.0), nullptr, mm::test::test_camera(), Pose::Identity());
+  }
+  // Three frames at z = 2 m: 3 / 4 in front; at 4 cm behind, Voxblox's drop-off
+  // (0.08 - 0.04) / (0.08 - 0.02) = 2/3 of that. Float arithmetic, relative error ~1e-6: 1e-5.
+  EXPECT_NEAR(volume.voxel(on_axis(1.96)).weight, 0.75, 1e-5);
+  EXPECT_NEAR(volume.voxel(on_axis(2.04)).weight, 0.75 * 2.0 / 3.0, 1e-5);
+  EXPECT_NEAR(volume.voxel(on_axis(2.04)).distance, -0.04, 1e-5);
+}
+
+TEST(Tsdf, WeightIsCappedAndColourIsAveraged) {
+  TsdfOptions options;
+  options.max_weight = 2.0;
+  TsdfVolume volume(options);
+  const auto camera = mm::test::test_camera();
+  const DepthImage depth = frontal_plane(1.0);
+  mm::ColorImage red(camera.width, camera.height, 0), blue(camera.width, camera.height, 0);
+  for (int v = 0; v < camera.height; ++v) {
+    for (int u = 0; u < camera.width; ++u) {
+      red.at(u, v, 0) = 200;
+      blue.at(u, v, 2) = 100;
+    }
+  }
+  volume.integrate(depth, &red, camera, Pose::Identity());
+  volume.integrate(depth, &blue, camera, Pose::Identity());
+  const auto voxel = volume.voxel(on_axis(1.0));
+  // Equal weights: the mean of the two colours, exactly representable in float.
+  EXPECT_FLOAT_EQ(voxel.color.x(), 100.0f);
+  EXPECT_FLOAT_EQ(voxel.color.y(), 0.0f);
+  EXPECT_FLOAT_EQ(voxel.color.z(), 50.0f);
+  volume.integrate(depth, &blue, camera, Pose::Identity());
+  EXPECT_FLOAT_EQ(volume.voxel(on_axis(1.0)).weight, 2.0f);  // capped at max_weight
+}
+
+TEST(Tsdf, MemoryFollowsTheSurfaceNotTheBoundingBox) {
+  TsdfVolume volume;
+  const auto camera = mm::test::test_camera();
+  volume.integrate(frontal_plane(3.0), nullptr, camera, Pose::Identity());
+  // The visible part of the plane z = 3 m: (320 / 290 * 3) x (240 / 290 * 3) m = 8.2 m^2.
+  const double area = (320.0 / 290 * 3) * (240.0 / 290 * 3);
+  const double voxel = 0.02;
+  // Observed voxels: |sdf| <= 8 cm, where sdf = (3 - z) * (ray length per unit z, 1 to 1.24 over
+  // this image): between 16 / 1.24 and 16 cm of slab, i.e. 6.4 to 8 layers of voxels (+ rounding).
+  const double layers = double(volume.active_voxels()) / (area / (voxel * voxel));
+  EXPECT_GT(layers, 6.0);
+  EXPECT_LT(layers, 8.5);
+  // A dense grid over the frustum's bounding box (the image at 3.08 m, 3.08 m deep) would need
+  // about 6500 blocks of 16 cm; the slab needs 2-3 block layers over 8.2 m^2 (about 320 blocks a
+  // layer).
+  const double bbox_blocks = area * std::pow(3.08 / 3.0, 2) * 3.08 / std::pow(8 * voxel, 3);
+  EXPECT_LT(double(volume.blocks()), bbox_blocks / 5);
+  EXPECT_LT(double(volume.blocks()), 3.5 * area / std::pow(8 * voxel, 2));
+  EXPECT_GT(volume.memory_bytes(), volume.blocks() * 8u * 8u * 8u * 20u);  // 4 + 4 + 12 bytes
+}
+
+TEST(Tsdf, OneAndTwoThreadsGiveIdenticalGrids) {
+  const auto camera = mm::test::test_camera();
+  const Sphere sphere{{0.1, -0.05, 0.2}, 0.3};
+  const Box box{{-0.6, -0.5, -0.4}, {-0.2, 0.5, 0.1}};
+  const auto poses = mm::test::views_around({0, 0, 0}, 1.4);
+  auto fuse = [&](int threads) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    TsdfOptions options;
+    options.weighting = Weighting::kInverseSquareDepth;
+    TsdfVolume volume(options);
+    mm::ColorImage color(camera.width, camera.height, 90);
+    for (std::size_t i = 0; i < poses.size(); i += 3) {
+      volume.integrate(mm::test::render_depth(camera, poses[i], sphere, box), &color, camera,
+                       poses[i]);
+    }
+    return volume;
+  };
+  const TsdfVolume one = fuse(1), two = fuse(2);
+  EXPECT_GT(one.active_voxels(), 10000u);
+  EXPECT_EQ(one.active_voxels(), two.active_voxels());
+  EXPECT_EQ(one.content_hash(), two.content_hash());  // every value, bit for bit
+}
+
+TEST(Tsdf, UnusableFramesAndBadArguments) {
+  const auto camera = mm::test::test_camera();
+  TsdfVolume volume;
+  const DepthImage empty(camera.width, camera.height, 0.0f);
+  const auto stats = volume.integrate(empty, nullptr, camera, Pose::Identity());
+  EXPECT_EQ(stats.valid_pixels, 0u);
+  EXPECT_EQ(stats.blocks_touched, 0u);
+  EXPECT_EQ(volume.blocks(), 0u);
+  const DepthImage too_far = frontal_plane(5.0);  // beyond max_depth = 4 m
+  EXPECT_EQ(volume.integrate(too_far, nullptr, camera, Pose::Identity()).valid_pixels, 0u);
+  const DepthImage small(10, 10, 1.0f);
+  EXPECT_THROW(volume.integrate(small, nullptr, camera, Pose::Identity()), std::invalid_argument);
+  TsdfOptions bad;
+  bad.truncation = 0.01;  // below the voxel size
+  EXPECT_THROW(TsdfVolume{bad}, std::invalid_argument);
+  bad = TsdfOptions{};
+  bad.max_depth = 0.05;  // below min_depth
+  EXPECT_THROW(TsdfVolume{bad}, std::invalid_argument);
+}
+
+}  // namespace

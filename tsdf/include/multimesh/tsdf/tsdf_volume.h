@@ -1,0 +1,96 @@
+#pragma once
+// A truncated signed distance field (TSDF) of one robot's map, held sparsely in OpenVDB grids
+// (distance, weight, colour) behind this small interface; see docs/fusion.md.
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+
+#include "multimesh/data/camera.h"
+#include "multimesh/data/image.h"
+#include "multimesh/data/pose.h"
+
+namespace mm::tsdf {
+
+/// How much one observation of a voxel counts.
+enum class Weighting {
+  kConstant,  ///< every observation weighs 1 (KinectFusion, Open3D)
+  /// Voxblox: 1 / z^2 for the measured depth z, and behind the surface (sdf < -voxel) a linear
+  /// drop-off that reaches 0 at -truncation, since points behind a surface are less certain.
+  kInverseSquareDepth,
+};
+
+struct TsdfOptions {
+  double voxel_size = 0.02;     ///< metres
+  double truncation = 0.08;     ///< metres; distances are clamped to [-truncation, truncation]
+  double max_weight = 10000.0;  ///< the accumulated weight is capped here (Voxblox's value)
+  double min_depth = 0.1;       ///< metres; nearer measurements are ignored
+  double max_depth = 4.0;       ///< metres; farther measurements are ignored
+  Weighting weighting = Weighting::kConstant;
+  /// Also update voxels of the touched blocks that lie more than `truncation` in front of the
+  /// surface (to +truncation), as Open3D and Voxblox's voxel carving do. Off by default: a grazing
+  /// ray then adds +truncation just outside a surface while the matching voxels just inside fall
+  /// below -truncation and are skipped, which pulls the zero crossing inward (7 mm on a 30 cm
+  /// sphere at 2 cm voxels); updating only the band [-truncation, truncation] keeps it symmetric.
+  bool carve_free_space = false;
+  bool integrate_color = true;
+  /// Pixels searched for the blocks a frame touches: one pixel in `block_search_stride` along each
+  /// image axis (the voxel update itself visits every voxel of those blocks). With 2, neighbouring
+  /// search points are 2 z / f apart (1.4 cm at 4 m for f = 585), far below the truncation band.
+  int block_search_stride = 2;
+};
+
+/// One voxel's state.
+struct Voxel {
+  float distance = 0;                               ///< metres, in [-truncation, truncation]
+  float weight = 0;                                 ///< 0: never observed
+  Eigen::Vector3f color = Eigen::Vector3f::Zero();  ///< RGB in [0, 255]
+};
+
+/// What one integrate() call did.
+struct IntegrationStats {
+  std::size_t valid_pixels = 0;    ///< searched pixels with a depth in [min_depth, max_depth]
+  std::size_t blocks_touched = 0;  ///< 8^3 voxel blocks updated
+  std::size_t blocks_created = 0;  ///< of those, new ones
+};
+
+class TsdfVolume {
+ public:
+  /// Throws std::invalid_argument for a non-positive voxel size or truncation, or a depth range
+  /// that is empty.
+  explicit TsdfVolume(const TsdfOptions& options = {});
+  ~TsdfVolume();
+  TsdfVolume(TsdfVolume&&) noexcept;
+  TsdfVolume& operator=(TsdfVolume&&) noexcept;
+
+  /// Fuses one depth frame (metres, 0 = none), with its colour if `color_or_null` is given and
+  /// colour integration is on, seen by `camera` at `T_world_camera`. Projective update: each voxel
+  /// centre of the touched blocks is projected to its nearest pixel, sdf = (depth - z) times the
+  /// ray length per unit z, and distance, weight and colour take weighted running averages.
+  /// Uses every TBB thread; the result does not depend on their number. Throws
+  /// std::invalid_argument if the images do not have the camera's size.
+  IntegrationStats integrate(const DepthImage& depth, const ColorImage* color_or_null,
+                             const PinholeCamera& camera, const Pose& T_world_camera);
+
+  const TsdfOptions& options() const;
+  /// Voxels observed at least once.
+  std::size_t active_voxels() const;
+  /// Allocated 8^3 blocks.
+  std::size_t blocks() const;
+  /// Bytes held by the grids (OpenVDB's own count over the three trees).
+  std::size_t memory_bytes() const;
+  /// The voxel with integer index `index`, whose centre is at index * voxel_size in the world.
+  Voxel voxel(const Eigen::Vector3i& index) const;
+  /// A hash of every block's position, active voxels and values, for identity checks (tests).
+  std::uint64_t content_hash() const;
+
+  struct Grids;  ///< the OpenVDB grids, defined in vdb_grids.h (for meshing/ only)
+  const Grids& grids() const { return *grids_; }
+
+ private:
+  TsdfOptions options_;
+  std::unique_ptr<Grids> grids_;
+};
+
+}  // namespace mm::tsdf
