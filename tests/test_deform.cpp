@@ -108,10 +108,12 @@ TEST_F(DeformTest, IdentityCorrectionLeavesEveryVertexInPlace) {
   EXPECT_EQ(graph.stats().num_fallback_observations, 0u);
 }
 
-/// Applies the rigid correction T to every keyframe's optimised pose and checks every vertex
-/// moves by T.
-double rigid_correction_error(const Pose& T, bool node_rotations) {
-  const TriangleMesh mesh = wall_mesh();
+/// Applies the rigid correction T to every keyframe's optimised pose; returns the largest distance
+/// of a vertex from where T puts it, and in `normal_error` the largest angle-like error |n' - R n|
+/// of the normals (the wall's normals face the cameras, -y).
+double rigid_correction_error(const Pose& T, bool node_rotations, double* normal_error = nullptr) {
+  TriangleMesh mesh = wall_mesh();
+  mesh.normals.assign(mesh.num_vertices(), -Eigen::Vector3f::UnitY());
   std::vector<Keyframe> keyframes = keyframes_along_wall();
   for (Keyframe& kf : keyframes) kf.T_world_camera_optimised = T * kf.T_odom_camera;
   DeformationOptions options;
@@ -123,6 +125,10 @@ double rigid_correction_error(const Pose& T, bool node_rotations) {
   for (std::size_t i = 0; i < mesh.num_vertices(); ++i) {
     const Eigen::Vector3d expected = T * mesh.vertices[i].cast<double>();
     worst = std::max(worst, (out.vertices[i].cast<double>() - expected).norm());
+    if (normal_error != nullptr) {
+      const Eigen::Vector3d n = T.linear() * mesh.normals[i].cast<double>();
+      *normal_error = std::max(*normal_error, (out.normals[i].cast<double>() - n).norm());
+    }
   }
   return worst;
 }
@@ -133,7 +139,9 @@ TEST_F(DeformTest, RigidCorrectionWithNodeRotationsMovesEveryVertexRigidly) {
   T.translation() = Eigen::Vector3d(1.5, -0.7, 0.4);
   // 1e-4 m: the brief's bound. (R, R g + p) on every node zeroes all of eq. 11, and eq. 12 with
   // weights summing to one then gives R v + p exactly; what is left is solver tolerance and floats.
-  EXPECT_LT(rigid_correction_error(T, /*node_rotations=*/true), 1e-4);
+  double normal_error = 0;
+  EXPECT_LT(rigid_correction_error(T, /*node_rotations=*/true, &normal_error), 1e-4);
+  EXPECT_LT(normal_error, 1e-5);  // normals turn by R too; 1e-5: float unit vectors, ~1e-7 each
 }
 
 TEST_F(DeformTest, RigidTranslationWithTranslationOnlyNodesMovesEveryVertexRigidly) {
