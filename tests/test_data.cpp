@@ -2,6 +2,7 @@
 // atomic, and the shared real data reads as documented.
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -30,10 +31,11 @@ namespace {
 class TempDir {
  public:
   TempDir() {
+    // The process id too: CTest may run this file's tests in parallel processes.
     static std::atomic<int> counter{0};
     const auto now = std::chrono::steady_clock::now().time_since_epoch().count();
-    path_ = fs::temp_directory_path() /
-            ("mm_test_data_" + std::to_string(now) + "_" + std::to_string(counter++));
+    path_ = fs::temp_directory_path() / ("mm_test_data_" + std::to_string(getpid()) + "_" +
+                                         std::to_string(now) + "_" + std::to_string(counter++));
     fs::create_directories(path_);
   }
   ~TempDir() {
@@ -389,6 +391,13 @@ TEST(Dataset, BadManifestsNameTheProblem) {
     const std::string e = load_error(dir);
     EXPECT_HAS(e, "dataset.yaml:11:");
     EXPECT_HAS(e, "nowhere");
+  }
+  {
+    TempDir dir;
+    make_dataset(dir, std::string(kCamera) + "robots:\n  - id: a b\n    sequence: ra\n");
+    const std::string e = load_error(dir);
+    EXPECT_HAS(e, "dataset.yaml:10:");
+    EXPECT_HAS(e, "must not contain blanks");
   }
   {
     TempDir dir;

@@ -126,6 +126,10 @@ RobotRecording read_robot(const Manifest& m, const YAML::Node& entry, const YAML
   if (!id || !id.IsScalar() || id.Scalar().empty()) m.fail(entry, "robot without an 'id'");
   RobotRecording robot;
   robot.id = id.Scalar();
+  // loop_closures.txt names robots by id between blanks, and '#' starts a comment there.
+  if (robot.id.find_first_of(" \t\r\n#") != std::string::npos) {
+    m.fail(id, "robot id '" + robot.id + "' must not contain blanks or '#'");
+  }
   if (!entry["sequence"]) m.fail(entry, "robot '" + robot.id + "' has no 'sequence' folder");
   robot.sequence_dir = read_path(m, entry["sequence"], "sequence", true);
   robot.odometry = read_optional_path(m, entry, "odometry");
