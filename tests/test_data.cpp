@@ -566,8 +566,9 @@ TEST(SequenceReader, StreamsFramesWithPosesAndColour) {
   EXPECT_EQ(frames[0].index, 1u);
   EXPECT_EQ(frames[0].depth_path, "depth/1.png");
   EXPECT_NEAR(frames[0].depth.at(3, 2), 2.0f, 1e-6);  // written as 2 m at 1 mm steps: exact
-  // Pose at 1.1 s, interpolated between 1.10 (x = 1) and ... : entries every 50 ms, x =
-  // (t-1.05)/0.05.
+  // Trajectory entries every 50 ms from 1.05 s with x = their index, so x = (t - 1.05) / 0.05:
+  // frame 1 (1.1 s) has x = 1, frame 3 (1.3 s) x = 5. The stamps differ from the entries' by
+  // ~1e-15 s (decimal vs binary), so 1e-9 is ample.
   EXPECT_NEAR(frames[0].T_world_camera.translation().x(), 1.0, 1e-9);
   EXPECT_NEAR(frames[2].T_world_camera.translation().x(), 5.0, 1e-9);
   ASSERT_TRUE(frames[0].color.has_value());
