@@ -322,7 +322,10 @@ TEST(Dataset, LoadsRobotsCamerasAndPaths) {
                         "  - id: \"b\"\n    sequence: ./rb\n"
                         "    camera:\n      fx: 60.0\n"  // a partial override
                         "loop_closures: lc.txt\nfuture_key: 3\n");
+  // spdlog's default logger writes to stdout: the unknown key is named there.
+  testing::internal::CaptureStdout();
   const mm::DatasetManifest d = mm::load_dataset(dir.path());
+  EXPECT_HAS(testing::internal::GetCapturedStdout(), "unknown key 'future_key'");
   EXPECT_EQ(d.name, "demo");
   ASSERT_EQ(d.robots.size(), 2u);
   EXPECT_EQ(d.robots[0].id, "0");  // a YAML number reads as the string it is written as
