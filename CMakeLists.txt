@@ -41,6 +41,7 @@ add_subdirectory(meshing)
 add_subdirectory(pgo)
 add_subdirectory(deform)
 add_subdirectory(render)
+add_subdirectory(synth)
 add_subdirectory(pipeline)
 add_subdirectory(app)
 

@@ -1,5 +1,9 @@
 # The multimesh command line: one file per command (cmd_<name>.cpp), registered in main.cpp.
 add_executable(multimesh
   main.cpp
+  cmd_synth.cpp
+  cmd_split.cpp
+  cmd_render.cpp
 )
+target_link_libraries(multimesh PRIVATE mm_synth mm_render)
 target_link_libraries(multimesh PRIVATE mm_data CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)

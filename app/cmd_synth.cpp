@@ -1,0 +1,74 @@
+// `multimesh synth OUT_DIR`: writes the built-in synthetic multi-robot dataset.
+
+#include <spdlog/spdlog.h>
+
+#include <memory>
+
+#include "commands.h"
+#include "multimesh/synth/synthetic_dataset.h"
+
+namespace mm::app {
+
+void add_synth_command(CLI::App& app, int& exit_code) {
+  auto options = std::make_shared<synth::SynthOptions>();
+  auto out_dir = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand(
+      "synth",
+      "Write a synthetic multi-robot RGB-D dataset (room, furniture, drifting odometry, "
+      "loop closures with outliers, ground-truth mesh)");
+  cmd->add_option("OUT_DIR", *out_dir, "Folder to write the dataset into")->required();
+  cmd->add_option("--robots", options->robots, "Number of robots")
+      ->check(CLI::Range(1, 26))
+      ->capture_default_str();
+  cmd->add_option("--frames", options->frames, "Frames per robot")
+      ->check(CLI::Range(2, 100000))
+      ->capture_default_str();
+  cmd->add_option("--seed", options->seed, "Random seed (same seed, same dataset)")
+      ->capture_default_str();
+  cmd->add_option("--outlier-ratio", options->closures.outlier_ratio,
+                  "Fraction of the loop closures that are wrong")
+      ->check(CLI::Range(0.0, 0.95))
+      ->capture_default_str();
+  cmd->add_option("--width", options->camera.width, "Image width (focal length scales with it)")
+      ->check(CLI::Range(16, 4096))
+      ->capture_default_str();
+  cmd->add_option("--height", options->camera.height, "Image height")
+      ->check(CLI::Range(16, 4096))
+      ->capture_default_str();
+  cmd->add_option("--scale-bias", options->drift.scale_bias, "Odometry: relative translation error")
+      ->capture_default_str();
+  cmd->add_option("--yaw-bias", options->drift.yaw_bias_deg_per_m,
+                  "Odometry: heading bias, degrees per metre")
+      ->capture_default_str();
+  cmd->add_option("--translation-walk", options->drift.translation_walk_m_per_sqrt_m,
+                  "Odometry: position random walk, metres per sqrt(metre)")
+      ->capture_default_str();
+  cmd->add_option("--rotation-walk", options->drift.rotation_walk_deg_per_sqrt_m,
+                  "Odometry: attitude random walk, degrees per sqrt(metre)")
+      ->capture_default_str();
+  cmd->add_flag(
+      "--no-depth-noise", [options](std::int64_t) { options->noise.enabled = false; },
+      "Write noise-free depth");
+  cmd->callback([options, out_dir, &exit_code] {
+    synth::SynthOptions o = *options;
+    // Keep the default camera's field of view at any size: f = 262.5 at 320 px wide.
+    const double scale = o.camera.width / 320.0;
+    o.camera.fx = o.camera.fy = 262.5 * scale;
+    o.camera.cx = 0.5 * (o.camera.width - 1);
+    o.camera.cy = 0.5 * (o.camera.height - 1);
+    const synth::SynthSummary s = synth::generate_synthetic_dataset(*out_dir, o);
+    spdlog::info("synth: wrote {} robots x {} frames ({}x{}) to {}; scene {} triangles", o.robots,
+                 o.frames, o.camera.width, o.camera.height, *out_dir, s.triangles);
+    for (const synth::RobotSummary& r : s.robots) {
+      spdlog::info(
+          "synth: robot {}: path {:.2f} m, odometry drift {:.3f} m at the end, {:.3f} m max", r.id,
+          r.path_length_m, r.final_drift_m, r.max_drift_m);
+    }
+    spdlog::info("synth: loop closures: {} inliers ({} intra, {} inter) + {} outliers; {:.1f} s",
+                 s.inlier_closures, s.intra_closures, s.inter_closures, s.outlier_closures,
+                 s.seconds);
+    exit_code = 0;
+  });
+}
+
+}  // namespace mm::app

@@ -1,0 +1,71 @@
+#pragma once
+// Loop closures from ground truth: frames whose views overlap (they see the same surfaces) are
+// paired, their true relative pose is perturbed by a small noise (inliers), and a requested
+// fraction of wrong relative poses is mixed in (outliers). The truth about each closure goes to a
+// side file (loop_closures_truth.txt) for tests and evaluation.
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "multimesh/data/camera.h"
+#include "multimesh/data/dataset.h"
+#include "multimesh/data/image.h"
+#include "multimesh/data/pose.h"
+
+namespace mm::synth {
+
+/// A frame summarised for overlap tests: its true pose, a sub-sampled depth image and the world
+/// points that depth sees.
+struct ViewSample {
+  std::string robot_id;
+  std::size_t frame = 0;  ///< index in the robot's depth.txt
+  double stamp = 0;
+  Pose T_world_camera = Pose::Identity();
+  PinholeCamera camera;  ///< of the sub-sampled depth
+  DepthImage depth;      ///< sub-sampled, metres, 0 = none
+  std::vector<Eigen::Vector3d> points_world;
+};
+
+/// Keeps every `stride`-th pixel of `depth` (taken with `camera`).
+ViewSample make_view_sample(std::string robot_id, std::size_t frame, double stamp,
+                            const Pose& T_world_camera, const PinholeCamera& camera,
+                            const DepthImage& depth, int stride);
+
+/// Fraction of a's points that b sees at the depth b measured there (within 3 cm + 2% of range).
+double view_overlap(const ViewSample& a, const ViewSample& b);
+
+struct ClosureOptions {
+  std::size_t min_frame_gap = 90;  ///< intra-robot pairs closer in time are odometry, not closures
+  double min_overlap = 0.5;        ///< both ways
+  double max_angle_deg = 60.0;     ///< between the two viewing directions
+  std::size_t max_per_robot_pair = 12;  ///< per (robot_i, robot_j), intra pairs included
+  std::size_t min_spacing = 15;         ///< frames between two closures of the same robot pair
+  double translation_sigma_m = 0.01;    ///< inlier noise, per axis
+  double rotation_sigma_deg = 0.5;      ///< inlier noise, per axis
+  double outlier_ratio = 0.3;           ///< outliers / all closures written, in [0, 1)
+};
+
+struct TruthClosure {
+  LoopClosure measured;            ///< what loop_closures.txt says
+  Pose T_true = Pose::Identity();  ///< the true T_ci_cj
+  bool inlier = true;
+};
+
+/// Inliers between overlapping views, then outliers on random pairs; sorted by robot and stamp.
+/// Deterministic for a seed.
+std::vector<TruthClosure> make_loop_closures(const std::vector<ViewSample>& views,
+                                             const ClosureOptions& options, std::uint64_t seed);
+
+/// `robot_i stamp_i robot_j stamp_j tx ty tz qx qy qz qw inlier` with the TRUE T_ci_cj and
+/// inlier = 1 or 0, in the same order as loop_closures.txt.
+void write_closures_truth(const std::filesystem::path& file,
+                          const std::vector<TruthClosure>& closures);
+/// Reads what write_closures_truth wrote (measured left as the true pose). InputError on bad lines.
+std::vector<TruthClosure> read_closures_truth(const std::filesystem::path& file);
+
+/// Writes both loop_closures.txt (through the data layer) and loop_closures_truth.txt into `dir`.
+void write_closures(const std::filesystem::path& dir, const std::vector<TruthClosure>& closures);
+
+}  // namespace mm::synth
