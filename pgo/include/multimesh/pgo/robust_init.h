@@ -1,0 +1,53 @@
+#pragma once
+// Kimera-Multi's robust distributed initialisation (seed section 3.1 (1), equations 4-6): each pair
+// of robots estimates its relative frame by robust pose averaging of the candidates its
+// inter-robot loop closures give; a spanning tree rooted at the lowest robot id composes the pair
+// transforms, and every robot's poses move into the leader's frame.
+
+#include <map>
+#include <vector>
+
+#include "multimesh/data/pose_graph.h"
+#include "multimesh/pgo/gnc.h"
+
+namespace mm::pgo {
+
+struct RobustInitOptions {
+  /// Semi-axes of the TLS acceptance region of a candidate frame transform around the average:
+  /// rotation (dpgo uses about 30 degrees) and translation (a fraction of the scene's extent, the
+  /// bounding-box diagonal of all vertices, so the test does not depend on units).
+  double max_rotation_deg = 30;
+  double max_translation_fraction = 0.1;
+  /// A pair's transform is used only with at least this many inlier closures (dpgo: 2-5).
+  int min_inliers = 3;
+  GncSchedule gnc;
+};
+
+/// The frame of one robot pair (robot_a < robot_b): T_a_b maps robot b's frame into robot a's.
+struct PairAlignment {
+  char robot_a = 0;
+  char robot_b = 0;
+  int candidates = 0;   ///< distinct inter-robot closures between the two
+  int inliers = 0;      ///< closures the robust average kept
+  bool usable = false;  ///< inliers >= min_inliers
+  Pose T_a_b = Pose::Identity();
+};
+
+struct RobustInitResult {
+  char leader = 0;                          ///< the lowest robot id: its frame is the world
+  std::map<char, Pose> T_world_robot;       ///< robots placed in the leader's frame
+  std::vector<char> unaligned_robots;       ///< no usable chain to the leader: left in own frame
+  std::vector<PairAlignment> pairs;         ///< every pair with inter-robot closures
+  std::vector<std::pair<char, char>> tree;  ///< spanning-tree links (parent, child)
+  /// Per edge of the input: 0 for an inter-robot closure the pair averaging rejected (or of an
+  /// unusable pair), 1 otherwise. Usable as PgoOptions::initialization_weights.
+  std::vector<double> edge_weights;
+  PoseGraph graph;  ///< the input with every aligned robot's vertices moved into the leader's frame
+};
+
+/// Robust initialisation of a multi-robot graph whose robots' vertices are each in their own frame.
+/// A robot with no usable link is reported (warning and unaligned_robots) and left in its own
+/// frame; the run goes on. Throws InputError on edges to unknown vertices.
+RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptions& options = {});
+
+}  // namespace mm::pgo

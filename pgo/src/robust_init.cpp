@@ -1,0 +1,233 @@
+// Robust distributed initialisation of Kimera-Multi (seed section 3.1 (1)).
+
+#include "multimesh/pgo/robust_init.h"
+
+#include <spdlog/spdlog.h>
+
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "graph_checks.h"
+#include "multimesh/pgo/gnc.h"
+
+namespace mm::pgo {
+namespace {
+
+std::string robot_name(char robot) {
+  if (robot >= 33 && robot < 127) return std::string(1, robot);
+  return std::to_string(static_cast<int>(static_cast<unsigned char>(robot)));
+}
+
+Eigen::Matrix3d project_to_so3(const Eigen::Matrix3d& m) {
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  return svd.matrixU() * d * svd.matrixV().transpose();
+}
+
+struct Candidate {
+  Pose T_a_b;                      // eq. 4
+  std::vector<std::size_t> edges;  // the closure and its exact duplicates (one per input file)
+};
+
+// The minimiser of sum_k w_k (|R - R_k|_F^2 / s_R^2 + |t - t_k|^2 / s_t^2) over SE(3): the
+// projection of the weighted mean rotation onto SO(3), and the weighted mean translation.
+Pose weighted_average(const std::vector<Candidate>& candidates, const std::vector<double>& w) {
+  Eigen::Matrix3d R_sum = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d t_sum = Eigen::Vector3d::Zero();
+  double w_sum = 0;
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    R_sum += w[k] * candidates[k].T_a_b.linear();
+    t_sum += w[k] * candidates[k].T_a_b.translation();
+    w_sum += w[k];
+  }
+  Pose T = Pose::Identity();
+  if (w_sum <= 0) return T;
+  T.linear() = project_to_so3(R_sum);
+  T.translation() = t_sum / w_sum;
+  return T;
+}
+
+struct Average {
+  Pose T = Pose::Identity();
+  std::vector<double> weights;
+  int inliers = 0;
+};
+
+// Eq. 5-6: robust pose averaging with a truncated least-squares cost, solved by GNC (closed-form
+// weighted average, closed-form TLS weights, mu *= 1.4). Each candidate's squared residual is
+// normalised so that the acceptance region is the ellipsoid with semi-axes s_R (chordal distance
+// of the rotation threshold) and s_t: the TLS threshold c^2 is then 1.
+Average robust_average(const std::vector<Candidate>& candidates, double s_R, double s_t,
+                       const GncSchedule& schedule) {
+  const std::size_t n = candidates.size();
+  Average out;
+  out.weights.assign(n, 1.0);
+  auto residuals = [&](const Pose& T) {
+    std::vector<double> r2(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      r2[k] = (T.linear() - candidates[k].T_a_b.linear()).squaredNorm() / (s_R * s_R) +
+              (T.translation() - candidates[k].T_a_b.translation()).squaredNorm() / (s_t * s_t);
+    }
+    return r2;
+  };
+  constexpr double c2 = 1.0;
+  out.T = weighted_average(candidates, out.weights);
+  std::vector<double> r2 = residuals(out.T);
+  double mu = tls_initial_mu(r2, c2);
+  for (int step = 0; mu > 0 && step < schedule.max_iterations; ++step) {
+    for (std::size_t k = 0; k < n; ++k) out.weights[k] = tls_weight(r2[k], c2, mu);
+    if (std::all_of(out.weights.begin(), out.weights.end(), [](double w) { return w <= 0; })) {
+      break;  // every candidate disagrees with every other at this mu: no consensus
+    }
+    out.T = weighted_average(candidates, out.weights);
+    r2 = residuals(out.T);
+    if (tls_weights_converged(out.weights, schedule.weight_tolerance)) break;
+    mu *= schedule.mu_factor;
+  }
+  // The final transform is the plain average of the inliers (w >= 0.5), re-checked against it.
+  std::vector<double> binary(n);
+  for (std::size_t k = 0; k < n; ++k) binary[k] = out.weights[k] >= 0.5 ? 1.0 : 0.0;
+  out.T = weighted_average(candidates, binary);
+  r2 = residuals(out.T);
+  out.inliers = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    out.weights[k] = binary[k] > 0 && r2[k] <= c2 ? 1.0 : 0.0;
+    out.inliers += out.weights[k] > 0;
+  }
+  return out;
+}
+
+double largest_robot_extent(const PoseGraph& graph) {
+  std::map<char, std::pair<Eigen::Vector3d, Eigen::Vector3d>> boxes;
+  for (const auto& [key, pose] : graph.vertices) {
+    auto [it, inserted] = boxes.try_emplace(key_robot(key), pose.translation(), pose.translation());
+    it->second.first = it->second.first.cwiseMin(pose.translation());
+    it->second.second = it->second.second.cwiseMax(pose.translation());
+  }
+  double extent = 0;
+  for (const auto& [robot, box] : boxes) extent = std::max(extent, (box.second - box.first).norm());
+  return extent > 0 ? extent : 1.0;
+}
+
+bool same_pose(const Pose& a, const Pose& b) {
+  return (a.matrix() - b.matrix()).cwiseAbs().maxCoeff() < 1e-9;
+}
+
+}  // namespace
+
+RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptions& options) {
+  index_and_check(graph);
+  RobustInitResult result;
+  result.graph = graph;
+  result.edge_weights.assign(graph.edges.size(), 1.0);
+  std::set<char> robots;
+  for (const auto& [key, pose] : graph.vertices) robots.insert(key_robot(key));
+  if (robots.empty()) return result;
+  result.leader = *robots.begin();
+
+  // Candidates of eq. 4 per robot pair (a < b): T_A_B = X_ai Z_ai_bj X_bj^-1, with the closure
+  // turned round when it was written from b to a; exact duplicates (one per file) counted once.
+  std::map<std::pair<char, char>, std::vector<Candidate>> candidates;
+  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
+    const PoseGraphEdge& edge = graph.edges[e];
+    if (!edge.is_inter_robot()) continue;
+    result.edge_weights[e] = 0;
+    const bool forward = key_robot(edge.from) < key_robot(edge.to);
+    const Key a_key = forward ? edge.from : edge.to;
+    const Key b_key = forward ? edge.to : edge.from;
+    const Pose Z = forward ? edge.measurement : edge.measurement.inverse();
+    const Pose T = graph.vertices.at(a_key) * Z * graph.vertices.at(b_key).inverse();
+    auto& list = candidates[{key_robot(a_key), key_robot(b_key)}];
+    auto duplicate = std::find_if(list.begin(), list.end(), [&](const Candidate& c) {
+      const PoseGraphEdge& first = graph.edges[c.edges.front()];
+      const bool same_ends = (first.from == edge.from && first.to == edge.to) ||
+                             (first.from == edge.to && first.to == edge.from);
+      return same_ends && same_pose(c.T_a_b, T);
+    });
+    if (duplicate != list.end()) {
+      duplicate->edges.push_back(e);
+    } else {
+      list.push_back({T, {e}});
+    }
+  }
+
+  const double scene = largest_robot_extent(graph);
+  const double s_R = 2 * std::sqrt(2.0) * std::sin(0.5 * options.max_rotation_deg * M_PI / 180);
+  const double s_t = options.max_translation_fraction * scene;
+  for (const auto& [pair, list] : candidates) {
+    const Average average = robust_average(list, s_R, s_t, options.gnc);
+    PairAlignment alignment;
+    alignment.robot_a = pair.first;
+    alignment.robot_b = pair.second;
+    alignment.candidates = static_cast<int>(list.size());
+    alignment.inliers = average.inliers;
+    alignment.usable = average.inliers >= options.min_inliers;
+    alignment.T_a_b = average.T;
+    if (alignment.usable) {
+      for (std::size_t k = 0; k < list.size(); ++k) {
+        for (std::size_t e : list[k].edges) result.edge_weights[e] = average.weights[k];
+      }
+    } else {
+      spdlog::warn(
+          "robust init: robots {} and {}: only {} of {} inter-robot closures agree (at least {} "
+          "needed); this pair is not used",
+          robot_name(pair.first), robot_name(pair.second), average.inliers, list.size(),
+          options.min_inliers);
+    }
+    result.pairs.push_back(alignment);
+  }
+
+  // Spanning tree from the leader (Prim): repeatedly attach the robot linked to the tree by the
+  // usable pair with the most inliers (ties: lower robot ids), composing T_world_b = T_world_a
+  // T_a_b.
+  result.T_world_robot[result.leader] = Pose::Identity();
+  while (true) {
+    const PairAlignment* best = nullptr;
+    bool best_forward = true;
+    for (const PairAlignment& p : result.pairs) {
+      if (!p.usable) continue;
+      const bool has_a = result.T_world_robot.count(p.robot_a) > 0;
+      const bool has_b = result.T_world_robot.count(p.robot_b) > 0;
+      if (has_a == has_b) continue;
+      if (best == nullptr || p.inliers > best->inliers) {
+        best = &p;
+        best_forward = has_a;
+      }
+    }
+    if (best == nullptr) break;
+    if (best_forward) {
+      result.T_world_robot[best->robot_b] = result.T_world_robot[best->robot_a] * best->T_a_b;
+      result.tree.emplace_back(best->robot_a, best->robot_b);
+    } else {
+      result.T_world_robot[best->robot_a] =
+          result.T_world_robot[best->robot_b] * best->T_a_b.inverse();
+      result.tree.emplace_back(best->robot_b, best->robot_a);
+    }
+  }
+  for (char robot : robots) {
+    if (result.T_world_robot.count(robot) > 0) continue;
+    result.unaligned_robots.push_back(robot);
+    spdlog::warn(
+        "robust init: robot {} has no usable chain of inter-robot closures to the leader {}; it "
+        "stays in its own frame",
+        robot_name(robot), robot_name(result.leader));
+  }
+  // Inter-robot closures touching an unaligned robot cannot be trusted for initialisation either.
+  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
+    const PoseGraphEdge& edge = graph.edges[e];
+    if (edge.is_inter_robot() && (result.T_world_robot.count(key_robot(edge.from)) == 0 ||
+                                  result.T_world_robot.count(key_robot(edge.to)) == 0)) {
+      result.edge_weights[e] = 0;
+    }
+  }
+  for (auto& [key, pose] : result.graph.vertices) {
+    const auto T = result.T_world_robot.find(key_robot(key));
+    if (T != result.T_world_robot.end()) pose = T->second * pose;
+  }
+  return result;
+}
+
+}  // namespace mm::pgo

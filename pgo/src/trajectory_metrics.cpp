@@ -1,0 +1,125 @@
+#include "multimesh/pgo/trajectory_metrics.h"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+#include "multimesh/data/error.h"
+
+namespace mm::pgo {
+namespace {
+
+struct Pairs {
+  std::vector<Pose> estimate;
+  std::vector<Pose> ground_truth;
+};
+
+// Nearest ground-truth timestamp for each estimate pose, within the gap; each ground-truth pose
+// used at most once, in order.
+Pairs associate(const Trajectory& estimate, const Trajectory& ground_truth, double max_dt) {
+  Pairs pairs;
+  const auto& gt = ground_truth.poses();
+  std::size_t g = 0;
+  for (const StampedPose& e : estimate.poses()) {
+    while (g + 1 < gt.size() &&
+           std::abs(gt[g + 1].timestamp - e.timestamp) <= std::abs(gt[g].timestamp - e.timestamp)) {
+      ++g;
+    }
+    if (g < gt.size() && std::abs(gt[g].timestamp - e.timestamp) <= max_dt) {
+      pairs.estimate.push_back(e.pose);
+      pairs.ground_truth.push_back(gt[g].pose);
+      ++g;
+    }
+  }
+  return pairs;
+}
+
+struct RpeSums {
+  double translation_sq = 0;
+  double rotation_sq = 0;
+  int count = 0;
+};
+
+void accumulate_rpe(const Pairs& p, int delta, RpeSums& sums) {
+  for (std::size_t k = 0; k + delta < p.estimate.size(); ++k) {
+    const Pose motion_est = p.estimate[k].inverse() * p.estimate[k + delta];
+    const Pose motion_gt = p.ground_truth[k].inverse() * p.ground_truth[k + delta];
+    const Pose error = motion_gt.inverse() * motion_est;
+    sums.translation_sq += error.translation().squaredNorm();
+    const double angle = Eigen::AngleAxisd(error.linear()).angle() * 180 / M_PI;
+    sums.rotation_sq += angle * angle;
+    ++sums.count;
+  }
+}
+
+TrajectoryErrors errors_of(const std::vector<Pairs>& groups, int delta) {
+  std::vector<Eigen::Vector3d> est, gt;
+  RpeSums rpe;
+  for (const Pairs& p : groups) {
+    for (std::size_t k = 0; k < p.estimate.size(); ++k) {
+      est.push_back(p.estimate[k].translation());
+      gt.push_back(p.ground_truth[k].translation());
+    }
+    accumulate_rpe(p, delta, rpe);
+  }
+  if (est.size() < 3) {
+    throw InputError("trajectory metrics: only " + std::to_string(est.size()) +
+                     " poses of the estimate match ground-truth timestamps (at least 3 needed)");
+  }
+  TrajectoryErrors out;
+  out.pairs = static_cast<int>(est.size());
+  out.alignment = align_rigid(est, gt);
+  double sum = 0, sum_unaligned = 0;
+  for (std::size_t k = 0; k < est.size(); ++k) {
+    const double d = (out.alignment * est[k] - gt[k]).norm();
+    sum += d * d;
+    sum_unaligned += (est[k] - gt[k]).squaredNorm();
+    out.ate_max = std::max(out.ate_max, d);
+  }
+  out.ate_rmse = std::sqrt(sum / est.size());
+  out.ate_rmse_unaligned = std::sqrt(sum_unaligned / est.size());
+  if (rpe.count > 0) {
+    out.rpe_translation_rmse = std::sqrt(rpe.translation_sq / rpe.count);
+    out.rpe_rotation_rmse_deg = std::sqrt(rpe.rotation_sq / rpe.count);
+  }
+  return out;
+}
+
+}  // namespace
+
+Pose align_rigid(const std::vector<Eigen::Vector3d>& source,
+                 const std::vector<Eigen::Vector3d>& target) {
+  Eigen::Matrix3Xd src(3, source.size()), dst(3, target.size());
+  for (std::size_t k = 0; k < source.size(); ++k) {
+    src.col(k) = source[k];
+    dst.col(k) = target[k];
+  }
+  Pose T = Pose::Identity();
+  T.matrix() = Eigen::umeyama(src, dst, false);
+  return T;
+}
+
+TrajectoryErrors evaluate_trajectory(const Trajectory& estimate, const Trajectory& ground_truth,
+                                     const TrajectoryMetricsOptions& options) {
+  return errors_of({associate(estimate, ground_truth, options.max_time_difference)},
+                   options.rpe_delta);
+}
+
+MultiTrajectoryErrors evaluate_trajectories(const std::vector<Trajectory>& estimates,
+                                            const std::vector<Trajectory>& ground_truths,
+                                            const TrajectoryMetricsOptions& options) {
+  if (estimates.size() != ground_truths.size()) {
+    throw InputError("trajectory metrics: " + std::to_string(estimates.size()) + " estimates but " +
+                     std::to_string(ground_truths.size()) + " ground truths");
+  }
+  MultiTrajectoryErrors out;
+  std::vector<Pairs> groups;
+  for (std::size_t r = 0; r < estimates.size(); ++r) {
+    groups.push_back(associate(estimates[r], ground_truths[r], options.max_time_difference));
+    out.per_robot.push_back(errors_of({groups.back()}, options.rpe_delta));
+  }
+  out.overall = errors_of(groups, options.rpe_delta);
+  return out;
+}
+
+}  // namespace mm::pgo
