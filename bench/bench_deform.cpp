@@ -128,6 +128,7 @@ void BM_DeformRoom(benchmark::State& state) {
   const Scene& s = scene();
   mm::deform::DeformationOptions options;
   options.node_rotations = state.range(0) != 0;
+  options.node_grid = state.range(1) / 100.0;
   double build = 0, optimise = 0, interpolate = 0;
   mm::deform::DeformationStats stats;
   for (auto _ : state) {
@@ -157,9 +158,10 @@ void BM_DeformRoom(benchmark::State& state) {
       s.mesh.num_vertices() / ((build + optimise + interpolate) / n) / 1e6;
 }
 BENCHMARK(BM_DeformRoom)
-    ->ArgName("node_rotations")
-    ->Arg(0)
-    ->Arg(1)
+    ->ArgNames({"node_rotations", "grid_cm"})
+    ->Args({0, 50})
+    ->Args({1, 50})
+    ->Args({1, 25})
     ->Unit(benchmark::kSecond)
     ->Iterations(2);
 

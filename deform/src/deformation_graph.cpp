@@ -254,15 +254,18 @@ void DeformationGraph::optimize() {
   ceres::Solver::Options solver;
   solver.minimizer_type = ceres::TRUST_REGION;
   solver.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  solver.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-  // Eigen's sparse Cholesky is single-threaded and needs no BLAS: the same bits on every machine
-  // and thread count (a threaded BLAS under CHOLMOD would not promise that).
-  solver.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+  // Conjugate gradients on the normal equations, Jacobi-preconditioned. A sparse Cholesky
+  // factorisation fills in badly here: each keyframe's observations tie all the nodes it sees
+  // into one dense clique (measured on a 1M-vertex room at a 0.25 m grid, 2882 nodes: 142 s with
+  // Eigen's sparse Cholesky, 23 s with CHOLMOD, 9 s with CGNR; at 0.5 m, 1.1 s against 0.3 s).
+  // Single-threaded and BLAS-free, so the same input gives the same bits on any thread count.
+  solver.linear_solver_type = ceres::CGNR;
+  solver.preconditioner_type = ceres::JACOBI;
   solver.num_threads = 1;
   solver.max_num_iterations = options_.max_iterations;
-  solver.function_tolerance = 1e-12;
-  solver.gradient_tolerance = 1e-12;
-  solver.parameter_tolerance = 1e-12;
+  solver.function_tolerance = 1e-8;
+  solver.gradient_tolerance = 1e-10;
+  solver.parameter_tolerance = 1e-8;
   solver.logging_type = ceres::SILENT;
   solver.minimizer_progress_to_stdout = false;
   Progress progress("deformation graph: optimisation", 0, "iterations");

@@ -34,7 +34,7 @@ struct DeformationOptions {
   /// Give each control node a rotation R_k as well as a translation t_k (6 instead of 3 unknowns
   /// per node). On by default: on the bent-wall test (10 m, 3 degrees of yaw drift) it ends at
   /// 1.2 mm mean / 6.5 mm max error against 3.3 mm / 42 mm with translations only (Kimera-Multi's
-  /// choice), for about 2 s more optimisation on a 1M-vertex room (docs/deformation.md). Without
+  /// choice), for about 0.2 s more optimisation on a 1M-vertex room (docs/deformation.md). Without
   /// rotations a turning correction is followed only to first order (angle x node spacing).
   bool node_rotations = true;
   /// Information weights (1 / variance) of the three terms of eq. 11. The anchor is strong so that
