@@ -13,6 +13,7 @@
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/Sparse>
+#include <algorithm>
 #include <cmath>
 
 namespace mm::pgo {
@@ -136,7 +137,8 @@ RefineReport newton_refine(Blocks& blocks, const std::vector<RefineEdge>& edges,
       const double f_trial = objective(trial, edges);
       if (std::isfinite(f_trial) && f_trial <= f) {
         accepted = true;
-        blocks.swap(trial);
+        // Copied element by element: the Ceres problem points into `blocks`' storage.
+        std::copy(trial.begin(), trial.end(), blocks.begin());
         if (f - f_trial <= 1e-15 * f) report.converged = true;  // at the optimum to rounding
         f = f_trial;
         lambda = std::max(lambda / 10, 1e-12);

@@ -28,24 +28,29 @@ Eigen::Matrix3d project_to_so3(const Eigen::Matrix3d& m) {
 }
 
 struct Candidate {
-  Pose T_a_b;                      // eq. 4
-  std::vector<std::size_t> edges;  // the closure and its exact duplicates (one per input file)
+  Pose T_a_b;                      // eq. 4: X_ai Z X_bj^-1
+  Eigen::Vector3d x_b;             // position of b_j in frame B
+  Eigen::Vector3d y_a;             // position of b_j as a_i's closure puts it in frame A
+  std::vector<std::size_t> edges;  // the closure and its exact duplicates
 };
 
-// The minimiser of sum_k w_k (|R - R_k|_F^2 / s_R^2 + |t - t_k|^2 / s_t^2) over SE(3): the
-// projection of the weighted mean rotation onto SO(3), and the weighted mean translation.
+// Given rotation weights, the minimiser of sum_k w_k |R - R_k|_F^2 is the projection of the
+// weighted mean rotation onto SO(3); given R, the minimiser of sum_k w_k |R x_k + t - y_k|^2 is
+// the weighted mean of y_k - R x_k.
 Pose weighted_average(const std::vector<Candidate>& candidates, const std::vector<double>& w) {
   Eigen::Matrix3d R_sum = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d t_sum = Eigen::Vector3d::Zero();
   double w_sum = 0;
   for (std::size_t k = 0; k < candidates.size(); ++k) {
     R_sum += w[k] * candidates[k].T_a_b.linear();
-    t_sum += w[k] * candidates[k].T_a_b.translation();
     w_sum += w[k];
   }
   Pose T = Pose::Identity();
   if (w_sum <= 0) return T;
   T.linear() = project_to_so3(R_sum);
+  Eigen::Vector3d t_sum = Eigen::Vector3d::Zero();
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    t_sum += w[k] * (candidates[k].y_a - T.linear() * candidates[k].x_b);
+  }
   T.translation() = t_sum / w_sum;
   return T;
 }
@@ -57,9 +62,14 @@ struct Average {
 };
 
 // Eq. 5-6: robust pose averaging with a truncated least-squares cost, solved by GNC (closed-form
-// weighted average, closed-form TLS weights, mu *= 1.4). Each candidate's squared residual is
-// normalised so that the acceptance region is the ellipsoid with semi-axes s_R (chordal distance
-// of the rotation threshold) and s_t: the TLS threshold c^2 is then 1.
+// weighted average, closed-form TLS weights, mu *= 1.4). The residual of candidate k against X is
+//   |R - R_k|_F^2 / s_R^2 + |R x_k + t - y_k|^2 / s_t^2:
+// the chordal rotation distance, and the translation error measured where the closure is (the
+// distance between b_j placed by X and b_j placed by a_i's closure). Measuring it there, rather
+// than as |t - t_k|, makes the estimate independent of where each robot's frame origin lies (a
+// lever arm |t_b| times the candidates' rotation scatter otherwise biases it). The acceptance
+// region is then the ellipsoid with semi-axes s_R (chordal distance of the rotation threshold)
+// and s_t, i.e. the TLS threshold c^2 = 1.
 Average robust_average(const std::vector<Candidate>& candidates, double s_R, double s_t,
                        const GncSchedule& schedule) {
   const std::size_t n = candidates.size();
@@ -68,8 +78,9 @@ Average robust_average(const std::vector<Candidate>& candidates, double s_R, dou
   auto residuals = [&](const Pose& T) {
     std::vector<double> r2(n);
     for (std::size_t k = 0; k < n; ++k) {
-      r2[k] = (T.linear() - candidates[k].T_a_b.linear()).squaredNorm() / (s_R * s_R) +
-              (T.translation() - candidates[k].T_a_b.translation()).squaredNorm() / (s_t * s_t);
+      const Candidate& c = candidates[k];
+      r2[k] = (T.linear() - c.T_a_b.linear()).squaredNorm() / (s_R * s_R) +
+              (T * c.x_b - c.y_a).squaredNorm() / (s_t * s_t);
     }
     return r2;
   };
@@ -100,15 +111,22 @@ Average robust_average(const std::vector<Candidate>& candidates, double s_R, dou
   return out;
 }
 
+// The scene's size for the translation threshold: the largest robot's trajectory diameter, taken
+// as twice its largest distance from its centroid so that it does not depend on the robot's frame
+// (an axis-aligned box would).
 double largest_robot_extent(const PoseGraph& graph) {
-  std::map<char, std::pair<Eigen::Vector3d, Eigen::Vector3d>> boxes;
-  for (const auto& [key, pose] : graph.vertices) {
-    auto [it, inserted] = boxes.try_emplace(key_robot(key), pose.translation(), pose.translation());
-    it->second.first = it->second.first.cwiseMin(pose.translation());
-    it->second.second = it->second.second.cwiseMax(pose.translation());
-  }
+  std::map<char, std::vector<Eigen::Vector3d>> positions;
+  for (const auto& [key, pose] : graph.vertices)
+    positions[key_robot(key)].push_back(pose.translation());
   double extent = 0;
-  for (const auto& [robot, box] : boxes) extent = std::max(extent, (box.second - box.first).norm());
+  for (const auto& [robot, points] : positions) {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector3d& p : points) centroid += p;
+    centroid /= static_cast<double>(points.size());
+    double radius = 0;
+    for (const Eigen::Vector3d& p : points) radius = std::max(radius, (p - centroid).norm());
+    extent = std::max(extent, 2 * radius);
+  }
   return extent > 0 ? extent : 1.0;
 }
 
@@ -139,7 +157,9 @@ RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptio
     const Key a_key = forward ? edge.from : edge.to;
     const Key b_key = forward ? edge.to : edge.from;
     const Pose Z = forward ? edge.measurement : edge.measurement.inverse();
-    const Pose T = graph.vertices.at(a_key) * Z * graph.vertices.at(b_key).inverse();
+    const Pose X_b = graph.vertices.at(b_key);
+    const Pose Y_a = graph.vertices.at(a_key) * Z;  // b_j's pose in frame A, by the closure
+    const Pose T = Y_a * X_b.inverse();
     auto& list = candidates[{key_robot(a_key), key_robot(b_key)}];
     auto duplicate = std::find_if(list.begin(), list.end(), [&](const Candidate& c) {
       const PoseGraphEdge& first = graph.edges[c.edges.front()];
@@ -150,7 +170,7 @@ RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptio
     if (duplicate != list.end()) {
       duplicate->edges.push_back(e);
     } else {
-      list.push_back({T, {e}});
+      list.push_back({T, X_b.translation(), Y_a.translation(), {e}});
     }
   }
 

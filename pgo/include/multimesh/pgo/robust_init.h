@@ -15,7 +15,7 @@ namespace mm::pgo {
 struct RobustInitOptions {
   /// Semi-axes of the TLS acceptance region of a candidate frame transform around the average:
   /// rotation (dpgo uses about 30 degrees) and translation (a fraction of the scene's extent, the
-  /// bounding-box diagonal of all vertices, so the test does not depend on units).
+  /// largest robot's trajectory diameter, so the test does not depend on units or frames).
   double max_rotation_deg = 30;
   double max_translation_fraction = 0.1;
   /// A pair's transform is used only with at least this many inlier closures (dpgo: 2-5).

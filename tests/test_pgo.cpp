@@ -1,0 +1,425 @@
+// Tests of mm_pgo: the chordal residual and its Jacobian, SE-Sync weights, chordal initialisation,
+// the TLS pieces of GNC, robust optimisation, Kimera-Multi robust initialisation, trajectory
+// metrics, and bad input.
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <random>
+
+#include "multimesh/data/error.h"
+#include "multimesh/data/io.h"
+#include "multimesh/data/progress.h"
+#include "multimesh/pgo/chordal_init.h"
+#include "multimesh/pgo/chordal_residual.h"
+#include "multimesh/pgo/gnc.h"
+#include "multimesh/pgo/optimize.h"
+#include "multimesh/pgo/outliers.h"
+#include "multimesh/pgo/robust_init.h"
+#include "multimesh/pgo/trajectory_metrics.h"
+#include "shared_data.h"
+
+namespace mm::pgo {
+namespace {
+
+Pose make_pose(const Eigen::Vector3d& axis_angle, const Eigen::Vector3d& t) {
+  Pose p = Pose::Identity();
+  if (axis_angle.norm() > 0) {
+    p.linear() = Eigen::AngleAxisd(axis_angle.norm(), axis_angle.normalized()).toRotationMatrix();
+  }
+  p.translation() = t;
+  return p;
+}
+
+// The solver's retraction: a rigid motion on the left (chordal_residual.h).
+Pose retract(const Pose& p, const Eigen::Matrix<double, 6, 1>& d) {
+  const Pose step = make_pose(d.head<3>(), Eigen::Vector3d::Zero());
+  Pose q = p;
+  q.linear() = step.linear() * p.linear();
+  q.translation() = step.linear() * p.translation() + d.tail<3>();
+  return q;
+}
+
+Eigen::Matrix<double, 6, 6> isotropic_information(double translation, double rotation) {
+  Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Zero();
+  info.topLeftCorner<3, 3>() = translation * Eigen::Matrix3d::Identity();
+  info.bottomRightCorner<3, 3>() = rotation * Eigen::Matrix3d::Identity();
+  return info;
+}
+
+// A helix of poses (a robot circling while climbing), with odometry and loop closures between
+// poses one turn apart. Noise: rotation sigma (rad) and translation sigma (m) on every edge.
+PoseGraph helix_graph(int poses, double rot_sigma, double trans_sigma, std::uint32_t seed,
+                      char robot = 0, std::vector<Pose>* truth = nullptr) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gauss(0, 1);
+  std::vector<Pose> gt;
+  for (int k = 0; k < poses; ++k) {
+    const double a = 2 * M_PI * k / 25;
+    gt.push_back(make_pose(Eigen::Vector3d(0.1 * std::sin(a), 0.05, a),
+                           Eigen::Vector3d(5 * std::cos(a), 5 * std::sin(a), 0.05 * k)));
+  }
+  PoseGraph g;
+  for (int k = 0; k < poses; ++k) g.vertices[make_key(robot, k)] = gt[k];
+  auto add = [&](int i, int j) {
+    PoseGraphEdge e;
+    e.from = make_key(robot, i);
+    e.to = make_key(robot, j);
+    const Eigen::Vector3d dr(gauss(rng), gauss(rng), gauss(rng));
+    const Eigen::Vector3d dt(gauss(rng), gauss(rng), gauss(rng));
+    e.measurement = gt[i].inverse() * gt[j] * make_pose(rot_sigma * dr, trans_sigma * dt);
+    e.information = isotropic_information(100, 1000);
+    e.kind = classify_edge(e.from, e.to);
+    g.edges.push_back(e);
+  };
+  for (int k = 0; k + 1 < poses; ++k) add(k, k + 1);
+  for (int k = 0; k + 25 < poses; k += 2) add(k, k + 25);
+  if (truth != nullptr) *truth = gt;
+  return g;
+}
+
+double max_translation_difference(const PoseGraph& a, const PoseGraph& b) {
+  double d = 0;
+  for (const auto& [key, pose] : a.vertices) {
+    d = std::max(d, (pose.translation() - b.vertices.at(key).translation()).norm());
+  }
+  return d;
+}
+
+class PgoTest : public ::testing::Test {
+ protected:
+  void SetUp() override { Progress::set_enabled(false); }
+};
+
+TEST_F(PgoTest, EdgeWeightsFollowSeSync) {
+  // tau = 3 / tr(inv(I_tt)) = 3 / (3 / 10) = 10; kappa = 3 / (2 tr(inv(I_RR))) = 3 / (2 * 3 / 400).
+  const EdgeWeights w = edge_weights_from_information(isotropic_information(10, 400));
+  EXPECT_NEAR(w.tau, 10, 1e-12);  // exact arithmetic up to rounding
+  EXPECT_NEAR(w.kappa, 200, 1e-12);
+  Eigen::Matrix<double, 6, 6> info = isotropic_information(1, 1);
+  info.topLeftCorner<3, 3>().diagonal() << 1, 2, 4;  // tr(inv) = 1 + 1/2 + 1/4 = 1.75
+  EXPECT_NEAR(edge_weights_from_information(info).tau, 3 / 1.75, 1e-12);
+}
+
+TEST_F(PgoTest, ResidualSquaredNormIsTheSeedsCost) {
+  // A pure rotation error of angle theta about one axis: |R_j - R_i R_ij|_F^2 = 8 sin^2(theta/2).
+  const double theta = 0.3;
+  const Pose pose_i = make_pose(Eigen::Vector3d(0.2, -0.1, 0.4), Eigen::Vector3d(1, 2, 3));
+  const Pose measurement = make_pose(Eigen::Vector3d(0, 0.5, 0), Eigen::Vector3d(0.5, 0, 0));
+  const Pose pose_j =
+      pose_i * measurement * make_pose(Eigen::Vector3d(theta, 0, 0), Eigen::Vector3d::Zero());
+  PoseGraphEdge edge;
+  edge.measurement = measurement;
+  edge.information = isotropic_information(10, 400);
+  ChordalResidual r;
+  evaluate_chordal_residual(pose_i, pose_j, measurement, {200, 10}, r);
+  const double expected = 200 * 8 * std::pow(std::sin(theta / 2), 2);
+  EXPECT_NEAR(r.squaredNorm(), expected, 1e-10 * expected);  // closed form, rounding only
+  EXPECT_NEAR(chordal_edge_cost(pose_i, pose_j, edge), expected, 1e-10 * expected);
+}
+
+TEST_F(PgoTest, JacobianMatchesNumericDifferentiation) {
+  const Pose pose_i = make_pose(Eigen::Vector3d(0.7, -0.2, 1.1), Eigen::Vector3d(1, 2, 3));
+  const Pose pose_j = make_pose(Eigen::Vector3d(-0.4, 0.9, 0.1), Eigen::Vector3d(-1, 0.5, 2));
+  const Pose z = make_pose(Eigen::Vector3d(0.3, 0.2, -0.5), Eigen::Vector3d(0.3, -0.2, 1));
+  const EdgeWeights w{2.0, 3.0};
+  ChordalResidual r;
+  ChordalJacobian J_i, J_j;
+  evaluate_chordal_residual(pose_i, pose_j, z, w, r, &J_i, &J_j);
+  ChordalJacobian N_i, N_j;
+  const double h = 1e-6;
+  for (int k = 0; k < 6; ++k) {
+    Eigen::Matrix<double, 6, 1> d = Eigen::Matrix<double, 6, 1>::Zero();
+    d(k) = h;
+    ChordalResidual plus, minus;
+    evaluate_chordal_residual(retract(pose_i, d), pose_j, z, w, plus);
+    evaluate_chordal_residual(retract(pose_i, -d), pose_j, z, w, minus);
+    N_i.col(k) = (plus - minus) / (2 * h);
+    evaluate_chordal_residual(pose_i, retract(pose_j, d), z, w, plus);
+    evaluate_chordal_residual(pose_i, retract(pose_j, -d), z, w, minus);
+    N_j.col(k) = (plus - minus) / (2 * h);
+  }
+  // Central differences: truncation O(h^2) ~ 1e-12 and rounding ~ 1e-16 / h ~ 1e-10 per entry.
+  EXPECT_LT((J_i - N_i).cwiseAbs().maxCoeff(), 1e-7);
+  EXPECT_LT((J_j - N_j).cwiseAbs().maxCoeff(), 1e-7);
+}
+
+TEST_F(PgoTest, ChordalInitialisationIsExactOnNoiseFreeGraphs) {
+  std::vector<Pose> truth;
+  const PoseGraph graph = helix_graph(120, 0, 0, 3, 0, &truth);
+  PoseGraph perturbed = graph;  // the vertices' values must not matter, except the first
+  for (auto& [key, pose] : perturbed.vertices) {
+    if (key != perturbed.vertices.begin()->first) pose = Pose::Identity();
+  }
+  const std::map<Key, Pose> init = chordal_initialization(perturbed);
+  double worst = 0;
+  for (int k = 0; k < 120; ++k) {
+    const Pose& p = init.at(make_key(0, k));
+    worst = std::max(worst, (p.matrix() - truth[k].matrix()).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LT(worst, 1e-9);  // consistent measurements: the linear systems are solved exactly
+  EXPECT_LT(se_sync_objective(PoseGraph{init, graph.edges}), 1e-15);
+}
+
+TEST_F(PgoTest, ChiSquareQuantilesMatchTables) {
+  EXPECT_NEAR(chi_square_quantile(0.9, 2), -2 * std::log(0.1), 1e-9);  // closed form for dof 2
+  EXPECT_NEAR(chi_square_quantile(0.99, 6), 16.8119, 1e-4);            // table values, 4 decimals
+  EXPECT_NEAR(chi_square_quantile(0.95, 3), 7.8147, 1e-4);
+}
+
+TEST_F(PgoTest, TlsWeightsAndInitialMuByHand) {
+  // c^2 = 1, mu = 1: weight 1 below mu/(mu+1) c^2 = 0.5, 0 above (mu+1)/mu c^2 = 2, and
+  // sqrt(c^2 mu (mu+1) / r^2) - mu = sqrt(2) - 1 at r^2 = 1.
+  EXPECT_DOUBLE_EQ(tls_weight(0.25, 1, 1), 1.0);
+  EXPECT_DOUBLE_EQ(tls_weight(4.0, 1, 1), 0.0);
+  EXPECT_NEAR(tls_weight(1.0, 1, 1), std::sqrt(2.0) - 1, 1e-15);
+  // mu0 = c^2 / (2 r_max^2 - c^2) over residuals above c^2 / 2: 1 / (2 * 2 - 1).
+  EXPECT_NEAR(tls_initial_mu({0.1, 2.0}, 1.0), 1.0 / 3, 1e-15);
+  EXPECT_LT(tls_initial_mu({0.1, 0.4}, 1.0), 0);  // all inliers: no GNC needed
+  EXPECT_TRUE(tls_weights_converged({0.0, 1.0, 0.99995}));
+  EXPECT_FALSE(tls_weights_converged({0.0, 0.5}));
+}
+
+TEST_F(PgoTest, ReachesSeSyncOptimumOnSphere2500) {
+  MM_REQUIRE_SHARED("pose_graphs/se_sync/sphere2500.g2o");
+  const PoseGraph graph = read_g2o({mm_shared_path});
+  PgoOptions options;
+  options.robust = Robust::kNone;
+  const PgoResult r = optimize_pose_graph(graph, options);
+  // SE-Sync's certified optimum 1.687e3 (reference-notes.md) is given to 4 digits: 0.1% is both
+  // the bar and above that rounding (0.03%).
+  EXPECT_NEAR(r.cost, 1.687e3, 1e-3 * 1.687e3);
+  EXPECT_NEAR(se_sync_objective(r.graph), r.cost, 1e-9 * r.cost);
+  EXPECT_TRUE(r.converged);
+}
+
+TEST_F(PgoTest, GncRejectsRandomOutliersAndKeepsTrueClosures) {
+  std::vector<Pose> truth;
+  const PoseGraph clean = helix_graph(300, 0.01, 0.02, 5, 0, &truth);
+  PgoOptions plain;
+  plain.robust = Robust::kNone;
+  const PgoResult reference = optimize_pose_graph(clean, plain);
+  std::vector<bool> is_outlier;
+  OutlierOptions spoil;
+  spoil.fraction = 0.4;
+  spoil.seed = 11;
+  const PoseGraph spoiled = add_random_outliers(clean, spoil, &is_outlier);
+  const PgoResult r = optimize_pose_graph(spoiled, {});
+  int outliers = 0, rejected_outliers = 0, closures = 0, kept_closures = 0;
+  for (std::size_t e = 0; e < spoiled.edges.size(); ++e) {
+    if (spoiled.edges[e].kind != EdgeKind::kLoopClosure) continue;
+    if (is_outlier[e]) {
+      ++outliers;
+      rejected_outliers += !r.inlier[e];
+    } else {
+      ++closures;
+      kept_closures += r.inlier[e];
+    }
+  }
+  ASSERT_GT(outliers, 50);
+  // The bars: at least 98% of the outliers rejected, 95% of the true closures kept.
+  EXPECT_GE(rejected_outliers, 0.98 * outliers);
+  EXPECT_GE(kept_closures, 0.95 * closures);
+  // And the result within 1e-3 of the trajectory's extent (about 14 m) of the outlier-free one.
+  EXPECT_LT(max_translation_difference(r.graph, reference.graph), 1e-3 * 14);
+  EXPECT_EQ(r.inliers + r.outliers, outliers + closures);
+}
+
+TEST_F(PgoTest, GncKeepsEveryClosureOfAnOutlierFreeGraph) {
+  const PoseGraph clean = helix_graph(100, 0.01, 0.02, 7);
+  const PgoResult r = optimize_pose_graph(clean, {});
+  EXPECT_EQ(r.outliers, 0);  // noise at the information's level: chi2(0.99) rejects none here
+  PgoOptions plain;
+  plain.robust = Robust::kNone;
+  EXPECT_NEAR(r.cost, optimize_pose_graph(clean, plain).cost, 1e-9 * r.cost);
+}
+
+TEST_F(PgoTest, OdometryAndVertexInitialisationsAlsoConverge) {
+  const PoseGraph clean = helix_graph(100, 0.01, 0.02, 9);
+  PgoOptions chordal;
+  chordal.robust = Robust::kNone;
+  const double best = optimize_pose_graph(clean, chordal).cost;
+  for (Init init : {Init::kOdometry, Init::kVertices}) {
+    PgoOptions o = chordal;
+    o.init = init;
+    // Small noise: every start reaches the same minimum, to the solver's convergence (1e-6).
+    EXPECT_NEAR(optimize_pose_graph(clean, o).cost, best, 1e-6 * best);
+  }
+}
+
+TEST_F(PgoTest, DisconnectedGraphIsAnchoredPerComponent) {
+  PoseGraph a = helix_graph(40, 0.01, 0.02, 1, 'a');
+  const PoseGraph b = helix_graph(40, 0.01, 0.02, 2, 'b');
+  a.vertices.insert(b.vertices.begin(), b.vertices.end());
+  a.edges.insert(a.edges.end(), b.edges.begin(), b.edges.end());
+  const PgoResult r = optimize_pose_graph(a, {});
+  EXPECT_EQ(r.components, 2);
+  // Each component's first vertex is held at its input pose (exactly).
+  EXPECT_TRUE(
+      r.graph.vertices.at(make_key('b', 0)).isApprox(a.vertices.at(make_key('b', 0)), 1e-12));
+  EXPECT_TRUE(std::isfinite(r.cost));
+}
+
+TEST_F(PgoTest, BadInputGivesClearErrors) {
+  PoseGraph g = helix_graph(10, 0, 0, 1);
+  PoseGraph unknown = g;
+  unknown.edges[3].to = make_key(0, 99);
+  try {
+    optimize_pose_graph(unknown, {});
+    FAIL() << "an edge to an unknown vertex must throw";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("edge 3"), std::string::npos) << e.what();
+  }
+  PoseGraph indefinite = g;
+  indefinite.edges[2].information(4, 4) = -1;
+  try {
+    optimize_pose_graph(indefinite, {});
+    FAIL() << "a non-positive-definite rotation information must throw";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("rotation block"), std::string::npos) << e.what();
+  }
+  PoseGraph nan = g;
+  nan.edges[1].measurement.translation().x() = std::nan("");
+  EXPECT_THROW(optimize_pose_graph(nan, {}), InputError);
+}
+
+// Robust initialisation on the shared multi-robot sets: each robot's vertices moved into an
+// unknown random frame and outlier inter-robot closures added; the recovered frames must match,
+// within 1 degree and 1% of the scene size, those recovered from the untouched clean graph moved
+// by the same known frames.
+void check_robust_init(const std::filesystem::path& folder, double outlier_fraction) {
+  std::vector<std::filesystem::path> files;
+  for (const auto& entry : std::filesystem::directory_iterator(folder)) {
+    const std::string name = entry.path().filename().string();
+    if (entry.path().extension() == ".g2o" && name != "fullGraph.g2o")
+      files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  const PoseGraph clean = read_g2o(files);
+  const RobustInitResult reference = robust_initialize(clean);
+  ASSERT_TRUE(reference.unaligned_robots.empty()) << folder;
+
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::map<char, Pose> frame;  // T_unknown_original per robot
+  for (const auto& [robot, T] : reference.T_world_robot) {
+    frame[robot] = make_pose(Eigen::Vector3d(u(rng), u(rng), u(rng)) * 2,
+                             Eigen::Vector3d(u(rng), u(rng), u(rng)) * 20);
+  }
+  PoseGraph moved = clean;
+  for (auto& [key, pose] : moved.vertices) pose = frame[key_robot(key)] * pose;
+  OutlierOptions spoil;
+  spoil.fraction = outlier_fraction;
+  spoil.seed = 23;
+  spoil.inter_robot_only = true;
+  const PoseGraph spoiled = add_random_outliers(moved, spoil);
+  const RobustInitResult r = robust_initialize(spoiled);
+  ASSERT_TRUE(r.unaligned_robots.empty()) << folder;
+
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+  for (const auto& [key, pose] : reference.graph.vertices) {
+    lo = lo.cwiseMin(pose.translation());
+    hi = hi.cwiseMax(pose.translation());
+  }
+  const double scene = (hi - lo).norm();
+  const char leader = reference.leader;
+  std::string pairs;  // printed on failure: which closures each run kept
+  for (std::size_t p = 0; p < r.pairs.size(); ++p) {
+    pairs += std::string(" ") + r.pairs[p].robot_a + r.pairs[p].robot_b + ":" +
+             std::to_string(reference.pairs[p].inliers) + "/" + std::to_string(r.pairs[p].inliers) +
+             "/" + std::to_string(r.pairs[p].candidates);
+  }
+  for (const auto& [robot, T_ref] : reference.T_world_robot) {
+    // Moving robot x by F_x changes its recovered frame to T_world_x F_x^-1, expressed in the
+    // leader's moved frame: F_leader T_world_x F_x^-1.
+    const Pose expected = frame[leader] * T_ref * frame[robot].inverse();
+    const Pose& got = r.T_world_robot.at(robot);
+    EXPECT_LT(rotation_angle_between(got, expected) * 180 / M_PI, 1.0)
+        << folder << " robot " << robot;
+    EXPECT_LT((got.translation() - expected.translation()).norm(), 0.01 * scene)
+        << folder << " robot " << robot << "; pair inliers clean/spoiled/candidates:" << pairs;
+  }
+}
+
+TEST_F(PgoTest, RobustInitRecoversRandomFramesDespiteOutliers) {
+  MM_REQUIRE_SHARED("pose_graphs/multi_robot");
+  // The 9-robot sets are left out: their vertices are noisy initial guesses (candidate frames
+  // scatter by 15 degrees median, up to 50), and with the default thresholds some robots of the
+  // clean graph already stay unaligned (docs/backend.md).
+  for (const char* set : {"example_2robots", "example_4robots", "blocks_world/4robots",
+                          "pcm_clean/example_2robots", "pcm_spoiled/example_4robots"}) {
+    for (double fraction : {0.3, 0.5}) check_robust_init(mm_shared_path / set, fraction);
+  }
+}
+
+TEST_F(PgoTest, RobustInitReportsAnAllOutlierPairAndGoesOn) {
+  // Robots a and b share true closures; robot c's only closures (to a) are all random.
+  PoseGraph g = helix_graph(60, 0.005, 0.01, 1, 'a');
+  for (char robot : {'b', 'c'}) {
+    const PoseGraph other = helix_graph(60, 0.005, 0.01, robot, robot);
+    g.vertices.insert(other.vertices.begin(), other.vertices.end());
+    g.edges.insert(g.edges.end(), other.edges.begin(), other.edges.end());
+  }
+  std::mt19937 rng(3);
+  for (int k = 0; k < 10; ++k) {
+    PoseGraphEdge e;  // a_k sees b_k at the same place: the helices coincide
+    e.from = make_key('a', 5 * k);
+    e.to = make_key('b', 5 * k);
+    e.information = isotropic_information(100, 1000);
+    g.edges.push_back(e);
+    PoseGraphEdge bad = e;
+    bad.to = make_key('c', (7 * k + 3) % 60);
+    bad.measurement = make_pose(Eigen::Vector3d(rng() % 7 - 3.0, rng() % 5 - 2.0, 1),
+                                Eigen::Vector3d(rng() % 11 - 5.0, rng() % 9 - 4.0, 2));
+    g.edges.push_back(bad);
+  }
+  const RobustInitResult r = robust_initialize(g);
+  ASSERT_EQ(r.unaligned_robots, std::vector<char>{'c'});
+  EXPECT_EQ(r.T_world_robot.count('b'), 1u);
+  // b's frame is the identity (the helices coincide), within the closures' noise.
+  EXPECT_LT(r.T_world_robot.at('b').translation().norm(), 0.05);
+  PgoOptions options;
+  options.initialization_weights = r.edge_weights;
+  const PgoResult optimised = optimize_pose_graph(r.graph, options);
+  EXPECT_TRUE(std::isfinite(optimised.cost));
+  // GNC rejects c's random closures too, all but at most one: c's frame is free (no usable link),
+  // so any single one of them can be satisfied exactly.
+  EXPECT_GE(optimised.outliers, 9);
+}
+
+Trajectory line_trajectory(int n, double step, const Pose& frame) {
+  std::vector<StampedPose> poses;
+  for (int k = 0; k < n; ++k) {
+    poses.push_back(
+        {1.0 * k, frame * make_pose(Eigen::Vector3d::Zero(), Eigen::Vector3d(step * k, 0, 0))});
+  }
+  return Trajectory(poses);
+}
+
+TEST_F(PgoTest, TrajectoryMetricsMatchHandComputedValues) {
+  const Trajectory gt = line_trajectory(4, 1.0, Pose::Identity());
+  // The estimate is the ground truth turned 90 degrees about z: points (k,0,0) become (0,k,0).
+  const Pose turn = make_pose(Eigen::Vector3d(0, 0, M_PI / 2), Eigen::Vector3d::Zero());
+  const TrajectoryErrors turned = evaluate_trajectory(line_trajectory(4, 1.0, turn), gt);
+  EXPECT_EQ(turned.pairs, 4);
+  EXPECT_NEAR(turned.ate_rmse, 0, 1e-9);  // a rigid motion aligns away exactly
+  // Unaligned: |(k,0,0) - (0,k,0)| = k sqrt(2); RMSE = sqrt(2 (0+1+4+9) / 4) = sqrt(7).
+  EXPECT_NEAR(turned.ate_rmse_unaligned, std::sqrt(7.0), 1e-12);
+  EXPECT_NEAR(turned.rpe_translation_rmse, 0, 1e-12);  // same relative motions
+  EXPECT_NEAR(turned.rpe_rotation_rmse_deg, 0, 1e-9);
+  // Steps of 1.1 m against 1 m: every relative motion is 0.1 m too long.
+  const TrajectoryErrors longer =
+      evaluate_trajectory(line_trajectory(4, 1.1, Pose::Identity()), gt);
+  EXPECT_NEAR(longer.rpe_translation_rmse, 0.1, 1e-12);
+  // Unaligned errors 0, 0.1, 0.2, 0.3: RMSE sqrt(0.14 / 4).
+  EXPECT_NEAR(longer.ate_rmse_unaligned, std::sqrt(0.14 / 4), 1e-12);
+  // Aligned: the best shift along x centres the errors (-0.15, -0.05, 0.05, 0.15): RMSE
+  // sqrt(0.05 / 4).
+  EXPECT_NEAR(longer.ate_rmse, std::sqrt(0.05 / 4), 1e-9);
+  // Too few matching timestamps is a clear error, not a NaN.
+  EXPECT_THROW(evaluate_trajectory(line_trajectory(2, 1.0, Pose::Identity()), gt), InputError);
+}
+
+}  // namespace
+}  // namespace mm::pgo
