@@ -11,5 +11,6 @@ namespace mm::app {
 void add_synth_command(CLI::App& app, int& exit_code);
 void add_split_command(CLI::App& app, int& exit_code);
 void add_render_command(CLI::App& app, int& exit_code);
+void add_map_command(CLI::App& app, int& exit_code);
 
 }  // namespace mm::app

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   mm::app::add_synth_command(app, exit_code);
   mm::app::add_split_command(app, exit_code);
   mm::app::add_render_command(app, exit_code);
+  mm::app::add_map_command(app, exit_code);
   (void)exit_code;
 
   try {

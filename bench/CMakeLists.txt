@@ -10,3 +10,7 @@ target_link_libraries(bench_deform PRIVATE mm_deform benchmark::benchmark)
 add_executable(bench_pgo bench_pgo.cpp)
 target_link_libraries(bench_pgo PRIVATE mm_pgo mm_data)
 target_compile_definitions(bench_pgo PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+
+# Fusion: our TSDF + marching cubes against Open3D's ScalableTSDFVolume (scripts/bench_fusion.sh).
+add_executable(bench_fusion bench_fusion.cpp)
+target_link_libraries(bench_fusion PRIVATE mm_tsdf mm_meshing mm_data nlohmann_json::nlohmann_json)

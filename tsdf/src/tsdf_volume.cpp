@@ -207,7 +207,9 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
             rows = (camera.height + stride - 1) / stride;
   const Eigen::Matrix3f R_wc = T_world_camera.linear().cast<float>();
   const Eigen::Vector3f t_wc = T_world_camera.translation().cast<float>();
-  std::vector<LeafBox> boxes(std::size_t(cols) * rows);
+  // Scratch kept between frames (no page faults or zeroing of fresh memory per frame).
+  std::vector<openvdb::CoordBBox>& boxes = grids_->scratch_boxes;
+  boxes.resize(std::size_t(cols) * rows);
   struct Reduced {
     LeafBox bounds;
     std::size_t valid = 0;
@@ -219,14 +221,18 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
           const int v = row * stride;
           for (int col = 0; col < cols; ++col) {
             const int u = col * stride;
-            LeafBox& box = boxes[std::size_t(row) * cols + col];
+            openvdb::CoordBBox& box = boxes[std::size_t(row) * cols + col];
             const float d = depth.at(u, v);
-            if (!(d >= min_depth && d <= max_depth)) continue;
+            if (!(d >= min_depth && d <= max_depth)) {
+              box = openvdb::CoordBBox();  // empty
+              continue;
+            }
             ++acc.valid;
             const Eigen::Vector3f p_c(float((u - camera.cx) / camera.fx) * d,
                                       float((v - camera.cy) / camera.fy) * d, d);
-            box = leaves_around((R_wc * p_c + t_wc) / voxel, band);
-            acc.bounds.expand(box);
+            const LeafBox b = leaves_around((R_wc * p_c + t_wc) / voxel, band);
+            box = openvdb::CoordBBox(b.lo, b.hi);
+            acc.bounds.expand(b);
           }
         }
         return acc;
@@ -248,21 +254,21 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
   auto cell_of = [&](int x, int y, int z) {
     return (std::size_t(x - lo.x()) * extent.y() + (y - lo.y())) * extent.z() + (z - lo.z());
   };
-  std::vector<std::atomic<std::uint8_t>> marks(cells);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cells, 1 << 16), [&](const auto& r) {
-    for (std::size_t c = r.begin(); c < r.end(); ++c) marks[c].store(0, std::memory_order_relaxed);
-  });
+  std::vector<std::uint8_t>& marks = grids_->scratch_marks;
+  if (marks.size() < cells) marks.resize(cells);
+  std::fill(marks.begin(), marks.begin() + std::ptrdiff_t(cells), std::uint8_t(0));
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, boxes.size(), 4096), [&](const auto& r) {
-    const LeafBox* last = nullptr;
+    const openvdb::CoordBBox* last = nullptr;
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      const LeafBox& b = boxes[i];
+      const openvdb::CoordBBox& b = boxes[i];
       if (b.empty()) continue;
-      if (last && last->lo == b.lo && last->hi == b.hi) continue;  // most neighbours repeat
+      if (last && *last == b) continue;  // most neighbours repeat
       last = &b;
-      for (int x = b.lo.x(); x <= b.hi.x(); ++x) {
-        for (int y = b.lo.y(); y <= b.hi.y(); ++y) {
-          for (int z = b.lo.z(); z <= b.hi.z(); ++z) {
-            marks[cell_of(x, y, z)].store(1, std::memory_order_relaxed);
+      for (int x = b.min().x(); x <= b.max().x(); ++x) {
+        for (int y = b.min().y(); y <= b.max().y(); ++y) {
+          for (int z = b.min().z(); z <= b.max().z(); ++z) {
+            // Several tasks may mark the same cell, all with 1: a relaxed atomic store.
+            __atomic_store_n(&marks[cell_of(x, y, z)], std::uint8_t(1), __ATOMIC_RELAXED);
           }
         }
       }
@@ -271,8 +277,7 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
   for (int x = 0; x < extent.x(); ++x) {
     for (int y = 0; y < extent.y(); ++y) {
       for (int z = 0; z < extent.z(); ++z) {
-        if (marks[(std::size_t(x) * extent.y() + y) * extent.z() + z].load(
-                std::memory_order_relaxed)) {
+        if (marks[(std::size_t(x) * extent.y() + y) * extent.z() + z]) {
           touched.emplace_back((lo.x() + x) << kLeafLog2, (lo.y() + y) << kLeafLog2,
                                (lo.z() + z) << kLeafLog2);
         }

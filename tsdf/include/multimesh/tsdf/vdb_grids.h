@@ -21,6 +21,8 @@ struct TsdfVolume::Grids {
   openvdb::Vec3fGrid::Ptr color;   ///< running average RGB in [0, 255]; background 0
   std::vector<float> ray_length;   ///< per pixel of ray_length_camera: ray length per unit z
   PinholeCamera ray_length_camera;
+  std::vector<openvdb::CoordBBox> scratch_boxes;  ///< per searched pixel: its leaves (integrate)
+  std::vector<std::uint8_t> scratch_marks;        ///< touched-leaf byte map (integrate)
 };
 
 }  // namespace mm::tsdf

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Fusion benchmark: our TSDF integration + marching cubes (bench_fusion) against Open3D 0.16's
+# ScalableTSDFVolume (bench/open3d_fusion.py, Debian's python3-open3d, CPU) on the same frames and
+# settings: 2 cm voxels, 8 cm truncation, 4 m max depth, colour on. Prints both sides and the ratios,
+# and checks that the two meshes are within half a voxel (symmetric mean surface distance).
+#
+# usage: scripts/bench_fusion.sh [BUILD_DIR] [DATASET_DIR] [OUT_DIR]
+set -euo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+build="${1:-$here/build}"
+dataset="${2:-$here/../shared/data/rgbd/sevenscenes_1000}"
+out="${3:-$(mktemp -d /tmp/bench_fusion.XXXXXX)}"
+driver="$build/bench/bench_fusion"
+[[ -x "$driver" ]] || { echo "bench_fusion not built in $build (cmake --build $build --target bench_fusion)" >&2; exit 1; }
+[[ -f "$dataset/dataset.yaml" ]] || { echo "no dataset at $dataset" >&2; exit 1; }
+mkdir -p "$out"
+
+echo "== Open3D 0.16 ScalableTSDFVolume (CPU) on $dataset"
+/usr/bin/python3 "$here/bench/open3d_fusion.py" "$dataset" "$out" > "$out/open3d.log"
+echo "== multimesh (TBB, all cores) on $dataset"
+"$driver" "$dataset" "$out" --compare "$out/open3d.ply" > "$out/ours.log"
+
+/usr/bin/python3 - "$out/ours.json" "$out/open3d.json" <<'PY'
+import json, sys
+ours, o3d = (json.load(open(p)) for p in sys.argv[1:3])
+rows = [("frames", "frames", None),
+        ("integration, ms/frame (mean)", "integrate_ms_per_frame", "lower"),
+        ("integration, ms/frame (median)", "integrate_ms_median", "lower"),
+        ("integration, CPU ms/frame (all threads)", "integrate_cpu_ms_per_frame", "lower"),
+        ("marching cubes, s", "mesh_seconds", "lower"),
+        ("marching cubes, CPU s (all threads)", "mesh_cpu_seconds", "lower"),
+        ("peak memory (RSS), MB", "peak_rss_mb", "lower"),
+        ("mesh vertices", "vertices", None),
+        ("mesh triangles", "triangles", None)]
+import os
+load = os.getloadavg()[0]
+print(f"load average during the report: {load:.1f} on {os.cpu_count()} cores "
+      "(wall-clock ratios are only meaningful on an idle machine)")
+print(f"{'':42s}{'multimesh':>12s}{'Open3D':>12s}{'Open3D/ours':>14s}")
+for label, key, _ in rows:
+    a, b = ours[key], o3d[key]
+    ratio = b / a if a else float("nan")
+    print(f"{label:42s}{a:12.3f}{b:12.3f}{ratio:14.2f}" if isinstance(a, float) else
+          f"{label:42s}{a:12d}{b:12d}{ratio:14.2f}")
+d = ours["symmetric_mean_distance"]
+print(f"symmetric mean surface distance ours<->Open3D: {1000*d:.2f} mm "
+      f"(ours->O3D {1000*ours['distance_to_other_mean']:.2f} mm, "
+      f"O3D->ours {1000*ours['distance_from_other_mean']:.2f} mm; half a voxel = 10 mm)")
+speed = o3d["integrate_ms_per_frame"] / ours["integrate_ms_per_frame"]
+mc = o3d["mesh_seconds"] / ours["mesh_seconds"]
+mem = ours["peak_rss_mb"] <= o3d["peak_rss_mb"]
+ok = speed >= 3 and mc >= 2 and mem and d <= 0.01
+print(f"targets: integration >= 3x ({speed:.2f}x), marching cubes >= 2x ({mc:.2f}x), "
+      f"peak memory no higher ({'yes' if mem else 'no'}), distance <= 10 mm ({1000*d:.2f} mm): "
+      f"{'MET' if ok else 'NOT MET'}")
+PY
+echo "outputs in $out"
