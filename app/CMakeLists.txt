@@ -1,6 +1,7 @@
 # The multimesh command line: one file per command (cmd_<name>.cpp), registered in main.cpp.
 add_executable(multimesh
   main.cpp
+  cmd_run.cpp
   cmd_synth.cpp
   cmd_split.cpp
   cmd_render.cpp
@@ -9,3 +10,4 @@ add_executable(multimesh
 target_link_libraries(multimesh PRIVATE mm_synth mm_render)
 target_link_libraries(multimesh PRIVATE mm_tsdf mm_meshing)
 target_link_libraries(multimesh PRIVATE mm_data CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
+target_link_libraries(multimesh PRIVATE mm_pipeline)

@@ -8,6 +8,7 @@
 namespace mm::app {
 
 // Add one line per command as it lands.
+void add_run_command(CLI::App& app, int& exit_code);
 void add_synth_command(CLI::App& app, int& exit_code);
 void add_split_command(CLI::App& app, int& exit_code);
 void add_render_command(CLI::App& app, int& exit_code);

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "multimesh 0.1.0");
   int exit_code = 0;
   // Register commands here (see commands.h).
+  mm::app::add_run_command(app, exit_code);
   mm::app::add_synth_command(app, exit_code);
   mm::app::add_split_command(app, exit_code);
   mm::app::add_render_command(app, exit_code);

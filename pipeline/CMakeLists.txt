@@ -4,8 +4,13 @@ add_library(mm_pipeline
   src/config.cpp
   src/pose_graph_builder.cpp
   src/trajectory_correction.cpp
+  src/robot_alignment.cpp
+  src/evaluation.cpp
+  src/robot_stages.cpp
+  src/renders.cpp
+  src/pipeline.cpp
 )
 target_include_directories(mm_pipeline PUBLIC include PRIVATE src)
 target_link_libraries(mm_pipeline
   PUBLIC mm_data mm_tsdf mm_pgo mm_deform Eigen3::Eigen
-  PRIVATE yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb)
+  PRIVATE mm_meshing mm_render yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb)

@@ -12,8 +12,10 @@
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/pipeline/config.h"
+#include "multimesh/pipeline/pipeline.h"
 #include "multimesh/pipeline/pose_graph_builder.h"
 #include "multimesh/pipeline/trajectory_correction.h"
+#include "multimesh/synth/synthetic_dataset.h"
 
 namespace fs = std::filesystem;
 using namespace mm;
@@ -55,14 +57,14 @@ TEST(PipelineConfig, DefaultsRoundTripThroughYaml) {
   config.fusion.tsdf.voxel_size = 0.015;
   config.pgo.robust = pgo::Robust::kNone;
   config.reintegrate = true;
-  config.render.every_keyframes = 7;
+  config.render.images_per_robot = 7;
   write_text(dir / "c.yaml", config_to_yaml(config));
   const PipelineConfig back = load_config(dir / "c.yaml");
   // Exact: numbers are written with the shortest text that reads back as the same double.
   EXPECT_EQ(back.fusion.tsdf.voxel_size, 0.015);
   EXPECT_EQ(back.pgo.robust, pgo::Robust::kNone);
   EXPECT_TRUE(back.reintegrate);
-  EXPECT_EQ(back.render.every_keyframes, 7u);
+  EXPECT_EQ(back.render.images_per_robot, 7u);
   EXPECT_EQ(config_to_yaml(back), config_to_yaml(config));
 }
 
@@ -100,8 +102,7 @@ TEST(PipelineConfig, BadValuesNameFileLineAndKey) {
   expect_input_error(f, "fusion:\n  voxel_size: abc\n",
                      {name + ":2", "fusion.voxel_size", "number"});
   expect_input_error(f, "pgo:\n  robust: maybe\n", {name + ":2", "pgo.robust", "gnc | none"});
-  expect_input_error(f, "\n\nrender:\n  every_keyframes: 2.5\n",
-                     {name + ":4", "render.every_keyframes"});
+  expect_input_error(f, "\n\nrender:\n  stats_every: 2.5\n", {name + ":4", "render.stats_every"});
   expect_input_error(f, "reintegrate: 3\n", {name + ":1", "reintegrate", "true or false"});
   expect_input_error(f, "fusion: 3\n", {name + ":1", "fusion", "mapping"});
   expect_input_error(f, "fusion:\n  voxel_size: [1\n", {name, "YAML"});
@@ -271,6 +272,46 @@ TEST(TrajectoryCorrection, InterpolatesBetweenNodes) {
   // Linear in translation, slerp in rotation: a quarter of each (1e-12: closed form).
   EXPECT_NEAR(c.translation().x(), 0.25, 1e-12);
   EXPECT_NEAR(Eigen::AngleAxisd(c.rotation()).angle(), 0.05, 1e-12);
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------------------ end to end
+
+namespace {
+
+TEST(PipelineEndToEnd, SmallSyntheticRunImprovesAte) {
+  Progress::set_enabled(false);
+  const fs::path dir = temp_dir("e2e");
+  synth::SynthOptions options;
+  options.robots = 2;
+  options.frames = 60;
+  options.seed = 7;
+  // Quarter VGA halved again: 160x120 keeps the test well under a minute in Release.
+  options.camera = PinholeCamera{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
+  options.keyframe_every = 3;
+  options.closures.min_frame_gap = 30;
+  options.closures.min_spacing = 4;
+  synth::generate_synthetic_dataset(dir / "data", options);
+
+  PipelineConfig config;
+  config.fusion.tsdf.voxel_size = 0.03;
+  config.fusion.tsdf.truncation = 0.12;
+  config.render.enabled = false;
+  config.evaluation.groundtruth_fusion = false;
+  const RunSummary summary = run_pipeline(dir / "data", dir / "out", config);
+  ASSERT_TRUE(summary.ate_before_rmse && summary.ate_after_rmse);
+  // The criterion on the full dataset is 0.3x; a 2 s recording drifts little, so here the
+  // correction need only halve the error (measured ratio in docs/pipeline.md).
+  EXPECT_LT(*summary.ate_after_rmse, 0.5 * *summary.ate_before_rmse);
+  EXPECT_GT(summary.inliers, 0);
+  for (const char* f : {"merged.ply", "merged.obj", "pose_graph.g2o", "report.json", "config.yaml",
+                        "loop_closures_inliers.txt", "trajectories/a.txt", "trajectories/b.txt",
+                        "robots/a/mesh_odometry.ply", "robots/b/mesh_corrected.ply"}) {
+    EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  }
+  // The optimised trajectory reads back with one pose per depth frame.
+  EXPECT_EQ(read_tum_trajectory(dir / "out" / "trajectories" / "a.txt").size(), 60u);
 }
 
 }  // namespace

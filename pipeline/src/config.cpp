@@ -146,9 +146,9 @@ void visit_config(PipelineConfig& c, V& v) {
   v.section("render", [&] {
     auto& r = c.render;
     v.value("enabled", r.enabled, Range{}, "consistency images and overviews");
-    v.value("every_keyframes", r.every_keyframes, at_least(1),
-            "one consistency image per this many keyframes");
     v.value("stats_every", r.stats_every, at_least(1), "frames between residual samples");
+    v.value("images_per_robot", r.images_per_robot, non_negative(),
+            "consistency images (before above after) per robot");
     v.value("overview_width", r.overview_width, at_least(16), "pixels");
     v.value("overview_height", r.overview_height, at_least(16), "pixels");
     v.value("overview_views", r.overview_views, non_negative(), "orbit views (plus top-down)");

@@ -41,10 +41,10 @@ struct PoseGraphNoise {
 
 struct RenderConfig {
   bool enabled = true;
-  /// Consistency images for one keyframe in `every_keyframes` of each robot (before and after).
-  std::size_t every_keyframes = 10;
   /// Residual statistics are pooled over every `stats_every`-th depth frame of each robot.
   std::size_t stats_every = 10;
+  /// Consistency images (before above after) per robot, evenly spread over its sampled frames.
+  std::size_t images_per_robot = 3;
   int overview_width = 1024;
   int overview_height = 768;
   int overview_views = 2;  ///< orbit views, plus one top-down view

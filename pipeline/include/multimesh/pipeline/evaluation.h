@@ -1,0 +1,49 @@
+#pragma once
+// Figures against ground truth: absolute trajectory error (ATE) after a rigid alignment, and mesh
+// accuracy and completeness against a reference surface.
+
+#include <cstddef>
+#include <vector>
+
+#include "multimesh/data/mesh.h"
+#include "multimesh/data/pose.h"
+#include "multimesh/data/trajectory.h"
+
+namespace mm::pipeline {
+
+/// Camera positions of an estimate and of the ground truth at the same stamps.
+struct MatchedPositions {
+  std::vector<Eigen::Vector3d> estimate;
+  std::vector<Eigen::Vector3d> truth;
+  void append(const MatchedPositions& other);
+};
+
+/// Positions at every stamp of `estimate` where `truth` has a pose (interpolated).
+MatchedPositions match_positions(const Trajectory& estimate, const Trajectory& truth);
+
+/// The rigid motion (no scale) that best maps the estimate onto the truth in least squares (Horn /
+/// Umeyama, as the TUM benchmark's evaluate_ate.py). Identity for fewer than 3 pairs.
+Pose align_rigid(const MatchedPositions& positions);
+
+struct AteFigures {
+  double rmse = 0;  ///< metres: sqrt(mean |A p_est - p_true|^2)
+  double mean = 0;
+  double max = 0;
+  std::size_t pairs = 0;
+};
+/// Errors of the positions after `T_truth_estimate`.
+AteFigures ate(const MatchedPositions& positions, const Pose& T_truth_estimate);
+
+struct MeshFigures {
+  double accuracy_mean_m = 0;  ///< mean distance from the map to the reference surface
+  double accuracy_median_m = 0;
+  double completeness = 0;  ///< fraction of the reference within the threshold of the map
+  std::size_t map_triangles = 0;
+};
+MeshFigures mesh_figures(const TriangleMesh& map, const TriangleMesh& reference, double threshold,
+                         double sample_spacing);
+
+/// `mesh` with every vertex (and normal) moved by `T`.
+TriangleMesh transformed(const TriangleMesh& mesh, const Pose& T);
+
+}  // namespace mm::pipeline

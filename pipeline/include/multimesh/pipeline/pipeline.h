@@ -1,0 +1,42 @@
+#pragma once
+// `multimesh run`: the whole multi-robot pipeline on one dataset.
+//
+//   per robot (its data alone): fuse + mesh in its odometry frame, choose keyframes
+//   back end: pose graph (keyframes + closure frames), robust placement of the robots, GNC-TLS
+//             pose-graph optimisation, corrected trajectory of every frame
+//   per robot: deform its mesh onto the optimised trajectory (--reintegrate: also re-fuse)
+//   merge, render consistency and overviews, evaluate against ground truth where there is some
+//
+// Writes into OUT: config.yaml, merged.ply/.obj, robots/<id>/mesh_odometry.ply and
+// mesh_corrected.ply, trajectories/<id>.txt (world frame, TUM), pose_graph.g2o,
+// loop_closures_inliers.txt, consistency/*.png, overviews/*.png and report.json.
+
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+
+#include "multimesh/pipeline/config.h"
+
+namespace mm::pipeline {
+
+/// The headline figures of a run (report.json has them all).
+struct RunSummary {
+  std::map<std::string, double> seconds;  ///< per stage, and "total"
+  /// Where the dataset has ground truth trajectories.
+  std::optional<double> ate_before_rmse;  ///< odometry, each robot aligned alone, pooled
+  std::optional<double> ate_after_rmse;   ///< optimised, one alignment for all robots
+  /// Where it also has a ground-truth mesh.
+  std::optional<double> accuracy_before, accuracy_after, accuracy_groundtruth_fusion,
+      accuracy_reintegrated;
+  std::optional<double> completeness_before, completeness_after, completeness_groundtruth_fusion,
+      completeness_reintegrated;
+  int loop_closures = 0, inliers = 0, outliers = 0;
+  std::string line;  ///< the one-line summary printed at the end
+};
+
+/// Runs everything; throws InputError on bad input and OutputError when OUT cannot be written.
+RunSummary run_pipeline(const std::filesystem::path& dataset, const std::filesystem::path& out,
+                        const PipelineConfig& config);
+
+}  // namespace mm::pipeline

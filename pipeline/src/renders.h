@@ -1,0 +1,46 @@
+#pragma once
+// Private to the pipeline: consistency images (the map before and after correction, rendered from
+// each robot's poses beside what its sensor recorded) and overview pictures coloured by robot.
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "multimesh/data/dataset.h"
+#include "multimesh/data/mesh.h"
+#include "multimesh/data/trajectory.h"
+#include "multimesh/pipeline/config.h"
+
+namespace mm::pipeline {
+
+struct ResidualFigures {
+  std::size_t pixels = 0;
+  double median_abs_residual_m = 0;
+  double inlier_ratio_3cm = 0;
+};
+
+struct ConsistencyFigures {
+  std::map<std::string, ResidualFigures> before, after;  ///< per robot id
+  ResidualFigures before_all, after_all;
+  std::vector<std::string> images;  ///< relative to the output folder
+};
+
+/// For every robot, every config.stats_every-th depth frame: the merged map before correction seen
+/// from the frame's pose before correction, and after from after; residual statistics pooled, and
+/// config.images_per_robot images (before above after) written to out/consistency/.
+ConsistencyFigures render_consistency(const std::vector<RobotRecording>& robots,
+                                      const TriangleMesh& map_before,
+                                      const std::map<std::string, Trajectory>& poses_before,
+                                      const TriangleMesh& map_after,
+                                      const std::map<std::string, Trajectory>& poses_after,
+                                      const RenderConfig& config, const std::filesystem::path& out);
+
+/// Top-down and orbit pictures of each named mesh into out/overviews/<name>_top.png and
+/// <name>_orbit<i>.png; pictures of `pair_before` and `pair_after` also side by side. Returns the
+/// paths written, relative to `out`.
+std::vector<std::string> render_overviews(
+    const std::vector<std::pair<std::string, const TriangleMesh*>>& meshes,
+    const RenderConfig& config, const std::filesystem::path& out);
+
+}  // namespace mm::pipeline
