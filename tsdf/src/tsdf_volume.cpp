@@ -46,8 +46,9 @@ struct LeafBox {
 LeafBox leaves_around(const Eigen::Vector3f& q, float band) {
   LeafBox box;
   for (int a = 0; a < 3; ++a) {
-    box.lo[a] = int(std::ceil(q[a] - band)) >> kLeafLog2;
-    box.hi[a] = int(std::floor(q[a] + band)) >> kLeafLog2;
+    // Floor division by the leaf size (also for negative indices).
+    box.lo[a] = int(std::floor(std::ceil(q[a] - band) / float(kLeafDim)));
+    box.hi[a] = int(std::floor(std::floor(q[a] + band) / float(kLeafDim)));
   }
   return box;
 }
@@ -278,8 +279,8 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
     for (int y = 0; y < extent.y(); ++y) {
       for (int z = 0; z < extent.z(); ++z) {
         if (marks[(std::size_t(x) * extent.y() + y) * extent.z() + z]) {
-          touched.emplace_back((lo.x() + x) << kLeafLog2, (lo.y() + y) << kLeafLog2,
-                               (lo.z() + z) << kLeafLog2);
+          touched.emplace_back((lo.x() + x) * kLeafDim, (lo.y() + y) * kLeafDim,
+                               (lo.z() + z) * kLeafDim);
         }
       }
     }
