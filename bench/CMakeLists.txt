@@ -8,7 +8,7 @@ target_link_libraries(bench_deform PRIVATE mm_deform benchmark::benchmark)
 
 # Pose-graph optimisation: objective beside SE-Sync's certified optima, and GNC under outliers.
 add_executable(bench_pgo bench_pgo.cpp)
-target_link_libraries(bench_pgo PRIVATE mm_pgo mm_data)
+target_link_libraries(bench_pgo PRIVATE mm_pgo mm_data spdlog::spdlog)
 target_compile_definitions(bench_pgo PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 
 # Fusion: our TSDF + marching cubes against Open3D's ScalableTSDFVolume (scripts/bench_fusion.sh).

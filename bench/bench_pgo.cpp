@@ -5,6 +5,8 @@
 //     recall of the rejection, time, and the distance of the result from the outlier-free solution.
 // Usage: bench_pgo [SE_SYNC_DIR] [--sweep-only | --optimum-only] [--fractions 0.1,0.5] [--seed N]
 
+#include <spdlog/spdlog.h>
+
 #include <Eigen/Core>
 #include <chrono>
 #include <cstdio>

@@ -104,7 +104,9 @@ std::vector<double> run_gnc(const PoseGraph& graph, const PgoOptions& options,
         tls_weights_converged(closure_weights, options.gnc.weight_tolerance);
     const bool cost_flat = std::abs(cost - previous_cost) <=
                            options.gnc.relative_cost_tolerance * std::max(previous_cost, 1e-300);
-    spdlog::debug("pgo: GNC step {} mu {:.3g} cost {:.6g}", step + 1, mu, cost);
+    spdlog::debug("pgo: GNC step {} mu {:.3g} cost {:.6g} rejected {}", step + 1, mu, cost,
+                  std::count_if(closure_weights.begin(), closure_weights.end(),
+                                [](double w) { return w < 0.5; }));
     if (weights_binary || cost_flat) break;
     previous_cost = cost;
     mu *= options.gnc.mu_factor;

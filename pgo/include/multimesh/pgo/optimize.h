@@ -27,7 +27,7 @@ struct PgoOptions {
   GncSchedule gnc;
   /// Levenberg-Marquardt iteration cap for the final solve and for each GNC step.
   int max_iterations = 200;
-  int max_iterations_per_gnc_step = 30;
+  int max_iterations_per_gnc_step = 5;
   /// Relative cost change that ends the Levenberg-Marquardt solve before the second-order polish
   /// (which then converges in 3-5 steps; measured on sphere2500, torus3D, cubicle).
   double function_tolerance = 1e-3;
