@@ -5,9 +5,12 @@ add_executable(multimesh
   cmd_synth.cpp
   cmd_split.cpp
   cmd_render.cpp
+  cmd_pgo.cpp
+  cmd_eval_traj.cpp
   cmd_map.cpp
 )
 target_link_libraries(multimesh PRIVATE mm_synth mm_render)
+target_link_libraries(multimesh PRIVATE mm_pgo)
 target_link_libraries(multimesh PRIVATE mm_tsdf mm_meshing)
 target_link_libraries(multimesh PRIVATE mm_data CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 target_link_libraries(multimesh PRIVATE mm_pipeline)

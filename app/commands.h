@@ -12,6 +12,8 @@ void add_run_command(CLI::App& app, int& exit_code);
 void add_synth_command(CLI::App& app, int& exit_code);
 void add_split_command(CLI::App& app, int& exit_code);
 void add_render_command(CLI::App& app, int& exit_code);
+void add_pgo_command(CLI::App& app, int& exit_code);
+void add_eval_traj_command(CLI::App& app, int& exit_code);
 void add_map_command(CLI::App& app, int& exit_code);
 
 }  // namespace mm::app

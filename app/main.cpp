@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
   mm::app::add_synth_command(app, exit_code);
   mm::app::add_split_command(app, exit_code);
   mm::app::add_render_command(app, exit_code);
+  mm::app::add_pgo_command(app, exit_code);
+  mm::app::add_eval_traj_command(app, exit_code);
   mm::app::add_map_command(app, exit_code);
   (void)exit_code;
 

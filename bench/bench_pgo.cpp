@@ -4,6 +4,7 @@
 //  2. sphere2500 and torus3D with a seeded fraction of random outlier loop closures: precision and
 //     recall of the rejection, time, and the distance of the result from the outlier-free solution.
 // Usage: bench_pgo [SE_SYNC_DIR] [--sweep-only | --optimum-only] [--fractions 0.1,0.5] [--seed N]
+//                  [--verbose]
 
 #include <spdlog/spdlog.h>
 
@@ -144,7 +145,9 @@ int main(int argc, char** argv) {
   std::uint32_t seed = 1;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
-    if (arg == "--sweep-only")
+    if (arg == "--verbose")
+      spdlog::set_level(spdlog::level::debug);
+    else if (arg == "--sweep-only")
       optimum = false;
     else if (arg == "--optimum-only")
       sweep = false;
