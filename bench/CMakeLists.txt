@@ -3,6 +3,8 @@
 find_package(benchmark REQUIRED)
 
 # One block per benchmark.
+add_executable(bench_render bench_render.cpp)
+target_link_libraries(bench_render PRIVATE mm_render mm_synth benchmark::benchmark)
 add_executable(bench_deform bench_deform.cpp)
 target_link_libraries(bench_deform PRIVATE mm_deform benchmark::benchmark)
 

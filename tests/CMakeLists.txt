@@ -14,6 +14,8 @@ function(mm_add_test name)
 endfunction()
 
 # One line per module.
+mm_add_test(test_render mm_render TBB::tbb)
+mm_add_test(test_synth mm_synth mm_render mm_tsdf mm_meshing)
 mm_add_test(test_data mm_data)
 mm_add_test(test_tsdf mm_tsdf TBB::tbb)
 mm_add_test(test_meshing mm_meshing TBB::tbb)
