@@ -103,17 +103,26 @@ void update_block(const Block& block, const FrameView& f) {
     for (int j = 0; j < kLeafDim; ++j) {
       const Eigen::Vector3f row = base + f.step_x * float(i) + f.step_y * float(j);
       const int n0 = (i << (2 * kLeafLog2)) | (j << kLeafLog2);
+      // The projection of the 8 voxels of this column first, in a branch-free loop the compiler
+      // vectorises; each lane does the same float operations as the scalar code would.
+      float pz[kLeafDim], pu[kLeafDim], pv[kLeafDim];
       for (int k = 0; k < kLeafDim; ++k) {
-        const Eigen::Vector3f p = row + f.step_z * float(k);
-        if (p.z() <= 0) continue;
-        const float inv_z = 1.0f / p.z();
-        const float u = f.fx * p.x() * inv_z + f.cx;
-        const float v = f.fy * p.y() * inv_z + f.cy;
+        const float x = row.x() + f.step_z.x() * float(k);
+        const float y = row.y() + f.step_z.y() * float(k);
+        const float z = row.z() + f.step_z.z() * float(k);
+        const float inv_z = 1.0f / z;
+        pz[k] = z;
+        pu[k] = f.fx * x * inv_z + f.cx;
+        pv[k] = f.fy * y * inv_z + f.cy;
+      }
+      for (int k = 0; k < kLeafDim; ++k) {
+        const float z = pz[k], u = pu[k], v = pv[k];
+        if (z <= 0) continue;
         if (!(u >= -0.5f && v >= -0.5f && u < u_max && v < v_max)) continue;
         const std::size_t pixel = std::size_t(int(v + 0.5f)) * f.width + std::size_t(int(u + 0.5f));
         const float d = f.depth[pixel];
         if (!(d >= f.min_depth && d <= f.max_depth)) continue;
-        const float sdf = (d - p.z()) * f.ray_length[pixel];
+        const float sdf = (d - z) * f.ray_length[pixel];
         if (sdf < -f.truncation || (sdf > f.truncation && !f.carve)) continue;
         float w = 1.0f;
         if (f.weighting == Weighting::kInverseSquareDepth) {
@@ -211,6 +220,16 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
   // Scratch kept between frames (no page faults or zeroing of fresh memory per frame).
   std::vector<openvdb::CoordBBox>& boxes = grids_->scratch_boxes;
   boxes.resize(std::size_t(cols) * rows);
+  // Per-column and per-row factors of the back-projection, the same float((u - cx) / fx) the
+  // per-pixel expression gave, computed once per frame instead of two double divisions per pixel.
+  std::vector<float> x_of_col(static_cast<std::size_t>(cols)),
+      y_of_row(static_cast<std::size_t>(rows));
+  for (int col = 0; col < cols; ++col) {
+    x_of_col[std::size_t(col)] = float((col * stride - camera.cx) / camera.fx);
+  }
+  for (int row = 0; row < rows; ++row) {
+    y_of_row[std::size_t(row)] = float((row * stride - camera.cy) / camera.fy);
+  }
   struct Reduced {
     LeafBox bounds;
     std::size_t valid = 0;
@@ -220,17 +239,18 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
       [&](const tbb::blocked_range<int>& r, Reduced acc) {
         for (int row = r.begin(); row < r.end(); ++row) {
           const int v = row * stride;
+          const float y = y_of_row[std::size_t(row)];
+          const float* depth_row = depth.data.data() + std::size_t(v) * camera.width;
+          openvdb::CoordBBox* box_row = boxes.data() + std::size_t(row) * cols;
           for (int col = 0; col < cols; ++col) {
-            const int u = col * stride;
-            openvdb::CoordBBox& box = boxes[std::size_t(row) * cols + col];
-            const float d = depth.at(u, v);
+            openvdb::CoordBBox& box = box_row[col];
+            const float d = depth_row[col * stride];
             if (!(d >= min_depth && d <= max_depth)) {
               box = openvdb::CoordBBox();  // empty
               continue;
             }
             ++acc.valid;
-            const Eigen::Vector3f p_c(float((u - camera.cx) / camera.fx) * d,
-                                      float((v - camera.cy) / camera.fy) * d, d);
+            const Eigen::Vector3f p_c(x_of_col[std::size_t(col)] * d, y * d, d);
             const LeafBox b = leaves_around((R_wc * p_c + t_wc) / voxel, band);
             box = openvdb::CoordBBox(b.lo, b.hi);
             acc.bounds.expand(b);
@@ -286,19 +306,33 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
     }
   }
 
-  // (2) Allocate serially, in that order: the trees' layout does not depend on the threads.
+  // (2) Look up the existing leaves in parallel (read-only probes of trees nobody modifies
+  // meanwhile), then allocate the missing ones serially, in that order: the trees' layout does not
+  // depend on the threads. The three trees always hold the same leaves (they are created together).
   std::vector<Block> blocks(touched.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, touched.size(), 64), [&](const auto& r) {
+    openvdb::FloatGrid::ConstAccessor dist_acc = grids_->distance->getConstAccessor();
+    openvdb::FloatGrid::ConstAccessor weight_acc = grids_->weight->getConstAccessor();
+    openvdb::Vec3fGrid::ConstAccessor color_acc = grids_->color->getConstAccessor();
+    for (std::size_t b = r.begin(); b < r.end(); ++b) {
+      blocks[b] = {const_cast<FloatLeaf*>(dist_acc.probeConstLeaf(touched[b])),
+                   const_cast<FloatLeaf*>(weight_acc.probeConstLeaf(touched[b])),
+                   const_cast<ColorLeaf*>(color_acc.probeConstLeaf(touched[b]))};
+    }
+  });
   {
     openvdb::FloatGrid::Accessor dist_acc = grids_->distance->getAccessor();
     openvdb::FloatGrid::Accessor weight_acc = grids_->weight->getAccessor();
     openvdb::Vec3fGrid::Accessor color_acc = grids_->color->getAccessor();
     for (std::size_t b = 0; b < touched.size(); ++b) {
-      FloatLeaf* w = weight_acc.probeLeaf(touched[b]);
-      if (!w) {
-        w = weight_acc.touchLeaf(touched[b]);
+      Block& block = blocks[b];
+      if (block.weight && block.distance && block.color) continue;
+      if (!block.weight) {
+        block.weight = weight_acc.touchLeaf(touched[b]);
         ++stats.blocks_created;
       }
-      blocks[b] = {dist_acc.touchLeaf(touched[b]), w, color_acc.touchLeaf(touched[b])};
+      if (!block.distance) block.distance = dist_acc.touchLeaf(touched[b]);
+      if (!block.color) block.color = color_acc.touchLeaf(touched[b]);
     }
   }
   stats.blocks_touched = blocks.size();
