@@ -299,6 +299,7 @@ TEST(PipelineEndToEnd, SmallSyntheticRunImprovesAte) {
   config.fusion.tsdf.truncation = 0.12;
   config.render.enabled = false;
   config.evaluation.groundtruth_fusion = false;
+  config.evaluation.sample_spacing = 0.05;  // coarse mesh metrics: this test checks the ATE
   const RunSummary summary = run_pipeline(dir / "data", dir / "out", config);
   ASSERT_TRUE(summary.ate_before_rmse && summary.ate_after_rmse);
   // The criterion on the full dataset is 0.3x; a 2 s recording drifts little, so here the

@@ -311,11 +311,18 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
           recordings, before_merged, poses_before, merged, poses_after, config.render, out);
       const TriangleMesh before_robots = merged_of(before_meshes, true);
       const TriangleMesh after_robots = merged_of(corrected_meshes, true);
+      // The world frame is the first robot's odometry frame: its up is the cameras' mean up (-y of
+      // an optical frame), which holds for robots that look roughly level.
+      Eigen::Vector3d up = Eigen::Vector3d::Zero();
+      for (const RobotState& s : robots) {
+        for (const StampedPose& p : s.frames_corrected.poses()) up -= p.pose.rotation().col(1);
+      }
+      if (up.norm() < 1e-9) up = Eigen::Vector3d::UnitZ();
       const std::vector<std::string> overviews =
           render_overviews({{"after_by_robot", &after_robots},
                             {"before_by_robot", &before_robots},
                             {"after_color", &merged}},
-                           config.render, out);
+                           up.normalized(), config.render, out);
       json per_robot;
       for (const auto& [id, f] : consistency.before) {
         per_robot[id] = {{"before", residual_json(f)},
@@ -331,6 +338,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
 
   // ---- evaluation against ground truth, where the dataset has it.
   json evaluation;
+  Pose joint_alignment = Pose::Identity();
   const bool all_truth =
       std::all_of(robots.begin(), robots.end(), [](const RobotState& s) { return bool(s.truth); });
   if (all_truth) {
@@ -350,6 +358,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
         per_robot[s.recording->id]["ate_before_aligned_alone"] = ate_json(ate_before);
       }
       const Pose joint = align_rigid(all_after);
+      joint_alignment = joint;
       const AteFigures ate_after = ate(all_after, joint);
       for (std::size_t r = 0; r < robots.size(); ++r) {
         per_robot[robots[r].recording->id]["ate_after_joint_alignment"] =
@@ -366,7 +375,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
       evaluation["per_robot"] = per_robot;
     });
 
-    if (config.evaluation.groundtruth_fusion) {
+    if (config.evaluation.groundtruth_fusion && manifest.ground_truth_mesh) {
       for (RobotState& s : robots) {
         s.truth_fused = fuse_robot(*s.recording, *s.truth, config.fusion,
                                    "fusion " + s.recording->id + " (ground truth)");
@@ -394,15 +403,9 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
           const Pose T = *s.truth->at(first->timestamp) * first->pose.inverse();
           placed.push_back(transformed(s.fused.mesh, T));
         }
-        // After: the world frame put on the truth by the first robot's first frame (the gauge of
-        // the optimisation), so no alignment is fitted to the result.
-        Pose anchor = Pose::Identity();
-        for (const StampedPose& p : robots.front().frames_corrected.poses()) {
-          if (auto t = robots.front().truth->at(p.timestamp)) {
-            anchor = *t * p.pose.inverse();
-            break;
-          }
-        }
+        // After: the world frame put on the truth by the one rigid alignment of all robots'
+        // optimised trajectories that the ATE uses (the optimisation's gauge is arbitrary).
+        const Pose anchor = joint_alignment;
         Progress progress("evaluation: mesh metrics", 4, "maps");
         const MeshFigures before =
             mesh_figures(merged_of(placed, false), reference, threshold, spacing);

@@ -130,7 +130,7 @@ ConsistencyFigures render_consistency(const std::vector<RobotRecording>& robots,
 
 std::vector<std::string> render_overviews(
     const std::vector<std::pair<std::string, const TriangleMesh*>>& meshes,
-    const RenderConfig& config, const fs::path& out) {
+    const Eigen::Vector3d& up, const RenderConfig& config, const fs::path& out) {
   std::vector<std::string> written;
   std::error_code ec;
   fs::create_directories(out / "overviews", ec);
@@ -140,9 +140,9 @@ std::vector<std::string> render_overviews(
   const TriangleMesh& reference = *meshes.front().second;
   if (reference.triangles.empty()) return written;
   std::vector<render::OverviewView> views = {
-      render::top_down_view(reference, config.overview_width, config.overview_height)};
+      render::top_down_view(reference, config.overview_width, config.overview_height, up)};
   for (const auto& v : render::orbit_views(reference, config.overview_width, config.overview_height,
-                                           config.overview_views, 50.0)) {
+                                           config.overview_views, 50.0, up)) {
     views.push_back(v);
   }
   std::vector<std::vector<ColorImage>> pictures(meshes.size());

@@ -41,6 +41,6 @@ ConsistencyFigures render_consistency(const std::vector<RobotRecording>& robots,
 /// paths written, relative to `out`.
 std::vector<std::string> render_overviews(
     const std::vector<std::pair<std::string, const TriangleMesh*>>& meshes,
-    const RenderConfig& config, const std::filesystem::path& out);
+    const Eigen::Vector3d& up, const RenderConfig& config, const std::filesystem::path& out);
 
 }  // namespace mm::pipeline

@@ -32,11 +32,11 @@ struct PoseGraphNoise {
   /// variance of a random walk, so that closely spaced nodes (a closure frame next to a keyframe)
   /// are not over-trusted relative to long ones.
   double odometry_translation_sigma = 0.002;            ///< metres, floor
-  double odometry_translation_sigma_per_sqrt_m = 0.01;  ///< metres per sqrt(metre)
+  double odometry_translation_sigma_per_sqrt_m = 0.02;  ///< metres per sqrt(metre)
   double odometry_rotation_sigma = 0.002;               ///< radians, floor
-  double odometry_rotation_sigma_per_sqrt_m = 0.005;    ///< radians per sqrt(metre)
-  double loop_translation_sigma = 0.02;                 ///< metres
-  double loop_rotation_sigma = 0.015;                   ///< radians
+  double odometry_rotation_sigma_per_sqrt_m = 0.02;     ///< radians per sqrt(metre)
+  double loop_translation_sigma = 0.01;                 ///< metres
+  double loop_rotation_sigma = 0.01;                    ///< radians
 };
 
 struct RenderConfig {
