@@ -178,7 +178,12 @@ TEST_F(HandMadeGraph, NodesKeysAndClosureMapping) {
   EXPECT_EQ(closures[1].line, 4u);
   EXPECT_EQ(closures[4].line, 7u);
 
+  // The noise model is set here, not taken from the defaults, so the test checks the builder's
+  // formula whatever the defaults are tuned to.
   PoseGraphNoise noise;
+  noise.odometry_translation_sigma = 0.002;
+  noise.odometry_translation_sigma_per_sqrt_m = 0.01;
+  noise.loop_rotation_sigma = 0.015;
   const BuiltPoseGraph built = build_pose_graph({a_, b_}, closures, file, noise);
   // a: keyframes 100, 101, 102, 102.9 plus closure frame 100.5 -> 5 nodes; b: 200, 201, 201.9 plus
   // 200.3 -> 4 nodes.
