@@ -327,8 +327,8 @@ void check_robust_init(const std::filesystem::path& folder, double outlier_fract
   std::string pairs;  // printed on failure: which closures each run kept
   for (std::size_t p = 0; p < r.pairs.size(); ++p) {
     pairs += std::string(" ") + r.pairs[p].robot_a + r.pairs[p].robot_b + ":" +
-             std::to_string(reference.pairs[p].inliers) + "/" + std::to_string(r.pairs[p].inliers) +
-             "/" + std::to_string(r.pairs[p].candidates);
+             (p < reference.pairs.size() ? std::to_string(reference.pairs[p].inliers) : "-") + "/" +
+             std::to_string(r.pairs[p].inliers) + "/" + std::to_string(r.pairs[p].candidates);
   }
   for (const auto& [robot, T_ref] : reference.T_world_robot) {
     // Moving robot x by F_x changes its recovered frame to T_world_x F_x^-1, expressed in the
