@@ -2,6 +2,7 @@
 // trajectory correction, and one end-to-end run on a small synthetic dataset made here.
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -23,8 +24,11 @@ using namespace mm::pipeline;
 
 namespace {
 
+// The process id too: CTest runs the tests of one file in parallel processes, and two of them
+// must never share (and remove) each other's folder.
 fs::path temp_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("mm_test_pipeline_" + name);
+  const fs::path dir = fs::temp_directory_path() /
+                        ("mm_test_pipeline_" + name + "_" + std::to_string(getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;

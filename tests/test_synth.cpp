@@ -3,6 +3,7 @@
 // ground-truth and odometry poses, and `split` of a single-robot recording.
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -27,8 +28,11 @@ namespace fs = std::filesystem;
 namespace mm::synth {
 namespace {
 
+// The process id too: CTest runs the tests of one file in parallel processes, and two of them
+// must never share (and remove) each other's folder.
 fs::path temp_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("mm_test_synth_" + name);
+  const fs::path dir = fs::temp_directory_path() /
+                        ("mm_test_synth_" + name + "_" + std::to_string(getpid()));
   fs::remove_all(dir);
   return dir;
 }
