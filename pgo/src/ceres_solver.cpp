@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <iostream>
+#include <memory>
 
 #include "newton_refine.h"
 
@@ -71,14 +72,39 @@ struct ChordalProblem::Impl {
   std::vector<EdgeWeights> edge_weights;
   std::vector<Pose> measurements;
   std::vector<int> anchors;
+  // One cost per edge, owned here: a residual block is in the problem only while its edge's weight
+  // is > 0 (residual[e] != nullptr), so zero-weight outliers do not fill in the factorisation.
+  std::vector<std::unique_ptr<ChordalCost>> costs;
+  std::vector<ceres::ResidualBlockId> residual;
   ceres::Problem problem;
 
   Impl()
       : problem([] {
           ceres::Problem::Options o;
           o.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+          o.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+          o.enable_fast_removal = true;
           return o;
         }()) {}
+
+  // Adds the residual blocks of edges whose weight became > 0 and removes those whose weight
+  // became 0, in edge order (deterministic). Returns the number of residual blocks.
+  int sync_active_edges() {
+    int active = 0;
+    for (std::size_t e = 0; e < costs.size(); ++e) {
+      const bool wanted = weights[e] > 0;
+      if (wanted && residual[e] == nullptr) {
+        const auto [i, j] = edge_vertices[e];
+        residual[e] =
+            problem.AddResidualBlock(costs[e].get(), nullptr, blocks[i].data(), blocks[j].data());
+      } else if (!wanted && residual[e] != nullptr) {
+        problem.RemoveResidualBlock(residual[e]);
+        residual[e] = nullptr;
+      }
+      active += wanted;
+    }
+    return active;
+  }
 };
 
 ChordalProblem::ChordalProblem(const PoseGraph& graph, const GraphIndex& index,
@@ -98,11 +124,10 @@ ChordalProblem::ChordalProblem(const PoseGraph& graph, const GraphIndex& index,
     impl_->problem.AddParameterBlock(impl_->blocks[v].data(), kPoseAmbientSize, &impl_->manifold);
   }
   for (std::size_t e = 0; e < graph.edges.size(); ++e) {
-    const auto [i, j] = index.edge_vertices[e];
-    impl_->problem.AddResidualBlock(
-        new ChordalCost(graph.edges[e].measurement, weights[e], &impl_->weights[e]), nullptr,
-        impl_->blocks[i].data(), impl_->blocks[j].data());
+    impl_->costs.push_back(
+        std::make_unique<ChordalCost>(graph.edges[e].measurement, weights[e], &impl_->weights[e]));
   }
+  impl_->residual.assign(graph.edges.size(), nullptr);
   for (int a : anchors) impl_->problem.SetParameterBlockConstant(impl_->blocks[a].data());
   impl_->anchors = anchors;
 }
@@ -122,6 +147,7 @@ std::vector<Pose> ChordalProblem::poses() const {
 
 SolveReport ChordalProblem::solve(int max_iterations, double function_tolerance, bool verbose) {
   if (!edge_weights_.empty()) impl_->weights = edge_weights_;
+  if (impl_->sync_active_edges() == 0) return {0, true};
   ceres::Solver::Options options;
   options.minimizer_type = ceres::TRUST_REGION;
   options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;

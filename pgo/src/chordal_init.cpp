@@ -5,10 +5,12 @@
 
 #include <spdlog/spdlog.h>
 
+#include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SVD>
 #include <Eigen/SparseCholesky>
 #include <deque>
 
+#include "chordal_relaxation.h"
 #include "graph_checks.h"
 #include "multimesh/data/error.h"
 
@@ -22,57 +24,50 @@ Eigen::Matrix3d project_to_so3(const Eigen::Matrix3d& m) {
   return svd.matrixU() * d * svd.matrixV().transpose();
 }
 
-// Unknown numbering: anchors (first vertex of each component) are fixed, the others numbered.
+// Unknown numbering: anchors keep their input poses, the other vertices are numbered.
 struct Unknowns {
   std::vector<int> of_vertex;  // -1 for an anchor
   int count = 0;
 };
 
-Unknowns number_unknowns(const std::vector<int>& component) {
+Unknowns number_unknowns(std::size_t vertices, const std::vector<int>& anchors) {
   Unknowns u;
-  u.of_vertex.assign(component.size(), -1);
-  std::vector<bool> seen;
-  for (std::size_t v = 0; v < component.size(); ++v) {
-    const int c = component[v];
-    if (c >= static_cast<int>(seen.size())) seen.resize(c + 1, false);
-    if (!seen[c]) {
-      seen[c] = true;  // the first vertex of a component is its anchor
-      continue;
-    }
-    u.of_vertex[v] = u.count++;
-  }
+  u.of_vertex.assign(vertices, 0);
+  for (int a : anchors) u.of_vertex[a] = -1;
+  for (int& k : u.of_vertex) k = k < 0 ? -1 : u.count++;
   return u;
 }
 
-template <typename Matrix>
-Matrix solve_spd(const Eigen::SparseMatrix<double>& H, const Matrix& rhs, const char* what) {
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(H);
-  if (solver.info() != Eigen::Success) {
-    throw InputError(std::string("chordal initialisation: the ") + what +
-                     " system is singular (degenerate graph)");
+// The first vertex of each connected component over the edges with weight > 0.
+std::vector<int> component_anchors(const GraphIndex& index, const std::vector<double>& weights) {
+  int components = 0;
+  const std::vector<int> component = connected_components(index, weights, &components);
+  std::vector<int> anchors;
+  for (std::size_t v = 0; v < component.size(); ++v) {
+    if (component[v] == static_cast<int>(anchors.size())) anchors.push_back(static_cast<int>(v));
   }
-  Matrix x = solver.solve(rhs);
-  if (!x.allFinite()) throw InputError(std::string("chordal initialisation: ") + what + " failed");
-  return x;
+  return anchors;
 }
 
-}  // namespace
+// A symmetric positive definite system H x = rhs with several right-hand sides.
+struct LinearSystem {
+  Eigen::SparseMatrix<double> H;
+  Eigen::MatrixXd rhs;
+};
 
-std::map<Key, Pose> chordal_initialization(const PoseGraph& graph,
-                                           const std::vector<double>& edge_weights) {
-  const GraphIndex index = index_and_check(graph);
-  const std::vector<EdgeWeights> weights = all_edge_weights(graph);
-  int components = 0;
-  const std::vector<int> component = connected_components(index, edge_weights, &components);
-  const Unknowns u = number_unknowns(component);
-  const int n = static_cast<int>(index.keys.size());
-  std::vector<Pose> input(n);
-  for (int v = 0; v < n; ++v) input[v] = graph.vertices.at(index.keys[v]);
-  auto used = [&](std::size_t e) { return edge_weights.empty() || edge_weights[e] > 0; };
-  auto weight = [&](std::size_t e) { return edge_weights.empty() ? 1.0 : edge_weights[e]; };
+struct RelaxationInput {
+  const std::vector<std::pair<int, int>>& edge_vertices;
+  const std::vector<EdgeWeights>& weights;
+  const std::vector<Pose>& measurements;
+  const std::vector<Pose>& input;
+  const std::vector<double>& edge_weights;  // empty: all ones
+  double weight(std::size_t e) const { return edge_weights.empty() ? 1.0 : edge_weights[e]; }
+};
 
-  // Rotations. Row k of R_j = row k of R_i R_ij, i.e. x_j = R_ij^T x_i with x the row as a column:
-  // one linear system in 3 unknowns per vertex, shared by the three rows (three right-hand sides).
+// Rotations: sum_e kappa_e w_e |R_j - R_i R_ij|_F^2 with R unconstrained. Row k of R_j = R_i R_ij
+// reads x_j = R_ij^T x_i with x the row as a column: one system in 3 unknowns per vertex, shared
+// by the three rows (three right-hand sides; column k of the solution holds row k of R).
+LinearSystem rotation_system(const RelaxationInput& in, const Unknowns& u) {
   std::vector<Eigen::Triplet<double>> triplets;
   Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(3 * u.count, 3);
   auto add_block = [&](int a, int b, const Eigen::Matrix3d& block) {
@@ -82,11 +77,11 @@ std::map<Key, Pose> chordal_initialization(const PoseGraph& graph,
       }
     }
   };
-  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
-    if (!used(e)) continue;
-    const auto [i, j] = index.edge_vertices[e];
-    const double w = weights[e].kappa * weight(e);
-    const Eigen::Matrix3d A = graph.edges[e].measurement.linear().transpose();
+  for (std::size_t e = 0; e < in.edge_vertices.size(); ++e) {
+    const double w = in.weights[e].kappa * in.weight(e);
+    if (!(w > 0)) continue;
+    const auto [i, j] = in.edge_vertices[e];
+    const Eigen::Matrix3d A = in.measurements[e].linear().transpose();
     const int ui = u.of_vertex[i], uj = u.of_vertex[j];
     const Eigen::Matrix3d wI = w * Eigen::Matrix3d::Identity();
     if (ui >= 0) add_block(ui, ui, wI);  // A^T A = I
@@ -95,69 +90,163 @@ std::map<Key, Pose> chordal_initialization(const PoseGraph& graph,
       add_block(ui, uj, -w * A.transpose());
       add_block(uj, ui, -w * A);
     } else if (ui < 0 && uj >= 0) {
-      rhs.middleRows<3>(3 * uj) += w * A * input[i].linear().transpose();
+      rhs.middleRows<3>(3 * uj) += w * A * in.input[i].linear().transpose();
     } else if (ui >= 0 && uj < 0) {
-      rhs.middleRows<3>(3 * ui) += w * A.transpose() * input[j].linear().transpose();
+      rhs.middleRows<3>(3 * ui) += w * A.transpose() * in.input[j].linear().transpose();
     }
   }
-  std::vector<Eigen::Matrix3d> rotations(n);
-  if (u.count > 0) {
-    Eigen::SparseMatrix<double> H(3 * u.count, 3 * u.count);
-    H.setFromTriplets(triplets.begin(), triplets.end());
-    const Eigen::MatrixXd x = solve_spd(H, rhs, "rotation");
-    for (int v = 0; v < n; ++v) {
-      // Column k of x holds row k of R, so R = x_block^T.
-      if (u.of_vertex[v] >= 0) {
-        rotations[v] = project_to_so3(x.middleRows<3>(3 * u.of_vertex[v]).transpose());
-      }
-    }
-  }
-  for (int v = 0; v < n; ++v) {
-    if (u.of_vertex[v] < 0) rotations[v] = input[v].linear();
-  }
+  LinearSystem s{Eigen::SparseMatrix<double>(3 * u.count, 3 * u.count), rhs};
+  s.H.setFromTriplets(triplets.begin(), triplets.end());
+  return s;
+}
 
-  // Translations given the rotations: t_j - t_i = R_i t_ij, a weighted graph Laplacian system.
-  triplets.clear();
-  Eigen::MatrixXd rhs_t = Eigen::MatrixXd::Zero(u.count, 3);
-  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
-    if (!used(e)) continue;
-    const auto [i, j] = index.edge_vertices[e];
-    const double w = weights[e].tau * weight(e);
-    const Eigen::RowVector3d c =
-        (rotations[i] * graph.edges[e].measurement.translation()).transpose();
+// Translations given the rotations: sum_e tau_e w_e |t_j - t_i - R_i t_ij|^2, a weighted graph
+// Laplacian system (three right-hand sides, one per coordinate).
+LinearSystem translation_system(const RelaxationInput& in, const Unknowns& u,
+                                const std::vector<Eigen::Matrix3d>& rotations) {
+  std::vector<Eigen::Triplet<double>> triplets;
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(u.count, 3);
+  for (std::size_t e = 0; e < in.edge_vertices.size(); ++e) {
+    const double w = in.weights[e].tau * in.weight(e);
+    if (!(w > 0)) continue;
+    const auto [i, j] = in.edge_vertices[e];
+    const Eigen::RowVector3d c = (rotations[i] * in.measurements[e].translation()).transpose();
     const int ui = u.of_vertex[i], uj = u.of_vertex[j];
     if (ui >= 0) {
       triplets.emplace_back(ui, ui, w);
-      rhs_t.row(ui) -= w * c;
+      rhs.row(ui) -= w * c;
     }
     if (uj >= 0) {
       triplets.emplace_back(uj, uj, w);
-      rhs_t.row(uj) += w * c;
+      rhs.row(uj) += w * c;
     }
     if (ui >= 0 && uj >= 0) {
       triplets.emplace_back(ui, uj, -w);
       triplets.emplace_back(uj, ui, -w);
     } else if (ui < 0 && uj >= 0) {
-      rhs_t.row(uj) += w * input[i].translation().transpose();
+      rhs.row(uj) += w * in.input[i].translation().transpose();
     } else if (ui >= 0 && uj < 0) {
-      rhs_t.row(ui) += w * input[j].translation().transpose();
+      rhs.row(ui) += w * in.input[j].translation().transpose();
     }
   }
-  Eigen::MatrixXd translations;
-  if (u.count > 0) {
-    Eigen::SparseMatrix<double> H(u.count, u.count);
-    H.setFromTriplets(triplets.begin(), triplets.end());
-    translations = solve_spd(H, rhs_t, "translation");
-  }
+  LinearSystem s{Eigen::SparseMatrix<double>(u.count, u.count), rhs};
+  s.H.setFromTriplets(triplets.begin(), triplets.end());
+  return s;
+}
 
-  std::map<Key, Pose> out;
-  for (int v = 0; v < n; ++v) {
-    Pose pose = Pose::Identity();
-    pose.linear() = rotations[v];
-    pose.translation() = u.of_vertex[v] >= 0 ? Eigen::Vector3d(translations.row(u.of_vertex[v]))
-                                             : input[v].translation();
-    out.emplace_hint(out.end(), index.keys[v], pose);
+Eigen::MatrixXd solve_direct_system(const LinearSystem& s, const char* what) {
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(s.H);
+  if (solver.info() != Eigen::Success) {
+    throw InputError(std::string("chordal initialisation: the ") + what +
+                     " system is singular (degenerate graph)");
   }
+  Eigen::MatrixXd x = solver.solve(s.rhs);
+  if (!x.allFinite()) throw InputError(std::string("chordal initialisation: ") + what + " failed");
+  return x;
+}
+
+// The proximal term of ChordalRelaxation::solve_iterative, then CG from the previous solution.
+Eigen::MatrixXd solve_iterative_system(LinearSystem s, const Eigen::MatrixXd& previous,
+                                       const char* what) {
+  const double eps = 1e-10 * s.H.diagonal().mean();
+  for (int k = 0; k < s.H.rows(); ++k) s.H.coeffRef(k, k) += eps;
+  s.rhs += eps * previous;
+  Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg(s.H);
+  // Relative residual 1e-10: the solution then agrees with the direct one to about 1e-10
+  // (measured on sphere2500 and torus3D with 1% and 50% outliers).
+  cg.setTolerance(1e-10);
+  Eigen::MatrixXd x = cg.solveWithGuess(s.rhs, previous);
+  if (cg.info() == Eigen::Success && x.allFinite()) return x;
+  spdlog::debug("chordal relaxation: CG did not converge on the {} system; solving directly", what);
+  return solve_direct_system(s, what);
+}
+
+std::vector<Eigen::Matrix3d> rotations_from_rows(const Eigen::MatrixXd& x, const Unknowns& u,
+                                                 const std::vector<Pose>& input) {
+  std::vector<Eigen::Matrix3d> rotations(input.size());
+  for (std::size_t v = 0; v < input.size(); ++v) {
+    const int k = u.of_vertex[v];
+    rotations[v] = k >= 0 ? project_to_so3(x.middleRows<3>(3 * k).transpose())
+                          : Eigen::Matrix3d(input[v].linear());
+  }
+  return rotations;
+}
+
+std::vector<Pose> assemble_poses(const std::vector<Eigen::Matrix3d>& rotations,
+                                 const Eigen::MatrixXd& translations, const Unknowns& u,
+                                 const std::vector<Pose>& input) {
+  std::vector<Pose> out(input.size(), Pose::Identity());
+  for (std::size_t v = 0; v < input.size(); ++v) {
+    const int k = u.of_vertex[v];
+    out[v].linear() = rotations[v];
+    out[v].translation() =
+        k >= 0 ? Eigen::Vector3d(translations.row(k).transpose()) : input[v].translation();
+  }
+  return out;
+}
+
+}  // namespace
+
+ChordalRelaxation::ChordalRelaxation(const PoseGraph& graph, const GraphIndex& index,
+                                     const std::vector<EdgeWeights>& weights)
+    : edge_vertices_(index.edge_vertices), weights_(weights) {
+  measurements_.reserve(graph.edges.size());
+  for (const PoseGraphEdge& edge : graph.edges) measurements_.push_back(edge.measurement);
+  input_.reserve(index.keys.size());
+  for (Key key : index.keys) {
+    input_.push_back(graph.vertices.at(key));
+    previous_rotations_.push_back(input_.back().linear().transpose());
+    previous_translations_.push_back(input_.back().translation());
+  }
+}
+
+std::vector<Pose> ChordalRelaxation::solve_direct(const std::vector<double>& edge_weights) const {
+  GraphIndex index;
+  index.keys.resize(input_.size());
+  index.edge_vertices = edge_vertices_;
+  const Unknowns u = number_unknowns(input_.size(), component_anchors(index, edge_weights));
+  const RelaxationInput in{edge_vertices_, weights_, measurements_, input_, edge_weights};
+  Eigen::MatrixXd x;
+  if (u.count > 0) x = solve_direct_system(rotation_system(in, u), "rotation");
+  const std::vector<Eigen::Matrix3d> rotations = rotations_from_rows(x, u, input_);
+  Eigen::MatrixXd t;
+  if (u.count > 0) t = solve_direct_system(translation_system(in, u, rotations), "translation");
+  return assemble_poses(rotations, t, u, input_);
+}
+
+std::vector<Pose> ChordalRelaxation::solve_iterative(const std::vector<double>& edge_weights,
+                                                     const std::vector<int>& anchors) {
+  const Unknowns u = number_unknowns(input_.size(), anchors);
+  if (u.count == 0) return input_;
+  const RelaxationInput in{edge_vertices_, weights_, measurements_, input_, edge_weights};
+  Eigen::MatrixXd x_previous(3 * u.count, 3), t_previous(u.count, 3);
+  for (std::size_t v = 0; v < input_.size(); ++v) {
+    const int k = u.of_vertex[v];
+    if (k < 0) continue;
+    x_previous.middleRows<3>(3 * k) = previous_rotations_[v];
+    t_previous.row(k) = previous_translations_[v].transpose();
+  }
+  const Eigen::MatrixXd x = solve_iterative_system(rotation_system(in, u), x_previous, "rotation");
+  const std::vector<Eigen::Matrix3d> rotations = rotations_from_rows(x, u, input_);
+  const Eigen::MatrixXd t =
+      solve_iterative_system(translation_system(in, u, rotations), t_previous, "translation");
+  for (std::size_t v = 0; v < input_.size(); ++v) {
+    const int k = u.of_vertex[v];
+    if (k < 0) continue;
+    previous_rotations_[v] = x.middleRows<3>(3 * k);
+    previous_translations_[v] = t.row(k).transpose();
+  }
+  return assemble_poses(rotations, t, u, input_);
+}
+
+std::map<Key, Pose> chordal_initialization(const PoseGraph& graph,
+                                           const std::vector<double>& edge_weights) {
+  const GraphIndex index = index_and_check(graph);
+  const ChordalRelaxation relaxation(graph, index, all_edge_weights(graph));
+  const std::vector<Pose> poses = relaxation.solve_direct(edge_weights);
+  std::map<Key, Pose> out;
+  for (std::size_t v = 0; v < poses.size(); ++v)
+    out.emplace_hint(out.end(), index.keys[v], poses[v]);
   return out;
 }
 

@@ -8,8 +8,13 @@
 
 #include <chrono>
 #include <cmath>
+#include <functional>
+#include <limits>
+#include <optional>
+#include <stdexcept>
 
 #include "ceres_solver.h"
+#include "chordal_relaxation.h"
 #include "graph_checks.h"
 #include "multimesh/pgo/chordal_init.h"
 #include "multimesh/pgo/chordal_residual.h"
@@ -57,61 +62,123 @@ double weighted_sum(const std::vector<double>& costs, const std::vector<double>&
   return f;
 }
 
-// GNC-TLS over the loop closures (odometry edges are known inliers, weight 1), as GTSAM's
-// GncOptimizer: solve the least-squares problem, start mu from the largest residual, then alternate
-// the closed-form weight update with a weighted solve, mu *= 1.4, until the weights are binary, the
-// weighted cost stops changing, or the step cap. Returns the final weights.
-std::vector<double> run_gnc(const PoseGraph& graph, const PgoOptions& options,
+std::vector<double> closure_entries(const std::vector<double>& values,
+                                    const std::vector<std::size_t>& closures) {
+  std::vector<double> out;
+  out.reserve(closures.size());
+  for (std::size_t e : closures) out.push_back(values[e]);
+  return out;
+}
+
+// A weighted solve of one GNC step: takes per-edge weights, leaves its estimate in the problem
+// and returns every edge's |r_e|^2 there.
+using GncSolve = std::function<std::vector<double>(const std::vector<double>&)>;
+
+struct GncState {
+  std::vector<double> weights;  // per edge; odometry stays 1
+  std::vector<double> costs;    // per edge |r_e|^2 at the current estimate
+  double mu = 0;
+  int steps = 0;
+};
+
+// GNC-TLS steps as GTSAM's GncOptimizer (reference-notes.md): closed-form TLS weights of the loop
+// closures at mu (GNC paper eq. 14) from the current residuals, a weighted solve, mu *= 1.4;
+// stop when every weight is within 1e-4 of 0 or 1, when the weighted cost changes by less than
+// 1e-5 relatively, or after the step cap. `previous_cost` < 0: no cost to compare the first step
+// with.
+void gnc_phase(const std::vector<std::size_t>& closures, double c2, const GncSchedule& schedule,
+               const GncSolve& solve, const char* phase, double previous_cost, double max_mu,
+               GncState& state) {
+  for (int step = 0; step < schedule.max_iterations && state.mu < max_mu; ++step) {
+    for (std::size_t e : closures) state.weights[e] = tls_weight(state.costs[e], c2, state.mu);
+    state.costs = solve(state.weights);
+    ++state.steps;
+    const double cost = weighted_sum(state.costs, state.weights);
+    const std::vector<double> closure_weights = closure_entries(state.weights, closures);
+    const bool weights_binary = tls_weights_converged(closure_weights, schedule.weight_tolerance);
+    const bool cost_flat = previous_cost >= 0 &&
+                           std::abs(cost - previous_cost) <=
+                               schedule.relative_cost_tolerance * std::max(previous_cost, 1e-300);
+    spdlog::debug("pgo: GNC step {} ({}) mu {:.3g} cost {:.6g} rejected {}, weight 0: {}",
+                  state.steps, phase, state.mu, cost,
+                  std::count_if(closure_weights.begin(), closure_weights.end(),
+                                [](double w) { return w < 0.5; }),
+                  std::count(closure_weights.begin(), closure_weights.end(), 0.0));
+    if (weights_binary || cost_flat) return;
+    previous_cost = cost;
+    state.mu *= schedule.mu_factor;
+  }
+}
+
+// GNC-TLS over the loop closures (odometry edges are known inliers, weight 1). The first step is
+// the convex surrogate: the least-squares problem over all edges, from which mu starts at
+// min c^2 / (2 r^2 - c^2) (skip GNC when no residual exceeds c^2 / 2).
+//
+// With the chordal initialisation the steps first run on the chordal relaxation itself (a linear
+// least-squares problem: one warm-started conjugate-gradient solve per step, see
+// chordal_relaxation.h), until its weights converge; the same schedule then continues from there
+// on the full chordal cost (at most max_iterations_per_gnc_step Levenberg-Marquardt iterations per
+// step, warm-started, with only the edges of weight > 0 in the factorisation), until its own
+// weights converge. Why: while many random outliers have weight > 0 every sparse factorisation of
+// the full problem is nearly dense (sphere2500 with 50% outliers: 12 s per Levenberg-Marquardt
+// iteration), so the outliers are first sorted out where the solve is cheap, and the full cost
+// only confirms, on a sparse problem, which closures its own residuals accept. Other starts run
+// the full-cost steps only, from a least-squares solve of all edges.
+std::vector<double> run_gnc(const PoseGraph& graph, const GraphIndex& index,
+                            const std::vector<EdgeWeights>& edge_weights,
+                            const std::vector<int>& anchors, const PgoOptions& options,
                             ChordalProblem& problem, PgoResult& result) {
   // Threshold on an edge's chordal cost |r|^2 (no 1/2). For small errors |r|^2 is the squared
   // Mahalanobis norm of a 6-dof error (3 rotation, 3 translation: vec(R_j - R_i R_ij) has 9 numbers
   // but only 3 degrees of freedom), so an inlier's |r|^2 is chi-square with 6 dof.
   const double c2 = chi_square_quantile(options.inlier_probability, 6);
-  std::vector<double> weights(graph.edges.size(), 1.0);
   std::vector<std::size_t> closures;
   for (std::size_t e = 0; e < graph.edges.size(); ++e) {
     if (graph.edges[e].kind == EdgeKind::kLoopClosure) closures.push_back(e);
   }
-  problem.set_edge_weights(weights);
-  result.iterations += problem
-                           .solve(options.max_iterations_per_gnc_step,
-                                  options.gnc_step_function_tolerance, options.verbose)
-                           .iterations;
-  if (closures.empty()) return weights;
-
-  std::vector<double> costs = problem.edge_costs();
-  std::vector<double> closure_costs;
-  for (std::size_t e : closures) closure_costs.push_back(costs[e]);
-  double mu = tls_initial_mu(closure_costs, c2);
-  if (mu <= 0) {
-    spdlog::info("pgo: every loop closure is below the TLS threshold; GNC not needed");
-    return weights;
-  }
-  double previous_cost = weighted_sum(costs, weights);
-  for (int step = 0; step < options.gnc.max_iterations; ++step) {
-    for (std::size_t e : closures) weights[e] = tls_weight(costs[e], c2, mu);
-    problem.set_edge_weights(weights);
+  GncState state;
+  state.weights.assign(graph.edges.size(), 1.0);
+  const GncSolve full_cost_step = [&](const std::vector<double>& w) {
+    problem.set_edge_weights(w);
     result.iterations += problem
                              .solve(options.max_iterations_per_gnc_step,
                                     options.gnc_step_function_tolerance, options.verbose)
                              .iterations;
-    result.gnc_iterations = step + 1;
-    costs = problem.edge_costs();
-    const double cost = weighted_sum(costs, weights);
-    std::vector<double> closure_weights;
-    for (std::size_t e : closures) closure_weights.push_back(weights[e]);
-    const bool weights_binary =
-        tls_weights_converged(closure_weights, options.gnc.weight_tolerance);
-    const bool cost_flat = std::abs(cost - previous_cost) <=
-                           options.gnc.relative_cost_tolerance * std::max(previous_cost, 1e-300);
-    spdlog::debug("pgo: GNC step {} mu {:.3g} cost {:.6g} rejected {}", step + 1, mu, cost,
-                  std::count_if(closure_weights.begin(), closure_weights.end(),
-                                [](double w) { return w < 0.5; }));
-    if (weights_binary || cost_flat) break;
-    previous_cost = cost;
-    mu *= options.gnc.mu_factor;
+    return problem.edge_costs();
+  };
+  const bool relaxation_first = options.init == Init::kChordal;
+  std::optional<ChordalRelaxation> relaxation;
+  GncSolve relaxation_step;
+  if (relaxation_first) {
+    relaxation.emplace(graph, index, edge_weights);
+    relaxation_step = [&](const std::vector<double>& w) {
+      problem.set_poses(relaxation->solve_iterative(w, anchors));
+      return problem.edge_costs();
+    };
+    const auto start = Clock::now();
+    state.costs = relaxation_step(
+        options.initialization_weights.empty() ? state.weights : options.initialization_weights);
+    result.initialization_seconds = seconds_since(start);
+    result.initial_cost = weighted_sum(state.costs, state.weights);
+  } else {
+    state.costs = full_cost_step(state.weights);
   }
-  return weights;
+  if (closures.empty()) return state.weights;
+  state.mu = tls_initial_mu(closure_entries(state.costs, closures), c2);
+  if (state.mu <= 0) {
+    spdlog::info("pgo: every loop closure is below the TLS threshold; GNC not needed");
+    return state.weights;
+  }
+  if (relaxation_first) {
+    gnc_phase(closures, c2, options.gnc, relaxation_step, "chordal relaxation", result.initial_cost,
+              options.gnc_relaxation_max_mu, state);
+    result.gnc_relaxation_iterations = state.steps;
+  }
+  gnc_phase(closures, c2, options.gnc, full_cost_step, "full cost",
+            relaxation_first ? -1.0 : result.initial_cost, std::numeric_limits<double>::infinity(),
+            state);
+  result.gnc_iterations = state.steps;
+  return state.weights;
 }
 
 // Levenberg-Marquardt (Ceres) to a loose tolerance, then the second-order polish that converges
@@ -146,17 +213,23 @@ PgoResult optimize_pose_graph(const PoseGraph& graph, const PgoOptions& options)
         result.components);
   }
 
-  const std::vector<Pose> start_poses = initial_poses(graph, options);
-  result.initialization_seconds = seconds_since(start);
-  ChordalProblem problem(graph, index, weights, anchors_of(component));
-  problem.set_poses(start_poses);
-  {
+  if (!options.initialization_weights.empty() &&
+      options.initialization_weights.size() != graph.edges.size()) {
+    throw std::invalid_argument("optimize_pose_graph: initialization_weights needs one per edge");
+  }
+  const std::vector<int> anchors = anchors_of(component);
+  ChordalProblem problem(graph, index, weights, anchors);
+  const bool gnc = options.robust == Robust::kGnc;
+  // GNC with the chordal start solves its own first step on the relaxation (run_gnc).
+  if (!(gnc && options.init == Init::kChordal)) {
+    problem.set_poses(initial_poses(graph, options));
+    result.initialization_seconds = seconds_since(start);
     const std::vector<double> costs = problem.edge_costs();
     result.initial_cost = weighted_sum(costs, std::vector<double>(costs.size(), 1.0));
   }
 
   std::vector<double> gnc_weights(graph.edges.size(), 1.0);
-  if (options.robust == Robust::kGnc) gnc_weights = run_gnc(graph, options, problem, result);
+  if (gnc) gnc_weights = run_gnc(graph, index, weights, anchors, options, problem, result);
 
   // Final solve on the inliers alone (binary weights), from the GNC estimate; and, when the chordal
   // initialisation is in use, also from a chordal initialisation of the inliers alone, keeping the

@@ -27,7 +27,11 @@ struct PgoOptions {
   GncSchedule gnc;
   /// Levenberg-Marquardt iteration cap for the final solve and for each GNC step.
   int max_iterations = 200;
-  int max_iterations_per_gnc_step = 5;
+  /// With the chordal start, GNC steps run on the chordal relaxation while mu is below this (and
+  /// its weights have not converged), then on the full cost (optimize.cpp says why).
+  double gnc_relaxation_max_mu = 1.0;
+  /// Per GNC step on the full cost, warm-started from the previous step's estimate.
+  int max_iterations_per_gnc_step = 3;
   /// Relative cost change that ends the Levenberg-Marquardt solve before the second-order polish
   /// (which then converges in 3-5 steps; measured on sphere2500, torus3D, cubicle).
   double function_tolerance = 1e-3;
@@ -51,7 +55,9 @@ struct PgoResult {
   int iterations = 0;         ///< Levenberg-Marquardt iterations, summed over GNC steps
   int newton_iterations = 0;  ///< second-order polish iterations
   int gnc_iterations = 0;     ///< GNC outer steps (0 without GNC or when all edges are inliers)
-  double seconds = 0;         ///< wall time of optimize_pose_graph
+  /// Of those, the steps solved on the chordal relaxation (the first phase with the chordal start).
+  int gnc_relaxation_iterations = 0;
+  double seconds = 0;  ///< wall time of optimize_pose_graph
   double initialization_seconds = 0;
   int inliers = 0;         ///< loop closures kept
   int outliers = 0;        ///< loop closures rejected
