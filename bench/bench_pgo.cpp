@@ -4,7 +4,9 @@
 //  2. sphere2500 and torus3D with a seeded fraction of random outlier loop closures: precision and
 //     recall of the rejection, time, and the distance of the result from the outlier-free solution.
 // Usage: bench_pgo [SE_SYNC_DIR] [--sweep-only | --optimum-only] [--fractions 0.1,0.5] [--seed N]
-//                  [--verbose]
+//                  [--inlier-probabilities 0.99,0.9999] [--verbose]
+// Each table starts and ends with the machine's load average (/proc/loadavg): timings on a shared
+// machine mean little without it.
 
 #include <spdlog/spdlog.h>
 
@@ -12,6 +14,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <sstream>
 #include <string>
@@ -32,6 +35,13 @@ const std::map<std::string, double> kPublishedOptimum = {
     {"parking-garage", 1.263e0}, {"cubicle", 7.171e2}, {"rim", 5.461e3},
 };
 
+void print_load(const char* when) {
+  std::ifstream in("/proc/loadavg");
+  double one = 0, five = 0, fifteen = 0;
+  in >> one >> five >> fifteen;
+  std::printf("load average %s: %.2f %.2f %.2f\n", when, one, five, fifteen);
+}
+
 double extent_of(const mm::PoseGraph& g) {
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
   for (const auto& [key, pose] : g.vertices) {
@@ -51,6 +61,7 @@ double max_distance(const mm::PoseGraph& a, const mm::PoseGraph& b) {
 
 void optimum_table(const fs::path& dir) {
   std::printf("\n== SE-Sync benchmarks: objective f (no 1/2) beside the certified optimum ==\n");
+  print_load("before");
   std::printf("%-16s %7s %7s %12s %12s %9s %8s %6s %6s\n", "graph", "poses", "edges", "f (ours)",
               "f* (SE-Sync)", "gap", "seconds", "LM it", "Newton");
   std::vector<fs::path> files;
@@ -77,13 +88,54 @@ void optimum_table(const fs::path& dir) {
     }
     std::fflush(stdout);
   }
+  print_load("after");
 }
 
-void outlier_sweep(const fs::path& dir, const std::vector<double>& fractions, std::uint32_t seed) {
+struct SweepCase {
+  const char* name;
+  const mm::PoseGraph& clean;
+  const mm::PoseGraph& reference;  // the outlier-free solution
+  double extent;                   // of the reference trajectory (bounding-box diagonal)
+};
+
+// One row: GNC on the clean graph plus `fraction` random outliers, against the outlier-free
+// solution.
+void sweep_row(const SweepCase& c, double probability, double fraction, std::uint32_t seed) {
+  std::vector<bool> is_outlier;
+  mm::pgo::OutlierOptions outliers;
+  outliers.fraction = fraction;
+  outliers.seed = seed;
+  const mm::PoseGraph spoiled = mm::pgo::add_random_outliers(c.clean, outliers, &is_outlier);
+  mm::pgo::PgoOptions robust;
+  robust.inlier_probability = probability;
+  const mm::pgo::PgoResult r = mm::pgo::optimize_pose_graph(spoiled, robust);
+  int true_rejected = 0, false_rejected = 0, outliers_total = 0, inliers_total = 0;
+  for (std::size_t e = 0; e < spoiled.edges.size(); ++e) {
+    if (spoiled.edges[e].kind != mm::EdgeKind::kLoopClosure) continue;
+    ++(is_outlier[e] ? outliers_total : inliers_total);
+    if (!r.inlier[e]) ++(is_outlier[e] ? true_rejected : false_rejected);
+  }
+  const int rejected = true_rejected + false_rejected;
+  // Precision: rejected closures that were outliers. Recall: outliers that were rejected.
+  const double precision = rejected > 0 ? double(true_rejected) / rejected : 1.0;
+  const double recall = outliers_total > 0 ? double(true_rejected) / outliers_total : 1.0;
+  const double distance = max_distance(r.graph, c.reference);
   std::printf(
-      "\n== GNC-TLS with random outlier loop closures (fraction of all loop closures) ==\n");
-  std::printf("%-11s %5s %6s %9s %9s %8s %6s %11s %11s\n", "graph", "frac", "added", "precision",
-              "recall", "seconds", "GNC", "max dist", "dist/extent");
+      "%-11s %7.5g %5.2f %6d %9.4f %9.4f %8.2f %6d %11.4g %11.3g   (true closures kept %d/%d)\n",
+      c.name, probability, fraction, outliers_total, precision, recall, r.seconds, r.gnc_iterations,
+      distance, distance / c.extent, inliers_total - false_rejected, inliers_total);
+  std::fflush(stdout);
+}
+
+void outlier_sweep(const fs::path& dir, const std::vector<double>& fractions, std::uint32_t seed,
+                   const std::vector<double>& probabilities) {
+  std::printf(
+      "\n== GNC-TLS with random outlier loop closures (fraction of all loop closures), seed %u; "
+      "p: TLS threshold c^2 = chi2inv(p, 6) ==\n",
+      seed);
+  print_load("before");
+  std::printf("%-11s %7s %5s %6s %9s %9s %8s %6s %11s %11s\n", "graph", "p", "frac", "added",
+              "precision", "recall", "seconds", "GNC", "max dist", "dist/extent");
   for (const char* name : {"sphere2500", "torus3D"}) {
     const fs::path file = dir / (std::string(name) + ".g2o");
     if (!fs::exists(file)) continue;
@@ -91,41 +143,12 @@ void outlier_sweep(const fs::path& dir, const std::vector<double>& fractions, st
     mm::pgo::PgoOptions plain;
     plain.robust = mm::pgo::Robust::kNone;
     const mm::pgo::PgoResult reference = mm::pgo::optimize_pose_graph(clean, plain);
-    const double extent = extent_of(reference.graph);
-    for (double fraction : fractions) {
-      std::vector<bool> is_outlier;
-      mm::pgo::OutlierOptions outliers;
-      outliers.fraction = fraction;
-      outliers.seed = seed;
-      const mm::PoseGraph spoiled = mm::pgo::add_random_outliers(clean, outliers, &is_outlier);
-      const mm::pgo::PgoResult r = mm::pgo::optimize_pose_graph(spoiled, {});
-      int true_rejected = 0, false_rejected = 0, outliers_total = 0, inliers_total = 0,
-          inliers_kept = 0;
-      for (std::size_t e = 0; e < spoiled.edges.size(); ++e) {
-        if (spoiled.edges[e].kind != mm::EdgeKind::kLoopClosure) continue;
-        if (is_outlier[e]) {
-          ++outliers_total;
-          if (!r.inlier[e]) ++true_rejected;
-        } else {
-          ++inliers_total;
-          if (r.inlier[e])
-            ++inliers_kept;
-          else
-            ++false_rejected;
-        }
-      }
-      const int rejected = true_rejected + false_rejected;
-      // Precision: rejected closures that were outliers. Recall: outliers that were rejected.
-      const double precision = rejected > 0 ? double(true_rejected) / rejected : 1.0;
-      const double recall = outliers_total > 0 ? double(true_rejected) / outliers_total : 1.0;
-      const double distance = max_distance(r.graph, reference.graph);
-      std::printf(
-          "%-11s %5.2f %6d %9.4f %9.4f %8.2f %6d %11.4g %11.3g   (true closures kept %d/%d)\n",
-          name, fraction, outliers_total, precision, recall, r.seconds, r.gnc_iterations, distance,
-          distance / extent, inliers_kept, inliers_total);
-      std::fflush(stdout);
+    const SweepCase c{name, clean, reference.graph, extent_of(reference.graph)};
+    for (double probability : probabilities) {
+      for (double fraction : fractions) sweep_row(c, probability, fraction, seed);
     }
   }
+  print_load("after");
 }
 
 std::vector<double> parse_list(const std::string& text) {
@@ -142,6 +165,9 @@ int main(int argc, char** argv) {
   fs::path dir = fs::path(MM_SHARED_DIR) / "data/pose_graphs/se_sync";
   bool optimum = true, sweep = true;
   std::vector<double> fractions = {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7};
+  // 0.99: the library's default (GTSAM's range 0.9-0.99); 0.9999: what keeps every true closure
+  // of torus3D (docs/backend.md).
+  std::vector<double> probabilities = {0.99, 0.9999};
   std::uint32_t seed = 1;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -153,6 +179,8 @@ int main(int argc, char** argv) {
       sweep = false;
     else if (arg == "--fractions" && i + 1 < argc)
       fractions = parse_list(argv[++i]);
+    else if (arg == "--inlier-probabilities" && i + 1 < argc)
+      probabilities = parse_list(argv[++i]);
     else if (arg == "--seed" && i + 1 < argc)
       seed = static_cast<std::uint32_t>(std::stoul(argv[++i]));
     else
@@ -160,6 +188,6 @@ int main(int argc, char** argv) {
   }
   mm::Progress::set_enabled(false);
   if (optimum) optimum_table(dir);
-  if (sweep) outlier_sweep(dir, fractions, seed);
+  if (sweep) outlier_sweep(dir, fractions, seed, probabilities);
   return 0;
 }
