@@ -6,7 +6,9 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <filesystem>
 #include <random>
+#include <set>
 
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
@@ -298,7 +300,12 @@ void check_robust_init(const std::filesystem::path& folder, double outlier_fract
   std::sort(files.begin(), files.end());
   const PoseGraph clean = read_g2o(files);
   const RobustInitResult reference = robust_initialize(clean);
-  ASSERT_TRUE(reference.unaligned_robots.empty()) << folder;
+  // pcm_spoiled/example_2robots has no consensus to find: of its 20 inter-robot closures no more
+  // than 2 agree even at 60 degrees and 50% of the scene, so robot b must stay unaligned (the
+  // all-outlier pair); every other set aligns every robot.
+  const bool no_consensus =
+      folder.filename() == "example_2robots" && folder.parent_path().filename() == "pcm_spoiled";
+  EXPECT_EQ(reference.unaligned_robots.empty(), !no_consensus) << folder;
 
   std::mt19937 rng(17);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -315,7 +322,7 @@ void check_robust_init(const std::filesystem::path& folder, double outlier_fract
   spoil.inter_robot_only = true;
   const PoseGraph spoiled = add_random_outliers(moved, spoil);
   const RobustInitResult r = robust_initialize(spoiled);
-  ASSERT_TRUE(r.unaligned_robots.empty()) << folder;
+  EXPECT_EQ(r.unaligned_robots, reference.unaligned_robots) << folder;
 
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
   for (const auto& [key, pose] : reference.graph.vertices) {
@@ -324,11 +331,14 @@ void check_robust_init(const std::filesystem::path& folder, double outlier_fract
   }
   const double scene = (hi - lo).norm();
   const char leader = reference.leader;
+  std::map<std::pair<char, char>, int> clean_inliers;
+  for (const PairAlignment& p : reference.pairs) clean_inliers[{p.robot_a, p.robot_b}] = p.inliers;
   std::string pairs;  // printed on failure: which closures each run kept
-  for (std::size_t p = 0; p < r.pairs.size(); ++p) {
-    pairs += std::string(" ") + r.pairs[p].robot_a + r.pairs[p].robot_b + ":" +
-             (p < reference.pairs.size() ? std::to_string(reference.pairs[p].inliers) : "-") + "/" +
-             std::to_string(r.pairs[p].inliers) + "/" + std::to_string(r.pairs[p].candidates);
+  for (const PairAlignment& p : r.pairs) {
+    const auto clean_pair = clean_inliers.find({p.robot_a, p.robot_b});
+    pairs += std::string(" ") + p.robot_a + p.robot_b + ":" +
+             (clean_pair != clean_inliers.end() ? std::to_string(clean_pair->second) : "-") + "/" +
+             std::to_string(p.inliers) + "/" + std::to_string(p.candidates);
   }
   for (const auto& [robot, T_ref] : reference.T_world_robot) {
     // Moving robot x by F_x changes its recovered frame to T_world_x F_x^-1, expressed in the
@@ -342,14 +352,22 @@ void check_robust_init(const std::filesystem::path& folder, double outlier_fract
   }
 }
 
+// Every folder under `root` that holds g2o files: one multi-robot set each.
+std::vector<std::filesystem::path> multi_robot_sets(const std::filesystem::path& root) {
+  std::set<std::filesystem::path> sets;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(root)) {
+    if (entry.path().extension() == ".g2o") sets.insert(entry.path().parent_path());
+  }
+  return {sets.begin(), sets.end()};
+}
+
 TEST_F(PgoTest, RobustInitRecoversRandomFramesDespiteOutliers) {
   MM_REQUIRE_SHARED("pose_graphs/multi_robot");
-  // The 9-robot sets are left out: their vertices are noisy initial guesses (candidate frames
-  // scatter by 15 degrees median, up to 50), and with the default thresholds some robots of the
-  // clean graph already stay unaligned (docs/backend.md).
-  for (const char* set : {"example_2robots", "example_4robots", "blocks_world/4robots",
-                          "pcm_clean/example_2robots", "pcm_spoiled/example_4robots"}) {
-    for (double fraction : {0.3, 0.5}) check_robust_init(mm_shared_path / set, fraction);
+  // Every shared multi-robot set (2 to 49 robots), so a set added later is covered too.
+  const std::vector<std::filesystem::path> sets = multi_robot_sets(mm_shared_path);
+  ASSERT_GE(sets.size(), 13u);
+  for (const std::filesystem::path& set : sets) {
+    for (double fraction : {0.3, 0.5}) check_robust_init(set, fraction);
   }
 }
 

@@ -62,6 +62,13 @@ double weighted_sum(const std::vector<double>& costs, const std::vector<double>&
   return f;
 }
 
+// Threshold on an edge's chordal cost |r|^2 (no 1/2). For small errors |r|^2 is the squared
+// Mahalanobis norm of a 6-dof error (3 rotation, 3 translation: vec(R_j - R_i R_ij) has 9 numbers
+// but only 3 degrees of freedom), so an inlier's |r|^2 is chi-square with 6 dof.
+double tls_threshold(const PgoOptions& options) {
+  return chi_square_quantile(options.inlier_probability, 6);
+}
+
 std::vector<double> closure_entries(const std::vector<double>& values,
                                     const std::vector<std::size_t>& closures) {
   std::vector<double> out;
@@ -128,10 +135,7 @@ std::vector<double> run_gnc(const PoseGraph& graph, const GraphIndex& index,
                             const std::vector<EdgeWeights>& edge_weights,
                             const std::vector<int>& anchors, const PgoOptions& options,
                             ChordalProblem& problem, PgoResult& result) {
-  // Threshold on an edge's chordal cost |r|^2 (no 1/2). For small errors |r|^2 is the squared
-  // Mahalanobis norm of a 6-dof error (3 rotation, 3 translation: vec(R_j - R_i R_ij) has 9 numbers
-  // but only 3 degrees of freedom), so an inlier's |r|^2 is chi-square with 6 dof.
-  const double c2 = chi_square_quantile(options.inlier_probability, 6);
+  const double c2 = tls_threshold(options);
   std::vector<std::size_t> closures;
   for (std::size_t e = 0; e < graph.edges.size(); ++e) {
     if (graph.edges[e].kind == EdgeKind::kLoopClosure) closures.push_back(e);
@@ -251,6 +255,28 @@ PgoResult optimize_pose_graph(const PoseGraph& graph, const PgoOptions& options)
       best = problem.poses();
       report = refined;
     }
+  }
+  // TLS descent on the inlier set: a rejected closure whose |r|^2 at the solution is below c^2
+  // lowers the TLS objective when re-admitted (re-optimising can only lower the rest further), so
+  // GNC, a heuristic, may stop short of it (torus3D: a closure with |r|^2 = 13 at the clean
+  // optimum). Re-admit all such closures and re-solve, until none is left.
+  const double c2 = tls_threshold(options);
+  for (int round = 0; gnc && round < 5; ++round) {
+    problem.set_poses(best);
+    const std::vector<double> costs = problem.edge_costs();
+    int readmitted = 0;
+    for (std::size_t e = 0; e < binary.size(); ++e) {
+      if (binary[e] == 0 && costs[e] <= c2) {
+        binary[e] = gnc_weights[e] = 1;
+        ++readmitted;
+      }
+    }
+    if (readmitted == 0) break;
+    spdlog::debug("pgo: {} rejected closures are below the TLS threshold; re-admitted", readmitted);
+    problem.set_edge_weights(binary);
+    report = solve_and_refine(problem, options, result);
+    best = problem.poses();
+    best_cost = weighted_sum(problem.edge_costs(), binary);
   }
   result.converged = report.converged;
   result.cost = best_cost;

@@ -61,51 +61,116 @@ struct Average {
   int inliers = 0;
 };
 
-// Eq. 5-6: robust pose averaging with a truncated least-squares cost, solved by GNC (closed-form
-// weighted average, closed-form TLS weights, mu *= 1.4). The residual of candidate k against X is
+// The residual of eq. 6 of every candidate against X, scaled so that the acceptance region is
+// r^2 <= 1:
 //   |R - R_k|_F^2 / s_R^2 + |R x_k + t - y_k|^2 / s_t^2:
 // the chordal rotation distance, and the translation error measured where the closure is (the
 // distance between b_j placed by X and b_j placed by a_i's closure). Measuring it there, rather
 // than as |t - t_k|, makes the estimate independent of where each robot's frame origin lies (a
-// lever arm |t_b| times the candidates' rotation scatter otherwise biases it). The acceptance
-// region is then the ellipsoid with semi-axes s_R (chordal distance of the rotation threshold)
-// and s_t, i.e. the TLS threshold c^2 = 1.
-Average robust_average(const std::vector<Candidate>& candidates, double s_R, double s_t,
-                       const GncSchedule& schedule) {
-  const std::size_t n = candidates.size();
-  Average out;
-  out.weights.assign(n, 1.0);
-  auto residuals = [&](const Pose& T) {
-    std::vector<double> r2(n);
-    for (std::size_t k = 0; k < n; ++k) {
-      const Candidate& c = candidates[k];
-      r2[k] = (T.linear() - c.T_a_b.linear()).squaredNorm() / (s_R * s_R) +
-              (T * c.x_b - c.y_a).squaredNorm() / (s_t * s_t);
-    }
-    return r2;
-  };
-  constexpr double c2 = 1.0;
-  out.T = weighted_average(candidates, out.weights);
-  std::vector<double> r2 = residuals(out.T);
-  double mu = tls_initial_mu(r2, c2);
+// lever arm |t_b| times the candidates' rotation scatter otherwise biases it).
+struct Scales {
+  double s_R = 1;
+  double s_t = 1;
+};
+constexpr double kThresholdSq = 1.0;
+
+std::vector<double> scaled_residuals(const std::vector<Candidate>& candidates, const Pose& T,
+                                     const Scales& s) {
+  std::vector<double> r2(candidates.size());
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    const Candidate& c = candidates[k];
+    r2[k] = (T.linear() - c.T_a_b.linear()).squaredNorm() / (s.s_R * s.s_R) +
+            (T * c.x_b - c.y_a).squaredNorm() / (s.s_t * s.s_t);
+  }
+  return r2;
+}
+
+// Eq. 5's truncated least-squares cost: sum_k min(r_k^2, c^2).
+double tls_cost(const std::vector<double>& r2) {
+  double f = 0;
+  for (double r : r2) f += std::min(r, kThresholdSq);
+  return f;
+}
+
+std::vector<double> inlier_weights(const std::vector<double>& r2) {
+  std::vector<double> w(r2.size());
+  for (std::size_t k = 0; k < r2.size(); ++k) w[k] = r2[k] <= kThresholdSq ? 1.0 : 0.0;
+  return w;
+}
+
+// Eq. 5 by GNC: closed-form weighted average, closed-form TLS weights, mu *= 1.4, from the
+// least-squares average of all candidates.
+Pose gnc_average(const std::vector<Candidate>& candidates, const Scales& scales,
+                 const GncSchedule& schedule) {
+  std::vector<double> weights(candidates.size(), 1.0);
+  Pose T = weighted_average(candidates, weights);
+  std::vector<double> r2 = scaled_residuals(candidates, T, scales);
+  double mu = tls_initial_mu(r2, kThresholdSq);
   for (int step = 0; mu > 0 && step < schedule.max_iterations; ++step) {
-    for (std::size_t k = 0; k < n; ++k) out.weights[k] = tls_weight(r2[k], c2, mu);
-    if (std::all_of(out.weights.begin(), out.weights.end(), [](double w) { return w <= 0; })) {
+    for (std::size_t k = 0; k < r2.size(); ++k) weights[k] = tls_weight(r2[k], kThresholdSq, mu);
+    if (std::all_of(weights.begin(), weights.end(), [](double w) { return w <= 0; })) {
       break;  // every candidate disagrees with every other at this mu: no consensus
     }
-    out.T = weighted_average(candidates, out.weights);
-    r2 = residuals(out.T);
-    if (tls_weights_converged(out.weights, schedule.weight_tolerance)) break;
+    T = weighted_average(candidates, weights);
+    r2 = scaled_residuals(candidates, T, scales);
+    if (tls_weights_converged(weights, schedule.weight_tolerance)) break;
     mu *= schedule.mu_factor;
   }
-  // The final transform is the plain average of the inliers (w >= 0.5), re-checked against it.
-  std::vector<double> binary(n);
-  for (std::size_t k = 0; k < n; ++k) binary[k] = out.weights[k] >= 0.5 ? 1.0 : 0.0;
+  for (double& w : weights) w = w >= 0.5 ? 1.0 : 0.0;
+  return weighted_average(candidates, weights);
+}
+
+// Eq. 5 by exhaustive consensus: every candidate's own transform is a hypothesis; the one whose
+// acceptance region holds the most candidates (ties: the lower TLS cost) is refined by averaging
+// those candidates and re-selecting them until the set stops changing. Why beside GNC: a pair has
+// few candidates (2-20 here), so trying each is cheap, while GNC starts from the least-squares
+// average, which one random outlier among four noisy true candidates (15 degrees scatter in the
+// 9-robot sets) drags far enough to lose the true consensus.
+Pose consensus_average(const std::vector<Candidate>& candidates, const Scales& scales) {
+  std::size_t best = 0;
+  int best_support = -1;
+  double best_cost = 0;
+  for (std::size_t h = 0; h < candidates.size(); ++h) {
+    const std::vector<double> r2 = scaled_residuals(candidates, candidates[h].T_a_b, scales);
+    const int support = static_cast<int>(
+        std::count_if(r2.begin(), r2.end(), [](double r) { return r <= kThresholdSq; }));
+    const double cost = tls_cost(r2);
+    if (support > best_support || (support == best_support && cost < best_cost)) {
+      best = h;
+      best_support = support;
+      best_cost = cost;
+    }
+  }
+  std::vector<double> weights =
+      inlier_weights(scaled_residuals(candidates, candidates[best].T_a_b, scales));
+  Pose T = weighted_average(candidates, weights);
+  for (int round = 0; round < 10; ++round) {
+    const std::vector<double> next = inlier_weights(scaled_residuals(candidates, T, scales));
+    if (next == weights || std::none_of(next.begin(), next.end(), [](double w) { return w > 0; }))
+      break;
+    weights = next;
+    T = weighted_average(candidates, weights);
+  }
+  return T;
+}
+
+// Eq. 5-6: robust pose averaging with a truncated least-squares cost. Of the GNC and the consensus
+// estimates the one with the lower TLS cost is kept; the final transform is the plain average of
+// its inliers, re-checked against it.
+Average robust_average(const std::vector<Candidate>& candidates, const Scales& scales,
+                       const GncSchedule& schedule) {
+  const Pose by_gnc = gnc_average(candidates, scales, schedule);
+  const Pose by_consensus = consensus_average(candidates, scales);
+  const bool gnc_better = tls_cost(scaled_residuals(candidates, by_gnc, scales)) <
+                          tls_cost(scaled_residuals(candidates, by_consensus, scales));
+  const Pose T0 = gnc_better ? by_gnc : by_consensus;
+  Average out;
+  const std::vector<double> binary = inlier_weights(scaled_residuals(candidates, T0, scales));
   out.T = weighted_average(candidates, binary);
-  r2 = residuals(out.T);
-  out.inliers = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    out.weights[k] = binary[k] > 0 && r2[k] <= c2 ? 1.0 : 0.0;
+  const std::vector<double> r2 = scaled_residuals(candidates, out.T, scales);
+  out.weights.resize(candidates.size());
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    out.weights[k] = binary[k] > 0 && r2[k] <= kThresholdSq ? 1.0 : 0.0;
     out.inliers += out.weights[k] > 0;
   }
   return out;
@@ -178,7 +243,7 @@ RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptio
   const double s_R = 2 * std::sqrt(2.0) * std::sin(0.5 * options.max_rotation_deg * M_PI / 180);
   const double s_t = options.max_translation_fraction * scene;
   for (const auto& [pair, list] : candidates) {
-    const Average average = robust_average(list, s_R, s_t, options.gnc);
+    const Average average = robust_average(list, {s_R, s_t}, options.gnc);
     PairAlignment alignment;
     alignment.robot_a = pair.first;
     alignment.robot_b = pair.second;

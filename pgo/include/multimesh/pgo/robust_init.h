@@ -17,7 +17,7 @@ struct RobustInitOptions {
   /// rotation (dpgo uses about 30 degrees) and translation (a fraction of the scene's extent, the
   /// largest robot's trajectory diameter, so the test does not depend on units or frames).
   double max_rotation_deg = 30;
-  double max_translation_fraction = 0.1;
+  double max_translation_fraction = 0.2;
   /// A pair's transform is used only with at least this many inlier closures (dpgo: 2-5).
   int min_inliers = 3;
   GncSchedule gnc;
