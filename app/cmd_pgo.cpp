@@ -99,6 +99,7 @@ void run(PgoCommand& c) {
     stats["iterations"] = r.iterations;
     stats["newton_iterations"] = r.newton_iterations;
     stats["gnc_iterations"] = r.gnc_iterations;
+    stats["gnc_relaxation_iterations"] = r.gnc_relaxation_iterations;
     stats["inliers"] = r.inliers;
     stats["outliers"] = r.outliers;
     stats["rejected_edges"] = rejected;

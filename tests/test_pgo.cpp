@@ -202,30 +202,34 @@ TEST_F(PgoTest, GncRejectsRandomOutliersAndKeepsTrueClosures) {
   PgoOptions plain;
   plain.robust = Robust::kNone;
   const PgoResult reference = optimize_pose_graph(clean, plain);
-  std::vector<bool> is_outlier;
-  OutlierOptions spoil;
-  spoil.fraction = 0.4;
-  spoil.seed = 11;
-  const PoseGraph spoiled = add_random_outliers(clean, spoil, &is_outlier);
-  const PgoResult r = optimize_pose_graph(spoiled, {});
-  int outliers = 0, rejected_outliers = 0, closures = 0, kept_closures = 0;
-  for (std::size_t e = 0; e < spoiled.edges.size(); ++e) {
-    if (spoiled.edges[e].kind != EdgeKind::kLoopClosure) continue;
-    if (is_outlier[e]) {
-      ++outliers;
-      rejected_outliers += !r.inlier[e];
-    } else {
-      ++closures;
-      kept_closures += r.inlier[e];
+  for (double fraction : {0.3, 0.5}) {
+    std::vector<bool> is_outlier;
+    OutlierOptions spoil;
+    spoil.fraction = fraction;
+    spoil.seed = 11;
+    const PoseGraph spoiled = add_random_outliers(clean, spoil, &is_outlier);
+    const PgoResult r = optimize_pose_graph(spoiled, {});
+    int outliers = 0, rejected_outliers = 0, closures = 0, kept_closures = 0;
+    for (std::size_t e = 0; e < spoiled.edges.size(); ++e) {
+      if (spoiled.edges[e].kind != EdgeKind::kLoopClosure) continue;
+      if (is_outlier[e]) {
+        ++outliers;
+        rejected_outliers += !r.inlier[e];
+      } else {
+        ++closures;
+        kept_closures += r.inlier[e];
+      }
     }
+    ASSERT_GT(outliers, 50) << fraction;
+    // The bars: at least 98% of the outliers rejected, 95% of the true closures kept.
+    EXPECT_GE(rejected_outliers, 0.98 * outliers) << fraction;
+    EXPECT_GE(kept_closures, 0.95 * closures) << fraction;
+    // And the result within 1e-3 of the trajectory's extent (about 14 m) of the outlier-free one.
+    EXPECT_LT(max_translation_difference(r.graph, reference.graph), 1e-3 * 14) << fraction;
+    EXPECT_EQ(r.inliers + r.outliers, outliers + closures);
+    // With the chordal start the first GNC phase runs on the relaxation (optimize.cpp).
+    EXPECT_GT(r.gnc_relaxation_iterations, 0) << fraction;
   }
-  ASSERT_GT(outliers, 50);
-  // The bars: at least 98% of the outliers rejected, 95% of the true closures kept.
-  EXPECT_GE(rejected_outliers, 0.98 * outliers);
-  EXPECT_GE(kept_closures, 0.95 * closures);
-  // And the result within 1e-3 of the trajectory's extent (about 14 m) of the outlier-free one.
-  EXPECT_LT(max_translation_difference(r.graph, reference.graph), 1e-3 * 14);
-  EXPECT_EQ(r.inliers + r.outliers, outliers + closures);
 }
 
 TEST_F(PgoTest, GncKeepsEveryClosureOfAnOutlierFreeGraph) {
