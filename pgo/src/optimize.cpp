@@ -197,6 +197,75 @@ SolveReport solve_and_refine(ChordalProblem& problem, const PgoOptions& options,
   return fine;
 }
 
+// The truncated least-squares objective of an inlier set at the problem's current estimate: the
+// inliers' costs plus c^2 per rejected loop closure.
+double tls_objective(const PoseGraph& graph, const std::vector<double>& costs,
+                     const std::vector<double>& binary, double c2) {
+  double f = 0;
+  for (std::size_t e = 0; e < costs.size(); ++e) {
+    if (binary[e] > 0) {
+      f += costs[e];
+    } else if (graph.edges[e].kind == EdgeKind::kLoopClosure) {
+      f += c2;
+    }
+  }
+  return f;
+}
+
+// Local search on the TLS objective after GNC, which is a heuristic and can stop in a slightly
+// worse minimum: re-admit the rejected closures whose |r|^2 is below kReadmitBand c^2, solve, keep
+// as inliers the closures then below c^2, solve again, and accept the new set only if the TLS
+// objective decreased. Why the band: a true closure left out lets the graph relax away from it, so
+// its residual grows past c^2 (torus3D: clean residuals 6-13, 35-65 when left out), while random
+// outliers stay orders of magnitude above. On torus3D with 10% outliers GNC left out one closure
+// whose re-admission lowers the TLS objective by 0.43 (24227.48 -> 24227.05) and moves the
+// solution by 0.16 m.
+SolveReport tls_local_search(const PoseGraph& graph, const PgoOptions& options,
+                             ChordalProblem& problem, std::vector<double>& binary,
+                             std::vector<Pose>& best, double& best_cost, SolveReport report,
+                             PgoResult& result) {
+  constexpr double kReadmitBand = 4;
+  const double c2 = tls_threshold(options);
+  problem.set_poses(best);
+  double best_tls = tls_objective(graph, problem.edge_costs(), binary, c2);
+  for (int round = 0; round < 3; ++round) {
+    const std::vector<double> costs = problem.edge_costs();
+    std::vector<double> trial = binary;
+    int readmitted = 0;
+    for (std::size_t e = 0; e < trial.size(); ++e) {
+      if (trial[e] == 0 && costs[e] <= kReadmitBand * c2) {
+        trial[e] = 1;
+        ++readmitted;
+      }
+    }
+    if (readmitted == 0) break;
+    problem.set_edge_weights(trial);
+    solve_and_refine(problem, options, result);
+    const std::vector<double> widened = problem.edge_costs();
+    for (std::size_t e = 0; e < trial.size(); ++e) {
+      if (graph.edges[e].kind == EdgeKind::kLoopClosure && trial[e] > 0 && widened[e] > c2)
+        trial[e] = 0;
+    }
+    problem.set_edge_weights(trial);
+    const SolveReport trial_report = solve_and_refine(problem, options, result);
+    const std::vector<double> trial_costs = problem.edge_costs();
+    const double trial_tls = tls_objective(graph, trial_costs, trial, c2);
+    spdlog::debug("pgo: TLS local search: {} re-admitted, TLS {:.8g} -> {:.8g}", readmitted,
+                  best_tls, trial_tls);
+    if (!(trial_tls < best_tls) || trial == binary) {
+      problem.set_poses(best);
+      break;
+    }
+    binary = trial;
+    best = problem.poses();
+    best_cost = weighted_sum(trial_costs, binary);
+    best_tls = trial_tls;
+    report = trial_report;
+  }
+  problem.set_edge_weights(binary);
+  return report;
+}
+
 }  // namespace
 
 PgoResult optimize_pose_graph(const PoseGraph& graph, const PgoOptions& options) {
@@ -256,27 +325,12 @@ PgoResult optimize_pose_graph(const PoseGraph& graph, const PgoOptions& options)
       report = refined;
     }
   }
-  // TLS descent on the inlier set: a rejected closure whose |r|^2 at the solution is below c^2
-  // lowers the TLS objective when re-admitted (re-optimising can only lower the rest further), so
-  // GNC, a heuristic, may stop short of it (torus3D: a closure with |r|^2 = 13 at the clean
-  // optimum). Re-admit all such closures and re-solve, until none is left.
-  const double c2 = tls_threshold(options);
-  for (int round = 0; gnc && round < 5; ++round) {
-    problem.set_poses(best);
-    const std::vector<double> costs = problem.edge_costs();
-    int readmitted = 0;
+  if (gnc) {
+    report = tls_local_search(graph, options, problem, binary, best, best_cost, report, result);
+    // The weights reported stay consistent with the inlier set (inlier: weight >= 0.5).
     for (std::size_t e = 0; e < binary.size(); ++e) {
-      if (binary[e] == 0 && costs[e] <= c2) {
-        binary[e] = gnc_weights[e] = 1;
-        ++readmitted;
-      }
+      if ((binary[e] > 0) != (gnc_weights[e] >= 0.5)) gnc_weights[e] = binary[e];
     }
-    if (readmitted == 0) break;
-    spdlog::debug("pgo: {} rejected closures are below the TLS threshold; re-admitted", readmitted);
-    problem.set_edge_weights(binary);
-    report = solve_and_refine(problem, options, result);
-    best = problem.poses();
-    best_cost = weighted_sum(problem.edge_costs(), binary);
   }
   result.converged = report.converged;
   result.cost = best_cost;
