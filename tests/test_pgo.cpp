@@ -313,10 +313,11 @@ void check_robust_init(const std::filesystem::path& folder, double outlier_fract
 
   std::mt19937 rng(17);
   std::uniform_real_distribution<double> u(-1, 1);
-  std::map<char, Pose> frame;  // T_unknown_original per robot
-  for (const auto& [robot, T] : reference.T_world_robot) {
-    frame[robot] = make_pose(Eigen::Vector3d(u(rng), u(rng), u(rng)) * 2,
-                             Eigen::Vector3d(u(rng), u(rng), u(rng)) * 20);
+  std::map<char, Pose> frame;  // T_unknown_original per robot, the unaligned ones too
+  for (const auto& [key, pose] : clean.vertices) {
+    if (frame.count(key_robot(key)) > 0) continue;
+    frame[key_robot(key)] = make_pose(Eigen::Vector3d(u(rng), u(rng), u(rng)) * 2,
+                                      Eigen::Vector3d(u(rng), u(rng), u(rng)) * 20);
   }
   PoseGraph moved = clean;
   for (auto& [key, pose] : moved.vertices) pose = frame[key_robot(key)] * pose;
