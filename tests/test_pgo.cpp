@@ -3,10 +3,12 @@
 // metrics, and bad input.
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <Eigen/Geometry>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <random>
 #include <set>
 
@@ -288,6 +290,26 @@ TEST_F(PgoTest, BadInputGivesClearErrors) {
   PoseGraph nan = g;
   nan.edges[1].measurement.translation().x() = std::nan("");
   EXPECT_THROW(optimize_pose_graph(nan, {}), InputError);
+}
+
+TEST_F(PgoTest, MalformedGraphFileNamesTheLine) {
+  // In a folder named after the process: CTest runs this file's tests in parallel processes.
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("mm_test_pgo_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path file = dir / "truncated.g2o";
+  {
+    std::ofstream out(file);
+    out << "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1 0 0 0 0 0 1\n"
+        << "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 0 0 0 0 0 1 0 0\n";  // information cut short
+  }
+  try {
+    optimize_pose_graph(read_g2o({file}), {});
+    ADD_FAILURE() << "a truncated edge line must throw";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("truncated.g2o:3"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
 }
 
 // Robust initialisation on the shared multi-robot sets: each robot's vertices moved into an
