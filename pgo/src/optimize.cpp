@@ -123,14 +123,15 @@ void gnc_phase(const std::vector<std::size_t>& closures, double c2, const GncSch
 //
 // With the chordal initialisation the steps first run on the chordal relaxation itself (a linear
 // least-squares problem: one warm-started conjugate-gradient solve per step, see
-// chordal_relaxation.h), until its weights converge; the same schedule then continues from there
-// on the full chordal cost (at most max_iterations_per_gnc_step Levenberg-Marquardt iterations per
-// step, warm-started, with only the edges of weight > 0 in the factorisation), until its own
-// weights converge. Why: while many random outliers have weight > 0 every sparse factorisation of
-// the full problem is nearly dense (sphere2500 with 50% outliers: 12 s per Levenberg-Marquardt
-// iteration), so the outliers are first sorted out where the solve is cheap, and the full cost
-// only confirms, on a sparse problem, which closures its own residuals accept. Other starts run
-// the full-cost steps only, from a least-squares solve of all edges.
+// chordal_relaxation.h), until its weights converge or mu reaches gnc_relaxation_max_mu; the same
+// schedule then continues from there on the full chordal cost (at most
+// max_iterations_per_gnc_step Levenberg-Marquardt iterations per step, warm-started, with only the
+// edges of weight > 0 in the factorisation), until its own weights converge. Why: while many
+// random outliers have weight > 0 every sparse factorisation of the full problem is nearly dense
+// (sphere2500 with 50% outliers: 12 s per Levenberg-Marquardt iteration), so the gross outliers
+// are sorted out where the solve is cheap, and the closures near the threshold are decided by the
+// full cost's own residuals, on a sparse problem. Other starts run the full-cost steps only, from
+// a least-squares solve of all edges.
 std::vector<double> run_gnc(const PoseGraph& graph, const GraphIndex& index,
                             const std::vector<EdgeWeights>& edge_weights,
                             const std::vector<int>& anchors, const PgoOptions& options,
