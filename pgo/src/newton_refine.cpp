@@ -112,6 +112,9 @@ RefineReport newton_refine(Blocks& blocks, const std::vector<RefineEdge>& edges,
     H.setFromTriplets(triplets.begin(), triplets.end());
     const Eigen::VectorXd diagonal = H.diagonal().cwiseAbs().cwiseMax(1e-12);
     Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> solver;
+    // An indefinite Hessian far from the optimum is expected and handled (more damping below);
+    // CHOLMOD would print a warning for each such attempt.
+    solver.cholmod().print = 0;
     solver.analyzePattern(H);
     bool accepted = false;
     for (int attempt = 0; attempt < 12 && !accepted; ++attempt) {
