@@ -96,8 +96,9 @@ TEST(MarchingCubes, PlaneVerticesLieOnThePlane) {
   }
   const TriangleMesh mesh = extract_mesh(fuse(poses, plane));
   EXPECT_GT(mesh.num_triangles(), 5000u);
-  // Projective distances of a plane are linear along every ray, so the zero crossing is exact up
-  // to the nearest-pixel lookup; required: within a tenth of a voxel.
+  // Point-to-plane distances to a plane are exact (the normal from neighbouring pixels is exact
+  // there up to float rounding), so the zero crossing is the plane up to float arithmetic and
+  // the linear interpolation of an exactly linear field; required: within a tenth of a voxel.
   EXPECT_LT(max_vertex_distance(mesh, [&](const Eigen::Vector3d& p) { return plane.distance(p); }),
             0.1 * kVoxel);
   // Normals face the cameras (the observed side): against the plane's normal.
@@ -109,16 +110,14 @@ TEST(MarchingCubes, FullyObservedSphereIsClosedAndOriented) {
   const Sphere sphere{{0.013, -0.007, 0.004}, 0.3};
   const TriangleMesh mesh = extract_mesh(fuse(mm::test::views_around(sphere.center, 1.2), sphere));
   ASSERT_GT(mesh.num_triangles(), 5000u);
-  // Accuracy. A projective TSDF overestimates |sdf| along oblique rays, more so just inside a
-  // convex surface (the ray entered it far back) than just outside, so near the limbs of each view
-  // the zero crossing moves outward: measured median 1.8 mm, 99th percentile 5.6 mm, worst 7.4 mm
-  // (2 cm voxels, 26 views, 30 cm radius). We require the median within a tenth of a voxel and
-  // every vertex within 0.4 voxel.
-  std::vector<double> errors;
-  for (const auto& v : mesh.vertices) errors.push_back(sphere.distance(v.cast<double>()));
-  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
-  EXPECT_LT(errors[errors.size() / 2], 0.1 * kVoxel);
-  EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 0.4 * kVoxel);
+  // Accuracy: every vertex within a tenth of a voxel (2 mm). The point-to-plane distance to the
+  // tangent plane errs on a sphere only to second order (t^2 sin^2 / 2r for a voxel t from the
+  // surface point), and grazing views, whose one-sided normals at the limb are the worst, weigh
+  // their cosine. Measured: median 0.3 mm, worst 1.1 mm. (The projective distance gave a worst
+  // vertex of 7.4 mm at the limbs: it overestimates |sdf| by 1 / cos on oblique rays.)
+  double worst = 0;
+  for (const auto& v : mesh.vertices) worst = std::max(worst, sphere.distance(v.cast<double>()));
+  EXPECT_LT(worst, 0.1 * kVoxel);
   // Closed and consistently oriented: every edge has exactly two triangles, which traverse it in
   // opposite directions; Euler characteristic V - E + F = 2 (a sphere).
   const auto uses = edge_uses(mesh);
@@ -144,28 +143,34 @@ TEST(MarchingCubes, BoxFacesFromSeveralPoses) {
   const Box box{{-0.25, -0.2, -0.15}, {0.25, 0.2, 0.15}};
   const TriangleMesh mesh = extract_mesh(fuse(mm::test::views_around({0, 0, 0}, 1.3), box));
   ASSERT_GT(mesh.num_triangles(), 5000u);
-  // On the faces, farther than truncation + 1 voxel (10 cm) from the box's edges, the surface is a
-  // plane and must be within a tenth of a voxel. Near a convex edge, any projective TSDF (ours,
-  // Open3D's, Voxblox's) carves wrongly: a grazing view sees voxels just outside one face as
-  // "behind" the adjacent face, with sdf in (-truncation, 0), and the surface bulges there; those
-  // vertices are only required to stay within the truncation distance.
+  // Vertices farther than the truncation (8 cm) from every edge lie on a face, where the
+  // distances are exact: every one within a tenth of a voxel (measured: 0.00 mm). Within the
+  // truncation of a convex edge, no projective TSDF (ours, Open3D's, Voxblox's) holds a distance:
+  // a view that sees face A near the edge treats everything up to the truncation behind A along
+  // its rays as inside, including the voxels beyond face B where those rays leave the box again,
+  // and averages those negative values with the other views' positive ones, so the surface bulges
+  // outward along every edge (measured worst 23 mm, 1.15 voxel, 1 to 7 cm from an edge). We
+  // require those vertices within 1.5 voxels, outside the box, and a real share of the mesh on
+  // the faces.
   const double trunc = 0.08;
-  double flat_worst = 0, edge_worst = 0;
-  std::size_t flat = 0;
+  double face_worst = 0, edge_worst = 0, edge_inward = 0;
+  std::size_t on_faces = 0;
   for (const auto& v : mesh.vertices) {
     const Eigen::Vector3d p = v.cast<double>();
     const Eigen::Vector3d c = 0.5 * (box.lo + box.hi), h = 0.5 * (box.hi - box.lo);
-    const Eigen::Vector3d q = h - (p - c).cwiseAbs();  // per axis: distance inside the slab
-    int near_faces = 0;
-    for (int a = 0; a < 3; ++a) near_faces += std::abs(q[a]) < trunc + kVoxel;
-    const bool on_flat = near_faces <= 1;
-    flat += on_flat;
-    double& worst = on_flat ? flat_worst : edge_worst;
-    worst = std::max(worst, box.distance(p));
+    Eigen::Vector3d q = (h - (p - c).cwiseAbs()).cwiseAbs();  // distance to each face's plane
+    std::sort(q.data(), q.data() + 3);
+    const bool on_face = q[1] >= trunc;  // far from the second-nearest face: far from any edge
+    on_faces += on_face;
+    (on_face ? face_worst : edge_worst) =
+        std::max(on_face ? face_worst : edge_worst, box.distance(p));
+    const bool inside = ((p - c).cwiseAbs() - h).maxCoeff() < 0;
+    if (!on_face && inside) edge_inward = std::max(edge_inward, box.distance(p));
   }
-  EXPECT_GT(flat, mesh.num_vertices() / 10);  // the flat parts are a real share of the mesh
-  EXPECT_LT(flat_worst, 0.1 * kVoxel);
-  EXPECT_LT(edge_worst, trunc);
+  EXPECT_GT(on_faces, mesh.num_vertices() / 10);
+  EXPECT_LT(face_worst, 0.1 * kVoxel);
+  EXPECT_LT(edge_worst, 1.5 * kVoxel);
+  EXPECT_LT(edge_inward, 0.1 * kVoxel);  // the bulge is outward only
 }
 
 TEST(MarchingCubes, MinWeightDropsFacesAndOrderIsDeterministic) {

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "fusion_scene.h"
@@ -32,14 +34,15 @@ TEST(Tsdf, FrontalPlaneGivesTruncatedDistance) {
   TsdfVolume volume;  // 2 cm voxels, 8 cm truncation, constant weight, band-only update
   const auto stats =
       volume.integrate(frontal_plane(1.0), nullptr, mm::test::test_camera(), Pose::Identity());
-  EXPECT_EQ(stats.valid_pixels, 160u * 120u);  // every 2nd pixel on each axis is searched
-  // The axis voxel projects to pixel (160, 120), whose ray has length 1.0000030 per unit z:
-  // distances agree with (1 - z) to 1e-5 m (float arithmetic).
+  EXPECT_EQ(stats.valid_pixels, 320u * 240u);  // every pixel counts
+  // Point-to-plane distance to the plane z = 1: exactly 1 - z up to float arithmetic (1e-5 m).
   EXPECT_NEAR(volume.voxel(on_axis(0.94)).distance, 0.06, 1e-5);
   EXPECT_NEAR(volume.voxel(on_axis(0.96)).distance, 0.04, 1e-5);
   EXPECT_NEAR(volume.voxel(on_axis(1.00)).distance, 0.00, 1e-5);
   EXPECT_NEAR(volume.voxel(on_axis(1.04)).distance, -0.04, 1e-5);
-  EXPECT_FLOAT_EQ(volume.voxel(on_axis(1.00)).weight, 1.0f);
+  // The weight is the cosine between the ray and the normal: the axis voxel projects to pixel
+  // (160, 120), half a pixel off the axis, cosine 1 - 3e-6.
+  EXPECT_NEAR(volume.voxel(on_axis(1.00)).weight, 1.0, 1e-5);
   // Outside the band [-8, 8] cm: not observed (the block of 0.90 m was touched, its voxel not).
   EXPECT_EQ(volume.voxel(on_axis(0.90)).weight, 0.0f);
   EXPECT_EQ(volume.voxel(on_axis(1.10)).weight, 0.0f);
@@ -50,7 +53,7 @@ TEST(Tsdf, FrontalPlaneGivesTruncatedDistance) {
   TsdfVolume carved(carve);
   carved.integrate(frontal_plane(1.0), nullptr, mm::test::test_camera(), Pose::Identity());
   EXPECT_NEAR(carved.voxel(on_axis(0.90)).distance, 0.08, 1e-6);
-  EXPECT_FLOAT_EQ(carved.voxel(on_axis(0.90)).weight, 1.0f);
+  EXPECT_NEAR(carved.voxel(on_axis(0.90)).weight, 1.0, 1e-5);
   EXPECT_EQ(carved.voxel(on_axis(1.10)).weight, 0.0f);
 }
 
@@ -62,7 +65,8 @@ TEST(Tsdf, InverseSquareWeightWithDropOffBehindTheSurface) {
     volume.integrate(frontal_plane(2.0), nullptr, mm::test::test_camera(), Pose::Identity());
   }
   // Three frames at z = 2 m: 3 / 4 in front; at 4 cm behind, Voxblox's drop-off
-  // (0.08 - 0.04) / (0.08 - 0.02) = 2/3 of that. Float arithmetic, relative error ~1e-6: 1e-5.
+  // (0.08 - 0.04) / (0.08 - 0.02) = 2/3 of that. Float arithmetic and the cosine of the axis
+  // pixel's ray (1 - 3e-6), relative error < 1e-5.
   EXPECT_NEAR(volume.voxel(on_axis(1.96)).weight, 0.75, 1e-5);
   EXPECT_NEAR(volume.voxel(on_axis(2.04)).weight, 0.75 * 2.0 / 3.0, 1e-5);
   EXPECT_NEAR(volume.voxel(on_axis(2.04)).distance, -0.04, 1e-5);
@@ -92,6 +96,38 @@ TEST(Tsdf, WeightIsCappedAndColourIsAveraged) {
   EXPECT_FLOAT_EQ(volume.voxel(on_axis(1.0)).weight, 2.0f);  // capped at max_weight
 }
 
+/// A plane through (0, 0, 1) tilted by `degrees` about the camera's y axis, seen from the origin.
+Plane tilted_plane(double degrees) {
+  const double a = degrees * M_PI / 180;
+  return Plane{Eigen::Vector3d(std::sin(a), 0, -std::cos(a)), -std::cos(a)};
+}
+
+TEST(Tsdf, PointToPlaneDistanceIsExactOnATiltedPlane) {
+  // A plane 50 degrees off the view direction. The voxel at (0, 0, 0.98), 2 cm in front of the
+  // plane along the axis, is 2 cm * cos 50 = 1.29 cm from it; it projects to pixel (160, 120), half
+  // a pixel off the axis. The point-to-plane distance is the true one up to float arithmetic
+  // (1e-5 m); its weight is the cosine between that pixel's ray and the normal. The projective
+  // distance is (depth - z) * ray length at that pixel: 1.7 times the true distance.
+  const Plane plane = tilted_plane(50);
+  const auto camera = mm::test::test_camera();
+  const DepthImage depth = mm::test::render_depth(camera, Pose::Identity(), plane);
+  const Eigen::Vector3i index(0, 0, 49);
+  const double truth = plane.distance(index.cast<double>() * 0.02);
+  const Eigen::Vector3d ray((160 - camera.cx) / camera.fx, (120 - camera.cy) / camera.fy, 1.0);
+  TsdfVolume plane_volume;
+  plane_volume.integrate(depth, nullptr, camera, Pose::Identity());
+  EXPECT_NEAR(plane_volume.voxel(index).distance, truth, 1e-5);
+  EXPECT_NEAR(plane_volume.voxel(index).weight, std::abs(plane.normal.dot(ray)) / ray.norm(), 1e-5);
+  TsdfOptions projective;
+  projective.distance = mm::tsdf::Distance::kProjective;
+  TsdfVolume projective_volume(projective);
+  projective_volume.integrate(depth, nullptr, camera, Pose::Identity());
+  const double along_ray = (depth.at(160, 120) - 0.98) * ray.norm();
+  EXPECT_NEAR(projective_volume.voxel(index).distance, along_ray, 1e-5);
+  EXPECT_GT(along_ray, 1.6 * truth);
+  EXPECT_FLOAT_EQ(projective_volume.voxel(index).weight, 1.0f);
+}
+
 TEST(Tsdf, MemoryFollowsTheSurfaceNotTheBoundingBox) {
   TsdfVolume volume;
   const auto camera = mm::test::test_camera();
@@ -118,10 +154,11 @@ TEST(Tsdf, OneAndTwoThreadsGiveIdenticalGrids) {
   const Sphere sphere{{0.1, -0.05, 0.2}, 0.3};
   const Box box{{-0.6, -0.5, -0.4}, {-0.2, 0.5, 0.1}};
   const auto poses = mm::test::views_around({0, 0, 0}, 1.4);
-  auto fuse = [&](int threads) {
+  auto fuse = [&](int threads, bool simd) {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
     TsdfOptions options;
     options.weighting = Weighting::kInverseSquareDepth;
+    options.use_simd = simd;
     TsdfVolume volume(options);
     mm::ColorImage color(camera.width, camera.height, 90);
     for (std::size_t i = 0; i < poses.size(); i += 3) {
@@ -130,10 +167,13 @@ TEST(Tsdf, OneAndTwoThreadsGiveIdenticalGrids) {
     }
     return volume;
   };
-  const TsdfVolume one = fuse(1), two = fuse(2);
+  const TsdfVolume one = fuse(1, true), two = fuse(2, true);
   EXPECT_GT(one.active_voxels(), 10000u);
   EXPECT_EQ(one.active_voxels(), two.active_voxels());
   EXPECT_EQ(one.content_hash(), two.content_hash());  // every value, bit for bit
+  // The scalar kernel computes the same bits as the AVX2 one (where the CPU has AVX2; elsewhere
+  // both runs use the scalar kernel and this holds trivially).
+  EXPECT_EQ(fuse(2, false).content_hash(), two.content_hash());
 }
 
 TEST(Tsdf, UnusableFramesAndBadArguments) {
@@ -148,6 +188,15 @@ TEST(Tsdf, UnusableFramesAndBadArguments) {
   EXPECT_EQ(volume.integrate(too_far, nullptr, camera, Pose::Identity()).valid_pixels, 0u);
   const DepthImage small(10, 10, 1.0f);
   EXPECT_THROW(volume.integrate(small, nullptr, camera, Pose::Identity()), std::invalid_argument);
+  Pose broken = Pose::Identity();
+  broken.translation().x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(volume.integrate(frontal_plane(1.0), nullptr, camera, broken),
+               std::invalid_argument);
+  DepthImage holes = frontal_plane(1.0);  // NaN and infinite depths are no measurement
+  holes.at(3, 4) = std::numeric_limits<float>::quiet_NaN();
+  holes.at(5, 6) = std::numeric_limits<float>::infinity();
+  EXPECT_EQ(volume.integrate(holes, nullptr, camera, Pose::Identity()).valid_pixels,
+            320u * 240u - 2u);
   TsdfOptions bad;
   bad.truncation = 0.01;  // below the voxel size
   EXPECT_THROW(TsdfVolume{bad}, std::invalid_argument);

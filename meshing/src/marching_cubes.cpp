@@ -19,6 +19,7 @@
 #include <array>
 #include <cassert>
 #include <cmath>
+#include <cstring>
 #include <unordered_map>
 #include <vector>
 
@@ -30,6 +31,7 @@ namespace {
 
 using FloatLeaf = openvdb::FloatGrid::TreeType::LeafNodeType;
 using ColorLeaf = openvdb::Vec3fGrid::TreeType::LeafNodeType;
+using openvdb::Index;
 constexpr int kDim = 8;
 constexpr int kPad = kDim + 1;
 constexpr int kEdgeKeys = kDim * kDim * kDim * 3;  // (voxel offset, axis)
@@ -77,38 +79,49 @@ struct LeafOutput {
   std::size_t first_vertex = 0;
 };
 
-/// The leaf's voxels plus one layer from its +x, +y, +z neighbours; weight 0 where nothing is
-/// known.
+/// The leaf's distances plus one layer from its +x, +y, +z neighbours, and per row along z a bit
+/// mask (bit k for voxel k, 9 bits) of the valid voxels and of those inside (distance < 0): the
+/// crossed edges and the mixed cubes of a whole row come from a few bit operations.
 struct PaddedBlock {
   float distance[kPad][kPad][kPad];
-  float weight[kPad][kPad][kPad];
-  openvdb::Vec3f color[kPad][kPad][kPad];
+  std::uint16_t valid[kPad][kPad];
+  std::uint16_t inside[kPad][kPad];
 };
 
-void gather(const std::vector<LeafRefs>& leaves, const LeafOutput& out, bool with_color,
-            PaddedBlock& block) {
-  for (int slot = 0; slot < 8; ++slot) {
-    const int sx = slot & 1, sy = (slot >> 1) & 1, sz = (slot >> 2) & 1;
-    // The part of the padded block this neighbour covers, in its own coordinates.
-    const int nx = sx ? 1 : kDim, ny = sy ? 1 : kDim, nz = sz ? 1 : kDim;
-    const std::int32_t index = out.neighbour[slot];
-    for (int i = 0; i < nx; ++i) {
-      for (int j = 0; j < ny; ++j) {
-        for (int k = 0; k < nz; ++k) {
-          const int pi = i + sx * kDim, pj = j + sy * kDim, pk = k + sz * kDim;
-          if (index < 0) {
-            block.weight[pi][pj][pk] = 0.0f;
-            continue;
-          }
-          const LeafRefs& leaf = leaves[index];
-          const openvdb::Index n = (i << 6) | (j << 3) | k;
-          const bool on = leaf.weight->isValueOn(n);
-          block.weight[pi][pj][pk] = on ? leaf.weight->getValue(n) : 0.0f;
-          block.distance[pi][pj][pk] = leaf.distance->getValue(n);
-          if (with_color) block.color[pi][pj][pk] = leaf.color->getValue(n);
-        }
+/// Copies the part of neighbour `slot` (bit 0: +x, 1: +y, 2: +z) that the padded block holds:
+/// the whole leaf for slot 0, its low face / edge / corner for the others.
+void gather_slot(const LeafRefs& leaf, int slot, float min_weight, PaddedBlock& block) {
+  const int sx = slot & 1, sy = (slot >> 1) & 1, sz = (slot >> 2) & 1;
+  const int nx = sx ? 1 : kDim, ny = sy ? 1 : kDim, nz = sz ? 1 : kDim;
+  const float* dist = leaf.distance->buffer().data();
+  const float* weight = leaf.weight->buffer().data();
+  const auto& mask = leaf.weight->getValueMask();
+  for (int i = 0; i < nx; ++i) {
+    const std::uint64_t word = mask.template getWord<std::uint64_t>(Index(i));
+    for (int j = 0; j < ny; ++j) {
+      const int n0 = (i << 6) | (j << 3);
+      const int pi = i + sx * kDim, pj = j + sy * kDim;
+      const std::uint32_t active = std::uint32_t(word >> (8 * j)) & 0xFFu;
+      std::uint32_t valid = 0, inside = 0;
+      for (int k = 0; k < nz; ++k) {
+        const float w = weight[n0 | k], d = dist[n0 | k];
+        block.distance[pi][pj][k + sz * kDim] = d;
+        valid |= std::uint32_t((active >> k & 1) && w > 0.0f && w >= min_weight) << k;
+        inside |= std::uint32_t(d < 0) << k;
       }
+      const int shift = sz * kDim;
+      block.valid[pi][pj] |= std::uint16_t(valid << shift);
+      block.inside[pi][pj] |= std::uint16_t((inside & valid) << shift);
     }
+  }
+}
+
+void gather(const std::vector<LeafRefs>& leaves, const LeafOutput& out, float min_weight,
+            PaddedBlock& block) {
+  std::memset(block.valid, 0, sizeof block.valid);
+  std::memset(block.inside, 0, sizeof block.inside);
+  for (int slot = 0; slot < 8; ++slot) {
+    if (out.neighbour[slot] >= 0) gather_slot(leaves[out.neighbour[slot]], slot, min_weight, block);
   }
 }
 
@@ -118,37 +131,41 @@ Rgb8 to_rgb8(const openvdb::Vec3f& c) {
   return out;
 }
 
-void mesh_leaf(const std::vector<LeafRefs>& leaves, std::size_t index, LeafOutput& out,
-               const MeshingOptions& options, bool with_color, float voxel_size) {
-  PaddedBlock block;
-  gather(leaves, out, with_color, block);
-  const float min_weight = options.min_weight;
-  auto valid = [&](int i, int j, int k) {
-    const float w = block.weight[i][j][k];
-    return w > 0.0f && w >= min_weight;
-  };
-  const openvdb::Coord origin = leaves[index].weight->origin();
-  const Eigen::Vector3f origin_world =
-      Eigen::Vector3f(float(origin.x()), float(origin.y()), float(origin.z())) * voxel_size;
+/// The colour of padded-block voxel (i, j, k), read from the leaf that holds it.
+const openvdb::Vec3f& color_at(const std::vector<LeafRefs>& leaves, const LeafOutput& out, int i,
+                               int j, int k) {
+  const int slot = (i >> 3) | ((j >> 3) << 1) | ((k >> 3) << 2);
+  const LeafRefs& leaf = leaves[out.neighbour[slot]];
+  return leaf.color->buffer().data()[((i & 7) << 6) | ((j & 7) << 3) | (k & 7)];
+}
 
-  // Vertices on owned edges, in key order (voxel offset, then axis).
+/// Vertices on the crossed owned edges of the leaf, in key order (voxel offset, then axis).
+void leaf_vertices(const std::vector<LeafRefs>& leaves, const PaddedBlock& block,
+                   const Eigen::Vector3f& origin_world, bool with_color, float voxel_size,
+                   LeafOutput& out) {
   for (int i = 0; i < kDim; ++i) {
     for (int j = 0; j < kDim; ++j) {
-      for (int k = 0; k < kDim; ++k) {
-        if (!valid(i, j, k)) continue;
-        const float d0 = block.distance[i][j][k];
+      const std::uint32_t v = block.valid[i][j], n = block.inside[i][j];
+      // Per axis: both ends valid and of opposite signs.
+      const std::uint32_t crossed[3] = {v & block.valid[i + 1][j] & (n ^ block.inside[i + 1][j]),
+                                        v & block.valid[i][j + 1] & (n ^ block.inside[i][j + 1]),
+                                        v & (v >> 1) & (n ^ (n >> 1))};
+      std::uint32_t any = (crossed[0] | crossed[1] | crossed[2]) & 0xFFu;
+      while (any) {
+        const int k = __builtin_ctz(any);
+        any &= any - 1;
         for (int axis = 0; axis < 3; ++axis) {
+          if (!(crossed[axis] >> k & 1)) continue;
           const int i1 = i + (axis == 0), j1 = j + (axis == 1), k1 = k + (axis == 2);
-          if (!valid(i1, j1, k1)) continue;
-          const float d1 = block.distance[i1][j1][k1];
-          if ((d0 < 0) == (d1 < 0)) continue;
+          const float d0 = block.distance[i][j][k], d1 = block.distance[i1][j1][k1];
           const float t = d0 / (d0 - d1);  // linear interpolation of the zero crossing
           Eigen::Vector3f p{float(i), float(j), float(k)};
           p[axis] += t;
           out.positions.push_back(origin_world + p * voxel_size);
           if (with_color) {
-            out.colors.push_back(to_rgb8(block.color[i][j][k] +
-                                         (block.color[i1][j1][k1] - block.color[i][j][k]) * t));
+            const openvdb::Vec3f& c0 = color_at(leaves, out, i, j, k);
+            const openvdb::Vec3f& c1 = color_at(leaves, out, i1, j1, k1);
+            out.colors.push_back(to_rgb8(c0 + (c1 - c0) * t));
           }
           out.edges.set((((i << 6) | (j << 3) | k) * 3) + axis);
         }
@@ -156,28 +173,33 @@ void mesh_leaf(const std::vector<LeafRefs>& leaves, std::size_t index, LeafOutpu
     }
   }
   out.edges.finish();
+}
 
-  // Triangles of the cubes whose lowest corner is in this leaf.
+/// Triangles of the cubes whose lowest corner is in the leaf, as (slot, edge key) references.
+void leaf_triangles(const PaddedBlock& block, LeafOutput& out) {
   const auto& cases = mc::cases();
   for (int i = 0; i < kDim; ++i) {
     for (int j = 0; j < kDim; ++j) {
-      for (int k = 0; k < kDim; ++k) {
+      const std::uint32_t v = block.valid[i][j] & block.valid[i + 1][j] & block.valid[i][j + 1] &
+                              block.valid[i + 1][j + 1];
+      const std::uint32_t n_any = block.inside[i][j] | block.inside[i + 1][j] |
+                                  block.inside[i][j + 1] | block.inside[i + 1][j + 1];
+      const std::uint32_t n_all = block.inside[i][j] & block.inside[i + 1][j] &
+                                  block.inside[i][j + 1] & block.inside[i + 1][j + 1];
+      // Cube k: its 8 corners valid, some inside, not all inside.
+      std::uint32_t mixed = v & (v >> 1) & (n_any | (n_any >> 1)) & ~(n_all & (n_all >> 1)) & 0xFFu;
+      while (mixed) {
+        const int k = __builtin_ctz(mixed);
+        mixed &= mixed - 1;
         int cube = 0;
-        bool all_valid = true;
         for (int c = 0; c < 8; ++c) {
-          const int ci = i + mc::kCorner[c][0], cj = j + mc::kCorner[c][1],
-                    ck = k + mc::kCorner[c][2];
-          if (!valid(ci, cj, ck)) {
-            all_valid = false;
-            break;
-          }
-          if (block.distance[ci][cj][ck] < 0) cube |= 1 << c;
+          const int* o = mc::kCorner[c];
+          cube |= int(block.inside[i + o[0]][j + o[1]] >> (k + o[2]) & 1) << c;
         }
-        if (!all_valid || cube == 0 || cube == 255) continue;
         const mc::Case& triangles = cases[cube];
         for (int t = 0; t < triangles.count; ++t) {
-          for (int v = 0; v < 3; ++v) {
-            const int e = triangles.edges[t][v];
+          for (int e3 = 0; e3 < 3; ++e3) {
+            const int e = triangles.edges[t][e3];
             const int* low = mc::kCorner[mc::kEdgeCorners[e][0]];
             const int* high = mc::kCorner[mc::kEdgeCorners[e][1]];
             const int axis = high[0] != low[0] ? 0 : (high[1] != low[1] ? 1 : 2);
@@ -196,6 +218,17 @@ void mesh_leaf(const std::vector<LeafRefs>& leaves, std::size_t index, LeafOutpu
       }
     }
   }
+}
+
+void mesh_leaf(const std::vector<LeafRefs>& leaves, std::size_t index, LeafOutput& out,
+               const MeshingOptions& options, bool with_color, float voxel_size) {
+  PaddedBlock block;
+  gather(leaves, out, options.min_weight, block);
+  const openvdb::Coord origin = leaves[index].weight->origin();
+  const Eigen::Vector3f origin_world =
+      Eigen::Vector3f(float(origin.x()), float(origin.y()), float(origin.z())) * voxel_size;
+  leaf_vertices(leaves, block, origin_world, with_color, voxel_size, out);
+  leaf_triangles(block, out);
 }
 
 void add_vertex_normals(TriangleMesh& mesh) {

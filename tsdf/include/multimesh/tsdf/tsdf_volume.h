@@ -21,6 +21,18 @@ enum class Weighting {
   kInverseSquareDepth,
 };
 
+/// What a voxel's distance to a measured surface is taken to be.
+enum class Distance {
+  /// Along the voxel's ray: (depth - z) times the ray length per unit z (Open3D, Voxblox). On an
+  /// oblique ray this overestimates |sdf| by 1 / cos(angle between ray and surface normal).
+  kProjective,
+  /// To the tangent plane through the pixel's 3D point, its normal estimated from the
+  /// neighbouring pixels (central differences, one-sided at depth jumps larger than the
+  /// truncation; the projective distance where no neighbour is on the same surface). Exact for
+  /// planes, second-order error on curved surfaces.
+  kPointToPlane,
+};
+
 struct TsdfOptions {
   double voxel_size = 0.02;     ///< metres
   double truncation = 0.08;     ///< metres; distances are clamped to [-truncation, truncation]
@@ -28,6 +40,11 @@ struct TsdfOptions {
   double min_depth = 0.1;       ///< metres; nearer measurements are ignored
   double max_depth = 4.0;       ///< metres; farther measurements are ignored
   Weighting weighting = Weighting::kConstant;
+  Distance distance = Distance::kPointToPlane;
+  /// With kPointToPlane: a measurement's weight is multiplied by the cosine between its ray and
+  /// the estimated normal, so that grazing views (whose normals and depths are the least
+  /// reliable) count less than head-on ones.
+  bool grazing_weight = true;
   /// Also update voxels of the touched blocks that lie more than `truncation` in front of the
   /// surface (to +truncation), as Open3D and Voxblox's voxel carving do. Off by default: a grazing
   /// ray then adds +truncation just outside a surface while the matching voxels just inside fall
@@ -35,10 +52,13 @@ struct TsdfOptions {
   /// sphere at 2 cm voxels); updating only the band [-truncation, truncation] keeps it symmetric.
   bool carve_free_space = false;
   bool integrate_color = true;
-  /// Pixels searched for the blocks a frame touches: one pixel in `block_search_stride` along each
-  /// image axis (the voxel update itself visits every voxel of those blocks). With 2, neighbouring
-  /// search points are 2 z / f apart (1.4 cm at 4 m for f = 585), far below the truncation band.
-  int block_search_stride = 2;
+  /// Side, in pixels, of the image tiles the block search bounds: each tile's depth range gives
+  /// one box of blocks (one box per pixel where the range exceeds a voxel), so every pixel counts
+  /// whatever the value; larger tiles mean fewer, slightly larger boxes.
+  int block_search_stride = 4;
+  /// Use the AVX2 voxel kernel where the CPU has it. The scalar kernel gives bit-identical grids;
+  /// this switch exists to check that.
+  bool use_simd = true;
 };
 
 /// One voxel's state.
@@ -50,7 +70,7 @@ struct Voxel {
 
 /// What one integrate() call did.
 struct IntegrationStats {
-  std::size_t valid_pixels = 0;    ///< searched pixels with a depth in [min_depth, max_depth]
+  std::size_t valid_pixels = 0;    ///< pixels with a depth in [min_depth, max_depth]
   std::size_t blocks_touched = 0;  ///< 8^3 voxel blocks updated
   std::size_t blocks_created = 0;  ///< of those, new ones
 };
@@ -66,8 +86,9 @@ class TsdfVolume {
 
   /// Fuses one depth frame (metres, 0 = none), with its colour if `color_or_null` is given and
   /// colour integration is on, seen by `camera` at `T_world_camera`. Projective update: each voxel
-  /// centre of the touched blocks is projected to its nearest pixel, sdf = (depth - z) times the
-  /// ray length per unit z, and distance, weight and colour take weighted running averages.
+  /// centre of the touched blocks is projected to its nearest pixel, its distance to that pixel's
+  /// surface is measured (see Distance), and distance, weight and colour take weighted running
+  /// averages.
   /// Uses every TBB thread; the result does not depend on their number. Throws
   /// std::invalid_argument if the images do not have the camera's size.
   IntegrationStats integrate(const DepthImage& depth, const ColorImage* color_or_null,
@@ -89,8 +110,10 @@ class TsdfVolume {
   const Grids& grids() const { return *grids_; }
 
  private:
+  struct Scratch;  ///< per-frame working memory kept between frames (tsdf_volume.cpp)
   TsdfOptions options_;
   std::unique_ptr<Grids> grids_;
+  std::unique_ptr<Scratch> scratch_;
 };
 
 }  // namespace mm::tsdf

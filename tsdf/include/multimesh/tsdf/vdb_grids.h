@@ -8,8 +8,6 @@
 
 #include <openvdb/openvdb.h>
 
-#include <vector>
-
 #include "multimesh/tsdf/tsdf_volume.h"
 
 namespace mm::tsdf {
@@ -19,10 +17,6 @@ struct TsdfVolume::Grids {
       distance;                    ///< metres, in [-truncation, truncation]; background +truncation
   openvdb::FloatGrid::Ptr weight;  ///< accumulated weight; background 0
   openvdb::Vec3fGrid::Ptr color;   ///< running average RGB in [0, 255]; background 0
-  std::vector<float> ray_length;   ///< per pixel of ray_length_camera: ray length per unit z
-  PinholeCamera ray_length_camera;
-  std::vector<openvdb::CoordBBox> scratch_boxes;  ///< per searched pixel: its leaves (integrate)
-  std::vector<std::uint8_t> scratch_marks;        ///< touched-leaf byte map (integrate)
 };
 
 }  // namespace mm::tsdf

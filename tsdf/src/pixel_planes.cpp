@@ -1,0 +1,199 @@
+// Per-pixel measurement planes (pixel_planes.h).
+
+#include "pixel_planes.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+namespace mm::tsdf::detail {
+namespace {
+
+struct RowSettings {
+  float min_depth, max_depth;
+  float jump;  ///< neighbours whose depth differs by more lie on another surface
+  bool point_to_plane;
+};
+
+/// Eight pixels at once (GCC vector extension: the same IEEE operations lane by lane as on a
+/// float, compiled to AVX2 or SSE by the target clones below).
+using V8 = float __attribute__((vector_size(32)));
+// Everything below is inlined into the target clones of planes_of_row, whose instruction set it
+// then uses (an out-of-line call would also pass V8 by a different ABI in each clone).
+#define MM_INLINE inline __attribute__((always_inline))
+
+MM_INLINE float pick(bool m, float a, float b) { return m ? a : b; }
+template <typename M>
+MM_INLINE V8 pick(M m, V8 a, V8 b) {
+  return m ? a : b;
+}
+MM_INLINE float root(float x) { return std::sqrt(x); }
+MM_INLINE V8 root(V8 x) {
+  V8 r;
+  for (int k = 0; k < 8; ++k) r[k] = std::sqrt(x[k]);
+  return r;
+}
+/// |x| for comparisons (the sign of a zero may differ between the two versions).
+MM_INLINE float magnitude(float x) { return std::abs(x); }
+MM_INLINE V8 magnitude(V8 x) { return pick(x < 0, -x, x); }
+template <typename T>
+MM_INLINE T constant(float c) {
+  return T{} + c;
+}
+template <typename T>
+MM_INLINE T load(const float* p) {
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  return v;
+}
+template <typename T>
+MM_INLINE void store(float* p, T v) {
+  std::memcpy(p, &v, sizeof(T));
+}
+
+template <typename T>
+struct Neighbours {
+  T left, right, up, down;  ///< depths, 0 where outside the image
+  T x_left, x_right;
+  float y_up, y_down;
+};
+
+/// The plane of pixels at depth d, ray (x, y, 1) in the camera frame; writes slot `i` (T = float:
+/// one pixel; T = V8: eight). Selects only, no branches.
+template <typename T>
+MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const RowSettings& s,
+                              float* nx, float* ny, float* nz, float* offset, int i) {
+  const auto valid = (d >= s.min_depth) & (d <= s.max_depth);
+  auto same_surface = [&](T e) {
+    return (e >= s.min_depth) & (e <= s.max_depth) & (magnitude(e - d) <= s.jump);
+  };
+  const T px = x * d, py = y * d, pz = d;
+  // Tangents from the neighbours on the same surface: central differences, one-sided at edges.
+  const auto l = same_surface(nb.left), r = same_surface(nb.right);
+  const auto u = same_surface(nb.up), w = same_surface(nb.down);
+  const T rx = pick(r, nb.x_right * nb.right, px), rz = pick(r, nb.right, pz);
+  const T lx = pick(l, nb.x_left * nb.left, px), lz = pick(l, nb.left, pz);
+  const T ry = pick(r, y * nb.right, py), ly = pick(l, y * nb.left, py);
+  const T tux = rx - lx, tuy = ry - ly, tuz = rz - lz;
+  const T dx = pick(w, x * nb.down, px), dy = pick(w, nb.y_down * nb.down, py);
+  const T dz = pick(w, nb.down, pz);
+  const T ux = pick(u, x * nb.up, px), uy = pick(u, nb.y_up * nb.up, py), uz = pick(u, nb.up, pz);
+  const T tvx = dx - ux, tvy = dy - uy, tvz = dz - uz;
+  T cx = tuy * tvz - tuz * tvy, cy = tuz * tvx - tux * tvz, cz = tux * tvy - tuy * tvx;
+  const T norm2 = cx * cx + cy * cy + cz * cz;
+  const T along = cx * px + cy * py + cz * pz;
+  const auto has_plane = (norm2 > 0) & (along != 0);
+  const T one = constant<T>(1.0f);
+  // Unit normal facing the camera (n . P < 0), so that sdf > 0 in front of the surface.
+  const T scale = pick(along > 0, -one, one) / root(pick(has_plane, norm2, one));
+  cx = cx * scale;
+  cy = cy * scale;
+  cz = cz * scale;
+  const T ray = root(one + x * x + y * y);
+  const T plane_offset = -(cx * px + cy * py + cz * pz);
+  // The cosine between the ray and the normal: 1 head-on, 0 grazing.
+  const T cosine = s.point_to_plane ? pick(has_plane, plane_offset / (d * ray), one) : one;
+  const T along_ray = one / cosine;
+  // The projective distance, (d - z) * ray, is the plane z = d scaled by the ray length.
+  const T zero = constant<T>(0.0f), nan = constant<T>(std::numeric_limits<float>::quiet_NaN());
+  const T projective_offset = pick(valid, d * ray, nan);
+  if (s.point_to_plane) {
+    store(nx + i, pick(has_plane, cx * along_ray, zero));
+    store(ny + i, pick(has_plane, cy * along_ray, zero));
+    store(nz + i, pick(has_plane, cz * along_ray, -ray));
+    store(offset + i,
+          pick(has_plane, pick(valid, plane_offset * along_ray, nan), projective_offset));
+  } else {
+    store(nx + i, zero);
+    store(ny + i, zero);
+    store(nz + i, -ray);
+    store(offset + i, projective_offset);
+  }
+}
+
+/// One row of planes, structure of arrays. `up` and `down` are rows of zeros at the image border.
+__attribute__((target_clones("avx2", "default"))) void planes_of_row(
+    const float* up, const float* row, const float* down, const float* xs, float y, float y_up,
+    float y_down, int width, const RowSettings& s, float* nx, float* ny, float* nz, float* offset) {
+  // Columns 0 and width - 1 have one horizontal neighbour (the other reads as depth 0).
+  auto edge_column = [&](int u) {
+    const Neighbours<float> nb{
+        u > 0 ? row[u - 1] : 0.0f, u + 1 < width ? row[u + 1] : 0.0f, up[u], down[u],
+        u > 0 ? xs[u - 1] : 0.0f,  u + 1 < width ? xs[u + 1] : 0.0f,  y_up,  y_down};
+    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, u);
+  };
+  edge_column(0);
+  if (width > 1) edge_column(width - 1);
+  int u = 1;
+  for (; u + 8 < width; u += 8) {
+    const Neighbours<V8> nb{load<V8>(row + u - 1),
+                            load<V8>(row + u + 1),
+                            load<V8>(up + u),
+                            load<V8>(down + u),
+                            load<V8>(xs + u - 1),
+                            load<V8>(xs + u + 1),
+                            y_up,
+                            y_down};
+    plane_of_pixel(load<V8>(row + u), load<V8>(xs + u), y, nb, s, nx, ny, nz, offset, u);
+  }
+  for (; u + 1 < width; ++u) {
+    const Neighbours<float> nb{row[u - 1], row[u + 1], up[u], down[u],
+                               xs[u - 1],  xs[u + 1],  y_up,  y_down};
+    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, u);
+  }
+}
+
+/// Packs a row into the per-pixel records the voxel kernel loads in one go.
+__attribute__((target_clones("avx2", "default"))) void pack_row(int width, const float* nx,
+                                                                const float* ny, const float* nz,
+                                                                const float* offset, float* plane) {
+  for (int u = 0; u < width; ++u) {
+    plane[4 * u] = nx[u];
+    plane[4 * u + 1] = ny[u];
+    plane[4 * u + 2] = nz[u];
+    plane[4 * u + 3] = offset[u];
+  }
+}
+
+#undef MM_INLINE
+
+}  // namespace
+
+void PixelPlanes::resize(int w, int h) {
+  width = w;
+  height = h;
+  const std::size_t n = std::size_t(w) * std::size_t(h);
+  plane.resize(4 * n);
+}
+
+void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
+                          const TsdfOptions& options, PixelPlanes& planes) {
+  planes.resize(camera.width, camera.height);
+  std::vector<float> xs(std::size_t(camera.width)), ys(std::size_t(camera.height));
+  for (int u = 0; u < camera.width; ++u) xs[std::size_t(u)] = float((u - camera.cx) / camera.fx);
+  for (int v = 0; v < camera.height; ++v) ys[std::size_t(v)] = float((v - camera.cy) / camera.fy);
+  const RowSettings s{float(options.min_depth), float(options.max_depth), float(options.truncation),
+                      options.distance == Distance::kPointToPlane};
+  const int w = camera.width, h = camera.height;
+  const std::vector<float> zeros(std::size_t(w), 0.0f);
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& r) {
+    std::vector<float> soa(4 * std::size_t(w));
+    float* nx = soa.data();
+    float *ny = nx + w, *nz = ny + w, *offset = nz + w;
+    for (int v = r.begin(); v < r.end(); ++v) {
+      const float* row = depth.data.data() + std::size_t(v) * std::size_t(w);
+      const float* up = v > 0 ? row - w : zeros.data();
+      const float* down = v + 1 < h ? row + w : zeros.data();
+      planes_of_row(up, row, down, xs.data(), ys[std::size_t(v)],
+                    v > 0 ? ys[std::size_t(v) - 1] : 0.0f,
+                    v + 1 < h ? ys[std::size_t(v) + 1] : 0.0f, w, s, nx, ny, nz, offset);
+      const std::size_t at = std::size_t(v) * std::size_t(w);
+      pack_row(w, nx, ny, nz, offset, planes.plane.data() + 4 * at);
+    }
+  });
+}
+
+}  // namespace mm::tsdf::detail

@@ -1,0 +1,36 @@
+#pragma once
+// Per-pixel measurement planes of one depth frame (internal to tsdf/).
+//
+// Every voxel update measures its distance to the plane of the pixel it projects to:
+// sdf(X) = n . X + offset for a camera-frame voxel centre X. With the projective distance the
+// plane is z = depth scaled by the ray length (sdf = (depth - z) * ray length per unit z); with
+// the point-to-plane distance it is the tangent plane through the pixel's 3D point, its normal
+// estimated from the neighbouring pixels. One kernel serves both.
+
+#include <cstddef>
+#include <vector>
+
+#include "multimesh/data/camera.h"
+#include "multimesh/data/image.h"
+#include "multimesh/tsdf/tsdf_volume.h"
+
+namespace mm::tsdf::detail {
+
+/// Per pixel p, camera frame: plane[4p .. 4p + 3] = (a, b, c, offset), so that
+/// a x + b y + c z + offset is the distance along the pixel's ray, the one the truncation band is
+/// tested on (a grazing plane must not reach voxels far along the ray). For the point-to-plane
+/// distance, (a, b, c) is the unit normal divided by the cosine between the ray and the normal,
+/// so the cosine that turns it into the distance to the plane is 1 / |(a, b, c)| (no second array
+/// to read). The offset is NaN where the pixel has no depth in [min_depth, max_depth], so that
+/// every distance measured to it is NaN and fails the band test. One cache line holds 4 pixels.
+struct PixelPlanes {
+  int width = 0, height = 0;
+  std::vector<float> plane;  ///< 4 per pixel
+  void resize(int w, int h);
+};
+
+/// Fills `planes` for `depth` (parallel over rows; the result does not depend on the threads).
+void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
+                          const TsdfOptions& options, PixelPlanes& planes);
+
+}  // namespace mm::tsdf::detail

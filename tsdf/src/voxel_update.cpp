@@ -1,0 +1,225 @@
+// The per-voxel update of one block (voxel_update.h). The scalar and the AVX2 kernel must stay
+// operation-for-operation the same: each float expression is written in one order in both, with
+// no fused multiply-add (-ffp-contract=off for this library), and IEEE division, so each lane of
+// the vector kernel computes the bits the scalar kernel computes for that voxel.
+
+#include "voxel_update.h"
+
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace mm::tsdf::detail {
+namespace {
+
+constexpr int kDim = 8;
+
+/// Camera-frame position of the block's voxel 0, in double (voxel indices can be large), then
+/// float for the per-voxel steps.
+void block_base(const BlockBuffers& b, const FrameKernel& f, float base[3]) {
+  for (int c = 0; c < 3; ++c) {
+    base[c] = float(f.origin_c[c] + double(f.step_x[c]) * b.origin[0] +
+                    double(f.step_y[c]) * b.origin[1] + double(f.step_z[c]) * b.origin[2]);
+  }
+}
+
+/// Camera-frame position of voxel (i, j, 0) of the block.
+void column_start(const float base[3], const FrameKernel& f, int i, int j, float col[3]) {
+  for (int c = 0; c < 3; ++c) col[c] = (base[c] + f.step_x[c] * float(i)) + f.step_y[c] * float(j);
+}
+
+/// Seed eq. (4)-(6): weighted running averages of the truncated distance and the colour, and the
+/// capped weight sum (eq. 5). Voxel n of the block, measured as `sdf` with weight w at pixel p.
+inline void fold_in(const BlockBuffers& b, const FrameKernel& f, int n, float sdf, float w) {
+  const float w_old = b.weight[n];
+  const float w_sum = w_old + w;
+  const float tsdf = std::min(sdf, f.truncation);
+  b.distance[n] = (b.distance[n] * w_old + tsdf * w) / w_sum;
+  b.weight[n] = std::min(w_sum, f.max_weight);
+}
+
+inline void fold_in_color(const BlockBuffers& b, const FrameKernel& f, int n, float w_old, float w,
+                          float w_sum, int p) {
+  const std::uint8_t* rgb = f.rgb + 3 * std::size_t(p);
+  float* c = b.color + 3 * std::size_t(n);
+  for (int ch = 0; ch < 3; ++ch) c[ch] = (c[ch] * w_old + float(rgb[ch]) * w) / w_sum;
+}
+
+/// The planes of lanes lo and hi in the low and high halves of one register.
+__attribute__((target("avx2"))) inline __m256 two_planes(const float* planes, int lo, int hi) {
+  return _mm256_set_m128(_mm_loadu_ps(planes + 4 * std::size_t(hi)),
+                         _mm_loadu_ps(planes + 4 * std::size_t(lo)));
+}
+
+/// The planes (4 floats each) of the pixels of 8 lanes, transposed into one register per
+/// component.
+__attribute__((target("avx2"))) inline void load_planes(const float* planes, const int px[8],
+                                                        __m256& a, __m256& b, __m256& c,
+                                                        __m256& d) {
+  const __m256 r0 = two_planes(planes, px[0], px[4]), r1 = two_planes(planes, px[1], px[5]);
+  const __m256 r2 = two_planes(planes, px[2], px[6]), r3 = two_planes(planes, px[3], px[7]);
+  const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);
+  const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
+  a = _mm256_shuffle_ps(t0, t2, 0x44);
+  b = _mm256_shuffle_ps(t0, t2, 0xEE);
+  c = _mm256_shuffle_ps(t1, t3, 0x44);
+  d = _mm256_shuffle_ps(t1, t3, 0xEE);
+}
+
+}  // namespace
+
+void finish_frame_kernel(FrameKernel& f) {
+  for (int c = 0; c < 3; ++c) {
+    for (int k = 0; k < kDim; ++k) f.z_steps[c][k] = f.step_z[c] * float(k);
+  }
+}
+
+void update_block_scalar(const BlockBuffers& b, const FrameKernel& f) {
+  const PixelPlanes& pl = *f.planes;
+  const float inv_trunc_minus_voxel = 1.0f / (f.truncation - f.voxel_size);
+  const float width = float(f.width), height = float(f.height);
+  float base[3];
+  block_base(b, f, base);
+  for (int i = 0; i < kDim; ++i) {
+    for (int j = 0; j < kDim; ++j) {
+      float col[3];
+      column_start(base, f, i, j, col);
+      std::uint64_t bits = 0;
+      for (int k = 0; k < kDim; ++k) {
+        const float x = col[0] + f.z_steps[0][k], y = col[1] + f.z_steps[1][k],
+                    z = col[2] + f.z_steps[2][k];
+        if (!(z > 0)) continue;
+        const float inv_z = 1.0f / z;
+        const float u = f.fx * x * inv_z + f.cx, v = f.fy * y * inv_z + f.cy;
+        if (!(u >= -0.5f && u < width && v >= -0.5f && v < height)) continue;
+        const int ui = int(u + 0.5f), vi = int(v + 0.5f);
+        if (ui >= f.width || vi >= f.height) continue;
+        const int p = vi * f.width + ui;
+        const float* plane = pl.plane.data() + 4 * std::size_t(p);
+        const float along_ray = plane[0] * x + plane[1] * y + plane[2] * z + plane[3];
+        if (!(along_ray >= -f.truncation) || (!f.carve && !(along_ray <= f.truncation))) continue;
+        const float cosine =
+            f.point_to_plane
+                ? 1.0f / std::sqrt(plane[0] * plane[0] + plane[1] * plane[1] + plane[2] * plane[2])
+                : 1.0f;
+        const float sdf = along_ray * cosine;
+        float w = f.grazing_weight ? cosine : 1.0f;
+        if (f.inverse_square) {
+          const float d = f.depth[p];
+          w = w * (1.0f / (d * d));
+          // Voxblox's drop-off behind the surface: full weight down to -voxel, 0 at -truncation.
+          if (sdf < -f.voxel_size) w = w * ((f.truncation + sdf) * inv_trunc_minus_voxel);
+        }
+        if (!(w > 0)) continue;
+        const int n = (i << 6) | (j << 3) | k;
+        const float w_old = b.weight[n];
+        fold_in(b, f, n, sdf, w);
+        if (b.color) fold_in_color(b, f, n, w_old, w, w_old + w, p);
+        bits |= std::uint64_t(1) << k;
+      }
+      b.active[i] |= bits << (8 * j);
+    }
+  }
+}
+
+__attribute__((target("avx2"))) void update_block_avx2(const BlockBuffers& b,
+                                                       const FrameKernel& f) {
+  const PixelPlanes& pl = *f.planes;
+  const float inv_trunc_minus_voxel = 1.0f / (f.truncation - f.voxel_size);
+  const __m256 zero = _mm256_setzero_ps(), half = _mm256_set1_ps(0.5f);
+  const __m256 minus_half = _mm256_set1_ps(-0.5f), one = _mm256_set1_ps(1.0f);
+  const __m256 width = _mm256_set1_ps(float(f.width)), height = _mm256_set1_ps(float(f.height));
+  const __m256i width_i = _mm256_set1_epi32(f.width), height_i = _mm256_set1_epi32(f.height);
+  const __m256 fx = _mm256_set1_ps(f.fx), fy = _mm256_set1_ps(f.fy);
+  const __m256 cx = _mm256_set1_ps(f.cx), cy = _mm256_set1_ps(f.cy);
+  const __m256 trunc = _mm256_set1_ps(f.truncation), minus_trunc = _mm256_set1_ps(-f.truncation);
+  const __m256 minus_voxel = _mm256_set1_ps(-f.voxel_size);
+  const __m256 drop_scale = _mm256_set1_ps(inv_trunc_minus_voxel);
+  const __m256 max_weight = _mm256_set1_ps(f.max_weight);
+  const __m256 zx = _mm256_loadu_ps(f.z_steps[0]), zy = _mm256_loadu_ps(f.z_steps[1]),
+               zz = _mm256_loadu_ps(f.z_steps[2]);
+  float base[3];
+  block_base(b, f, base);
+  for (int i = 0; i < kDim; ++i) {
+    for (int j = 0; j < kDim; ++j) {
+      float col[3];
+      column_start(base, f, i, j, col);
+      const __m256 x = _mm256_add_ps(_mm256_set1_ps(col[0]), zx);
+      const __m256 y = _mm256_add_ps(_mm256_set1_ps(col[1]), zy);
+      const __m256 z = _mm256_add_ps(_mm256_set1_ps(col[2]), zz);
+      const __m256 in_front = _mm256_cmp_ps(z, zero, _CMP_GT_OQ);
+      if (!_mm256_movemask_ps(in_front)) continue;
+      const __m256 inv_z = _mm256_div_ps(one, z);
+      const __m256 u = _mm256_add_ps(_mm256_mul_ps(_mm256_mul_ps(fx, x), inv_z), cx);
+      const __m256 v = _mm256_add_ps(_mm256_mul_ps(_mm256_mul_ps(fy, y), inv_z), cy);
+      __m256 inside = _mm256_and_ps(
+          _mm256_and_ps(in_front, _mm256_and_ps(_mm256_cmp_ps(u, minus_half, _CMP_GE_OQ),
+                                                _mm256_cmp_ps(u, width, _CMP_LT_OQ))),
+          _mm256_and_ps(_mm256_cmp_ps(v, minus_half, _CMP_GE_OQ),
+                        _mm256_cmp_ps(v, height, _CMP_LT_OQ)));
+      if (!_mm256_movemask_ps(inside)) continue;
+      // Lanes outside the image are zeroed before the conversion, whose result is then defined.
+      const __m256i ui = _mm256_cvttps_epi32(_mm256_and_ps(_mm256_add_ps(u, half), inside));
+      const __m256i vi = _mm256_cvttps_epi32(_mm256_and_ps(_mm256_add_ps(v, half), inside));
+      const __m256i in_image =
+          _mm256_and_si256(_mm256_cmpgt_epi32(width_i, ui), _mm256_cmpgt_epi32(height_i, vi));
+      inside = _mm256_and_ps(inside, _mm256_castsi256_ps(in_image));
+      const __m256i pixel = _mm256_and_si256(_mm256_add_epi32(_mm256_mullo_epi32(vi, width_i), ui),
+                                             _mm256_castps_si256(inside));
+      alignas(32) int px[8];
+      _mm256_store_si256(reinterpret_cast<__m256i*>(px), pixel);
+      __m256 nx, ny, nz, off;
+      load_planes(pl.plane.data(), px, nx, ny, nz, off);
+      const __m256 along_ray =
+          _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(nx, x), _mm256_mul_ps(ny, y)),
+                                      _mm256_mul_ps(nz, z)),
+                        off);
+      __m256 band = _mm256_and_ps(inside, _mm256_cmp_ps(along_ray, minus_trunc, _CMP_GE_OQ));
+      if (!f.carve) band = _mm256_and_ps(band, _mm256_cmp_ps(along_ray, trunc, _CMP_LE_OQ));
+      if (!_mm256_movemask_ps(band)) continue;
+      const __m256 cosine =
+          f.point_to_plane
+              ? _mm256_div_ps(one, _mm256_sqrt_ps(_mm256_add_ps(
+                                       _mm256_add_ps(_mm256_mul_ps(nx, nx), _mm256_mul_ps(ny, ny)),
+                                       _mm256_mul_ps(nz, nz))))
+              : one;
+      const __m256 sdf = _mm256_mul_ps(along_ray, cosine);
+      __m256 w = f.grazing_weight ? cosine : one;
+      if (f.inverse_square) {
+        const __m256 d = _mm256_mask_i32gather_ps(one, f.depth, pixel, band, 4);
+        w = _mm256_mul_ps(w, _mm256_div_ps(one, _mm256_mul_ps(d, d)));
+        const __m256 dropped =
+            _mm256_mul_ps(w, _mm256_mul_ps(_mm256_add_ps(trunc, sdf), drop_scale));
+        w = _mm256_blendv_ps(w, dropped, _mm256_cmp_ps(sdf, minus_voxel, _CMP_LT_OQ));
+      }
+      const __m256 update = _mm256_and_ps(band, _mm256_cmp_ps(w, zero, _CMP_GT_OQ));
+      const int bits = _mm256_movemask_ps(update);
+      if (!bits) continue;
+      const int n0 = (i << 6) | (j << 3);
+      const __m256 w_old = _mm256_loadu_ps(b.weight + n0);
+      const __m256 w_sum = _mm256_add_ps(w_old, w);
+      const __m256 tsdf = _mm256_min_ps(sdf, trunc);
+      const __m256 d_old = _mm256_loadu_ps(b.distance + n0);
+      const __m256 d_new =
+          _mm256_div_ps(_mm256_add_ps(_mm256_mul_ps(d_old, w_old), _mm256_mul_ps(tsdf, w)), w_sum);
+      _mm256_storeu_ps(b.distance + n0, _mm256_blendv_ps(d_old, d_new, update));
+      _mm256_storeu_ps(b.weight + n0,
+                       _mm256_blendv_ps(w_old, _mm256_min_ps(w_sum, max_weight), update));
+      if (b.color) {
+        alignas(32) float wo[8], wn[8], ws[8];
+        _mm256_store_ps(wo, w_old);
+        _mm256_store_ps(wn, w);
+        _mm256_store_ps(ws, w_sum);
+        for (int k = 0; k < kDim; ++k) {
+          if (bits >> k & 1) fold_in_color(b, f, n0 | k, wo[k], wn[k], ws[k], px[k]);
+        }
+      }
+      b.active[i] |= std::uint64_t(bits) << (8 * j);
+    }
+  }
+}
+
+bool cpu_has_avx2() { return __builtin_cpu_supports("avx2"); }
+
+}  // namespace mm::tsdf::detail
