@@ -4,6 +4,10 @@
 # settings: 2 cm voxels, 8 cm truncation, 4 m max depth, colour on. Prints both sides and the ratios,
 # and checks that the two meshes are within half a voxel (symmetric mean surface distance).
 #
+# Both sides use two threads; Open3D's OpenMP threads wait passively (OMP_WAIT_POLICY=PASSIVE), so
+# that idle ones do not spin and steal our core. Run it under `flock /work/team/bench.lock` on the
+# shared machine.
+#
 # usage: scripts/bench_fusion.sh [BUILD_DIR] [DATASET_DIR] [OUT_DIR]
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -15,10 +19,14 @@ driver="$build/bench/bench_fusion"
 [[ -f "$dataset/dataset.yaml" ]] || { echo "no dataset at $dataset" >&2; exit 1; }
 mkdir -p "$out"
 
-echo "== Open3D 0.16 ScalableTSDFVolume (CPU) on $dataset"
-/usr/bin/python3 "$here/bench/open3d_fusion.py" "$dataset" "$out" > "$out/open3d.log"
-echo "== multimesh (TBB, all cores) on $dataset"
+echo "== $(date -u '+%F %T UTC'), load: $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "== Open3D 0.16 ScalableTSDFVolume (CPU, 2 OpenMP threads, passive wait) on $dataset"
+OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=2 /usr/bin/python3 "$here/bench/open3d_fusion.py" \
+  "$dataset" "$out" > "$out/open3d.log"
+echo "== load: $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "== multimesh (TBB, 2 threads) on $dataset"
 "$driver" "$dataset" "$out" --compare "$out/open3d.ply" > "$out/ours.log"
+echo "== load: $(cut -d' ' -f1-3 /proc/loadavg)"
 
 /usr/bin/python3 - "$out/ours.json" "$out/open3d.json" <<'PY'
 import json, sys
@@ -47,6 +55,8 @@ print(f"symmetric mean surface distance ours<->Open3D: {1000*d:.2f} mm "
       f"(ours->O3D {1000*ours['distance_to_other_mean']:.2f} mm, "
       f"O3D->ours {1000*ours['distance_from_other_mean']:.2f} mm; half a voxel = 10 mm)")
 speed = o3d["integrate_ms_per_frame"] / ours["integrate_ms_per_frame"]
+median_speed = o3d["integrate_ms_median"] / ours["integrate_ms_median"]
+print(f"integration speed-up: mean {speed:.2f}x, median {median_speed:.2f}x")
 mc = o3d["mesh_seconds"] / ours["mesh_seconds"]
 mem = ours["peak_rss_mb"] <= o3d["peak_rss_mb"]
 ok = speed >= 3 and mc >= 2 and mem and d <= 0.01
