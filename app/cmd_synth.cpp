@@ -46,6 +46,17 @@ void add_synth_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--rotation-walk", options->drift.rotation_walk_deg_per_sqrt_m,
                   "Odometry: attitude random walk, degrees per sqrt(metre)")
       ->capture_default_str();
+  cmd->add_option("--closure-translation-sigma", options->closures.translation_sigma_m,
+                  "Inlier loop closures: translation noise, metres per axis")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--closure-rotation-sigma", options->closures.rotation_sigma_deg,
+                  "Inlier loop closures: rotation noise, degrees per axis")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--closures-per-pair", options->closures.max_per_robot_pair,
+                  "Inlier loop closures per robot pair (intra-robot pairs included), at most")
+      ->capture_default_str();
   cmd->add_flag(
       "--no-depth-noise", [options](std::int64_t) { options->noise.enabled = false; },
       "Write noise-free depth");

@@ -6,6 +6,7 @@ add_library(mm_pipeline
   src/trajectory_correction.cpp
   src/robot_alignment.cpp
   src/evaluation.cpp
+  src/triangle_bvh.cpp
   src/robot_stages.cpp
   src/renders.cpp
   src/pipeline.cpp
@@ -13,4 +14,4 @@ add_library(mm_pipeline
 target_include_directories(mm_pipeline PUBLIC include PRIVATE src)
 target_link_libraries(mm_pipeline
   PUBLIC mm_data mm_tsdf mm_pgo mm_deform Eigen3::Eigen
-  PRIVATE mm_meshing mm_render yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb)
+  PRIVATE mm_meshing mm_render embree yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb)

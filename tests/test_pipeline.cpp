@@ -13,9 +13,11 @@
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/pipeline/config.h"
+#include "multimesh/pipeline/evaluation.h"
 #include "multimesh/pipeline/pipeline.h"
 #include "multimesh/pipeline/pose_graph_builder.h"
 #include "multimesh/pipeline/trajectory_correction.h"
+#include "multimesh/synth/scene.h"
 #include "multimesh/synth/synthetic_dataset.h"
 
 namespace fs = std::filesystem;
@@ -27,8 +29,8 @@ namespace {
 // The process id too: CTest runs the tests of one file in parallel processes, and two of them
 // must never share (and remove) each other's folder.
 fs::path temp_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() /
-                        ("mm_test_pipeline_" + name + "_" + std::to_string(getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("mm_test_pipeline_" + name + "_" + std::to_string(getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
@@ -281,6 +283,71 @@ TEST(TrajectoryCorrection, InterpolatesBetweenNodes) {
   // Linear in translation, slerp in rotation: a quarter of each (1e-12: closed form).
   EXPECT_NEAR(c.translation().x(), 0.25, 1e-12);
   EXPECT_NEAR(Eigen::AngleAxisd(c.rotation()).angle(), 0.05, 1e-12);
+}
+
+// ------------------------------------------------------------------------------ mesh metrics
+
+TriangleMesh cube(double half_side, double cell) {
+  TriangleMesh mesh;
+  const Eigen::Vector3d h = Eigen::Vector3d::Constant(half_side);
+  synth::add_box(mesh, -h, h, Eigen::Vector3d(0.5, 0.5, 0.5), cell, 1);
+  return mesh;
+}
+
+/// Distance from p (outside or on) to the solid cube [-h, h]^3: the clamp is its nearest point.
+double distance_to_cube(const Eigen::Vector3d& p, double h) {
+  const Eigen::Vector3d q = p.cwiseMax(-h).cwiseMin(h);
+  return (p - q).norm();
+}
+
+TEST(MeshFigures, AccuracyIsTheExactDistanceToTheReference) {
+  const TriangleMesh reference = cube(0.5, 0.1);
+  // Outside the reference: samples near the map's edges and corners are nearest to the
+  // reference's edges and corners, so every region of the point-triangle distance is exercised.
+  const TriangleMesh map = cube(0.52, 0.05);
+  const double spacing = 0.02;
+  const std::vector<Eigen::Vector3d> samples = sample_surface(map, spacing);
+  ASSERT_GT(samples.size(), 10000u);
+  double expected = 0;
+  for (const Eigen::Vector3d& p : samples) expected += distance_to_cube(p, 0.5);
+  expected /= double(samples.size());
+  const MeshFigures f = mesh_figures(map, reference, 0.05, spacing);
+  // Same samples, exact distances both ways: only float storage of the vertices differs.
+  EXPECT_NEAR(f.accuracy_mean_m, expected, 1e-6);
+  EXPECT_GT(f.accuracy_mean_m, 0.02);  // corners and edges are farther than the faces' 2 cm
+  EXPECT_NEAR(f.accuracy_median_m, 0.02, 1e-6);
+  EXPECT_EQ(f.map_triangles, map.num_triangles());
+}
+
+TEST(MeshFigures, CompletenessCountsReferenceWithinThreshold) {
+  const TriangleMesh reference = cube(0.5, 0.1);
+  const ReferenceSurface surface(reference, 0.02);
+  // Area 6 m^2 at one sample per 4 cm^2: about 15000 samples.
+  EXPECT_NEAR(double(surface.samples()), 6.0 / (0.02 * 0.02), 300.0);
+  // An inset cube 4 cm inside: every reference point is 4 cm or more from it, at most
+  // 4 sqrt(3) = 6.9 cm (the corners).
+  EXPECT_NEAR(surface.figures(cube(0.46, 0.05), 0.035).completeness, 0.0, 1e-12);
+  EXPECT_NEAR(surface.figures(cube(0.46, 0.05), 0.07).completeness, 1.0, 1e-12);
+  // 3 cm inside at 4 cm: out of reach are only bands along the reference's edges, where the
+  // distance sqrt(3^2 + e^2) cm to the inset edge passes 4 cm (e > 2.65 of the 3 cm): about 1.4%
+  // of the area. The same samples (seed, spacing) against the solid inset cube give the fraction.
+  std::size_t within = 0;
+  const std::vector<Eigen::Vector3d> samples = sample_surface(reference, 0.02);
+  for (const Eigen::Vector3d& p : samples) within += distance_to_cube(p, 0.47) <= 0.04;
+  const double expected = double(within) / double(samples.size());
+  EXPECT_NEAR(expected, 0.986, 0.005);
+  EXPECT_NEAR(surface.figures(cube(0.47, 0.05), 0.04).completeness, expected, 1e-12);
+}
+
+TEST(MeshFigures, SamplesAreSpreadByArea) {
+  // Each face of a cube holds a sixth of its area, whatever its triangles.
+  const TriangleMesh mesh = cube(0.5, 0.1);
+  const std::vector<Eigen::Vector3d> samples = sample_surface(mesh, 0.01);
+  std::size_t top = 0;
+  for (const Eigen::Vector3d& p : samples) top += p.z() > 0.5 - 1e-6;
+  // One face of six: 1/6 of about 60000 samples, sd about 90.
+  EXPECT_NEAR(double(top) / double(samples.size()), 1.0 / 6.0, 0.01);
+  EXPECT_EQ(samples.size(), sample_surface(mesh, 0.01).size());  // deterministic
 }
 
 }  // namespace

@@ -386,9 +386,9 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
 
     if (manifest.ground_truth_mesh) {
       timer.time("evaluation", [&] {
-        const TriangleMesh reference = read_mesh(*manifest.ground_truth_mesh);
+        const TriangleMesh reference_mesh = read_mesh(*manifest.ground_truth_mesh);
+        const ReferenceSurface reference(reference_mesh, config.evaluation.sample_spacing);
         const double threshold = config.evaluation.completeness_threshold;
-        const double spacing = config.evaluation.sample_spacing;
         // Before: each odometry map placed by its robot's first true pose.
         std::vector<TriangleMesh> placed;
         for (const RobotState& s : robots) {
@@ -407,11 +407,9 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
         // optimised trajectories that the ATE uses (the optimisation's gauge is arbitrary).
         const Pose anchor = joint_alignment;
         Progress progress("evaluation: mesh metrics", 4, "maps");
-        const MeshFigures before =
-            mesh_figures(merged_of(placed, false), reference, threshold, spacing);
+        const MeshFigures before = reference.figures(merged_of(placed, false), threshold);
         progress.advance();
-        const MeshFigures after =
-            mesh_figures(transformed(merged, anchor), reference, threshold, spacing);
+        const MeshFigures after = reference.figures(transformed(merged, anchor), threshold);
         progress.advance();
         summary.accuracy_before = before.accuracy_mean_m;
         summary.accuracy_after = after.accuracy_mean_m;
@@ -426,7 +424,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
           for (const RobotState& s : robots) meshes.push_back(s.truth_fused->mesh);
           const TriangleMesh truth_merged = merged_of(meshes, false);
           write_mesh(out / "merged_groundtruth_fusion.ply", truth_merged);
-          const MeshFigures gt = mesh_figures(truth_merged, reference, threshold, spacing);
+          const MeshFigures gt = reference.figures(truth_merged, threshold);
           summary.accuracy_groundtruth_fusion = gt.accuracy_mean_m;
           summary.completeness_groundtruth_fusion = gt.completeness;
           evaluation["mesh_groundtruth_fusion"] = mesh_json(gt);
@@ -435,8 +433,8 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
         }
         progress.advance();
         if (reintegrated_merged) {
-          const MeshFigures re = mesh_figures(transformed(*reintegrated_merged, anchor), reference,
-                                              threshold, spacing);
+          const MeshFigures re =
+              reference.figures(transformed(*reintegrated_merged, anchor), threshold);
           summary.accuracy_reintegrated = re.accuracy_mean_m;
           summary.completeness_reintegrated = re.completeness;
           evaluation["mesh_reintegrated"] = mesh_json(re);

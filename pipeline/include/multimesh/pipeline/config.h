@@ -35,8 +35,12 @@ struct PoseGraphNoise {
   double odometry_translation_sigma_per_sqrt_m = 0.02;  ///< metres per sqrt(metre)
   double odometry_rotation_sigma = 0.002;               ///< radians, floor
   double odometry_rotation_sigma_per_sqrt_m = 0.02;     ///< radians per sqrt(metre)
-  double loop_translation_sigma = 0.01;                 ///< metres
-  double loop_rotation_sigma = 0.01;                    ///< radians
+  /// Loop closures from RGB-D registration: a few millimetres and a fraction of a degree (the
+  /// synthetic and split closures have 3 mm and 0.2 degrees per axis). A little looser than that:
+  /// on the synthetic default 5 mm / 0.005 rad gave 3.9 mm ATE against 4.5 mm at 3 mm / 0.0035
+  /// rad and 5.0 mm at 1 cm / 0.01 rad, the odometry's bias being no Gaussian either.
+  double loop_translation_sigma = 0.005;  ///< metres
+  double loop_rotation_sigma = 0.005;     ///< radians
 };
 
 struct RenderConfig {

@@ -3,6 +3,8 @@
 // accuracy and completeness against a reference surface.
 
 #include <cstddef>
+#include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "multimesh/data/mesh.h"
@@ -40,6 +42,34 @@ struct MeshFigures {
   double completeness = 0;  ///< fraction of the reference within the threshold of the map
   std::size_t map_triangles = 0;
 };
+
+/// Points spread uniformly by area over the mesh's triangles, about one per `spacing`^2: each
+/// triangle gets floor(area / spacing^2) points and one more with the remainder's probability, at
+/// barycentric coordinates drawn from a hash of (seed, triangle, point). The same set whatever the
+/// thread count.
+std::vector<Eigen::Vector3d> sample_surface(const TriangleMesh& mesh, double spacing,
+                                            std::uint64_t seed = 1);
+
+/// The ground-truth surface prepared once for the figures of several maps: a bounding-volume
+/// hierarchy over its triangles (accuracy: the exact distance from each sample of a map to it) and
+/// its samples (completeness: whether each lies within the threshold of the map).
+class ReferenceSurface {
+ public:
+  /// Keeps a reference to `reference`: it must outlive this object.
+  ReferenceSurface(const TriangleMesh& reference, double sample_spacing);
+  ~ReferenceSurface();
+  ReferenceSurface(const ReferenceSurface&) = delete;
+  ReferenceSurface& operator=(const ReferenceSurface&) = delete;
+
+  MeshFigures figures(const TriangleMesh& map, double completeness_threshold) const;
+  std::size_t samples() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// ReferenceSurface(reference, sample_spacing).figures(map, threshold), for a single map.
 MeshFigures mesh_figures(const TriangleMesh& map, const TriangleMesh& reference, double threshold,
                          double sample_spacing);
 

@@ -36,15 +36,25 @@ ViewSample make_view_sample(std::string robot_id, std::size_t frame, double stam
 /// Fraction of a's points that b sees at the depth b measured there (within 3 cm + 2% of range).
 double view_overlap(const ViewSample& a, const ViewSample& b);
 
+/// A front end that proposes a closure wherever a frame sees what another saw (as Kimera-Multi
+/// checks every keyframe) and verifies it by RGB-D registration. Measured on the synthetic default
+/// (2026-12-14): with the older 12 closures per robot pair at 50% overlap, even noise-free closures
+/// left the optimised trajectories 11 mm off (the graph was not rigid: the odometry's 1% scale bias
+/// survived between closures); at 30% overlap and no practical cap, noise-free closures give 0.9
+/// mm.
 struct ClosureOptions {
   std::size_t min_frame_gap = 90;  ///< intra-robot pairs closer in time are odometry, not closures
-  double min_overlap = 0.5;        ///< both ways
+  double min_overlap = 0.3;        ///< both ways: enough shared surface for ICP to lock
   double max_angle_deg = 60.0;     ///< between the two viewing directions
-  std::size_t max_per_robot_pair = 12;  ///< per (robot_i, robot_j), intra pairs included
-  std::size_t min_spacing = 15;         ///< frames between two closures of the same robot pair
-  double translation_sigma_m = 0.01;    ///< inlier noise, per axis
-  double rotation_sigma_deg = 0.5;      ///< inlier noise, per axis
-  double outlier_ratio = 0.3;           ///< outliers / all closures written, in [0, 1)
+  std::size_t max_per_robot_pair = 200;  ///< per (robot_i, robot_j), intra pairs included
+  std::size_t min_spacing = 10;          ///< frames between two closures of the same robot pair
+  /// Inlier noise, per axis: point-to-plane ICP between two overlapping Kinect frames is good to a
+  /// few millimetres and a fraction of a degree (depth noise averages over thousands of points;
+  /// what remains is calibration and surface-structure bias), far below the 1 cm / 0.5 degrees
+  /// per axis assumed before.
+  double translation_sigma_m = 0.003;
+  double rotation_sigma_deg = 0.2;
+  double outlier_ratio = 0.3;  ///< outliers / all closures written, in [0, 1)
 };
 
 struct TruthClosure {

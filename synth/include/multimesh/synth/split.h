@@ -21,11 +21,22 @@ struct SplitOptions {
   std::uint64_t seed = 1;
   std::size_t overlap_frames = 0;   ///< frames shared by consecutive segments
   std::size_t keyframe_every = 10;  ///< frames whose depth is read for loop-closure overlap tests
-  DriftModel drift;
+  /// Hand-held RGB-D visual odometry, not wheel odometry: it drifts by a few percent of the path
+  /// and a few degrees per metre (DVO-class odometry on the TUM RGB-D benchmark's hand-held
+  /// sequences drifts by centimetres per second). A 7-Scenes segment of 1000 / 3 frames walks
+  /// about 2.5 m while turning 150 degrees; the synthetic robots' drift (1%, 1 deg/m) left it about
+  /// 6 mm off after alignment, too little for a correction to show.
+  DriftModel drift = [] {
+    DriftModel d;
+    d.scale_bias = 0.03;
+    d.yaw_bias_deg_per_m = 4.0;
+    d.translation_walk_m_per_sqrt_m = 0.01;
+    d.rotation_walk_deg_per_sqrt_m = 0.5;
+    return d;
+  }();
   ClosureOptions closures = [] {
     ClosureOptions c;
     c.outlier_ratio = 0.0;
-    c.min_overlap = 0.4;
     return c;
   }();
 };

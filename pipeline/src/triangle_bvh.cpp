@@ -1,0 +1,125 @@
+#include "triangle_bvh.h"
+
+#include <embree3/rtcore.h>
+
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+namespace mm::pipeline {
+
+Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                          const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  const Eigen::Vector3d ab = b - a, ac = c - a;
+  const Eigen::Vector3d ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  // Signed areas (scaled) of the sub-triangles opposite a, b and c: negative means p projects
+  // outside the face across that edge.
+  const double area_c = d1 * d4 - d3 * d2;  // opposite c: edge ab
+  if (area_c <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
+  const double area_b = d5 * d2 - d1 * d6;  // opposite b: edge ac
+  if (area_b <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
+  const double area_a = d3 * d6 - d5 * d4;  // opposite a: edge bc
+  if (area_a <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) {
+    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+  }
+  const double sum = area_a + area_b + area_c;
+  // A degenerate face that reached here has no interior: its vertex a bounds the distance.
+  if (!(std::abs(sum) > 0)) return a;
+  return a + ab * (area_b / sum) + ac * (area_c / sum);
+}
+
+struct TriangleBvh::Impl {
+  const TriangleMesh* mesh = nullptr;
+  std::vector<unsigned> faces;  ///< Embree primitive -> index in mesh->triangles
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+};
+
+namespace {
+
+struct Query {
+  const TriangleMesh* mesh;
+  const std::vector<unsigned>* faces;
+  Eigen::Vector3d p;
+  double best;  ///< the query radius until a triangle is found within it
+  bool found;
+};
+
+/// Embree calls this for every triangle whose bounds meet the query sphere; shrinking the radius
+/// prunes the rest of the hierarchy.
+bool visit_triangle(RTCPointQueryFunctionArguments* args) {
+  auto* q = static_cast<Query*>(args->userPtr);
+  const Eigen::Vector3i& f = q->mesh->triangles[(*q->faces)[args->primID]];
+  const auto vertex = [&](int i) { return q->mesh->vertices[f[i]].cast<double>().eval(); };
+  const double d = (closest_point_on_triangle(q->p, vertex(0), vertex(1), vertex(2)) - q->p).norm();
+  if (!(d < q->best)) return false;
+  q->best = d;
+  q->found = true;
+  // Rounded up so that a triangle at exactly this distance in float is not pruned.
+  args->query->radius = std::nextafter(float(d), std::numeric_limits<float>::infinity());
+  return true;
+}
+
+}  // namespace
+
+TriangleBvh::TriangleBvh(const TriangleMesh& mesh) : impl_(std::make_unique<Impl>()) {
+  impl_->mesh = &mesh;
+  const int n = int(mesh.vertices.size());
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const Eigen::Vector3i& f = mesh.triangles[t];
+    if (f.minCoeff() >= 0 && f.maxCoeff() < n) impl_->faces.push_back(unsigned(t));
+  }
+  if (impl_->faces.empty()) return;
+  impl_->device = rtcNewDevice(nullptr);
+  if (!impl_->device) throw std::runtime_error("TriangleBvh: Embree device creation failed");
+  impl_->scene = rtcNewScene(impl_->device);
+  RTCGeometry geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
+      geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), n));
+  for (int v = 0; v < n; ++v) {
+    for (int k = 0; k < 3; ++k) vertices[3 * v + k] = mesh.vertices[v][k];
+  }
+  auto* indices = static_cast<unsigned*>(
+      rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                              3 * sizeof(unsigned), impl_->faces.size()));
+  for (std::size_t i = 0; i < impl_->faces.size(); ++i) {
+    for (int k = 0; k < 3; ++k) indices[3 * i + k] = unsigned(mesh.triangles[impl_->faces[i]][k]);
+  }
+  rtcCommitGeometry(geometry);
+  rtcAttachGeometry(impl_->scene, geometry);
+  rtcReleaseGeometry(geometry);
+  rtcCommitScene(impl_->scene);
+}
+
+TriangleBvh::~TriangleBvh() {
+  if (impl_->scene) rtcReleaseScene(impl_->scene);
+  if (impl_->device) rtcReleaseDevice(impl_->device);
+}
+
+bool TriangleBvh::empty() const { return impl_->faces.empty(); }
+
+double TriangleBvh::distance(const Eigen::Vector3d& p, double radius) const {
+  const double inf = std::numeric_limits<double>::infinity();
+  if (empty()) return inf;
+  Query q{impl_->mesh, &impl_->faces, p, radius, false};
+  RTCPointQuery query;
+  query.x = float(p.x());
+  query.y = float(p.y());
+  query.z = float(p.z());
+  query.time = 0.0f;
+  query.radius = std::isfinite(radius) ? std::nextafter(float(radius), float(inf)) : float(inf);
+  RTCPointQueryContext context;
+  rtcInitPointQueryContext(&context);
+  rtcPointQuery(impl_->scene, &query, &context, visit_triangle, &q);
+  return q.found ? q.best : inf;
+}
+
+}  // namespace mm::pipeline
