@@ -1,56 +1,59 @@
 #!/usr/bin/env bash
-# The demo on the built-in synthetic default: generate a 3-robot dataset, fuse each robot with its
-# ground-truth poses and with its drifting odometry, render consistency images of both, and print
-# what was written and the key figures. Usage: scripts/demo.sh path/to/multimesh [OUT_DIR]
-# (`make demo` builds first and calls this). Nothing is downloaded.
+# The demo on the built-in synthetic default: generate a 3-robot dataset (30% outlier loop
+# closures), run the whole pipeline on it (`multimesh run`: per-robot fusion in the odometry frame,
+# robust pose-graph optimisation, deformation, merge, renders, ground-truth figures), and print
+# what was written and the key figures of report.json. Usage: scripts/demo.sh path/to/multimesh
+# [OUT_DIR] (`make demo` builds first and calls this). Nothing is downloaded.
 set -euo pipefail
 
 BIN=${1:?usage: scripts/demo.sh path/to/multimesh [OUT_DIR]}
 OUT=${2:-demo_out}
-ROBOTS=(a b c)
 start=$(date +%s)
 
 step() { printf '\n== %s\n' "$*"; }
 
-step "1/4 synthetic dataset: 3 robots x 300 frames, 320x240, seed 1, 30% outlier loop closures"
+step "1/2 synthetic dataset: 3 robots x 300 frames, 320x240, seed 1, 30% outlier loop closures"
 "$BIN" synth "$OUT/dataset" --robots 3 --frames 300 --seed 1 --outlier-ratio 0.3
 
-for poses in groundtruth odometry; do
-  step "2/4 fuse every robot with its $poses poses (1 cm voxels, 4 cm truncation)"
-  "$BIN" map "$OUT/dataset" -o "$OUT/map_$poses" --poses "$poses" --voxel 0.01 --trunc 0.04
-done
+# 2 cm voxels keep the demo within its few minutes on 2 cores (the built-in default is 1 cm).
+step "2/2 multimesh run (2 cm voxels): every stage shows its progress"
+"$BIN" run "$OUT/dataset" -o "$OUT/run" --voxel 0.02 --truncation 0.08
 
-for poses in groundtruth odometry; do
-  for r in "${ROBOTS[@]}"; do
-    step "3/4 consistency of robot $r's $poses map, seen from its $poses poses"
-    "$BIN" render "$OUT/map_$poses/$r/mesh.ply" "$OUT/dataset" -o "$OUT/render_$poses/$r" \
-      --robot "$r" --poses "$poses" --every 10
-  done
-done
-
-step "4/4 summary"
-figure() {  # figure FILE KEY: the value of KEY in the "overall" block of a consistency.json
-  sed -n '/"overall"/,/}/p' "$1" | sed -n "s/.*\"$2\": \([-0-9.e]*\).*/\1/p"
-}
-printf '%-6s %-12s %28s %20s\n' robot poses "median |depth residual| mm" "within 3 cm %"
-for poses in groundtruth odometry; do
-  for r in "${ROBOTS[@]}"; do
-    json="$OUT/render_$poses/$r/consistency.json"
-    median=$(figure "$json" median_abs_depth_residual_m)
-    inliers=$(figure "$json" inlier_ratio_3cm)
-    awk -v r="$r" -v p="$poses" -v m="$median" -v i="$inliers" \
-      'BEGIN { printf "%-6s %-12s %28.1f %20.1f\n", r, p, m * 1000, i * 100 }'
-  done
-done
+step "summary (from $OUT/run/report.json)"
+# figure KEY: the first number after "KEY": in report.json (keys below are unique in it).
+figure() { sed -n "s/.*\"$1\": \([-0-9.e]*\).*/\1/p" "$OUT/run/report.json" | head -n 1; }
+awk -v closures="$(figure loop_closures_used)" -v kept="$(figure inliers)" \
+  -v rejected="$(figure outliers)" -v fake_kept="$(figure outliers_kept)" \
+  -v ate0="$(figure ate_before_rmse_m)" -v ate1="$(figure ate_after_rmse_m)" \
+  -v acc0="$(sed -n '/"mesh_before_first_true_pose"/,/}/p' "$OUT/run/report.json" |
+    sed -n 's/.*"accuracy_mean_m": \([-0-9.e]*\).*/\1/p')" \
+  -v acc1="$(sed -n '/"mesh_after"/,/}/p' "$OUT/run/report.json" |
+    sed -n 's/.*"accuracy_mean_m": \([-0-9.e]*\).*/\1/p')" \
+  -v comp="$(figure completeness_after_over_groundtruth_fusion)" \
+  -v res0="$(sed -n '/"consistency_before"/,/}/p' "$OUT/run/report.json" |
+    sed -n 's/.*"median_abs_depth_residual_m": \([-0-9.e]*\).*/\1/p')" \
+  -v res1="$(sed -n '/"consistency_after"/,/}/p' "$OUT/run/report.json" |
+    sed -n 's/.*"median_abs_depth_residual_m": \([-0-9.e]*\).*/\1/p')" \
+  -v total="$(figure total)" 'BEGIN {
+    printf "%-44s %10s %10s\n", "", "before", "after"
+    printf "%-44s %10.1f %10.1f\n", "ATE RMSE, mm", ate0 * 1000, ate1 * 1000
+    printf "%-44s %10.1f %10.1f\n", "map accuracy (mean distance to truth), mm", acc0 * 1000, acc1 * 1000
+    printf "%-44s %10.1f %10.1f\n", "median |depth residual| of the renders, mm", res0 * 1000, res1 * 1000
+    printf "loop closures: %d used, %d kept, %d rejected (%d outliers kept)\n", closures, kept,
+      rejected, fake_kept
+    printf "completeness against fusion with true poses: %.3f\n", comp
+    printf "pipeline time: %.1f s\n", total
+  }'
 cat <<TXT
 
 Wrote:
-  $OUT/dataset/                      synthetic dataset (dataset.yaml, robot_{a,b,c}/, gt_mesh.ply,
-                                     loop_closures.txt, loop_closures_truth.txt)
-  $OUT/map_{groundtruth,odometry}/   one fused mesh per robot (<id>/mesh.ply) and stats.json
-  $OUT/render_{groundtruth,odometry}/<id>/frames/frame_*.png
-                                     recorded colour | map rendered from the pose | depth residual
-  $OUT/render_*/<id>/overview_orbit_*.png, overview_top.png   pictures of each map
-  $OUT/render_*/<id>/consistency.json                          per-frame and overall figures
+  $OUT/dataset/                 synthetic dataset (dataset.yaml, robot_{a,b,c}/, gt_mesh.ply,
+                                loop_closures.txt, loop_closures_truth.txt)
+  $OUT/run/merged.ply, .obj     the corrected, merged map
+  $OUT/run/robots/<id>/         each robot's mesh in its odometry frame and corrected
+  $OUT/run/trajectories/<id>.txt  optimised trajectories (TUM), pose_graph.g2o, inlier closures
+  $OUT/run/consistency/*.png    recorded colour | map seen from the pose, before above after
+  $OUT/run/overviews/*.png      the map before and after, coloured by robot
+  $OUT/run/report.json          every figure; config.yaml the effective configuration
 Done in $(($(date +%s) - start)) s.
 TXT
