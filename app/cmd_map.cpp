@@ -6,10 +6,15 @@
 
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <exception>
 #include <filesystem>
 #include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "commands.h"
@@ -66,6 +71,71 @@ double peak_rss_mb() {
 
 bool finite_pose(const Pose& pose) { return pose.matrix().allFinite(); }
 
+/// Reads the frames on a thread of its own, up to two ahead, so that decoding the next frame's
+/// images overlaps the fusion of this one. Frames, errors and skip counts arrive in the reader's
+/// order: the map is the same as with reading in line.
+class FramePrefetcher {
+ public:
+  struct Item {
+    bool have = false;  ///< false at the end (or with `error`)
+    Frame frame;
+    std::exception_ptr error;       ///< what reading this frame threw
+    std::size_t newly_skipped = 0;  ///< frames the reader skipped (no pose) before this one
+  };
+
+  explicit FramePrefetcher(SequenceReader& reader) : reader_(reader), thread_([this] { run(); }) {}
+  ~FramePrefetcher() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    changed_.notify_all();
+    thread_.join();
+  }
+  FramePrefetcher(const FramePrefetcher&) = delete;
+  FramePrefetcher& operator=(const FramePrefetcher&) = delete;
+
+  /// The next item; blocks until the reader thread has it.
+  Item next() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    changed_.wait(lock, [&] { return !queue_.empty(); });
+    Item item = std::move(queue_.front());
+    queue_.pop_front();
+    changed_.notify_all();
+    return item;
+  }
+
+ private:
+  static constexpr std::size_t kAhead = 2;
+
+  void run() {
+    for (;;) {
+      Item item;
+      const std::size_t skipped_before = reader_.frames_skipped();
+      try {
+        item.have = reader_.next(item.frame);
+      } catch (...) {
+        item.error = std::current_exception();
+      }
+      item.newly_skipped = reader_.frames_skipped() - skipped_before;
+      const bool last = !item.have && !item.error;
+      std::unique_lock<std::mutex> lock(mutex_);
+      changed_.wait(lock, [&] { return stop_ || queue_.size() < kAhead; });
+      if (stop_) return;
+      queue_.push_back(std::move(item));
+      changed_.notify_all();
+      if (last) return;
+    }
+  }
+
+  SequenceReader& reader_;
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  std::deque<Item> queue_;
+  bool stop_ = false;
+  std::thread thread_;  // last: started once the members it uses exist
+};
+
 RobotResult map_robot(const RobotRecording& robot, const MapOptions& options) {
   const bool odometry = options.poses == "odometry";
   const std::optional<fs::path>& trajectory_file = odometry ? robot.odometry : robot.groundtruth;
@@ -85,23 +155,26 @@ RobotResult map_robot(const RobotRecording& robot, const MapOptions& options) {
   std::size_t unusable = 0;  // frames the reader delivered that we could not use
   {
     Progress progress("fusing robot " + robot.id, reader.frames_to_visit());
-    Frame frame;
+    FramePrefetcher prefetcher(reader);
     for (;;) {
+      // read_seconds: time spent waiting for the reader thread (decoding not overlapped).
       const auto read_start = Clock::now();
-      const std::size_t skipped_before = reader.frames_skipped();
-      bool have = false;
-      try {
-        have = reader.next(frame);
-      } catch (const InputError& e) {
-        // An unreadable or malformed image: skip that frame, say why, go on with the next.
-        spdlog::warn("skipped: {}", e.what());
-        ++unusable;
-        progress.advance();
-        continue;
-      }
+      FramePrefetcher::Item item = prefetcher.next();
       result.read_seconds += seconds_since(read_start);
-      progress.advance(reader.frames_skipped() - skipped_before);
-      if (!have) break;
+      progress.advance(item.newly_skipped);
+      if (item.error) {
+        try {
+          std::rethrow_exception(item.error);
+        } catch (const InputError& e) {
+          // An unreadable or malformed image: skip that frame, say why, go on with the next.
+          spdlog::warn("skipped: {}", e.what());
+          ++unusable;
+          progress.advance();
+          continue;
+        }
+      }
+      if (!item.have) break;
+      const Frame& frame = item.frame;
       if (!finite_pose(frame.T_world_camera)) {
         spdlog::warn("{}: frame {} ({}): pose is not finite, skipped", robot.sequence_dir.string(),
                      frame.index, frame.depth_path);

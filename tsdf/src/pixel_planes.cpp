@@ -61,19 +61,22 @@ struct Neighbours {
   float y_up, y_down;
 };
 
+/// Whether neighbour depth e lies on the same surface as centre depth d.
+template <typename T>
+MM_INLINE auto same_surface(T e, T d, const RowSettings& s) {
+  return (e >= s.min_depth) & (e <= s.max_depth) & (magnitude(e - d) <= s.jump);
+}
+
 /// The plane of pixels at depth d, ray (x, y, 1) in the camera frame; writes slot `i` (T = float:
 /// one pixel; T = V8: eight). Selects only, no branches.
 template <typename T>
 MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const RowSettings& s,
                               float* nx, float* ny, float* nz, float* offset, int i) {
   const auto valid = (d >= s.min_depth) & (d <= s.max_depth);
-  auto same_surface = [&](T e) {
-    return (e >= s.min_depth) & (e <= s.max_depth) & (magnitude(e - d) <= s.jump);
-  };
   const T px = x * d, py = y * d, pz = d;
   // Tangents from the neighbours on the same surface: central differences, one-sided at edges.
-  const auto l = same_surface(nb.left), r = same_surface(nb.right);
-  const auto u = same_surface(nb.up), w = same_surface(nb.down);
+  const auto l = same_surface(nb.left, d, s), r = same_surface(nb.right, d, s);
+  const auto u = same_surface(nb.up, d, s), w = same_surface(nb.down, d, s);
   const T rx = pick(r, nb.x_right * nb.right, px), rz = pick(r, nb.right, pz);
   const T lx = pick(l, nb.x_left * nb.left, px), lz = pick(l, nb.left, pz);
   const T ry = pick(r, y * nb.right, py), ly = pick(l, y * nb.left, py);
@@ -119,14 +122,13 @@ __attribute__((target_clones("avx2", "default"))) void planes_of_row(
     const float* up, const float* row, const float* down, const float* xs, float y, float y_up,
     float y_down, int width, const RowSettings& s, float* nx, float* ny, float* nz, float* offset) {
   // Columns 0 and width - 1 have one horizontal neighbour (the other reads as depth 0).
-  auto edge_column = [&](int u) {
+  for (const int u : {0, width - 1}) {
     const Neighbours<float> nb{
         u > 0 ? row[u - 1] : 0.0f, u + 1 < width ? row[u + 1] : 0.0f, up[u], down[u],
         u > 0 ? xs[u - 1] : 0.0f,  u + 1 < width ? xs[u + 1] : 0.0f,  y_up,  y_down};
     plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, u);
-  };
-  edge_column(0);
-  if (width > 1) edge_column(width - 1);
+    if (width == 1) break;  // one column: do it once
+  }
   int u = 1;
   for (; u + 8 < width; u += 8) {
     const Neighbours<V8> nb{load<V8>(row + u - 1),
