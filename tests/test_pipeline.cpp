@@ -356,9 +356,8 @@ TEST(MeshFigures, SamplesAreSpreadByArea) {
 
 namespace {
 
-TEST(PipelineEndToEnd, SmallSyntheticRunImprovesAte) {
-  Progress::set_enabled(false);
-  const fs::path dir = temp_dir("e2e");
+/// The small synthetic dataset of the end-to-end tests.
+synth::SynthOptions small_synthetic() {
   synth::SynthOptions options;
   options.robots = 2;
   options.frames = 60;
@@ -368,15 +367,46 @@ TEST(PipelineEndToEnd, SmallSyntheticRunImprovesAte) {
   options.keyframe_every = 3;
   options.closures.min_frame_gap = 30;
   options.closures.min_spacing = 4;
-  synth::generate_synthetic_dataset(dir / "data", options);
+  return options;
+}
 
+PipelineConfig small_config() {
   PipelineConfig config;
   config.fusion.tsdf.voxel_size = 0.03;
   config.fusion.tsdf.truncation = 0.12;
   config.render.enabled = false;
   config.evaluation.groundtruth_fusion = false;
-  config.evaluation.sample_spacing = 0.05;  // coarse mesh metrics: this test checks the ATE
-  const RunSummary summary = run_pipeline(dir / "data", dir / "out", config);
+  config.evaluation.sample_spacing = 0.05;  // coarse mesh metrics: these tests check the ATE
+  return config;
+}
+
+TEST(PipelineEndToEnd, ExactOdometryAndClosuresGiveTheTrueTrajectories) {
+  // Odometry without drift and closures without noise or outliers are all consistent with the
+  // ground truth, so the optimum is the truth up to one rigid motion: any error left is a bug of
+  // frame conventions (which camera a closure's T_ci_cj maps from), of stamp association or of the
+  // correction between nodes. (This is the control that cleared them of the ~1 cm pose error seen
+  // on the synthetic default; see docs/pipeline.md.)
+  Progress::set_enabled(false);
+  const fs::path dir = temp_dir("exact");
+  synth::SynthOptions options = small_synthetic();
+  options.drift = synth::DriftModel{0.0, 0.0, 0.0, 0.0};
+  options.closures.translation_sigma_m = 0.0;
+  options.closures.rotation_sigma_deg = 0.0;
+  options.closures.outlier_ratio = 0.0;
+  synth::generate_synthetic_dataset(dir / "data", options);
+  const RunSummary summary = run_pipeline(dir / "data", dir / "out", small_config());
+  ASSERT_TRUE(summary.ate_after_rmse);
+  EXPECT_EQ(summary.outliers, 0);
+  // 0.1 mm: the trajectory files keep 9 decimals and the solver stops at its tolerances; a wrong
+  // convention puts the robots centimetres to metres apart.
+  EXPECT_LT(*summary.ate_after_rmse, 1e-4);
+}
+
+TEST(PipelineEndToEnd, SmallSyntheticRunImprovesAte) {
+  Progress::set_enabled(false);
+  const fs::path dir = temp_dir("e2e");
+  synth::generate_synthetic_dataset(dir / "data", small_synthetic());
+  const RunSummary summary = run_pipeline(dir / "data", dir / "out", small_config());
   ASSERT_TRUE(summary.ate_before_rmse && summary.ate_after_rmse);
   // The criterion on the full dataset is 0.3x; a 2 s recording drifts little, so here the
   // correction need only halve the error (measured ratio in docs/pipeline.md).
