@@ -165,8 +165,8 @@ int main(int argc, char** argv) {
   fs::path dir = fs::path(MM_SHARED_DIR) / "data/pose_graphs/se_sync";
   bool optimum = true, sweep = true;
   std::vector<double> fractions = {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7};
-  // 0.99: the library's default (GTSAM's range 0.9-0.99); 0.9999: what keeps every true closure
-  // of torus3D (docs/backend.md).
+  // 0.99: the top of GTSAM's range 0.9-0.99; 0.9999: the library's default, what keeps every true
+  // closure of torus3D (docs/backend.md).
   std::vector<double> probabilities = {0.99, 0.9999};
   std::uint32_t seed = 1;
   for (int i = 1; i < argc; ++i) {

@@ -237,7 +237,7 @@ TEST_F(PgoTest, GncRejectsRandomOutliersAndKeepsTrueClosures) {
 TEST_F(PgoTest, GncKeepsEveryClosureOfAnOutlierFreeGraph) {
   const PoseGraph clean = helix_graph(100, 0.01, 0.02, 7);
   const PgoResult r = optimize_pose_graph(clean, {});
-  EXPECT_EQ(r.outliers, 0);  // noise at the information's level: chi2(0.99) rejects none here
+  EXPECT_EQ(r.outliers, 0);  // noise at the information's level: the default chi2(0.9999) rejects none
   PgoOptions plain;
   plain.robust = Robust::kNone;
   EXPECT_NEAR(r.cost, optimize_pose_graph(clean, plain).cost, 1e-9 * r.cost);

@@ -91,7 +91,7 @@ void visit_config(PipelineConfig& c, V& v) {
     v.choice("weighting", t.weighting, kWeightings, "constant | inverse_square_depth");
     v.value("integrate_color", t.integrate_color, Range{}, "fuse colour too");
     v.value("block_search_stride", t.block_search_stride, at_least(1),
-            "pixels between block-search samples");
+            "side in pixels of the block-search tiles");
     v.value("every", c.fusion.every, at_least(1), "fuse one depth frame in `every`");
     v.value("max_frames", c.fusion.max_frames, non_negative(), "per robot; 0 = all");
     v.value("min_weight", c.fusion.min_weight, non_negative(),
@@ -115,6 +115,14 @@ void visit_config(PipelineConfig& c, V& v) {
             non_negative(), "radians per sqrt(metre of path)");
     v.value("loop_translation_sigma", n.loop_translation_sigma, positive(), "metres");
     v.value("loop_rotation_sigma", n.loop_rotation_sigma, positive(), "radians");
+  });
+  v.section("robust_init", [&] {
+    auto& r = c.robust_init;
+    v.value("max_rotation_deg", r.max_rotation_deg, positive(),
+            "TLS bound on a pair's candidate rotations (eq. 4-6)");
+    v.value("max_translation_fraction", r.max_translation_fraction, positive(),
+            "TLS bound on candidate translations, fraction of the largest trajectory's diameter");
+    v.value("min_inliers", r.min_inliers, at_least(1), "closures a pair needs to be used");
   });
   v.section("pgo", [&] {
     auto& p = c.pgo;

@@ -160,12 +160,10 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   if (manifest.robots.empty())
     throw InputError(manifest.manifest_path, "the dataset has no robots");
   std::vector<RobotState> robots(manifest.robots.size());
-  std::vector<std::string> ids;
   timer.time("load", [&] {
     for (std::size_t r = 0; r < robots.size(); ++r) {
       RobotState& s = robots[r];
       s.recording = &manifest.robots[r];
-      ids.push_back(s.recording->id);
       if (s.recording->groundtruth) s.truth = read_tum_trajectory(*s.recording->groundtruth);
       if (s.recording->odometry) {
         s.odometry = read_tum_trajectory(*s.recording->odometry);
@@ -213,7 +211,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
     return build_pose_graph(inputs, closures, closures_file, config.pose_graph);
   });
   const RobotAlignment alignment =
-      timer.time("robust_init", [&] { return align_robots(built, ids); });
+      timer.time("robust_init", [&] { return align_robots(built, config.robust_init); });
   for (RobotState& s : robots) s.T_world_odom = alignment.T_world_odom.at(s.recording->id);
 
   pgo::PgoResult pgo_result = timer.time("pgo", [&] {

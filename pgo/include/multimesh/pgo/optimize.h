@@ -23,7 +23,10 @@ struct PgoOptions {
   Init init = Init::kChordal;
   /// TLS threshold: c^2 = chi2inv(inlier_probability, 6) on an edge's chordal cost |r|^2 (GTSAM's
   /// 0.5 chi2inv on its 0.5 |r|^2 is the same threshold). See docs/backend.md for why dof 6.
-  double inlier_probability = 0.99;
+  /// 0.9999 rather than GTSAM's 0.9-0.99: 1 - p is a per-closure false-rejection rate, and with
+  /// thousands of closures 0.99 leaves tens of true ones out, which bends the solution (torus3D:
+  /// 1.6% of its extent); 1 - p below 1/m keeps that expected number under one for m closures.
+  double inlier_probability = 0.9999;
   GncSchedule gnc;
   /// Levenberg-Marquardt iteration cap for the final solve and for each GNC step.
   int max_iterations = 200;

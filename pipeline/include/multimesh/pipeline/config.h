@@ -12,6 +12,7 @@
 #include "multimesh/deform/deformation_graph.h"
 #include "multimesh/deform/keyframes.h"
 #include "multimesh/pgo/optimize.h"
+#include "multimesh/pgo/robust_init.h"
 #include "multimesh/tsdf/tsdf_volume.h"
 
 namespace mm::pipeline {
@@ -73,6 +74,7 @@ struct PipelineConfig {
   FusionConfig fusion;
   deform::KeyframeSelection keyframes;
   PoseGraphNoise pose_graph;
+  pgo::RobustInitOptions robust_init;
   pgo::PgoOptions pgo;
   deform::DeformationOptions deformation;
   RenderConfig render;
