@@ -4,9 +4,10 @@
 # settings: 2 cm voxels, 8 cm truncation, 4 m max depth, colour on. Prints both sides and the ratios,
 # and checks that the two meshes are within half a voxel (symmetric mean surface distance).
 #
-# Both sides use two threads; Open3D's OpenMP threads wait passively (OMP_WAIT_POLICY=PASSIVE), so
-# that idle ones do not spin and steal our core. Run it under `flock /work/team/bench.lock` on the
-# shared machine.
+# Both sides use two threads. Open3D runs twice, with OpenMP's default (spinning) wait and with
+# OMP_WAIT_POLICY=PASSIVE, and its faster run is the anchor: spinning is Open3D's best on an idle
+# machine (8.4 against 14.3 ms/frame here), passive waiting its best under load, where spinning
+# threads steal cores. Run it under `flock /work/team/bench.lock` on the shared machine.
 #
 # usage: scripts/bench_fusion.sh [BUILD_DIR] [DATASET_DIR] [OUT_DIR]
 set -euo pipefail
@@ -20,9 +21,19 @@ driver="$build/bench/bench_fusion"
 mkdir -p "$out"
 
 echo "== $(date -u '+%F %T UTC'), load: $(cut -d' ' -f1-3 /proc/loadavg)"
-echo "== Open3D 0.16 ScalableTSDFVolume (CPU, 2 OpenMP threads, passive wait) on $dataset"
-OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=2 /usr/bin/python3 "$here/bench/open3d_fusion.py" \
-  "$dataset" "$out" > "$out/open3d.log"
+for policy in ACTIVE PASSIVE; do
+  echo "== Open3D 0.16 ScalableTSDFVolume (CPU, 2 OpenMP threads, $policy wait) on $dataset"
+  mkdir -p "$out/open3d_$policy"
+  OMP_WAIT_POLICY=$policy OMP_NUM_THREADS=2 /usr/bin/python3 "$here/bench/open3d_fusion.py" \
+    "$dataset" "$out/open3d_$policy" > "$out/open3d_$policy/log"
+  echo "   integration $(sed -n 's/.*"integrate_ms_per_frame": \([0-9.]*\).*/\1/p' \
+    "$out/open3d_$policy/open3d.json") ms/frame"
+done
+best=$(/usr/bin/python3 -c 'import json,sys; print(min(sys.argv[1:], key=lambda d: json.load(open(d+"/open3d.json"))["integrate_ms_per_frame"]))' \
+  "$out/open3d_ACTIVE" "$out/open3d_PASSIVE")
+echo "== anchor: the faster Open3D run, $best"
+cp "$best/open3d.json" "$out/open3d.json"
+cp "$best/open3d.ply" "$out/open3d.ply"
 echo "== load: $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "== multimesh (TBB, 2 threads) on $dataset"
 "$driver" "$dataset" "$out" --compare "$out/open3d.ply" > "$out/ours.log"
