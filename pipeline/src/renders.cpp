@@ -163,10 +163,11 @@ std::vector<std::string> render_overviews(
     }
   }
   progress.finish();
-  // Before | after of the first two meshes, top-down, for a quick look.
+  // The first two meshes top-down side by side, the second on the left, so that the name reads
+  // left to right: the pipeline passes (after, before) and gets before_..._vs_after_..._top.png.
   if (meshes.size() >= 2 && !pictures[0].empty() && !pictures[1].empty()) {
-    const std::string name = "overviews/" + meshes[0].first + "_vs_" + meshes[1].first + "_top.png";
-    write_color_png(out / name, side_by_side(pictures[0][0], pictures[1][0]));
+    const std::string name = "overviews/" + meshes[1].first + "_vs_" + meshes[0].first + "_top.png";
+    write_color_png(out / name, side_by_side(pictures[1][0], pictures[0][0]));
     written.push_back(name);
   }
   return written;

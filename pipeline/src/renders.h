@@ -37,8 +37,9 @@ ConsistencyFigures render_consistency(const std::vector<RobotRecording>& robots,
                                       const RenderConfig& config, const std::filesystem::path& out);
 
 /// Top-down and orbit pictures of each named mesh into out/overviews/<name>_top.png and
-/// <name>_orbit<i>.png; pictures of `pair_before` and `pair_after` also side by side. Returns the
-/// paths written, relative to `out`.
+/// <name>_orbit<i>.png, every mesh from the views that frame the first one. The top-down pictures
+/// of the first two meshes also side by side, the second on the left:
+/// <second>_vs_<first>_top.png. Returns the paths written, relative to `out`.
 std::vector<std::string> render_overviews(
     const std::vector<std::pair<std::string, const TriangleMesh*>>& meshes,
     const Eigen::Vector3d& up, const RenderConfig& config, const std::filesystem::path& out);
