@@ -217,7 +217,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   pgo::PgoResult pgo_result = timer.time("pgo", [&] {
     pgo::PgoOptions options = config.pgo;
     options.initialization_weights = alignment.initialization_weights;
-    return pgo::optimize_pose_graph(place_in_world(built, alignment), options);
+    return pgo::optimize_pose_graph(alignment.graph, options);
   });
   summary.loop_closures = static_cast<int>(built.closure_of_edge.size());
   summary.inliers = pgo_result.inliers;

@@ -1,12 +1,12 @@
 #include "multimesh/pipeline/robot_alignment.h"
 
-#include <algorithm>
+#include <utility>
 
 namespace mm::pipeline {
 
 RobotAlignment align_robots(const BuiltPoseGraph& built, const pgo::RobustInitOptions& options) {
   const PoseGraph& graph = built.graph;
-  const pgo::RobustInitResult init = pgo::robust_initialize(graph, options);
+  pgo::RobustInitResult init = pgo::robust_initialize(graph, options);
 
   RobotAlignment out;
   for (const auto& [id, character] : built.key_characters) {
@@ -34,16 +34,8 @@ RobotAlignment align_robots(const BuiltPoseGraph& built, const pgo::RobustInitOp
       ++out.inter_robot_consistent;
     }
   }
+  out.graph = std::move(init.graph);
   return out;
-}
-
-PoseGraph place_in_world(const BuiltPoseGraph& built, const RobotAlignment& alignment) {
-  PoseGraph graph = built.graph;
-  for (const auto& [id, nodes] : built.nodes) {
-    const Pose& T = alignment.T_world_odom.at(id);
-    for (const GraphNode& n : nodes) graph.vertices[n.key] = T * n.T_odom_camera;
-  }
-  return graph;
 }
 
 }  // namespace mm::pipeline

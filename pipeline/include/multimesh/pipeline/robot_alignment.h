@@ -24,13 +24,12 @@ struct RobotAlignment {
   std::vector<double> initialization_weights;
   std::size_t inter_robot_closures = 0;
   std::size_t inter_robot_consistent = 0;
+  /// The graph with every placed robot's vertices in the world frame (X = T_world_odom X_odom).
+  PoseGraph graph;
 };
 
 /// Deterministic. A robot with no usable link stays in its own frame (warning); the run goes on.
 RobotAlignment align_robots(const BuiltPoseGraph& built,
                             const pgo::RobustInitOptions& options = {});
-
-/// The graph's vertices moved into the world frame (X = T_world_odom(robot) X_odom).
-PoseGraph place_in_world(const BuiltPoseGraph& built, const RobotAlignment& alignment);
 
 }  // namespace mm::pipeline
