@@ -4,6 +4,7 @@
 // scripts/bench_fusion.sh runs both sides on the same frames and prints the ratios.
 //
 // usage: bench_fusion DATASET_DIR OUT_DIR [--compare MESH.ply] [--frames N] [--no-color]
+//                     [--no-behind-bound] [--min-behind VOXELS]
 
 #include <sys/resource.h>
 #include <time.h>
@@ -51,7 +52,8 @@ double seconds_since(Clock::time_point t) {
 int run(int argc, char** argv) {
   if (argc < 3) {
     std::fprintf(stderr,
-                 "usage: %s DATASET_DIR OUT_DIR [--compare MESH.ply] [--frames N] [--no-color]\n",
+                 "usage: %s DATASET_DIR OUT_DIR [--compare MESH.ply] [--frames N] [--no-color]"
+                 " [--no-behind-bound] [--min-behind VOXELS]\n",
                  argv[0]);
     return 2;
   }
@@ -59,6 +61,7 @@ int run(int argc, char** argv) {
   std::string compare;
   std::size_t max_frames = 0;
   bool color = true;
+  mm::tsdf::TsdfOptions options;
   for (int i = 3; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--compare") && i + 1 < argc) {
       compare = argv[++i];
@@ -66,6 +69,10 @@ int run(int argc, char** argv) {
       max_frames = std::stoul(argv[++i]);
     } else if (!std::strcmp(argv[i], "--no-color")) {
       color = false;
+    } else if (!std::strcmp(argv[i], "--no-behind-bound")) {
+      options.bound_behind_band = false;
+    } else if (!std::strcmp(argv[i], "--min-behind") && i + 1 < argc) {
+      options.min_behind_band_voxels = std::stod(argv[++i]);
     } else {
       std::fprintf(stderr, "unknown argument %s\n", argv[i]);
       return 2;
@@ -80,7 +87,6 @@ int run(int argc, char** argv) {
   mm::SequenceReader reader(robot, mm::read_tum_trajectory(*robot.groundtruth), read_options);
 
   // The settings of the Open3D side: 2 cm voxels, 8 cm truncation, depth (0, 4] m, colour.
-  mm::tsdf::TsdfOptions options;
   options.voxel_size = 0.02;
   options.truncation = 0.08;
   options.max_depth = 4.0;

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <set>
 #include <tuple>
@@ -24,21 +25,23 @@ using mm::meshing::extract_mesh;
 using mm::test::Box;
 using mm::test::Plane;
 using mm::test::Sphere;
+using mm::tsdf::TsdfOptions;
 using mm::tsdf::TsdfVolume;
 
 constexpr double kVoxel = 0.02;
 
-/// Fuses analytic depth of `shapes` seen from `poses` (2 cm voxels, 8 cm truncation).
-template <typename... Shapes>
-TsdfVolume fuse(const std::vector<Pose>& poses, const Shapes&... shapes) {
+/// Fuses analytic depth of `shape` seen from `poses` (default: 2 cm voxels, 8 cm truncation).
+template <typename Shape>
+TsdfVolume fuse(const std::vector<Pose>& poses, const Shape& shape,
+                const TsdfOptions& options = {}) {
   const auto camera = mm::test::test_camera();
-  TsdfVolume volume;
+  TsdfVolume volume(options);
   mm::ColorImage color(camera.width, camera.height, 0);
   for (int v = 0; v < camera.height; ++v) {
     for (int u = 0; u < camera.width; ++u) color.at(u, v, 0) = std::uint8_t(u % 256);
   }
   for (const Pose& pose : poses) {
-    volume.integrate(mm::test::render_depth(camera, pose, shapes...), &color, camera, pose);
+    volume.integrate(mm::test::render_depth(camera, pose, shape), &color, camera, pose);
   }
   return volume;
 }
@@ -99,8 +102,10 @@ TEST(MarchingCubes, PlaneVerticesLieOnThePlane) {
   // Point-to-plane distances to a plane are exact (the normal from neighbouring pixels is exact
   // there up to float rounding), so the zero crossing is the plane up to float arithmetic and
   // the linear interpolation of an exactly linear field; required: within a tenth of a voxel.
-  EXPECT_LT(max_vertex_distance(mesh, [&](const Eigen::Vector3d& p) { return plane.distance(p); }),
-            0.1 * kVoxel);
+  const double plane_worst =
+      max_vertex_distance(mesh, [&](const Eigen::Vector3d& p) { return plane.distance(p); });
+  std::printf("plane: %zu vertices, worst %.4f mm\n", mesh.num_vertices(), 1000 * plane_worst);
+  EXPECT_LT(plane_worst, 0.1 * kVoxel);
   // Normals face the cameras (the observed side): against the plane's normal.
   for (const auto& normal : mesh.normals) ASSERT_LT(normal.cast<double>().dot(n), -0.9);
   ASSERT_EQ(mesh.colors.size(), mesh.vertices.size());
@@ -113,10 +118,13 @@ TEST(MarchingCubes, FullyObservedSphereIsClosedAndOriented) {
   // Accuracy: every vertex within a tenth of a voxel (2 mm). The point-to-plane distance to the
   // tangent plane errs on a sphere only to second order (t^2 sin^2 / 2r for a voxel t from the
   // surface point), and grazing views, whose one-sided normals at the limb are the worst, weigh
-  // their cosine. Measured: median 0.3 mm, worst 1.1 mm. (The projective distance gave a worst
-  // vertex of 7.4 mm at the limbs: it overestimates |sdf| by 1 / cos on oblique rays.)
+  // their cosine. Measured worst 0.6 mm (1.1 mm without bound_behind_band, which also keeps the
+  // limb pixels' rays from marking voxels outside the sphere beyond the limb). (The projective
+  // distance gave a worst vertex of 7.4 mm at the limbs: it overestimates |sdf| by 1 / cos on
+  // oblique rays.)
   double worst = 0;
   for (const auto& v : mesh.vertices) worst = std::max(worst, sphere.distance(v.cast<double>()));
+  std::printf("sphere: %zu vertices, worst %.3f mm\n", mesh.num_vertices(), 1000 * worst);
   EXPECT_LT(worst, 0.1 * kVoxel);
   // Closed and consistently oriented: every edge has exactly two triangles, which traverse it in
   // opposite directions; Euler characteristic V - E + F = 2 (a sphere).
@@ -139,38 +147,66 @@ TEST(MarchingCubes, FullyObservedSphereIsClosedAndOriented) {
   }
 }
 
-TEST(MarchingCubes, BoxFacesFromSeveralPoses) {
-  const Box box{{-0.25, -0.2, -0.15}, {0.25, 0.2, 0.15}};
-  const TriangleMesh mesh = extract_mesh(fuse(mm::test::views_around({0, 0, 0}, 1.3), box));
-  ASSERT_GT(mesh.num_triangles(), 5000u);
-  // Vertices farther than the truncation (8 cm) from every edge lie on a face, where the
-  // distances are exact: every one within a tenth of a voxel (measured: 0.00 mm). Within the
-  // truncation of a convex edge, no projective TSDF (ours, Open3D's, Voxblox's) holds a distance:
-  // a view that sees face A near the edge treats everything up to the truncation behind A along
-  // its rays as inside, including the voxels beyond face B where those rays leave the box again,
-  // and averages those negative values with the other views' positive ones, so the surface bulges
-  // outward along every edge (measured worst 23 mm, 1.15 voxel, 1 to 7 cm from an edge). We
-  // require those vertices within 1.5 voxels, outside the box, and a real share of the mesh on
-  // the faces.
-  const double trunc = 0.08;
-  double face_worst = 0, edge_worst = 0, edge_inward = 0;
-  std::size_t on_faces = 0;
+/// The worst distance of the mesh's vertices to the box's surface, on the faces (vertices farther
+/// than `trunc` from every edge) and near the edges.
+struct BoxErrors {
+  double on_faces = 0, near_edges = 0, inward = 0;
+  std::size_t face_vertices = 0;
+};
+BoxErrors box_errors(const TriangleMesh& mesh, const Box& box, double trunc) {
+  BoxErrors e;
+  const Eigen::Vector3d c = 0.5 * (box.lo + box.hi), h = 0.5 * (box.hi - box.lo);
   for (const auto& v : mesh.vertices) {
     const Eigen::Vector3d p = v.cast<double>();
-    const Eigen::Vector3d c = 0.5 * (box.lo + box.hi), h = 0.5 * (box.hi - box.lo);
     Eigen::Vector3d q = (h - (p - c).cwiseAbs()).cwiseAbs();  // distance to each face's plane
     std::sort(q.data(), q.data() + 3);
     const bool on_face = q[1] >= trunc;  // far from the second-nearest face: far from any edge
-    on_faces += on_face;
-    (on_face ? face_worst : edge_worst) =
-        std::max(on_face ? face_worst : edge_worst, box.distance(p));
+    e.face_vertices += on_face;
+    double& worst = on_face ? e.on_faces : e.near_edges;
+    worst = std::max(worst, box.distance(p));
     const bool inside = ((p - c).cwiseAbs() - h).maxCoeff() < 0;
-    if (!on_face && inside) edge_inward = std::max(edge_inward, box.distance(p));
+    if (!on_face && inside) e.inward = std::max(e.inward, box.distance(p));
   }
-  EXPECT_GT(on_faces, mesh.num_vertices() / 10);
-  EXPECT_LT(face_worst, 0.1 * kVoxel);
-  EXPECT_LT(edge_worst, 1.5 * kVoxel);
-  EXPECT_LT(edge_inward, 0.1 * kVoxel);  // the bulge is outward only
+  return e;
+}
+
+TEST(MarchingCubes, BoxFacesFromSeveralPoses) {
+  // The box's faces lie at half-voxel (x, z) and whole-voxel (y) coordinates of the 2 cm lattice.
+  // There, even a sharp edge is representable: the exact signed distance of the box, sampled on
+  // the lattice, puts every linearly interpolated crossing exactly on the surface. At a generic
+  // offset it is not (the exact field shifted by 0.25 voxel meshes 5 mm, 0.25 voxel, off at the
+  // edges): this test's bound holds for this placement only.
+  const Box box{{-0.25, -0.2, -0.15}, {0.25, 0.2, 0.15}};
+  const auto poses = mm::test::views_around({0, 0, 0}, 1.3);
+  const TriangleMesh mesh = extract_mesh(fuse(poses, box));
+  ASSERT_GT(mesh.num_triangles(), 5000u);
+  const BoxErrors e = box_errors(mesh, box, 0.08);
+  std::printf("box: %zu vertices, %zu on faces; worst on faces %.2f mm, near edges %.2f mm\n",
+              mesh.num_vertices(), e.face_vertices, 1000 * e.on_faces, 1000 * e.near_edges);
+  EXPECT_GT(e.face_vertices, mesh.num_vertices() / 10);
+  // On the faces the point-to-plane distances are exact: measured 0.00 mm. Near the edges, the
+  // bound of the band behind the surface (TsdfOptions::bound_behind_band) keeps the views that
+  // see an edge as a silhouette from marking the voxels beyond the turned-away face as inside;
+  // what is left are the voxels within min_behind_band_voxels (0.25 voxel) behind the seen face:
+  // measured worst 1.32 mm, 1 cm from an edge. Required: every vertex within a tenth of a voxel.
+  EXPECT_LT(e.on_faces, 0.1 * kVoxel);
+  EXPECT_LT(e.near_edges, 0.1 * kVoxel);
+  // Closed, every edge used once each way, V - E + F = 2.
+  const auto uses = edge_uses(mesh);
+  for (const auto& [edge, count] : uses) {
+    ASSERT_EQ(count.first, 1) << edge.first << "-" << edge.second;
+    ASSERT_EQ(count.second, 1) << edge.first << "-" << edge.second;
+  }
+  EXPECT_EQ(long(mesh.num_vertices()) - long(uses.size()) + long(mesh.num_triangles()), 2);
+
+  // Without the bound, every projective TSDF (ours, Open3D's, Voxblox's) bulges outward along
+  // convex edges: measured 23 mm (1.15 voxel), none inward. More than half a voxel, so the bound
+  // is what makes the difference.
+  TsdfOptions unbounded;
+  unbounded.bound_behind_band = false;
+  const BoxErrors u = box_errors(extract_mesh(fuse(poses, box, unbounded)), box, 0.08);
+  EXPECT_GT(u.near_edges, 0.5 * kVoxel);
+  EXPECT_LT(u.inward, 0.1 * kVoxel);
 }
 
 TEST(MarchingCubes, MinWeightDropsFacesAndOrderIsDeterministic) {

@@ -128,6 +128,40 @@ TEST(Tsdf, PointToPlaneDistanceIsExactOnATiltedPlane) {
   EXPECT_FLOAT_EQ(projective_volume.voxel(index).weight, 1.0f);
 }
 
+TEST(Tsdf, BandBehindTheSurfaceEndsWhereTheSurfaceVisiblyEnds) {
+  // A 60 cm square plate (the front face of a box, z = 1 m) in front of a wall at z = 2 m, seen
+  // head-on from the origin: the plate's silhouette is a depth jump of 1 m.
+  const Box plate{{-0.3, -0.3, 1.0}, {0.3, 0.3, 1.2}};
+  const Plane wall{Eigen::Vector3d::UnitZ(), 2.0};
+  const auto camera = mm::test::test_camera();
+  const DepthImage depth = mm::test::render_depth(camera, Pose::Identity(), plate, wall);
+  TsdfVolume bounded;
+  bounded.integrate(depth, nullptr, camera, Pose::Identity());
+  // Far from the silhouette (30 cm sideways, more than the truncation) the band behind the plate
+  // is the whole truncation: the voxel 6 cm behind its centre gets -6 cm (exact, 1e-5 m).
+  EXPECT_NEAR(bounded.voxel({0, 0, 53}).distance, -0.06, 1e-5);
+  // 2 cm from the silhouette (x = 0.28 m; its pixel is 7.4 pixels, 2.5 cm at 1 m, from the
+  // plate's edge) the band behind ends after less than 2 cm: the voxel 4 cm behind is not
+  // updated. Just behind the surface (0.25 voxel, the least band) it still is: the voxel on the
+  // surface gets 0.
+  EXPECT_EQ(bounded.voxel({14, 0, 52}).weight, 0.0f);
+  EXPECT_NEAR(bounded.voxel({14, 0, 50}).distance, 0.0, 1e-5);
+  EXPECT_GT(bounded.voxel({14, 0, 50}).weight, 0.0f);
+  // The wall's pixels next to the plate's silhouette belong to the far side of the jump: the wall
+  // goes on behind the plate, so its band is whole. The bound is kept per 4 x 4 pixel tile, and
+  // the wall pixels 247 of the plate's last tile (244-247) share its bound; voxel (0.64, 0, 2.06)
+  // projects to pixel 250 (u = 249.6), in the next tile, 3.5 pixels from the plate's edge at
+  // u = 246.5, and gets -6 cm.
+  EXPECT_NEAR(bounded.voxel({32, 0, 103}).distance, -0.06, 1e-5);
+  // Without the bound the voxel behind the plate's edge is updated (inside the plate here, but
+  // the same ray geometry marks voxels beyond a turned-away face inside: docs/fusion.md).
+  TsdfOptions options;
+  options.bound_behind_band = false;
+  TsdfVolume unbounded(options);
+  unbounded.integrate(depth, nullptr, camera, Pose::Identity());
+  EXPECT_NEAR(unbounded.voxel({14, 0, 52}).distance, -0.04, 1e-5);
+}
+
 TEST(Tsdf, MemoryFollowsTheSurfaceNotTheBoundingBox) {
   TsdfVolume volume;
   const auto camera = mm::test::test_camera();

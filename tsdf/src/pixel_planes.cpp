@@ -5,6 +5,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -67,16 +68,29 @@ MM_INLINE auto same_surface(T e, T d, const RowSettings& s) {
   return (e >= s.min_depth) & (e <= s.max_depth) & (magnitude(e - d) <= s.jump);
 }
 
+/// Whether the surface at depth d ends towards neighbour depth e: e is missing (0 off the image)
+/// or farther by more than the jump.
+template <typename T>
+MM_INLINE auto ends_towards(T e, T d, const RowSettings& s) {
+  return (!((e >= s.min_depth) & (e <= s.max_depth))) | (e - d > s.jump);
+}
+
 /// The plane of pixels at depth d, ray (x, y, 1) in the camera frame; writes slot `i` (T = float:
 /// one pixel; T = V8: eight). Selects only, no branches.
 template <typename T>
 MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const RowSettings& s,
-                              float* nx, float* ny, float* nz, float* offset, int i) {
+                              float* nx, float* ny, float* nz, float* offset, float* edge, int i) {
   const auto valid = (d >= s.min_depth) & (d <= s.max_depth);
   const T px = x * d, py = y * d, pz = d;
   // Tangents from the neighbours on the same surface: central differences, one-sided at edges.
   const auto l = same_surface(nb.left, d, s), r = same_surface(nb.right, d, s);
   const auto u = same_surface(nb.up, d, s), w = same_surface(nb.down, d, s);
+  // Where the visible surface ends: no depth, or a 4-neighbour that is missing, off the image or
+  // farther by more than the jump (the near side of a depth jump: the far side's surface goes on
+  // behind the occluder).
+  const auto ends = (!valid) | ends_towards(nb.left, d, s) | ends_towards(nb.right, d, s) |
+                    ends_towards(nb.up, d, s) | ends_towards(nb.down, d, s);
+  store(edge + i, pick(ends, constant<T>(1.0f), constant<T>(0.0f)));
   const T rx = pick(r, nb.x_right * nb.right, px), rz = pick(r, nb.right, pz);
   const T lx = pick(l, nb.x_left * nb.left, px), lz = pick(l, nb.left, pz);
   const T ry = pick(r, y * nb.right, py), ly = pick(l, y * nb.left, py);
@@ -117,16 +131,18 @@ MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const 
   }
 }
 
-/// One row of planes, structure of arrays. `up` and `down` are rows of zeros at the image border.
+/// One row of planes, structure of arrays, and the row's edge flags (1: the visible surface ends
+/// at this pixel). `up` and `down` are rows of zeros at the image border.
 __attribute__((target_clones("avx2", "default"))) void planes_of_row(
     const float* up, const float* row, const float* down, const float* xs, float y, float y_up,
-    float y_down, int width, const RowSettings& s, float* nx, float* ny, float* nz, float* offset) {
+    float y_down, int width, const RowSettings& s, float* nx, float* ny, float* nz, float* offset,
+    float* edge) {
   // Columns 0 and width - 1 have one horizontal neighbour (the other reads as depth 0).
   for (const int u : {0, width - 1}) {
     const Neighbours<float> nb{
         u > 0 ? row[u - 1] : 0.0f, u + 1 < width ? row[u + 1] : 0.0f, up[u], down[u],
         u > 0 ? xs[u - 1] : 0.0f,  u + 1 < width ? xs[u + 1] : 0.0f,  y_up,  y_down};
-    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, u);
+    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, edge, u);
     if (width == 1) break;  // one column: do it once
   }
   int u = 1;
@@ -139,12 +155,12 @@ __attribute__((target_clones("avx2", "default"))) void planes_of_row(
                             load<V8>(xs + u + 1),
                             y_up,
                             y_down};
-    plane_of_pixel(load<V8>(row + u), load<V8>(xs + u), y, nb, s, nx, ny, nz, offset, u);
+    plane_of_pixel(load<V8>(row + u), load<V8>(xs + u), y, nb, s, nx, ny, nz, offset, edge, u);
   }
   for (; u + 1 < width; ++u) {
     const Neighbours<float> nb{row[u - 1], row[u + 1], up[u], down[u],
                                xs[u - 1],  xs[u + 1],  y_up,  y_down};
-    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, u);
+    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, edge, u);
   }
 }
 
@@ -160,6 +176,19 @@ __attribute__((target_clones("avx2", "default"))) void pack_row(int width, const
   }
 }
 
+/// Folds one row into its tile row's per-column edge flags and nearest valid depths.
+__attribute__((target_clones("avx2", "default"))) void fold_row_into_columns(
+    int width, const float* row, const float* edge, const RowSettings& s, float* col_edge,
+    float* col_z_min) {
+  const float none = std::numeric_limits<float>::max();
+  for (int u = 0; u < width; ++u) {
+    const float d = row[u];
+    const bool ok = (d >= s.min_depth) & (d <= s.max_depth);
+    col_edge[u] = std::max(col_edge[u], edge[u]);
+    col_z_min[u] = std::min(col_z_min[u], ok ? d : none);
+  }
+}
+
 #undef MM_INLINE
 
 }  // namespace
@@ -169,6 +198,11 @@ void PixelPlanes::resize(int w, int h) {
   height = h;
   const std::size_t n = std::size_t(w) * std::size_t(h);
   plane.resize(4 * n);
+  tile_cols = (w + kExtentTile - 1) / kExtentTile;
+  tile_rows = (h + kExtentTile - 1) / kExtentTile;
+  const std::size_t tiles = std::size_t(tile_cols) * std::size_t(tile_rows);
+  tile_edge.resize(tiles);
+  tile_z_min.resize(tiles);
 }
 
 void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
@@ -181,19 +215,36 @@ void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
                       options.distance == Distance::kPointToPlane};
   const int w = camera.width, h = camera.height;
   const std::vector<float> zeros(std::size_t(w), 0.0f);
-  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& r) {
-    std::vector<float> soa(4 * std::size_t(w));
+  // Parallel over rows of tiles, so that each task also reduces its tiles' edge flags.
+  tbb::parallel_for(tbb::blocked_range<int>(0, planes.tile_rows, 2), [&](const auto& r) {
+    std::vector<float> soa(7 * std::size_t(w));
     float* nx = soa.data();
-    float *ny = nx + w, *nz = ny + w, *offset = nz + w;
-    for (int v = r.begin(); v < r.end(); ++v) {
-      const float* row = depth.data.data() + std::size_t(v) * std::size_t(w);
-      const float* up = v > 0 ? row - w : zeros.data();
-      const float* down = v + 1 < h ? row + w : zeros.data();
-      planes_of_row(up, row, down, xs.data(), ys[std::size_t(v)],
-                    v > 0 ? ys[std::size_t(v) - 1] : 0.0f,
-                    v + 1 < h ? ys[std::size_t(v) + 1] : 0.0f, w, s, nx, ny, nz, offset);
-      const std::size_t at = std::size_t(v) * std::size_t(w);
-      pack_row(w, nx, ny, nz, offset, planes.plane.data() + 4 * at);
+    float *ny = nx + w, *nz = ny + w, *offset = nz + w, *edge = offset + w;
+    float *col_edge = edge + w, *col_z_min = col_edge + w;
+    for (int tr = r.begin(); tr < r.end(); ++tr) {
+      std::fill(col_edge, col_edge + w, 0.0f);
+      std::fill(col_z_min, col_z_min + w, std::numeric_limits<float>::max());
+      for (int v = tr * kExtentTile; v < std::min(h, (tr + 1) * kExtentTile); ++v) {
+        const float* row = depth.data.data() + std::size_t(v) * std::size_t(w);
+        const float* up = v > 0 ? row - w : zeros.data();
+        const float* down = v + 1 < h ? row + w : zeros.data();
+        planes_of_row(up, row, down, xs.data(), ys[std::size_t(v)],
+                      v > 0 ? ys[std::size_t(v) - 1] : 0.0f,
+                      v + 1 < h ? ys[std::size_t(v) + 1] : 0.0f, w, s, nx, ny, nz, offset, edge);
+        const std::size_t at = std::size_t(v) * std::size_t(w);
+        pack_row(w, nx, ny, nz, offset, planes.plane.data() + 4 * at);
+        fold_row_into_columns(w, row, edge, s, col_edge, col_z_min);
+      }
+      for (int tc = 0; tc < planes.tile_cols; ++tc) {
+        float e = 0, z = std::numeric_limits<float>::max();
+        for (int u = tc * kExtentTile; u < std::min(w, (tc + 1) * kExtentTile); ++u) {
+          e = std::max(e, col_edge[u]);
+          z = std::min(z, col_z_min[u]);
+        }
+        const std::size_t t = std::size_t(tr) * std::size_t(planes.tile_cols) + std::size_t(tc);
+        planes.tile_edge[t] = e > 0;
+        planes.tile_z_min[t] = z;
+      }
     }
   });
 }

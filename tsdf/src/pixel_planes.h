@@ -8,6 +8,7 @@
 // estimated from the neighbouring pixels. One kernel serves both.
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "multimesh/data/camera.h"
@@ -15,6 +16,11 @@
 #include "multimesh/tsdf/tsdf_volume.h"
 
 namespace mm::tsdf::detail {
+
+/// Side in pixels of the tiles over which the surface extent (surface_extent.h) is measured; a
+/// power of two, so that the voxel kernel finds a pixel's tile by shifts.
+constexpr int kExtentTile = 4;
+constexpr int kExtentTileShift = 2;
 
 /// Per pixel p, camera frame: plane[4p .. 4p + 3] = (a, b, c, offset), so that
 /// a x + b y + c z + offset is the distance along the pixel's ray, the one the truncation band is
@@ -26,6 +32,12 @@ namespace mm::tsdf::detail {
 struct PixelPlanes {
   int width = 0, height = 0;
   std::vector<float> plane;  ///< 4 per pixel
+  /// Per tile of kExtentTile^2 pixels (row-major, tile_cols per row): whether the visible surface
+  /// ends inside it (a pixel without depth, or next to a missing pixel, the image border or a
+  /// depth jump larger than the truncation), and its nearest valid depth (FLT_MAX if none).
+  int tile_cols = 0, tile_rows = 0;
+  std::vector<std::uint8_t> tile_edge;
+  std::vector<float> tile_z_min;
   void resize(int w, int h);
 };
 

@@ -20,6 +20,7 @@
 #include "block_search.h"
 #include "multimesh/tsdf/vdb_grids.h"
 #include "pixel_planes.h"
+#include "surface_extent.h"
 #include "voxel_update.h"
 
 namespace mm::tsdf {
@@ -74,8 +75,9 @@ void find_blocks(TsdfVolume::Grids& grids, const std::vector<std::array<int, 3>>
 }
 
 detail::FrameKernel frame_kernel(const TsdfOptions& options, const detail::PixelPlanes& planes,
-                                 const DepthImage& depth, const ColorImage* color,
-                                 const PinholeCamera& camera, const Pose& T_world_camera) {
+                                 const float* neg_behind_limit, const DepthImage& depth,
+                                 const ColorImage* color, const PinholeCamera& camera,
+                                 const Pose& T_world_camera) {
   detail::FrameKernel f;
   f.planes = &planes;
   f.depth = depth.data.data();
@@ -93,6 +95,8 @@ detail::FrameKernel frame_kernel(const TsdfOptions& options, const detail::Pixel
   f.point_to_plane = options.distance == Distance::kPointToPlane;
   f.grazing_weight = f.point_to_plane && options.grazing_weight;
   f.inverse_square = options.weighting == Weighting::kInverseSquareDepth;
+  f.neg_behind_limit = neg_behind_limit;
+  f.tile_cols = planes.tile_cols;
   const Pose T_camera_world = T_world_camera.inverse();
   const Eigen::Matrix3d step = T_camera_world.linear() * options.voxel_size;
   for (int c = 0; c < 3; ++c) {
@@ -142,6 +146,7 @@ struct TsdfVolume::Scratch {
   detail::BlockSearchScratch search;
   detail::TouchedLeaves touched;
   detail::PixelPlanes planes;
+  std::vector<float> neg_behind_limit;  ///< per extent tile (surface_extent.h)
   std::vector<Block> blocks;
 };
 
@@ -155,6 +160,9 @@ TsdfVolume::TsdfVolume(const TsdfOptions& options)
   }
   if (!(options.max_weight > 0) || options.block_search_stride < 1) {
     throw std::invalid_argument("TSDF: need max_weight > 0 and block_search_stride >= 1");
+  }
+  if (!(options.min_behind_band_voxels >= 0)) {
+    throw std::invalid_argument("TSDF: need min_behind_band_voxels >= 0");
   }
   openvdb::initialize();
   const auto transform = openvdb::math::Transform::createLinearTransform(options.voxel_size);
@@ -200,10 +208,15 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
   stats.valid_pixels = scratch.touched.valid_pixels;
   if (scratch.touched.leaves.empty()) return stats;
   detail::compute_pixel_planes(depth, camera, options_, scratch.planes);
+  if (options_.bound_behind_band) {
+    detail::compute_behind_limits(scratch.planes, camera, options_, scratch.neg_behind_limit);
+  }
   find_blocks(*grids_, scratch.touched.leaves, scratch.blocks, stats);
   // (3) Update each block in its own task.
   const detail::FrameKernel f =
-      frame_kernel(options_, scratch.planes, depth, color, camera, T_world_camera);
+      frame_kernel(options_, scratch.planes,
+                   options_.bound_behind_band ? scratch.neg_behind_limit.data() : nullptr, depth,
+                   color, camera, T_world_camera);
   const bool simd = options_.use_simd && detail::cpu_has_avx2();
   std::vector<Block>& blocks = scratch.blocks;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 8), [&](const auto& r) {

@@ -104,6 +104,11 @@ void update_block_scalar(const BlockBuffers& b, const FrameKernel& f) {
                 ? 1.0f / std::sqrt(plane[0] * plane[0] + plane[1] * plane[1] + plane[2] * plane[2])
                 : 1.0f;
         const float sdf = along_ray * cosine;
+        if (f.neg_behind_limit) {
+          const float limit =
+              f.neg_behind_limit[(vi >> kExtentTileShift) * f.tile_cols + (ui >> kExtentTileShift)];
+          if (!(sdf >= limit)) continue;
+        }
         float w = f.grazing_weight ? cosine : 1.0f;
         if (f.inverse_square) {
           const float d = f.depth[p];
@@ -137,6 +142,7 @@ __attribute__((target("avx2"))) void update_block_avx2(const BlockBuffers& b,
   const __m256 minus_voxel = _mm256_set1_ps(-f.voxel_size);
   const __m256 drop_scale = _mm256_set1_ps(inv_trunc_minus_voxel);
   const __m256 max_weight = _mm256_set1_ps(f.max_weight);
+  const __m256i tile_cols = _mm256_set1_epi32(f.tile_cols);
   const __m256 zx = _mm256_loadu_ps(f.z_steps[0]), zy = _mm256_loadu_ps(f.z_steps[1]),
                zz = _mm256_loadu_ps(f.z_steps[2]);
   float base[3];
@@ -185,6 +191,14 @@ __attribute__((target("avx2"))) void update_block_avx2(const BlockBuffers& b,
                                        _mm256_mul_ps(nz, nz))))
               : one;
       const __m256 sdf = _mm256_mul_ps(along_ray, cosine);
+      if (f.neg_behind_limit) {
+        // Only lanes in the band are gathered: the others may be off the image.
+        const __m256i tile =
+            _mm256_add_epi32(_mm256_mullo_epi32(_mm256_srli_epi32(vi, kExtentTileShift), tile_cols),
+                             _mm256_srli_epi32(ui, kExtentTileShift));
+        const __m256 limit = _mm256_mask_i32gather_ps(zero, f.neg_behind_limit, tile, band, 4);
+        band = _mm256_and_ps(band, _mm256_cmp_ps(sdf, limit, _CMP_GE_OQ));
+      }
       __m256 w = f.grazing_weight ? cosine : one;
       if (f.inverse_square) {
         const __m256 d = _mm256_mask_i32gather_ps(one, f.depth, pixel, band, 4);

@@ -36,6 +36,10 @@ struct FrameKernel {
   double origin_c[3];   ///< camera-frame position of voxel index (0, 0, 0)
   float step_x[3], step_y[3], step_z[3];  ///< camera-frame step per voxel index
   float z_steps[3][8];                    ///< step_z * k for k = 0..7, per component
+  /// Per tile of kExtentTile^2 pixels, minus the deepest distance behind the surface a pixel of
+  /// the tile may update (surface_extent.h); null: the truncation.
+  const float* neg_behind_limit;
+  int tile_cols;
 };
 
 /// Fills the z_steps table from step_z.

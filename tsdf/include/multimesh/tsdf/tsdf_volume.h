@@ -51,6 +51,22 @@ struct TsdfOptions {
   /// below -truncation and are skipped, which pulls the zero crossing inward (7 mm on a 30 cm
   /// sphere at 2 cm voxels); updating only the band [-truncation, truncation] keeps it symmetric.
   bool carve_free_space = false;
+  /// Bound the band behind the surface, per pixel, by how far the visible surface extends
+  /// sideways: a pixel updates no voxel deeper than clamp(L, min_behind_band_voxels * voxel_size,
+  /// truncation) behind its surface, L being a lower bound of its lateral distance (metres, at
+  /// its depth) to the nearest place where its surface visibly ends: a pixel without depth, the
+  /// image border, or the near side of a depth jump larger than the truncation (an edge whose
+  /// surface is nearer than the pixel's by more than that is an occluder's, and is ignored).
+  /// Why: where a convex edge is a silhouette, the rays through the visible face leave the
+  /// object again no earlier than L behind it; without the bound, the voxels beyond the
+  /// turned-away face are marked inside and, averaged with the views that see that face, make
+  /// every convex edge bulge outward (the 26-view test box: 23 mm, 1.15 voxel; with it 1.3 mm).
+  bool bound_behind_band = true;
+  /// The least depth behind the surface a pixel still updates with bound_behind_band, in voxels.
+  /// Measured on the test box: worst edge vertex 1.3 mm for 0 to 0.4, 3.8 mm at 0.5, 8.9 mm at 1
+  /// (the voxels beyond the turned-away face within this depth keep their wrong sign). Near a
+  /// silhouette, a single view then leaves the deeper voxels to other views.
+  double min_behind_band_voxels = 0.25;
   bool integrate_color = true;
   /// Side, in pixels, of the image tiles the block search bounds: each tile's depth range gives
   /// one box of blocks (one box per pixel where the range exceeds a voxel), so every pixel counts
