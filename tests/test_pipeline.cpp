@@ -1,5 +1,6 @@
 // Tests of the whole-pipeline pieces: config parsing, the multi-robot pose-graph builder, the
-// trajectory correction, and one end-to-end run on a small synthetic dataset made here.
+// trajectory correction, sub-maps and their deformation, and one end-to-end run on a small
+// synthetic dataset made here.
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -16,6 +17,7 @@
 #include "multimesh/pipeline/evaluation.h"
 #include "multimesh/pipeline/pipeline.h"
 #include "multimesh/pipeline/pose_graph_builder.h"
+#include "multimesh/pipeline/robot_stages.h"
 #include "multimesh/pipeline/trajectory_correction.h"
 #include "multimesh/synth/scene.h"
 #include "multimesh/synth/synthetic_dataset.h"
@@ -378,6 +380,136 @@ PipelineConfig small_config() {
   config.evaluation.groundtruth_fusion = false;
   config.evaluation.sample_spacing = 0.05;  // coarse mesh metrics: these tests check the ATE
   return config;
+}
+
+// ------------------------------------------------------------------------------- sub-maps
+
+TEST(RobotStages, SubmapsSplitThePathAndTileTheMesh) {
+  Progress::set_enabled(false);
+  const fs::path dir = temp_dir("submaps");
+  synth::SynthOptions options = small_synthetic();
+  options.robots = 1;
+  synth::generate_synthetic_dataset(dir / "data", options);
+  const DatasetManifest manifest = load_dataset(dir / "data");
+  const RobotRecording& robot = manifest.robots.at(0);
+  const Trajectory odometry = read_tum_trajectory(*robot.odometry);
+  FusionConfig config = small_config().fusion;
+  config.submap_length = 0;
+  const FusedMap one = fuse_robot(robot, odometry, config, "one");
+  ASSERT_EQ(one.submaps.size(), 1u);
+  const double length = 1.0;
+  config.submap_length = length;
+  const FusedMap split = fuse_robot(robot, odometry, config, "split");
+  // A sub-map closes at the first frame that takes its path to `length`, so each full one spans
+  // between `length` and `length` plus one frame's step; the last may be short.
+  double path = 0, step = 0;
+  for (std::size_t i = 1; i < split.fused_stamps.size(); ++i) {
+    const double d = (odometry.at(split.fused_stamps[i])->translation() -
+                      odometry.at(split.fused_stamps[i - 1])->translation())
+                         .norm();
+    path += d;
+    step = std::max(step, d);
+  }
+  ASSERT_GE(path, 3 * length) << "the test needs a path of a few sub-maps";
+  EXPECT_GE(double(split.submaps.size()), std::floor(path / (length + step)));
+  EXPECT_LE(double(split.submaps.size()), std::floor(path / length) + 1);
+  // They tile the frames, the vertices and the triangles in order, and each triangle stays in
+  // its own sub-map.
+  std::size_t vertex = 0, triangle = 0;
+  double previous_last = -1;
+  for (const Submap& s : split.submaps) {
+    EXPECT_EQ(s.first_vertex, vertex);
+    EXPECT_EQ(s.first_triangle, triangle);
+    EXPECT_GT(s.first_stamp, previous_last);
+    EXPECT_LE(s.first_stamp, s.last_stamp);
+    for (std::size_t t = s.first_triangle; t < s.end_triangle; ++t) {
+      for (int c = 0; c < 3; ++c) {
+        ASSERT_GE(std::size_t(split.mesh.triangles[t][c]), s.first_vertex);
+        ASSERT_LT(std::size_t(split.mesh.triangles[t][c]), s.end_vertex);
+      }
+    }
+    vertex = s.end_vertex;
+    triangle = s.end_triangle;
+    previous_last = s.last_stamp;
+  }
+  EXPECT_EQ(vertex, split.mesh.num_vertices());
+  EXPECT_EQ(triangle, split.mesh.num_triangles());
+  EXPECT_EQ(split.submaps.front().first_stamp, split.fused_stamps.front());
+  EXPECT_EQ(split.submaps.back().last_stamp, split.fused_stamps.back());
+  EXPECT_EQ(split.mesh.colors.size(), split.mesh.num_vertices());
+  EXPECT_EQ(split.mesh.normals.size(), split.mesh.num_vertices());
+  // Each place is meshed once per sub-map that saw it: more surface than one map, not less.
+  EXPECT_GE(split.mesh.num_triangles(), one.mesh.num_triangles());
+}
+
+/// A 1 m x 1 m wall at z = 2 m (camera frame of the identity pose), shifted by `dx` along x.
+TriangleMesh wall(double dx) {
+  TriangleMesh mesh;
+  constexpr int n = 21;
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      mesh.vertices.emplace_back(float(-0.5 + i * 0.05 + dx), float(-0.5 + j * 0.05), 2.0f);
+    }
+  }
+  for (int j = 0; j + 1 < n; ++j) {
+    for (int i = 0; i + 1 < n; ++i) {
+      const int a = j * n + i;
+      mesh.triangles.emplace_back(a, a + 1, a + n);
+      mesh.triangles.emplace_back(a + 1, a + n + 1, a + n);
+    }
+  }
+  return mesh;
+}
+
+/// Worst distance of the vertices [first, end) of `mesh` from the wall at dx = 0.
+double worst_off_the_true_wall(const TriangleMesh& mesh, std::size_t first, std::size_t end) {
+  const TriangleMesh truth = wall(0);
+  double worst = 0;
+  for (std::size_t v = first; v < end; ++v) {
+    worst = std::max(worst, double((mesh.vertices[v] - truth.vertices[v - first]).norm()));
+  }
+  return worst;
+}
+
+TEST(RobotStages, EachSubmapFollowsTheKeyframesThatSawIt) {
+  // A loop's two visits of one wall: the odometry is exact for the first visit (t = 0..1) and has
+  // drifted 15 cm along x by the second (t = 2..3), so the second copy was fused 15 cm off. The
+  // optimised poses are the truth. A sub-map per visit moves each copy by its own keyframes'
+  // correction, back onto the wall; one map for both can only move them alike (every keyframe
+  // sees both copies), and leaves each about half the drift off.
+  Progress::set_enabled(false);
+  const double drift = 0.15;
+  std::vector<deform::Keyframe> keyframes;
+  for (double t : {0.0, 0.5, 1.0, 2.0, 2.5, 3.0}) {
+    deform::Keyframe kf;
+    kf.timestamp = t;
+    kf.T_odom_camera = Pose(Eigen::Translation3d(t < 1.5 ? 0.0 : drift, 0, 0));
+    kf.T_world_camera_optimised = Pose::Identity();
+    keyframes.push_back(kf);
+  }
+  FusedMap fused;
+  fused.mesh = wall(0);
+  append_mesh(fused.mesh, wall(drift));
+  const std::size_t half = wall(0).num_vertices();
+  const std::size_t half_triangles = wall(0).num_triangles();
+  fused.submaps = {Submap{0.0, 1.0, 0, half, 0, half_triangles},
+                   Submap{2.0, 3.0, half, 2 * half, half_triangles, 2 * half_triangles}};
+  const PinholeCamera camera{320, 240, 262.5, 262.5, 159.5, 119.5, 5000.0};
+  deform::DeformationOptions options;
+  options.node_grid = 0.25;
+  const DeformedMap split = deform_robot(fused, keyframes, camera, options);
+  ASSERT_EQ(split.mesh.num_vertices(), 2 * half);
+  EXPECT_TRUE(split.mesh.triangles == fused.mesh.triangles);
+  // Each sub-map's correction is rigid (one translation for all its keyframes), which eq. 11-13
+  // follow exactly up to the solver's tolerance: 0.1 mm.
+  EXPECT_LT(worst_off_the_true_wall(split.mesh, 0, half), 1e-4);
+  EXPECT_LT(worst_off_the_true_wall(split.mesh, half, 2 * half), 1e-4);
+
+  fused.submaps = {Submap{0.0, 3.0, 0, 2 * half, 0, 2 * half_triangles}};
+  const DeformedMap one = deform_robot(fused, keyframes, camera, options);
+  // Both copies move by the mean correction, -7.5 cm: each stays a few centimetres off.
+  EXPECT_GT(worst_off_the_true_wall(one.mesh, 0, half), 0.03);
+  EXPECT_GT(worst_off_the_true_wall(one.mesh, half, 2 * half), 0.03);
 }
 
 TEST(PipelineEndToEnd, ExactOdometryAndClosuresGiveTheTrueTrajectories) {

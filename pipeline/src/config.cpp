@@ -90,12 +90,19 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("max_depth", t.max_depth, positive(), "metres; farther measurements are ignored");
     v.choice("weighting", t.weighting, kWeightings, "constant | inverse_square_depth");
     v.value("integrate_color", t.integrate_color, Range{}, "fuse colour too");
+    v.value("bound_behind_band", t.bound_behind_band, Range{},
+            "a pixel updates voxels behind its surface only as deep as its surface visibly extends "
+            "sideways");
+    v.value("min_behind_band_voxels", t.min_behind_band_voxels, non_negative(),
+            "voxels; the least depth behind the surface with bound_behind_band");
     v.value("block_search_stride", t.block_search_stride, at_least(1),
             "side in pixels of the block-search tiles");
     v.value("every", c.fusion.every, at_least(1), "fuse one depth frame in `every`");
     v.value("max_frames", c.fusion.max_frames, non_negative(), "per robot; 0 = all");
     v.value("min_weight", c.fusion.min_weight, non_negative(),
             "marching cubes skips voxels of lower weight");
+    v.value("submap_length", c.fusion.submap_length, non_negative(),
+            "metres of odometry path per sub-map of the odometry-frame maps; 0 = one map");
   });
   v.section("keyframes", [&] {
     v.value("stride", c.keyframes.stride, non_negative(),

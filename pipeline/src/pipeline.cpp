@@ -148,6 +148,9 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   }
   deform::DeformationOptions deformation = config.deformation;
   deformation.num_threads = config.threads;
+  // Fusion with true or optimised poses has no drift to keep apart: one TSDF per robot.
+  FusionConfig one_map = config.fusion;
+  one_map.submap_length = 0;
 
   StageTimer timer;
   RunSummary summary;
@@ -190,9 +193,10 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
     timer.add("fusion", s.fused.integrate_seconds);
     timer.add("meshing", s.fused.mesh_seconds);
     s.keyframe_stamps = choose_keyframes(s.odometry, s.fused.fused_stamps, config.keyframes);
-    spdlog::info("robot {}: {} frames fused, {} skipped, {} keyframes, mesh {} triangles", id,
-                 s.fused.fused_stamps.size(), s.fused.frames_skipped, s.keyframe_stamps.size(),
-                 s.fused.mesh.num_triangles());
+    spdlog::info(
+        "robot {}: {} frames fused, {} skipped, {} sub-maps, {} keyframes, mesh {} triangles", id,
+        s.fused.fused_stamps.size(), s.fused.frames_skipped, s.fused.submaps.size(),
+        s.keyframe_stamps.size(), s.fused.mesh.num_triangles());
     timer.time("write", [&] {
       create_folder(out / "robots" / id);
       write_robot_mesh(out / "robots" / id / "mesh_odometry", s.fused.mesh, config.output);
@@ -256,7 +260,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
         if (!n.keyframe) continue;
         keyframes.push_back({n.stamp, n.T_odom_camera, pgo_result.graph.vertices.at(n.key)});
       }
-      s.deformed = deform_robot(s.fused.mesh, keyframes, s.recording->camera, deformation);
+      s.deformed = deform_robot(s.fused, keyframes, s.recording->camera, deformation);
       timer.add("deformation", s.deformed.seconds);
       timer.time("write", [&] {
         write_robot_mesh(out / "robots" / s.recording->id / "mesh_corrected", s.deformed.mesh,
@@ -280,8 +284,8 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   if (config.reintegrate) {
     std::vector<TriangleMesh> meshes;
     for (RobotState& s : robots) {
-      s.reintegrated = fuse_robot(*s.recording, s.frames_corrected, config.fusion,
-                                  "reintegration " + s.recording->id);
+      s.reintegrated =
+          fuse_robot(*s.recording, s.frames_corrected, one_map, "reintegration " + s.recording->id);
       timer.add("reintegration", s.reintegrated->integrate_seconds + s.reintegrated->mesh_seconds);
       meshes.push_back(s.reintegrated->mesh);
     }
@@ -375,7 +379,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
 
     if (config.evaluation.groundtruth_fusion && manifest.ground_truth_mesh) {
       for (RobotState& s : robots) {
-        s.truth_fused = fuse_robot(*s.recording, *s.truth, config.fusion,
+        s.truth_fused = fuse_robot(*s.recording, *s.truth, one_map,
                                    "fusion " + s.recording->id + " (ground truth)");
         timer.add("groundtruth_fusion",
                   s.truth_fused->integrate_seconds + s.truth_fused->mesh_seconds);
@@ -456,6 +460,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
               {"depth_frames_with_odometry", s.frames_odometry.size()},
               {"frames_fused", s.fused.fused_stamps.size()},
               {"frames_skipped", s.fused.frames_skipped},
+              {"submaps", s.fused.submaps.size()},
               {"keyframes", s.keyframe_stamps.size()},
               {"graph_nodes", built.nodes.at(s.recording->id).size()},
               {"tsdf_active_voxels", s.fused.active_voxels},

@@ -23,6 +23,13 @@ struct FusionConfig {
   std::size_t max_frames = 0;  ///< per robot, 0 = all
   /// Marching cubes skips voxels whose accumulated weight is below this (noise seen once).
   double min_weight = 0.0;
+  /// Odometry path (metres) after which a robot's fusion starts a new sub-map; 0 = one TSDF for
+  /// the whole sequence. In one TSDF, a place seen again after the odometry drifted is fused a
+  /// second time beside its first copy (18 cm apart at the synthetic loops' ends), and no
+  /// deformation can tell the copies apart; sub-maps short enough to drift little keep them in
+  /// separate meshes that each follow the keyframes that saw them. Used for the odometry-frame
+  /// maps only: fusion with true or optimised poses is one TSDF.
+  double submap_length = 2.0;
 };
 
 /// Standard deviations of the relative-pose measurements, turned into g2o information matrices

@@ -15,18 +15,33 @@
 
 namespace mm::pipeline {
 
+/// One sub-map: a run of consecutive fused frames with its own TSDF, and the part of the robot's
+/// mesh marching cubes made of it.
+struct Submap {
+  double first_stamp = 0;  ///< depth stamps of its first and last fused frames
+  double last_stamp = 0;
+  std::size_t first_vertex = 0;  ///< its vertices and triangles in FusedMap::mesh: [first, end)
+  std::size_t end_vertex = 0;
+  std::size_t first_triangle = 0;
+  std::size_t end_triangle = 0;
+};
+
 struct FusedMap {
+  /// The sub-maps' meshes one after the other (each triangle indexes its own sub-map's vertices).
   TriangleMesh mesh;
+  std::vector<Submap> submaps;       ///< in time order; one if config.submap_length is 0
   std::vector<double> fused_stamps;  ///< depth stamps of the frames fused, in order
   std::size_t frames_skipped = 0;    ///< visited frames with no pose
-  std::size_t active_voxels = 0;
-  std::size_t memory_bytes = 0;
+  std::size_t active_voxels = 0;     ///< summed over the sub-maps
+  std::size_t memory_bytes = 0;      ///< the largest sub-map's TSDF (one is held at a time)
   double integrate_seconds = 0;
   double mesh_seconds = 0;
 };
 
 /// Fuses the robot's depth frames (config.every, config.max_frames) at the poses of `poses` (the
-/// reader interpolates them at each depth stamp) into a TSDF and meshes it with marching cubes.
+/// reader interpolates them at each depth stamp) into TSDFs and meshes them with marching cubes.
+/// A new sub-map (a fresh TSDF) starts whenever the camera has travelled config.submap_length
+/// along `poses` since the current one began; each finished sub-map is meshed and its TSDF freed.
 /// `label` names the run in the progress line ("fusion a (odometry)").
 FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
                     const FusionConfig& config, const std::string& label);
@@ -44,9 +59,13 @@ struct DeformedMap {
   deform::DeformationStats stats;
   double seconds = 0;  ///< build + optimise + deform
 };
-/// Moves the robot's odometry-frame mesh onto the optimised keyframe poses (seed eq. 11-13).
-DeformedMap deform_robot(const TriangleMesh& mesh_odometry,
-                         const std::vector<deform::Keyframe>& keyframes,
+/// Moves the robot's odometry-frame mesh onto the optimised keyframe poses (seed eq. 11-13), one
+/// deformation graph per sub-map: each sub-map follows the keyframes of its own time span (the
+/// nearest one in time if it holds none), so that two copies of a place seen before and after a
+/// drifting loop, which sit apart in the odometry frame, each follow the poses that saw them.
+/// The result has the same vertices, triangles and colours in the same order; the stats are
+/// summed over the sub-maps (iterations: the most of any; converged: all did).
+DeformedMap deform_robot(const FusedMap& fused, const std::vector<deform::Keyframe>& keyframes,
                          const PinholeCamera& camera, const deform::DeformationOptions& options);
 
 }  // namespace mm::pipeline
