@@ -1,12 +1,18 @@
 // Which blocks a depth frame touches (block_search.h).
 //
-// The image is cut into tiles of s x s pixels (s = block_search_stride). A tile whose depths span
-// at most two voxels is one short segment of its centre ray, [z_min, z_max], widened by the tile's
-// half diagonal at z_max: every point of the tile lies within that radius of the segment, so the
-// segment's box grown by radius + truncation holds the box of every pixel of the tile. A tile
-// with a larger depth range (an occluding edge, a steep surface) gives one box per pixel instead.
-// (On sevenscenes, two voxels rather than one: 2 % more blocks, a cheaper search.) Every pixel is
-// covered; the leaves are marked in a byte map over the frame's bounds and read in x, y, z order.
+// The image is cut into tiles of s x s pixels (s = block_search_stride). The voxel centres a
+// tile's pixels can update lie in the tile's frustum (each voxel is measured against the pixel it
+// projects to), and between depths z_min - truncation and z_max + truncation of its pixels (the
+// band is along the ray, and a ray is at least as long as its depth). So a tile whose depths
+// span at most two truncations is one segment of its centre ray over that depth range, widened by
+// the frustum's half diagonal at the far end; a tile across an occluding edge gives one such
+// segment per cluster of depths (no gap of more than two truncations inside a cluster). Each
+// segment is cut into pieces of at most two leaves, and each piece's box of leaves is marked.
+// Earlier, each tile's box was grown by the truncation along every world axis: 899 blocks per
+// frame on sevenscenes (first 200 frames), 41 % of them without one voxel in the band; now 705,
+// for the same updated voxels.
+// Every pixel is covered; the leaves are marked in a byte map over the frame's bounds and read in
+// x, y, z order.
 
 #include "block_search.h"
 
@@ -21,6 +27,7 @@ namespace mm::tsdf::detail {
 namespace {
 
 constexpr int kLeafDim = 8;
+constexpr int kMaxTile = 16;  ///< largest block_search_stride
 
 /// Floor division by the leaf size, also for negative indices.
 int leaf_of(int voxel) {
@@ -77,7 +84,7 @@ struct SearchFrame {
   ToVoxels to_voxels;
   const float* x_of_col;
   const float* y_of_row;
-  float min_depth, max_depth, band, voxel;
+  float min_depth, max_depth, truncation, voxel;
   int stride;
 };
 
@@ -116,6 +123,28 @@ __attribute__((target_clones("avx2", "default"))) void column_ranges(const Searc
   }
 }
 
+/// The leaves holding voxel centres within `radius` * z_far (metres per unit depth) of camera ray
+/// (x, y, 1) between depths z_near and z_far: the segment is cut into pieces of at most two
+/// leaves, so that the boxes of a long oblique segment stay close to it.
+void push_segment(const SearchFrame& f, float x, float y, float z_near, float z_far, float radius,
+                  std::vector<LeafBox>& boxes, TileRowResult& result) {
+  const float length = (z_far - z_near) * std::sqrt(x * x + y * y + 1.0f) / f.voxel;
+  const int pieces = std::max(1, ceil_int(length / (2 * kLeafDim)));
+  const float r = radius * z_far / f.voxel;
+  float a[3];
+  f.to_voxels.point(x, y, z_near, a);
+  for (int k = 1; k <= pieces; ++k) {
+    float b[3], lo[3], hi[3];
+    f.to_voxels.point(x, y, z_near + (z_far - z_near) * float(k) / float(pieces), b);
+    for (int i = 0; i < 3; ++i) {
+      lo[i] = std::min(a[i], b[i]) - r;
+      hi[i] = std::max(a[i], b[i]) + r;
+      a[i] = b[i];
+    }
+    push_box(boxes, result, leaves_between(lo, hi));
+  }
+}
+
 /// The boxes of tile (u0, v0), from the column ranges of its tile row.
 void search_tile(const SearchFrame& f, int u0, int v0, const float* col_min, const float* col_max,
                  const float* col_count, std::vector<LeafBox>& boxes, TileRowResult& result) {
@@ -130,35 +159,37 @@ void search_tile(const SearchFrame& f, int u0, int v0, const float* col_min, con
   const std::size_t valid = std::size_t(counted);
   if (!valid) return;
   result.valid += valid;
-  float lo[3], hi[3];
-  if (z_max - z_min <= 2 * f.voxel) {
-    const double uc = 0.5 * (u0 + u1 - 1), vc = 0.5 * (v0 + v1 - 1);
-    const PinholeCamera& c = *f.camera;
-    const float xc = float((uc - c.cx) / c.fx), yc = float((vc - c.cy) / c.fy);
-    const double hx = 0.5 * (u1 - 1 - u0) / c.fx, hy = 0.5 * (v1 - 1 - v0) / c.fy;
-    const float radius = float(std::sqrt(hx * hx + hy * hy) * z_max / f.voxel);
-    float a[3], b[3];
-    f.to_voxels.point(xc, yc, z_min, a);
-    f.to_voxels.point(xc, yc, z_max, b);
-    for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min(a[k], b[k]) - f.band - radius;
-      hi[k] = std::max(a[k], b[k]) + f.band + radius;
-    }
-    push_box(boxes, result, leaves_between(lo, hi));
+  // Voxel centres whose nearest pixel is in the tile lie within (u1 - u0) / 2 pixels of its
+  // centre ray (u0 - 1/2 to u1 - 1/2), so within that lateral radius of the ray at the far end;
+  // those a pixel at depth d updates lie between d - truncation and d + truncation (the band is
+  // along the ray, and a ray is at least as long as its depth).
+  const PinholeCamera& c = *f.camera;
+  const double uc = 0.5 * (u0 + u1 - 1), vc = 0.5 * (v0 + v1 - 1);
+  const float xc = float((uc - c.cx) / c.fx), yc = float((vc - c.cy) / c.fy);
+  const double hx = 0.5 * (u1 - u0) / c.fx, hy = 0.5 * (v1 - v0) / c.fy;
+  const float radius = float(std::sqrt(hx * hx + hy * hy));
+  const float t = f.truncation;
+  if (z_max - z_min <= 2 * t) {
+    push_segment(f, xc, yc, z_min - t, z_max + t, radius, boxes, result);
     return;
   }
+  // Depths more than 2 truncations apart (an occluding edge): one segment per cluster of depths
+  // with no larger gap, since their bands do not overlap.
+  float z[kMaxTile * kMaxTile];
+  int n = 0;
   for (int v = v0; v < v1; ++v) {
     const float* row = f.depth->data.data() + std::size_t(v) * std::size_t(w);
     for (int u = u0; u < u1; ++u) {
       const float d = row[u];
-      if (!(d >= f.min_depth && d <= f.max_depth)) continue;
-      float q[3];
-      f.to_voxels.point(f.x_of_col[u], f.y_of_row[v], d, q);
-      for (int k = 0; k < 3; ++k) {
-        lo[k] = q[k] - f.band;
-        hi[k] = q[k] + f.band;
-      }
-      push_box(boxes, result, leaves_between(lo, hi));
+      if (d >= f.min_depth && d <= f.max_depth) z[n++] = d;
+    }
+  }
+  std::sort(z, z + n);
+  int first = 0;
+  for (int k = 1; k <= n; ++k) {
+    if (k == n || z[k] - z[k - 1] > 2 * t) {
+      push_segment(f, xc, yc, z[first] - t, z[k - 1] + t, radius, boxes, result);
+      first = k;
     }
   }
 }
@@ -186,7 +217,7 @@ void find_touched_leaves(const DepthImage& depth, const PinholeCamera& camera,
                 y_of_row.data(),
                 float(options.min_depth),
                 float(options.max_depth),
-                float(options.truncation / options.voxel_size),
+                float(options.truncation),
                 float(options.voxel_size),
                 s};
   const Eigen::Matrix3d R = T_world_camera.linear() / options.voxel_size;

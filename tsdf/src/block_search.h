@@ -29,9 +29,9 @@ struct TouchedLeaves {
   std::size_t valid_pixels = 0;            ///< pixels with a depth in [min_depth, max_depth]
 };
 
-/// Every leaf holding a voxel centre within the truncation (along each world axis) of some
-/// measured point, found per tile of block_search_stride^2 pixels (see tsdf_volume.h). The order
-/// does not depend on the threads.
+/// Every leaf holding a voxel centre that some pixel can update (in the pixel's tile's frustum,
+/// within the truncation in depth of the tile's depths), found per tile of block_search_stride^2
+/// pixels (see tsdf_volume.h). The order does not depend on the threads.
 void find_touched_leaves(const DepthImage& depth, const PinholeCamera& camera,
                          const Pose& T_world_camera, const TsdfOptions& options,
                          BlockSearchScratch& scratch, TouchedLeaves& out);

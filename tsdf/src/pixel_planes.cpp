@@ -176,17 +176,51 @@ __attribute__((target_clones("avx2", "default"))) void pack_row(int width, const
   }
 }
 
-/// Folds one row into its tile row's per-column edge flags and nearest valid depths.
+/// Folds one row into its tile row's per-column counts of edge pixels and of pixels without
+/// depth, and nearest valid depths. `border_row`: the row is the image's first or last, whose
+/// pixels read the missing rows beyond as ends; those ends, and the first and last columns', are
+/// not counted: the field of view stops there, not the surface.
 __attribute__((target_clones("avx2", "default"))) void fold_row_into_columns(
-    int width, const float* row, const float* edge, const RowSettings& s, float* col_edge,
-    float* col_z_min) {
+    int width, const float* __restrict row, const float* __restrict edge, bool border_row,
+    const RowSettings& s, float* __restrict col_edges, float* __restrict col_missing,
+    float* __restrict col_z_min) {
   const float none = std::numeric_limits<float>::max();
-  for (int u = 0; u < width; ++u) {
+  auto fold = [&](int u, bool border) {
     const float d = row[u];
     const bool ok = (d >= s.min_depth) & (d <= s.max_depth);
-    col_edge[u] = std::max(col_edge[u], edge[u]);
+    col_edges[u] += (border && ok) ? 0.0f : edge[u];
+    col_missing[u] += ok ? 0.0f : 1.0f;
     col_z_min[u] = std::min(col_z_min[u], ok ? d : none);
+  };
+  // Columns 0 and width - 1 outside the loop; eight columns at a time in between, the same
+  // operations as fold's (std::min(a, b) is b < a ? b : a).
+  fold(0, true);
+  const float counted_if_ok = border_row ? 0.0f : 1.0f;
+  int u = 1;
+  for (; u + 8 < width; u += 8) {
+    const V8 d = load<V8>(row + u);
+    const auto ok = (d >= s.min_depth) & (d <= s.max_depth);
+    store(col_edges + u,
+          load<V8>(col_edges + u) +
+              pick(ok, constant<V8>(counted_if_ok), constant<V8>(1.0f)) * load<V8>(edge + u));
+    store(col_missing + u,
+          load<V8>(col_missing + u) + pick(ok, constant<V8>(0.0f), constant<V8>(1.0f)));
+    const V8 z_old = load<V8>(col_z_min + u), z = pick(ok, d, constant<V8>(none));
+    store(col_z_min + u, pick(z < z_old, z, z_old));
   }
+  for (; u + 1 < width; ++u) fold(u, border_row);
+  if (width > 1) fold(width - 1, true);
+}
+
+/// Whether the visible surface ends inside a tile, from its counts of edge pixels and of pixels
+/// without depth. Scattered dropouts (a sensor's missing pixels inside a surface, 0.5-2 % of the
+/// synthetic frames) do not end a surface: one flags itself and its four neighbours, so a tile
+/// ends a surface if it has a real hole (a quarter of its pixels missing: background, shadow) or
+/// more edge pixels than its few missing pixels explain (a depth jump crosses it).
+bool tile_ends_surface(float edges, float missing) {
+  constexpr float kHolePixels = kExtentTile * kExtentTile / 4;
+  constexpr float kFlagsPerDropout = 5;
+  return missing >= kHolePixels || edges - kFlagsPerDropout * missing >= 2;
 }
 
 #undef MM_INLINE
@@ -215,15 +249,17 @@ void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
                       options.distance == Distance::kPointToPlane};
   const int w = camera.width, h = camera.height;
   const std::vector<float> zeros(std::size_t(w), 0.0f);
+  const float none = std::numeric_limits<float>::max();
   // Parallel over rows of tiles, so that each task also reduces its tiles' edge flags.
   tbb::parallel_for(tbb::blocked_range<int>(0, planes.tile_rows, 2), [&](const auto& r) {
-    std::vector<float> soa(7 * std::size_t(w));
+    std::vector<float> soa(8 * std::size_t(w));
     float* nx = soa.data();
     float *ny = nx + w, *nz = ny + w, *offset = nz + w, *edge = offset + w;
-    float *col_edge = edge + w, *col_z_min = col_edge + w;
+    float *col_edges = edge + w, *col_missing = col_edges + w, *col_z_min = col_missing + w;
     for (int tr = r.begin(); tr < r.end(); ++tr) {
-      std::fill(col_edge, col_edge + w, 0.0f);
-      std::fill(col_z_min, col_z_min + w, std::numeric_limits<float>::max());
+      std::fill(col_edges, col_edges + w, 0.0f);
+      std::fill(col_missing, col_missing + w, 0.0f);
+      std::fill(col_z_min, col_z_min + w, none);
       for (int v = tr * kExtentTile; v < std::min(h, (tr + 1) * kExtentTile); ++v) {
         const float* row = depth.data.data() + std::size_t(v) * std::size_t(w);
         const float* up = v > 0 ? row - w : zeros.data();
@@ -233,16 +269,18 @@ void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
                       v + 1 < h ? ys[std::size_t(v) + 1] : 0.0f, w, s, nx, ny, nz, offset, edge);
         const std::size_t at = std::size_t(v) * std::size_t(w);
         pack_row(w, nx, ny, nz, offset, planes.plane.data() + 4 * at);
-        fold_row_into_columns(w, row, edge, s, col_edge, col_z_min);
+        fold_row_into_columns(w, row, edge, v == 0 || v + 1 == h, s, col_edges, col_missing,
+                              col_z_min);
       }
       for (int tc = 0; tc < planes.tile_cols; ++tc) {
-        float e = 0, z = std::numeric_limits<float>::max();
+        float edges = 0, missing = 0, z = none;
         for (int u = tc * kExtentTile; u < std::min(w, (tc + 1) * kExtentTile); ++u) {
-          e = std::max(e, col_edge[u]);
+          edges += col_edges[u];
+          missing += col_missing[u];
           z = std::min(z, col_z_min[u]);
         }
         const std::size_t t = std::size_t(tr) * std::size_t(planes.tile_cols) + std::size_t(tc);
-        planes.tile_edge[t] = e > 0;
+        planes.tile_edge[t] = tile_ends_surface(edges, missing);
         planes.tile_z_min[t] = z;
       }
     }

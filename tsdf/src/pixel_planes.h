@@ -33,8 +33,9 @@ struct PixelPlanes {
   int width = 0, height = 0;
   std::vector<float> plane;  ///< 4 per pixel
   /// Per tile of kExtentTile^2 pixels (row-major, tile_cols per row): whether the visible surface
-  /// ends inside it (a pixel without depth, or next to a missing pixel, the image border or a
-  /// depth jump larger than the truncation), and its nearest valid depth (FLT_MAX if none).
+  /// ends inside it (a hole of missing pixels, or the near side of a depth jump larger than the
+  /// truncation; neither scattered dropouts nor the image border end a surface), and its nearest
+  /// valid depth (FLT_MAX if none).
   int tile_cols = 0, tile_rows = 0;
   std::vector<std::uint8_t> tile_edge;
   std::vector<float> tile_z_min;

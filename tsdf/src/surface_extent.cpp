@@ -2,90 +2,139 @@
 
 #include "surface_extent.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 namespace mm::tsdf::detail {
 namespace {
 
-/// Chamfer 3-4 weights: 3 per axial step, 4 per diagonal one. d / 3 overestimates the Euclidean
-/// distance by at most sqrt(10) / 3 = 1.0541 (at a slope of 1/3) and never underestimates it by
-/// more than 6 %.
-constexpr int kAxial = 3, kDiagonal = 4;
-constexpr double kChamferOverestimate = 1.0540925533894598;  // sqrt(10) / 3
-constexpr int kFar = 1 << 24;
+constexpr int kFar = std::numeric_limits<int>::max() / 4;
 
-/// Two-pass chamfer distance (in units of kAxial per tile) from every tile to the nearest edge
-/// tile, and that edge tile's nearest depth. Serial and tiny: 160 x 120 tiles for 640 x 480.
-struct Nearest {
-  int distance;
-  float source_z;
-};
-
-void chamfer_distance(const PixelPlanes& planes, std::vector<Nearest>& d) {
-  const int cols = planes.tile_cols, rows = planes.tile_rows;
-  d.resize(planes.tile_edge.size());
-  for (std::size_t t = 0; t < d.size(); ++t) {
-    d[t] = planes.tile_edge[t] ? Nearest{0, planes.tile_z_min[t]} : Nearest{kFar, 0.0f};
+/// Per tile row, the distance (in tiles) from each tile to the nearest edge tile of the same row,
+/// and that edge tile's nearest depth: a scan each way.
+void row_distances(const PixelPlanes& planes, int r, int* h, float* h_z) {
+  const int cols = planes.tile_cols;
+  const std::uint8_t* edge = planes.tile_edge.data() + std::size_t(r) * std::size_t(cols);
+  const float* z = planes.tile_z_min.data() + std::size_t(r) * std::size_t(cols);
+  int last = -1;
+  for (int c = 0; c < cols; ++c) {
+    if (edge[c]) last = c;
+    h[c] = last < 0 ? kFar : c - last;
+    h_z[c] = last < 0 ? 0.0f : z[last];
   }
-  auto at = [&](int c, int r) -> Nearest& { return d[std::size_t(r) * std::size_t(cols) + c]; };
-  auto relax = [&](Nearest& best, int c, int r, int step) {
-    const Nearest& n = at(c, r);
-    if (n.distance + step < best.distance) best = {n.distance + step, n.source_z};
+  last = -1;
+  for (int c = cols - 1; c >= 0; --c) {
+    if (edge[c]) last = c;
+    if (last >= 0 && last - c < h[c]) {
+      h[c] = last - c;
+      h_z[c] = z[last];
+    }
+  }
+}
+
+/// Along one column of tiles (stride `cols`), the squared distance from each tile to the nearest
+/// edge tile, D(r) = min over rows q of h(q)^2 + (r - q)^2, and that edge's depth: the lower
+/// envelope of parabolas (Felzenszwalb and Huttenlocher), linear in the rows. Rows without an
+/// edge in reach (h = kFar) take no part.
+void column_distances(const int* h, const float* h_z, int rows, int cols, long* d2, float* source_z,
+                      int* v, double* boundary) {
+  auto f = [&](int q) {
+    return double(h[std::size_t(q) * std::size_t(cols)]) *
+           double(h[std::size_t(q) * std::size_t(cols)]);
   };
-  for (int r = 0; r < rows; ++r) {
-    for (int c = 0; c < cols; ++c) {
-      Nearest& best = at(c, r);
-      if (c > 0) relax(best, c - 1, r, kAxial);
-      if (r > 0) {
-        relax(best, c, r - 1, kAxial);
-        if (c > 0) relax(best, c - 1, r - 1, kDiagonal);
-        if (c + 1 < cols) relax(best, c + 1, r - 1, kDiagonal);
+  int k = -1;
+  for (int q = 0; q < rows; ++q) {
+    if (h[std::size_t(q) * std::size_t(cols)] >= kFar) continue;
+    const double fq = f(q) + double(q) * q;
+    while (k >= 0) {
+      const int p = v[k];
+      // Where the parabola of q starts to lie below that of p.
+      const double s = (fq - (f(p) + double(p) * p)) / (2.0 * (q - p));
+      if (s > boundary[k]) {
+        ++k;
+        v[k] = q;
+        boundary[k] = s;
+        break;
       }
+      --k;
+    }
+    if (k < 0) {
+      k = 0;
+      v[0] = q;
+      boundary[0] = -std::numeric_limits<double>::infinity();
     }
   }
-  for (int r = rows - 1; r >= 0; --r) {
-    for (int c = cols - 1; c >= 0; --c) {
-      Nearest& best = at(c, r);
-      if (c + 1 < cols) relax(best, c + 1, r, kAxial);
-      if (r + 1 < rows) {
-        relax(best, c, r + 1, kAxial);
-        if (c + 1 < cols) relax(best, c + 1, r + 1, kDiagonal);
-        if (c > 0) relax(best, c - 1, r + 1, kDiagonal);
-      }
+  int j = 0;
+  for (int r = 0; r < rows; ++r) {
+    const std::size_t at = std::size_t(r) * std::size_t(cols);
+    if (k < 0) {
+      d2[at] = std::numeric_limits<long>::max();
+      continue;
     }
+    while (j < k && boundary[j + 1] <= r) ++j;
+    const int q = v[j];
+    const long dh = h[std::size_t(q) * std::size_t(cols)];
+    d2[at] = dh * dh + long(r - q) * (r - q);
+    source_z[at] = h_z[std::size_t(q) * std::size_t(cols)];
   }
 }
 
 }  // namespace
 
 void compute_behind_limits(const PixelPlanes& planes, const PinholeCamera& camera,
-                           const TsdfOptions& options, std::vector<float>& neg_limit) {
-  std::vector<Nearest> d;
-  chamfer_distance(planes, d);
-  neg_limit.resize(d.size());
-  const double tile = kExtentTile;
-  // Any two pixels of two tiles whose centres are D tiles apart are at least
-  // D * tile - (tile - 1) * sqrt(2) pixels apart.
-  const double corner = (tile - 1) * std::sqrt(2.0);
-  const double metres_per_pixel_at_unit_depth = 1.0 / std::max(camera.fx, camera.fy);
-  const double hi = options.truncation;
-  const double lo = std::min(options.min_behind_band_voxels * options.voxel_size, hi);
-  const float jump = float(options.truncation);
-  for (std::size_t t = 0; t < d.size(); ++t) {
-    // An edge whose surface is nearer than this tile's by more than the jump is an occluder's:
-    // this tile's surface goes on behind it.
-    if (d[t].distance >= kFar || planes.tile_z_min[t] - d[t].source_z > jump) {
-      neg_limit[t] = -float(hi);
-      continue;
+                           const TsdfOptions& options, ExtentScratch& scratch,
+                           std::vector<float>& neg_limit) {
+  const int cols = planes.tile_cols, rows = planes.tile_rows;
+  const std::size_t n = planes.tile_edge.size();
+  std::vector<int>& h = scratch.row_distance;
+  std::vector<float>& h_z = scratch.row_source_z;
+  h.resize(n);
+  h_z.resize(n);
+  tbb::parallel_for(tbb::blocked_range<int>(0, rows, 8), [&](const auto& r) {
+    for (int row = r.begin(); row < r.end(); ++row) {
+      const std::size_t at = std::size_t(row) * std::size_t(cols);
+      row_distances(planes, row, h.data() + at, h_z.data() + at);
     }
-    const double tiles = double(d[t].distance) / kAxial / kChamferOverestimate;
-    const double pixels = std::max(0.0, tiles * tile - corner);
-    const double z = std::min<double>(planes.tile_z_min[t], options.max_depth);
-    const double lateral = pixels * z * metres_per_pixel_at_unit_depth;
-    neg_limit[t] = -float(std::clamp(lateral, lo, hi));
-  }
+  });
+  std::vector<long>& d2 = scratch.distance2;
+  std::vector<float>& source_z = scratch.source_z;
+  d2.resize(n);
+  source_z.resize(n);
+  tbb::parallel_for(tbb::blocked_range<int>(0, cols, 8), [&](const auto& r) {
+    std::vector<int> v(std::size_t(rows) + 1);
+    std::vector<double> boundary(std::size_t(rows) + 1);
+    for (int c = r.begin(); c < r.end(); ++c) {
+      column_distances(h.data() + c, h_z.data() + c, rows, cols, d2.data() + c, source_z.data() + c,
+                       v.data(), boundary.data());
+    }
+  });
+  neg_limit.resize(n);
+  // Any two pixels of two tiles whose centres are D tiles apart are at least
+  // D * tile - (tile - 1) * sqrt(2) pixels apart. Metres per pixel at depth z: z / f.
+  const float tile = float(kExtentTile);
+  const float corner = float((kExtentTile - 1) * std::sqrt(2.0));
+  const float per_pixel = float(1.0 / std::max(camera.fx, camera.fy));
+  const float hi = float(options.truncation);
+  const float lo = std::min(float(options.min_behind_band_voxels * options.voxel_size), hi);
+  const float jump = float(options.truncation), max_depth = float(options.max_depth);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const auto& r) {
+    for (std::size_t t = r.begin(); t < r.end(); ++t) {
+      // No edge at all, or one whose surface is nearer than this tile's by more than the jump
+      // (an occluder's: this tile's surface goes on behind it): the whole truncation.
+      if (d2[t] == std::numeric_limits<long>::max() || planes.tile_z_min[t] - source_z[t] > jump) {
+        neg_limit[t] = -hi;
+        continue;
+      }
+      const float z = std::min(planes.tile_z_min[t], max_depth);
+      const float pixels = std::max(0.0f, std::sqrt(float(d2[t])) * tile - corner);
+      neg_limit[t] = -std::clamp(pixels * z * per_pixel, lo, hi);
+    }
+  });
 }
 
 }  // namespace mm::tsdf::detail

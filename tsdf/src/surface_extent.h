@@ -20,10 +20,20 @@ namespace mm::tsdf::detail {
 
 /// Per tile of `planes` (same layout as PixelPlanes::tile_edge): minus the deepest distance
 /// behind the surface (metres, negative) that its pixels' measurements may update:
-/// -clamp(lateral distance to the nearest edge tile, min_behind_band, truncation). The lateral
-/// distance is a lower bound: a chamfer distance over tiles, shrunk by its largest overestimate
-/// of the Euclidean distance and by the extent of the two tiles, at the tile's nearest depth.
+/// -clamp(lateral distance to the nearest edge tile, min_behind_band_voxels * voxel_size,
+/// truncation). The lateral distance is a lower bound: the exact distance between the two tiles'
+/// centres less the extent of the two tiles, at the tile's nearest depth. Separable and linear in
+/// the tiles (a pass per tile row, then the lower envelope of parabolas along each column),
+/// parallel over rows and columns; the result does not depend on the threads.
+/// Working memory kept between frames (fresh pages would cost more than the transform).
+struct ExtentScratch {
+  std::vector<int> row_distance;
+  std::vector<float> row_source_z, source_z;
+  std::vector<long> distance2;
+};
+
 void compute_behind_limits(const PixelPlanes& planes, const PinholeCamera& camera,
-                           const TsdfOptions& options, std::vector<float>& neg_limit);
+                           const TsdfOptions& options, ExtentScratch& scratch,
+                           std::vector<float>& neg_limit);
 
 }  // namespace mm::tsdf::detail

@@ -146,6 +146,7 @@ struct TsdfVolume::Scratch {
   detail::BlockSearchScratch search;
   detail::TouchedLeaves touched;
   detail::PixelPlanes planes;
+  detail::ExtentScratch extent;
   std::vector<float> neg_behind_limit;  ///< per extent tile (surface_extent.h)
   std::vector<Block> blocks;
 };
@@ -158,8 +159,9 @@ TsdfVolume::TsdfVolume(const TsdfOptions& options)
   if (!(options.min_depth >= 0) || !(options.max_depth > options.min_depth)) {
     throw std::invalid_argument("TSDF: need 0 <= min_depth < max_depth");
   }
-  if (!(options.max_weight > 0) || options.block_search_stride < 1) {
-    throw std::invalid_argument("TSDF: need max_weight > 0 and block_search_stride >= 1");
+  if (!(options.max_weight > 0) || options.block_search_stride < 1 ||
+      options.block_search_stride > 16) {
+    throw std::invalid_argument("TSDF: need max_weight > 0 and 1 <= block_search_stride <= 16");
   }
   if (!(options.min_behind_band_voxels >= 0)) {
     throw std::invalid_argument("TSDF: need min_behind_band_voxels >= 0");
@@ -209,7 +211,8 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
   if (scratch.touched.leaves.empty()) return stats;
   detail::compute_pixel_planes(depth, camera, options_, scratch.planes);
   if (options_.bound_behind_band) {
-    detail::compute_behind_limits(scratch.planes, camera, options_, scratch.neg_behind_limit);
+    detail::compute_behind_limits(scratch.planes, camera, options_, scratch.extent,
+                                  scratch.neg_behind_limit);
   }
   find_blocks(*grids_, scratch.touched.leaves, scratch.blocks, stats);
   // (3) Update each block in its own task.

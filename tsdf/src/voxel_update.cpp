@@ -95,6 +95,7 @@ void update_block_scalar(const BlockBuffers& b, const FrameKernel& f) {
         if (!(u >= -0.5f && u < width && v >= -0.5f && v < height)) continue;
         const int ui = int(u + 0.5f), vi = int(v + 0.5f);
         if (ui >= f.width || vi >= f.height) continue;
+        const int tile = (vi >> kExtentTileShift) * f.tile_cols + (ui >> kExtentTileShift);
         const int p = vi * f.width + ui;
         const float* plane = pl.plane.data() + 4 * std::size_t(p);
         const float along_ray = plane[0] * x + plane[1] * y + plane[2] * z + plane[3];
@@ -104,11 +105,7 @@ void update_block_scalar(const BlockBuffers& b, const FrameKernel& f) {
                 ? 1.0f / std::sqrt(plane[0] * plane[0] + plane[1] * plane[1] + plane[2] * plane[2])
                 : 1.0f;
         const float sdf = along_ray * cosine;
-        if (f.neg_behind_limit) {
-          const float limit =
-              f.neg_behind_limit[(vi >> kExtentTileShift) * f.tile_cols + (ui >> kExtentTileShift)];
-          if (!(sdf >= limit)) continue;
-        }
+        if (f.neg_behind_limit && !(sdf >= f.neg_behind_limit[tile])) continue;
         float w = f.grazing_weight ? cosine : 1.0f;
         if (f.inverse_square) {
           const float d = f.depth[p];

@@ -54,9 +54,11 @@ struct TsdfOptions {
   /// Bound the band behind the surface, per pixel, by how far the visible surface extends
   /// sideways: a pixel updates no voxel deeper than clamp(L, min_behind_band_voxels * voxel_size,
   /// truncation) behind its surface, L being a lower bound of its lateral distance (metres, at
-  /// its depth) to the nearest place where its surface visibly ends: a pixel without depth, the
-  /// image border, or the near side of a depth jump larger than the truncation (an edge whose
-  /// surface is nearer than the pixel's by more than that is an occluder's, and is ignored).
+  /// its depth) to the nearest place where its surface visibly ends: a hole without depth, or the
+  /// near side of a depth jump larger than the truncation (an edge whose surface is nearer than
+  /// the pixel's by more than that is an occluder's, and is ignored). Scattered dropouts and the
+  /// image border end nothing: counted as ends, they shrank the band over most of the synthetic
+  /// 320x240 frames (0.5-2 % dropouts) and the true-pose map's mean error rose 0.97 -> 4.3 mm.
   /// Why: where a convex edge is a silhouette, the rays through the visible face leave the
   /// object again no earlier than L behind it; without the bound, the voxels beyond the
   /// turned-away face are marked inside and, averaged with the views that see that face, make
@@ -68,10 +70,12 @@ struct TsdfOptions {
   /// silhouette, a single view then leaves the deeper voxels to other views.
   double min_behind_band_voxels = 0.25;
   bool integrate_color = true;
-  /// Side, in pixels, of the image tiles the block search bounds: each tile's depth range gives
-  /// one box of blocks (one box per pixel where the range exceeds a voxel), so every pixel counts
-  /// whatever the value; larger tiles mean fewer, slightly larger boxes.
-  int block_search_stride = 4;
+  /// Side, in pixels (1 to 16), of the image tiles the block search bounds: each tile's frustum
+  /// between its depths -+ truncation gives the blocks (one piece per cluster of depths across
+  /// an occluding edge), so every pixel counts whatever the value; larger tiles mean fewer,
+  /// slightly wider pieces. 8 rather than 4 on sevenscenes: a quarter of the tiles, 11 % more
+  /// blocks (743 against 668 a frame with one-leaf pieces).
+  int block_search_stride = 8;
   /// Use the AVX2 voxel kernel where the CPU has it. The scalar kernel gives bit-identical grids;
   /// this switch exists to check that.
   bool use_simd = true;
