@@ -194,7 +194,14 @@ TEST(Tsdf, OneAndTwoThreadsGiveIdenticalGrids) {
     options.weighting = Weighting::kInverseSquareDepth;
     options.use_simd = simd;
     TsdfVolume volume(options);
-    mm::ColorImage color(camera.width, camera.height, 90);
+    // Colours that differ per pixel and channel, so that a channel or lane mix-up shows.
+    mm::ColorImage color(camera.width, camera.height, 0);
+    for (int v = 0; v < camera.height; ++v) {
+      for (int u = 0; u < camera.width; ++u) {
+        for (int ch = 0; ch < 3; ++ch)
+          color.at(u, v, ch) = std::uint8_t((7 * u + 3 * v + 80 * ch) % 256);
+      }
+    }
     for (std::size_t i = 0; i < poses.size(); i += 3) {
       volume.integrate(mm::test::render_depth(camera, poses[i], sphere, box), &color, camera,
                        poses[i]);

@@ -67,6 +67,59 @@ __attribute__((target("avx2"))) inline void load_planes(const float* planes, con
   d = _mm256_shuffle_ps(t1, t3, 0xEE);
 }
 
+/// Channel `ch` of the colours of pixels px[0..7], as floats.
+__attribute__((target("avx2"))) inline __m256 channel_of(const std::uint8_t* rgb, const int px[8],
+                                                         int ch) {
+  const std::uint8_t* p = rgb + ch;
+  return _mm256_cvtepi32_ps(_mm256_setr_epi32(
+      p[3 * std::size_t(px[0])], p[3 * std::size_t(px[1])], p[3 * std::size_t(px[2])],
+      p[3 * std::size_t(px[3])], p[3 * std::size_t(px[4])], p[3 * std::size_t(px[5])],
+      p[3 * std::size_t(px[6])], p[3 * std::size_t(px[7])]));
+}
+
+/// fold_in_color's running average for one channel of 8 lanes; lanes not in `update` keep `old`.
+__attribute__((target("avx2"))) inline __m256 fold_channel(__m256 old, __m256 measured,
+                                                           __m256 w_old, __m256 w, __m256 w_sum,
+                                                           __m256 update) {
+  const __m256 updated =
+      _mm256_div_ps(_mm256_add_ps(_mm256_mul_ps(old, w_old), _mm256_mul_ps(measured, w)), w_sum);
+  return _mm256_blendv_ps(old, updated, update);
+}
+
+/// Seed eq. (4) for the colours of the 8 voxels of a column at once, the same operations per lane
+/// as fold_in_color: `color` holds their 24 floats (RGB interleaved), `px` their pixels; lanes
+/// not in `update` keep their values. The three registers are split into one per channel by
+/// blends (each lane from the register holding that channel there) and permutes, and merged
+/// back the same way.
+__attribute__((target("avx2"))) inline void update_colors(float* color, const std::uint8_t* rgb,
+                                                          const int px[8], __m256 w_old, __m256 w,
+                                                          __m256 w_sum, __m256 update) {
+  const __m256 a = _mm256_loadu_ps(color), b = _mm256_loadu_ps(color + 8),
+               c = _mm256_loadu_ps(color + 16);
+  // Element 3k + ch is channel ch of voxel k: lane (3k + ch) % 8 of register (3k + ch) / 8.
+  const __m256i to_r = _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5);
+  const __m256i to_g = _mm256_setr_epi32(1, 4, 7, 2, 5, 0, 3, 6);
+  const __m256i to_b = _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7);
+  const __m256i from_r = _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5);
+  const __m256i from_g = _mm256_setr_epi32(5, 0, 3, 6, 1, 4, 7, 2);
+  const __m256i from_b = _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7);
+  const __m256 r_old =
+      _mm256_permutevar8x32_ps(_mm256_blend_ps(_mm256_blend_ps(a, b, 0x92), c, 0x24), to_r);
+  const __m256 g_old =
+      _mm256_permutevar8x32_ps(_mm256_blend_ps(_mm256_blend_ps(a, b, 0x24), c, 0x49), to_g);
+  const __m256 b_old =
+      _mm256_permutevar8x32_ps(_mm256_blend_ps(_mm256_blend_ps(a, b, 0x49), c, 0x92), to_b);
+  const __m256 r = _mm256_permutevar8x32_ps(
+      fold_channel(r_old, channel_of(rgb, px, 0), w_old, w, w_sum, update), from_r);
+  const __m256 g = _mm256_permutevar8x32_ps(
+      fold_channel(g_old, channel_of(rgb, px, 1), w_old, w, w_sum, update), from_g);
+  const __m256 bl = _mm256_permutevar8x32_ps(
+      fold_channel(b_old, channel_of(rgb, px, 2), w_old, w, w_sum, update), from_b);
+  _mm256_storeu_ps(color, _mm256_blend_ps(_mm256_blend_ps(r, g, 0x92), bl, 0x24));
+  _mm256_storeu_ps(color + 8, _mm256_blend_ps(_mm256_blend_ps(g, r, 0x92), bl, 0x49));
+  _mm256_storeu_ps(color + 16, _mm256_blend_ps(_mm256_blend_ps(r, g, 0x49), bl, 0x92));
+}
+
 }  // namespace
 
 void finish_frame_kernel(FrameKernel& f) {
@@ -218,13 +271,7 @@ __attribute__((target("avx2"))) void update_block_avx2(const BlockBuffers& b,
       _mm256_storeu_ps(b.weight + n0,
                        _mm256_blendv_ps(w_old, _mm256_min_ps(w_sum, max_weight), update));
       if (b.color) {
-        alignas(32) float wo[8], wn[8], ws[8];
-        _mm256_store_ps(wo, w_old);
-        _mm256_store_ps(wn, w);
-        _mm256_store_ps(ws, w_sum);
-        for (int k = 0; k < kDim; ++k) {
-          if (bits >> k & 1) fold_in_color(b, f, n0 | k, wo[k], wn[k], ws[k], px[k]);
-        }
+        update_colors(b.color + 3 * std::size_t(n0), f.rgb, px, w_old, w, w_sum, update);
       }
       b.active[i] |= std::uint64_t(bits) << (8 * j);
     }
