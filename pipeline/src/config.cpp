@@ -27,6 +27,11 @@ PipelineConfig::PipelineConfig() {
   fusion.tsdf.truncation = 0.04;
   fusion.tsdf.max_depth = 4.0;
   fusion.min_weight = 0.0;
+  // The behind-band bound straightens convex silhouette edges of analytic shapes, but on the
+  // synthetic room (dropouts, furniture edges at 320x240) the true-pose map's mean error was 0.97
+  // mm without it and 2.1-2.6 mm with it (min_behind_band_voxels 0.25-1), so the maps the
+  // pipeline compares are made without it.
+  fusion.tsdf.bound_behind_band = false;
 }
 
 namespace {
