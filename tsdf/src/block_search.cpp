@@ -9,8 +9,8 @@
 // segment per cluster of depths (no gap of more than two truncations inside a cluster). Each
 // segment is cut into pieces of at most two leaves, and each piece's box of leaves is marked.
 // Earlier, each tile's box was grown by the truncation along every world axis: 899 blocks per
-// frame on sevenscenes (first 200 frames), 41 % of them without one voxel in the band; now 705,
-// for the same updated voxels.
+// frame on sevenscenes (first 200 frames, 4-pixel tiles), 41 % of them without one voxel in the
+// band; now 705 with 4-pixel tiles and 781 with the default 8, for the same updated voxels.
 // Every pixel is covered; the leaves are marked in a byte map over the frame's bounds and read in
 // x, y, z order.
 

@@ -76,8 +76,8 @@ struct TsdfOptions {
   /// Side, in pixels (1 to 16), of the image tiles the block search bounds: each tile's frustum
   /// between its depths -+ truncation gives the blocks (one piece per cluster of depths across
   /// an occluding edge), so every pixel counts whatever the value; larger tiles mean fewer,
-  /// slightly wider pieces. 8 rather than 4 on sevenscenes: a quarter of the tiles, 11 % more
-  /// blocks (743 against 668 a frame with one-leaf pieces).
+  /// slightly wider pieces. 8 rather than 4 on sevenscenes: a quarter of the tiles for 11 % more
+  /// blocks (781 against 705 a frame), and the faster of 4, 6, 8, 12 and 16.
   int block_search_stride = 8;
   /// Use the AVX2 voxel kernel where the CPU has it. The scalar kernel gives bit-identical grids;
   /// this switch exists to check that.
