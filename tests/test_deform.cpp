@@ -160,6 +160,30 @@ TEST_F(DeformTest, RotatingCorrectionWithoutNodeRotationsIsFollowedToFirstOrder)
   EXPECT_LT(rigid_correction_error(T, /*node_rotations=*/false), 0.02);
 }
 
+TEST_F(DeformTest, DeformInPlaceMovesOnlyItsRangeAsDeformWould) {
+  // A graph built from one part of a larger mesh (a robot's sub-map) deforms that part in place:
+  // the same bits as deform() of the part alone, and nothing outside the range moves.
+  const TriangleMesh part = wall_mesh(0.08);
+  TriangleMesh whole = wall_mesh(0.1);
+  const std::size_t first = whole.num_vertices();
+  append_mesh(whole, part);
+  std::vector<Keyframe> keyframes = keyframes_along_wall();
+  const Pose T = Pose(Eigen::Translation3d(0.05, -0.02, 0.01)) *
+                 Pose(Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitZ()));
+  for (Keyframe& kf : keyframes) kf.T_world_camera_optimised = T * kf.T_odom_camera;
+  DeformationGraph graph = DeformationGraph::build(part, keyframes, test_camera());
+  graph.optimize();
+  const TriangleMesh expected = graph.deform(part);
+  TriangleMesh moved = whole;
+  graph.deform_in_place(moved, first, whole.num_vertices());
+  for (std::size_t i = 0; i < first; ++i) ASSERT_EQ(moved.vertices[i], whole.vertices[i]) << i;
+  for (std::size_t i = 0; i < part.num_vertices(); ++i) {
+    ASSERT_EQ(moved.vertices[first + i], expected.vertices[i]) << i;
+  }
+  EXPECT_EQ(moved.triangles, whole.triangles);
+  EXPECT_THROW(graph.deform_in_place(moved, first, whole.num_vertices() + 1), mm::InputError);
+}
+
 TEST(InterpolationWeights, SumToOneAndVanishAtDmax) {
   const double d[5] = {0.1, 0.2, 0.3, 0.4, 0.5};
   double w[5];

@@ -293,27 +293,37 @@ void DeformationGraph::optimize() {
 
 TriangleMesh DeformationGraph::deform(const TriangleMesh& mesh_in_odom_frame) const {
   TriangleMesh out = mesh_in_odom_frame;
-  if (out.vertices.empty()) return out;
+  deform_in_place(out, 0, out.vertices.size());
+  return out;
+}
+
+void DeformationGraph::deform_in_place(TriangleMesh& mesh, std::size_t first,
+                                       std::size_t end) const {
+  if (first > end || end > mesh.vertices.size()) {
+    throw InputError("deformation: vertex range [" + std::to_string(first) + ", " +
+                     std::to_string(end) + ") is outside the mesh's " +
+                     std::to_string(mesh.vertices.size()) + " vertices");
+  }
+  if (first == end) return;
   if (node_positions_.empty()) {
     throw InputError(
         "deformation graph: no control nodes (the graph was built from an empty mesh)");
   }
-  for (std::size_t i = 0; i < out.vertices.size(); ++i) {
-    if (!out.vertices[i].allFinite()) {
+  for (std::size_t i = first; i < end; ++i) {
+    if (!mesh.vertices[i].allFinite()) {
       throw InputError("mesh vertex " + std::to_string(i) + " is not finite");
     }
   }
   const Interpolator interpolator(node_positions_, node_translations_, node_rotations_, options_.k);
-  Progress progress("deformation: interpolation", out.vertices.size(), "vertices");
+  Progress progress("deformation: interpolation", end - first, "vertices");
   constexpr std::size_t kBatch = std::size_t{1} << 16;
   run_with_threads(options_.num_threads, [&] {
-    for (std::size_t first = 0; first < out.vertices.size(); first += kBatch) {
-      const std::size_t last = std::min(first + kBatch, out.vertices.size());
-      interpolator.deform_in_place(out, first, last);
-      progress.advance(last - first);
+    for (std::size_t batch = first; batch < end; batch += kBatch) {
+      const std::size_t last = std::min(batch + kBatch, end);
+      interpolator.deform_in_place(mesh, batch, last);
+      progress.advance(last - batch);
     }
   });
-  return out;
 }
 
 std::vector<NodeWeight> DeformationGraph::interpolation_weights(const Eigen::Vector3d& v) const {

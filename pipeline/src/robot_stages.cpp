@@ -117,14 +117,13 @@ std::vector<double> choose_keyframes(const Trajectory& odometry,
 
 namespace {
 
-/// Vertices [first_vertex, end_vertex) and their triangles of `mesh`, re-indexed from 0.
+/// Vertices [first_vertex, end_vertex) and their triangles of `mesh`, re-indexed from 0: what a
+/// deformation graph is built from (positions and connectivity only).
 TriangleMesh submap_mesh(const TriangleMesh& mesh, const Submap& s) {
   TriangleMesh piece;
   const auto v0 = static_cast<std::ptrdiff_t>(s.first_vertex);
   const auto v1 = static_cast<std::ptrdiff_t>(s.end_vertex);
   piece.vertices.assign(mesh.vertices.begin() + v0, mesh.vertices.begin() + v1);
-  if (mesh.has_normals())
-    piece.normals.assign(mesh.normals.begin() + v0, mesh.normals.begin() + v1);
   const Eigen::Vector3i offset = Eigen::Vector3i::Constant(static_cast<int>(s.first_vertex));
   piece.triangles.reserve(s.end_triangle - s.first_triangle);
   for (std::size_t t = s.first_triangle; t < s.end_triangle; ++t) {
@@ -174,16 +173,11 @@ DeformedMap deform_robot(const FusedMap& fused, const std::vector<deform::Keyfra
   out.mesh = fused.mesh;
   for (const Submap& s : fused.submaps) {
     if (s.end_vertex == s.first_vertex) continue;
-    deform::DeformationStats stats;
-    const TriangleMesh piece = deform::correct_mesh(
-        submap_mesh(fused.mesh, s), keyframes_of(keyframes, s), camera, options, &stats);
-    std::copy(piece.vertices.begin(), piece.vertices.end(),
-              out.mesh.vertices.begin() + static_cast<std::ptrdiff_t>(s.first_vertex));
-    if (out.mesh.has_normals()) {
-      std::copy(piece.normals.begin(), piece.normals.end(),
-                out.mesh.normals.begin() + static_cast<std::ptrdiff_t>(s.first_vertex));
-    }
-    add_stats(stats, out.stats);
+    deform::DeformationGraph graph = deform::DeformationGraph::build(
+        submap_mesh(fused.mesh, s), keyframes_of(keyframes, s), camera, options);
+    graph.optimize();
+    graph.deform_in_place(out.mesh, s.first_vertex, s.end_vertex);
+    add_stats(graph.stats(), out.stats);
   }
   out.seconds = seconds_since(start);
   return out;

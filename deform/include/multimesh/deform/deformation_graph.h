@@ -108,6 +108,11 @@ class DeformationGraph {
   /// mesh the graph was built from (any mesh in the same odometry frame).
   TriangleMesh deform(const TriangleMesh& mesh_in_odom_frame) const;
 
+  /// deform() on vertices [first, end) of `mesh` only, in place (their normals too), for a graph
+  /// built from that part of a larger mesh (one sub-map of a robot's mesh) without copying the
+  /// rest. Throws InputError on a bad range or a non-finite vertex in it.
+  void deform_in_place(TriangleMesh& mesh, std::size_t first, std::size_t end) const;
+
   /// The nodes that move vertex `v` (odometry frame) and their weights (eq. 13), nearest first;
   /// the weights sum to one. Empty if the graph has no nodes. Builds a k-d tree per call: for
   /// inspection and tests, not for loops over vertices (deform() does those).

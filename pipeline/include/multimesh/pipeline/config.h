@@ -28,7 +28,12 @@ struct FusionConfig {
   /// second time beside its first copy (18 cm apart at the synthetic loops' ends), and no
   /// deformation can tell the copies apart; sub-maps short enough to drift little keep them in
   /// separate meshes that each follow the keyframes that saw them. Used for the odometry-frame
-  /// maps only: fusion with true or optimised poses is one TSDF.
+  /// maps only: fusion with true or optimised poses is one TSDF. The drift inside a sub-map
+  /// blurs it too: on the 7-Scenes split's hand-held drift (4 degrees per metre), 47% of rendered
+  /// pixels were within 3 cm after correction at 2 m, 65% at 1 m, 66% at 0.5 m (use 1 m or less
+  /// for such sequences). 2 m by default: the synthetic room's accuracy is the same at 1 and 2 m
+  /// (4.0 mm at 2 cm voxels), and 1 m costs 1.26x the triangles and twice the deformation time
+  /// (1 cm voxels: 0.18 of re-integration's time against 0.09).
   double submap_length = 2.0;
 };
 
