@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
 #include <stdexcept>
 
 #include "fusion_scene.h"
@@ -160,6 +162,49 @@ TEST(Tsdf, BandBehindTheSurfaceEndsWhereTheSurfaceVisiblyEnds) {
   TsdfVolume unbounded(options);
   unbounded.integrate(depth, nullptr, camera, Pose::Identity());
   EXPECT_NEAR(unbounded.voxel({14, 0, 52}).distance, -0.04, 1e-5);
+}
+
+TEST(Tsdf, ScatteredDropoutsAndTheImageBorderEndNoSurface) {
+  // A wall filling the view at z = 1 m, with 2% of its pixels missing at random, as a depth
+  // sensor drops them. A dropout, or the image border, is not where the wall ends, so the band
+  // behind it stays the whole truncation: the voxels 6 cm behind the wall get -6 cm (exact, 1e-5
+  // m). When each dropout and the border counted as a surface end, about every pixel had one
+  // within two tiles and these voxels were left out (weight 0), and fusing the synthetic room
+  // with true poses lost accuracy (0.97 -> 4.3 mm).
+  DepthImage depth = frontal_plane(1.0);
+  std::mt19937 random(5);
+  std::uniform_real_distribution<double> uniform(0, 1);
+  for (float& d : depth.data) {
+    if (uniform(random) < 0.02) d = 0;
+  }
+  const auto camera = mm::test::test_camera();
+  TsdfVolume volume;
+  volume.integrate(depth, nullptr, camera, Pose::Identity());
+  const auto missing_near = [&](const Eigen::Vector3i& voxel) {
+    const Eigen::Vector3d p = voxel.cast<double>() * 0.02;
+    const int u = int(std::lround(camera.fx * p.x() / p.z() + camera.cx));
+    const int v = int(std::lround(camera.fy * p.y() / p.z() + camera.cy));
+    for (int dv = -1; dv <= 1; ++dv) {
+      for (int du = -1; du <= 1; ++du) {
+        const int uu = std::clamp(u + du, 0, camera.width - 1);
+        const int vv = std::clamp(v + dv, 0, camera.height - 1);
+        if (depth.at(uu, vv) == 0) return true;
+      }
+    }
+    return false;
+  };
+  int checked = 0;
+  // Inside the image, and 6 pixels from its left, right, top and bottom borders.
+  for (const Eigen::Vector3i& voxel :
+       {Eigen::Vector3i(-20, -15, 53), Eigen::Vector3i(-10, 0, 53), Eigen::Vector3i(0, 15, 53),
+        Eigen::Vector3i(10, -15, 53), Eigen::Vector3i(20, 0, 53), Eigen::Vector3i(15, 10, 53),
+        Eigen::Vector3i(-15, 10, 53), Eigen::Vector3i(5, -5, 53), Eigen::Vector3i(-28, 0, 53),
+        Eigen::Vector3i(28, 0, 53), Eigen::Vector3i(0, -21, 53), Eigen::Vector3i(0, 21, 53)}) {
+    if (missing_near(voxel)) continue;
+    ++checked;
+    EXPECT_NEAR(volume.voxel(voxel).distance, -0.06, 1e-5) << voxel.transpose();
+  }
+  EXPECT_GE(checked, 8);
 }
 
 TEST(Tsdf, MemoryFollowsTheSurfaceNotTheBoundingBox) {

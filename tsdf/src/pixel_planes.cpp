@@ -68,11 +68,13 @@ MM_INLINE auto same_surface(T e, T d, const RowSettings& s) {
   return (e >= s.min_depth) & (e <= s.max_depth) & (magnitude(e - d) <= s.jump);
 }
 
-/// Whether the surface at depth d ends towards neighbour depth e: e is missing (0 off the image)
-/// or farther by more than the jump.
+/// Whether the surface at depth d ends towards neighbour depth e by a depth jump: e has depth and
+/// is farther by more than the jump (the near side of the jump). A missing neighbour (a dropout,
+/// or off the image) ends nothing here: holes are told from dropouts per tile, by how many pixels
+/// they miss (tile_ends_surface).
 template <typename T>
 MM_INLINE auto ends_towards(T e, T d, const RowSettings& s) {
-  return (!((e >= s.min_depth) & (e <= s.max_depth))) | (e - d > s.jump);
+  return (e >= s.min_depth) & (e <= s.max_depth) & (e - d > s.jump);
 }
 
 /// The plane of pixels at depth d, ray (x, y, 1) in the camera frame; writes slot `i` (T = float:
@@ -85,11 +87,11 @@ MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const 
   // Tangents from the neighbours on the same surface: central differences, one-sided at edges.
   const auto l = same_surface(nb.left, d, s), r = same_surface(nb.right, d, s);
   const auto u = same_surface(nb.up, d, s), w = same_surface(nb.down, d, s);
-  // Where the visible surface ends: no depth, or a 4-neighbour that is missing, off the image or
-  // farther by more than the jump (the near side of a depth jump: the far side's surface goes on
-  // behind the occluder).
-  const auto ends = (!valid) | ends_towards(nb.left, d, s) | ends_towards(nb.right, d, s) |
-                    ends_towards(nb.up, d, s) | ends_towards(nb.down, d, s);
+  // Where the visible surface ends at a depth jump: a 4-neighbour farther by more than the jump
+  // (the near side; the far side's surface goes on behind the occluder). Pixels without depth are
+  // counted per tile instead (tile_ends_surface).
+  const auto ends = valid & (ends_towards(nb.left, d, s) | ends_towards(nb.right, d, s) |
+                             ends_towards(nb.up, d, s) | ends_towards(nb.down, d, s));
   store(edge + i, pick(ends, constant<T>(1.0f), constant<T>(0.0f)));
   const T rx = pick(r, nb.x_right * nb.right, px), rz = pick(r, nb.right, pz);
   const T lx = pick(l, nb.x_left * nb.left, px), lz = pick(l, nb.left, pz);
@@ -177,9 +179,10 @@ __attribute__((target_clones("avx2", "default"))) void pack_row(int width, const
 }
 
 /// Folds one row into its tile row's per-column counts of edge pixels and of pixels without
-/// depth, and nearest valid depths. `border_row`: the row is the image's first or last, whose
-/// pixels read the missing rows beyond as ends; those ends, and the first and last columns', are
-/// not counted: the field of view stops there, not the surface.
+/// depth, and nearest valid depths. `border_row`: the row is the image's first or last. The edge
+/// flags of the image's outermost pixels (that row, and the first and last columns) are not
+/// counted: they see one side of their neighbourhood only, and the field of view, not the
+/// surface, stops there.
 __attribute__((target_clones("avx2", "default"))) void fold_row_into_columns(
     int width, const float* __restrict row, const float* __restrict edge, bool border_row,
     const RowSettings& s, float* __restrict col_edges, float* __restrict col_missing,
@@ -212,15 +215,13 @@ __attribute__((target_clones("avx2", "default"))) void fold_row_into_columns(
   if (width > 1) fold(width - 1, true);
 }
 
-/// Whether the visible surface ends inside a tile, from its counts of edge pixels and of pixels
-/// without depth. Scattered dropouts (a sensor's missing pixels inside a surface, 0.5-2 % of the
-/// synthetic frames) do not end a surface: one flags itself and its four neighbours, so a tile
-/// ends a surface if it has a real hole (a quarter of its pixels missing: background, shadow) or
-/// more edge pixels than its few missing pixels explain (a depth jump crosses it).
+/// Whether the visible surface ends inside a tile, from its counts of depth-jump edge pixels and
+/// of pixels without depth: a jump crosses it, or it has a real hole (a quarter of its pixels
+/// missing: background, a shadow, beyond the depth range). Scattered dropouts (a sensor's missing
+/// pixels inside a surface, 0.5-2 % of the synthetic frames) do not end a surface.
 bool tile_ends_surface(float edges, float missing) {
   constexpr float kHolePixels = kExtentTile * kExtentTile / 4;
-  constexpr float kFlagsPerDropout = 5;
-  return missing >= kHolePixels || edges - kFlagsPerDropout * missing >= 2;
+  return missing >= kHolePixels || edges > 0;
 }
 
 #undef MM_INLINE

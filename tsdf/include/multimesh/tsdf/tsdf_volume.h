@@ -59,9 +59,10 @@ struct TsdfOptions {
   /// the pixel's by more than that is an occluder's, and is ignored). Scattered dropouts and the
   /// image border end nothing: counted as ends, they shrank the band over most of the synthetic
   /// 320x240 frames (0.5-2 % dropouts). The synthetic room fused with true poses at 1 cm (mean
-  /// distance to the true surface): 0.97 mm without the bound, 4.3 mm with it when dropouts and
-  /// the border counted, 2.4 mm now (2.1 mm with min_behind_band_voxels = 1): near its furniture's
-  /// silhouettes the bound still costs accuracy, which is why `multimesh run` turns it off.
+  /// distance to the true surface): 0.97 mm without the bound; with it, 4.3 mm when every
+  /// dropout and the border counted as ends, 2.9 mm now (5.9 M triangles against 7.1 M: near its
+  /// furniture's silhouettes the voxels just behind a surface seen only close to silhouettes get
+  /// no update, and faces are lost). That is why `multimesh run` turns it off.
   /// Why: where a convex edge is a silhouette, the rays through the visible face leave the
   /// object again no earlier than L behind it; without the bound, the voxels beyond the
   /// turned-away face are marked inside and, averaged with the views that see that face, make
