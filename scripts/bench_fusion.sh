@@ -21,6 +21,7 @@ driver="$build/bench/bench_fusion"
 mkdir -p "$out"
 
 echo "== $(date -u '+%F %T UTC'), load: $(cut -d' ' -f1-3 /proc/loadavg)"
+load_open3d=$(cut -d' ' -f1 /proc/loadavg)
 for policy in ACTIVE PASSIVE; do
   echo "== Open3D 0.16 ScalableTSDFVolume (CPU, 2 OpenMP threads, $policy wait) on $dataset"
   mkdir -p "$out/open3d_$policy"
@@ -35,11 +36,12 @@ echo "== anchor: the faster Open3D run, $best"
 cp "$best/open3d.json" "$out/open3d.json"
 cp "$best/open3d.ply" "$out/open3d.ply"
 echo "== load: $(cut -d' ' -f1-3 /proc/loadavg)"
+load_ours=$(cut -d' ' -f1 /proc/loadavg)
 echo "== multimesh (TBB, 2 threads) on $dataset"
 "$driver" "$dataset" "$out" --compare "$out/open3d.ply" > "$out/ours.log"
 echo "== load: $(cut -d' ' -f1-3 /proc/loadavg)"
 
-/usr/bin/python3 - "$out/ours.json" "$out/open3d.json" <<'PY'
+/usr/bin/python3 - "$out/ours.json" "$out/open3d.json" "$load_open3d" "$load_ours" <<'PY'
 import json, sys
 ours, o3d = (json.load(open(p)) for p in sys.argv[1:3])
 rows = [("frames", "frames", None),
@@ -74,5 +76,10 @@ ok = speed >= 3 and mc >= 2 and mem and d <= 0.01
 print(f"targets: integration >= 3x ({speed:.2f}x), marching cubes >= 2x ({mc:.2f}x), "
       f"peak memory no higher ({'yes' if mem else 'no'}), distance <= 10 mm ({1000*d:.2f} mm): "
       f"{'MET' if ok else 'NOT MET'}")
+loads = [float(v) for v in sys.argv[3:5]]
+if max(loads) > 1.0:
+    # Either side may have shared the cores with other jobs: the ratio then measures the machine.
+    print(f"NOT AN IDLE RUN: 1-minute load {loads[0]:.2f} before Open3D, {loads[1]:.2f} before ours "
+          "(above 1 on 2 cores): the ratios and the verdict are no evidence for the targets")
 PY
 echo "outputs in $out"
