@@ -30,17 +30,12 @@
 #include <numeric>
 #include <vector>
 
+#include "multimesh/data/splitmix.h"
+
 namespace mm::meshing {
 namespace {
 
 using Vec3 = Eigen::Vector3d;
-
-std::uint64_t splitmix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
 
 /// Uniform in [0, 1) from a hash of three integers.
 double unit_hash(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {

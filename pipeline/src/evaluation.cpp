@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 
+#include "multimesh/data/splitmix.h"
 #include "triangle_bvh.h"
 
 namespace mm::pipeline {
@@ -68,13 +69,6 @@ AteFigures ate(const MatchedPositions& m, const Pose& T) {
 }
 
 namespace {
-
-std::uint64_t splitmix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
 
 /// Uniform in [0, 1) from (seed, a, b): the samples do not depend on the order they are drawn in.
 double unit_hash(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
