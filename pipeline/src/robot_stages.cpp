@@ -17,10 +17,6 @@ double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-}  // namespace
-
-namespace {
-
 /// Meshes `volume` and appends the result to `out` as a sub-map of frames [first, last].
 void close_submap(const tsdf::TsdfVolume& volume, const FusionConfig& config, double first_stamp,
                   double last_stamp, FusedMap& out) {
