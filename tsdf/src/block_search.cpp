@@ -28,6 +28,7 @@ namespace {
 
 constexpr int kLeafDim = 8;
 constexpr int kMaxTile = 16;  ///< largest block_search_stride
+constexpr int kMaxBins = 64;  ///< depth bins of push_clusters (bits of one word)
 
 /// Floor division by the leaf size, also for negative indices.
 int leaf_of(int voxel) {
@@ -145,6 +146,73 @@ void push_segment(const SearchFrame& f, float x, float y, float z_near, float z_
   }
 }
 
+/// push_clusters by sorting the tile's depths, for depth ranges too long for its bins.
+void push_sorted_clusters(const SearchFrame& f, int u0, int v0, int u1, int v1, float xc, float yc,
+                          float radius, std::vector<LeafBox>& boxes, TileRowResult& result) {
+  const float t = f.truncation;
+  float z[kMaxTile * kMaxTile];
+  int n = 0;
+  for (int v = v0; v < v1; ++v) {
+    const float* row = f.depth->data.data() + std::size_t(v) * std::size_t(f.camera->width);
+    for (int u = u0; u < u1; ++u) {
+      const float d = row[u];
+      if (d >= f.min_depth && d <= f.max_depth) z[n++] = d;
+    }
+  }
+  std::sort(z, z + n);
+  int first = 0;
+  for (int k = 1; k <= n; ++k) {
+    if (k == n || z[k] - z[k - 1] > 2 * t) {
+      push_segment(f, xc, yc, z[first] - t, z[k - 1] + t, radius, boxes, result);
+      first = k;
+    }
+  }
+}
+
+/// Depths of tile [u0, u1) x [v0, v1) more than 2 truncations apart (an occluding edge): one
+/// segment per cluster of depths with no larger gap, since their bands do not overlap. Without
+/// sorting (a sort per such tile was 6 % of a frame): the depths fall into bins 2 truncations wide
+/// from z_min; two depths in one bin are less than that apart, so a gap larger than 2 truncations
+/// lies between one occupied bin's largest depth and the next occupied bin's smallest, and the
+/// clusters are those of the sort.
+void push_clusters(const SearchFrame& f, int u0, int v0, int u1, int v1, float z_min, float z_max,
+                   float xc, float yc, float radius, std::vector<LeafBox>& boxes,
+                   TileRowResult& result) {
+  const float gap = 2 * f.truncation;
+  const int bins = int((z_max - z_min) / gap) + 1;
+  if (bins > kMaxBins) {
+    push_sorted_clusters(f, u0, v0, u1, v1, xc, yc, radius, boxes, result);
+    return;
+  }
+  float lo[kMaxBins], hi[kMaxBins];
+  std::uint64_t occupied = 0;
+  for (int v = v0; v < v1; ++v) {
+    const float* row = f.depth->data.data() + std::size_t(v) * std::size_t(f.camera->width);
+    for (int u = u0; u < u1; ++u) {
+      const float d = row[u];
+      if (!(d >= f.min_depth && d <= f.max_depth)) continue;
+      const int k = std::min(int((d - z_min) / gap), bins - 1);
+      const std::uint64_t bit = std::uint64_t(1) << k;
+      lo[k] = occupied & bit ? std::min(lo[k], d) : d;
+      hi[k] = occupied & bit ? std::max(hi[k], d) : d;
+      occupied |= bit;
+    }
+  }
+  float first = 0, last = 0;
+  bool open = false;
+  for (; occupied; occupied &= occupied - 1) {
+    const int k = __builtin_ctzll(occupied);
+    if (open && lo[k] - last > gap) {
+      push_segment(f, xc, yc, first - f.truncation, last + f.truncation, radius, boxes, result);
+      open = false;
+    }
+    if (!open) first = lo[k];
+    last = hi[k];
+    open = true;
+  }
+  push_segment(f, xc, yc, first - f.truncation, last + f.truncation, radius, boxes, result);
+}
+
 /// The boxes of tile (u0, v0), from the column ranges of its tile row.
 void search_tile(const SearchFrame& f, int u0, int v0, const float* col_min, const float* col_max,
                  const float* col_count, std::vector<LeafBox>& boxes, TileRowResult& result) {
@@ -173,25 +241,7 @@ void search_tile(const SearchFrame& f, int u0, int v0, const float* col_min, con
     push_segment(f, xc, yc, z_min - t, z_max + t, radius, boxes, result);
     return;
   }
-  // Depths more than 2 truncations apart (an occluding edge): one segment per cluster of depths
-  // with no larger gap, since their bands do not overlap.
-  float z[kMaxTile * kMaxTile];
-  int n = 0;
-  for (int v = v0; v < v1; ++v) {
-    const float* row = f.depth->data.data() + std::size_t(v) * std::size_t(w);
-    for (int u = u0; u < u1; ++u) {
-      const float d = row[u];
-      if (d >= f.min_depth && d <= f.max_depth) z[n++] = d;
-    }
-  }
-  std::sort(z, z + n);
-  int first = 0;
-  for (int k = 1; k <= n; ++k) {
-    if (k == n || z[k] - z[k - 1] > 2 * t) {
-      push_segment(f, xc, yc, z[first] - t, z[k - 1] + t, radius, boxes, result);
-      first = k;
-    }
-  }
+  push_clusters(f, u0, v0, u1, v1, z_min, z_max, xc, yc, radius, boxes, result);
 }
 
 }  // namespace

@@ -1,11 +1,11 @@
 // Projective TSDF integration into OpenVDB leaves (tsdf_volume.h, docs/fusion.md).
 //
 // Per frame: (1) find the 8^3 blocks within the truncation band of the measured points
-// (block_search.cpp) and the measurement plane of every pixel (pixel_planes.cpp), (2) allocate the
-// missing blocks serially in a fixed order, (3) update the voxels of each block in parallel, one
-// task per block, writing the leaf buffers directly (voxel_update.cpp). A voxel is written by
-// exactly one task with the same arithmetic whatever the thread count, so the grids are identical
-// for any number of threads.
+// (block_search.cpp) and the measurement plane of every pixel (pixel_planes.cpp), (2) make the
+// missing blocks in parallel and add them to the trees serially, (3) update the voxels of each
+// block in parallel, one task per block, writing the leaf buffers directly (voxel_update.cpp). A
+// voxel is written by exactly one task with the same arithmetic whatever the thread count, so the
+// grids are identical for any number of threads.
 
 #include "multimesh/tsdf/tsdf_volume.h"
 
@@ -13,6 +13,7 @@
 #include <tbb/parallel_for.h>
 
 #include <array>
+#include <cassert>
 #include <cmath>
 #include <stdexcept>
 #include <vector>
@@ -37,11 +38,14 @@ struct Block {
 };
 
 /// (2) The leaves of the touched blocks: existing ones looked up in parallel (read-only probes of
-/// trees nobody modifies meanwhile), missing ones then created serially in the search's sorted
-/// order, so that the trees' layout does not depend on the threads. The three trees always hold
-/// the same leaves (they are created together).
+/// trees nobody modifies meanwhile). Missing ones are then made in parallel, which is most of the
+/// cost (fresh heap pages: faults are slow on this machine, 0.4 ms a frame done serially on
+/// sevenscenes), and added to the trees serially. A tree's layout depends only on which leaves it
+/// holds, not on the order they came in, so it is the same whatever the threads did. The three
+/// trees always hold the same leaves (they are created together).
 void find_blocks(TsdfVolume::Grids& grids, const std::vector<std::array<int, 3>>& leaves,
-                 std::vector<Block>& blocks, IntegrationStats& stats) {
+                 std::vector<Block>& blocks, std::vector<std::size_t>& missing,
+                 IntegrationStats& stats) {
   auto origin = [&](std::size_t b) {
     return openvdb::Coord(leaves[b][0] * kLeafDim, leaves[b][1] * kLeafDim,
                           leaves[b][2] * kLeafDim);
@@ -58,20 +62,36 @@ void find_blocks(TsdfVolume::Grids& grids, const std::vector<std::array<int, 3>>
                    const_cast<ColorLeaf*>(color_acc.probeConstLeaf(o))};
     }
   });
+  stats.blocks_touched = blocks.size();
+  missing.clear();
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    if (blocks[b].weight) continue;
+    assert(!blocks[b].distance && !blocks[b].color);
+    missing.push_back(b);
+  }
+  stats.blocks_created = missing.size();
+  if (missing.empty()) return;
+  // The trees hold no tiles, so a missing leaf's voxels have the background value and are off.
+  const float distance_background = grids.distance->background();
+  const float weight_background = grids.weight->background();
+  const openvdb::Vec3f color_background = grids.color->background();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, missing.size(), 4), [&](const auto& r) {
+    for (std::size_t m = r.begin(); m < r.end(); ++m) {
+      Block& block = blocks[missing[m]];
+      const openvdb::Coord o = origin(missing[m]);
+      block.distance = new FloatLeaf(o, distance_background);
+      block.weight = new FloatLeaf(o, weight_background);
+      block.color = new ColorLeaf(o, color_background);
+    }
+  });
   openvdb::FloatGrid::Accessor dist_acc = grids.distance->getAccessor();
   openvdb::FloatGrid::Accessor weight_acc = grids.weight->getAccessor();
   openvdb::Vec3fGrid::Accessor color_acc = grids.color->getAccessor();
-  for (std::size_t b = 0; b < leaves.size(); ++b) {
-    Block& block = blocks[b];
-    if (block.weight && block.distance && block.color) continue;
-    if (!block.weight) {
-      block.weight = weight_acc.touchLeaf(origin(b));
-      ++stats.blocks_created;
-    }
-    if (!block.distance) block.distance = dist_acc.touchLeaf(origin(b));
-    if (!block.color) block.color = color_acc.touchLeaf(origin(b));
+  for (const std::size_t b : missing) {
+    dist_acc.addLeaf(blocks[b].distance);
+    weight_acc.addLeaf(blocks[b].weight);
+    color_acc.addLeaf(blocks[b].color);
   }
-  stats.blocks_touched = blocks.size();
 }
 
 detail::FrameKernel frame_kernel(const TsdfOptions& options, const detail::PixelPlanes& planes,
@@ -149,6 +169,7 @@ struct TsdfVolume::Scratch {
   detail::ExtentScratch extent;
   std::vector<float> neg_behind_limit;  ///< per extent tile (surface_extent.h)
   std::vector<Block> blocks;
+  std::vector<std::size_t> missing_blocks;  ///< indices in `blocks` of leaves made this frame
 };
 
 TsdfVolume::TsdfVolume(const TsdfOptions& options)
@@ -214,7 +235,7 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
     detail::compute_behind_limits(scratch.planes, camera, options_, scratch.extent,
                                   scratch.neg_behind_limit);
   }
-  find_blocks(*grids_, scratch.touched.leaves, scratch.blocks, stats);
+  find_blocks(*grids_, scratch.touched.leaves, scratch.blocks, scratch.missing_blocks, stats);
   // (3) Update each block in its own task.
   const detail::FrameKernel f =
       frame_kernel(options_, scratch.planes,

@@ -2,6 +2,12 @@
 // operation-for-operation the same: each float expression is written in one order in both, with
 // no fused multiply-add (-ffp-contract=off for this library), and IEEE division, so each lane of
 // the vector kernel computes the bits the scalar kernel computes for that voxel.
+//
+// The AVX2 kernel takes two passes over a block: it projects every column first (arithmetic
+// only), then updates the columns that reach the image, asking for the cache lines of the planes
+// of the column kPrefetchAhead further on before loading this one's. The plane loads (random
+// reads of a 4.9 MB table on 640 x 480) are what the one-pass kernel waited on; prefetching took
+// about a third off the kernel's time on sevenscenes.
 
 #include "voxel_update.h"
 
@@ -120,6 +126,106 @@ __attribute__((target("avx2"))) inline void update_colors(float* color, const st
   _mm256_storeu_ps(color + 16, _mm256_blend_ps(_mm256_blend_ps(r, g, 0x49), bl, 0x92));
 }
 
+/// Where a block's columns project, from the first pass of update_block_avx2: per column, each
+/// lane's pixel (0 off the image), which lanes are in the image, and each lane's extent tile;
+/// and the columns with a lane in the image, in (i, j) order.
+struct BlockProjection {
+  alignas(32) int pixel[kDim * kDim][8];
+  alignas(32) int tile[kDim * kDim][8];
+  alignas(32) float inside[kDim * kDim][8];
+  int columns[kDim * kDim];
+  int count;
+};
+
+/// The voxel centres of column (i, j) of the block, camera frame, one lane per k.
+struct Column {
+  __m256 x, y, z;
+};
+
+__attribute__((target("avx2"))) inline Column column_of(const float base[3], const FrameKernel& f,
+                                                        int i, int j) {
+  float col[3];
+  column_start(base, f, i, j, col);
+  return {_mm256_add_ps(_mm256_set1_ps(col[0]), _mm256_loadu_ps(f.z_steps[0])),
+          _mm256_add_ps(_mm256_set1_ps(col[1]), _mm256_loadu_ps(f.z_steps[1])),
+          _mm256_add_ps(_mm256_set1_ps(col[2]), _mm256_loadu_ps(f.z_steps[2]))};
+}
+
+/// First pass: projects every column to its pixels (no memory read but the frame constants).
+__attribute__((target("avx2"))) void project_block(const float base[3], const FrameKernel& f,
+                                                   BlockProjection& p) {
+  const __m256 zero = _mm256_setzero_ps(), half = _mm256_set1_ps(0.5f);
+  const __m256 minus_half = _mm256_set1_ps(-0.5f), one = _mm256_set1_ps(1.0f);
+  const __m256 width = _mm256_set1_ps(float(f.width)), height = _mm256_set1_ps(float(f.height));
+  const __m256i width_i = _mm256_set1_epi32(f.width), height_i = _mm256_set1_epi32(f.height);
+  const __m256 fx = _mm256_set1_ps(f.fx), fy = _mm256_set1_ps(f.fy);
+  const __m256 cx = _mm256_set1_ps(f.cx), cy = _mm256_set1_ps(f.cy);
+  const __m256i tile_cols = _mm256_set1_epi32(f.tile_cols);
+  p.count = 0;
+  for (int i = 0; i < kDim; ++i) {
+    for (int j = 0; j < kDim; ++j) {
+      const Column c = column_of(base, f, i, j);
+      const __m256 in_front = _mm256_cmp_ps(c.z, zero, _CMP_GT_OQ);
+      if (!_mm256_movemask_ps(in_front)) continue;
+      const __m256 inv_z = _mm256_div_ps(one, c.z);
+      const __m256 u = _mm256_add_ps(_mm256_mul_ps(_mm256_mul_ps(fx, c.x), inv_z), cx);
+      const __m256 v = _mm256_add_ps(_mm256_mul_ps(_mm256_mul_ps(fy, c.y), inv_z), cy);
+      __m256 inside = _mm256_and_ps(
+          _mm256_and_ps(in_front, _mm256_and_ps(_mm256_cmp_ps(u, minus_half, _CMP_GE_OQ),
+                                                _mm256_cmp_ps(u, width, _CMP_LT_OQ))),
+          _mm256_and_ps(_mm256_cmp_ps(v, minus_half, _CMP_GE_OQ),
+                        _mm256_cmp_ps(v, height, _CMP_LT_OQ)));
+      if (!_mm256_movemask_ps(inside)) continue;
+      // Lanes outside the image are zeroed before the conversion, whose result is then defined.
+      const __m256i ui = _mm256_cvttps_epi32(_mm256_and_ps(_mm256_add_ps(u, half), inside));
+      const __m256i vi = _mm256_cvttps_epi32(_mm256_and_ps(_mm256_add_ps(v, half), inside));
+      const __m256i in_image =
+          _mm256_and_si256(_mm256_cmpgt_epi32(width_i, ui), _mm256_cmpgt_epi32(height_i, vi));
+      inside = _mm256_and_ps(inside, _mm256_castsi256_ps(in_image));
+      const int n = i * kDim + j;
+      _mm256_store_si256(reinterpret_cast<__m256i*>(p.pixel[n]),
+                         _mm256_and_si256(_mm256_add_epi32(_mm256_mullo_epi32(vi, width_i), ui),
+                                          _mm256_castps_si256(inside)));
+      _mm256_store_si256(
+          reinterpret_cast<__m256i*>(p.tile[n]),
+          _mm256_add_epi32(_mm256_mullo_epi32(_mm256_srli_epi32(vi, kExtentTileShift), tile_cols),
+                           _mm256_srli_epi32(ui, kExtentTileShift)));
+      _mm256_store_ps(p.inside[n], inside);
+      p.columns[p.count++] = n;
+    }
+  }
+}
+
+/// Seed eq. (4)-(6) for the 8 voxels of a column starting at voxel n0, measured as `sdf` with
+/// weights w at pixels px; lanes not in `update` keep their values (fold_in's operations).
+__attribute__((target("avx2"))) inline void fold_column(const BlockBuffers& b, const FrameKernel& f,
+                                                        int n0, const int px[8], __m256 sdf,
+                                                        __m256 w, __m256 update) {
+  const __m256 w_old = _mm256_loadu_ps(b.weight + n0);
+  const __m256 w_sum = _mm256_add_ps(w_old, w);
+  const __m256 tsdf = _mm256_min_ps(sdf, _mm256_set1_ps(f.truncation));
+  const __m256 d_old = _mm256_loadu_ps(b.distance + n0);
+  const __m256 d_new =
+      _mm256_div_ps(_mm256_add_ps(_mm256_mul_ps(d_old, w_old), _mm256_mul_ps(tsdf, w)), w_sum);
+  _mm256_storeu_ps(b.distance + n0, _mm256_blendv_ps(d_old, d_new, update));
+  _mm256_storeu_ps(
+      b.weight + n0,
+      _mm256_blendv_ps(w_old, _mm256_min_ps(w_sum, _mm256_set1_ps(f.max_weight)), update));
+  if (b.color) update_colors(b.color + 3 * std::size_t(n0), f.rgb, px, w_old, w, w_sum, update);
+}
+
+/// Columns between a column's plane prefetch and its plane loads: 4 and 6 were the fastest of 0,
+/// 2, 4, 6 and 8 on sevenscenes.
+constexpr int kPrefetchAhead = 4;
+
+/// Asks for the cache lines of the planes of a column's pixels ahead of their use: the plane
+/// loads are what the kernel waits on (a 4.9 MB table read in no cache-friendly order).
+__attribute__((target("avx2"))) inline void prefetch_planes(const float* planes, const int px[8]) {
+  for (int k = 0; k < 8; ++k) {
+    _mm_prefetch(reinterpret_cast<const char*>(planes + 4 * std::size_t(px[k])), _MM_HINT_T0);
+  }
+}
+
 }  // namespace
 
 void finish_frame_kernel(FrameKernel& f) {
@@ -180,101 +286,62 @@ void update_block_scalar(const BlockBuffers& b, const FrameKernel& f) {
 
 __attribute__((target("avx2"))) void update_block_avx2(const BlockBuffers& b,
                                                        const FrameKernel& f) {
-  const PixelPlanes& pl = *f.planes;
+  const float* planes = f.planes->plane.data();
   const float inv_trunc_minus_voxel = 1.0f / (f.truncation - f.voxel_size);
-  const __m256 zero = _mm256_setzero_ps(), half = _mm256_set1_ps(0.5f);
-  const __m256 minus_half = _mm256_set1_ps(-0.5f), one = _mm256_set1_ps(1.0f);
-  const __m256 width = _mm256_set1_ps(float(f.width)), height = _mm256_set1_ps(float(f.height));
-  const __m256i width_i = _mm256_set1_epi32(f.width), height_i = _mm256_set1_epi32(f.height);
-  const __m256 fx = _mm256_set1_ps(f.fx), fy = _mm256_set1_ps(f.fy);
-  const __m256 cx = _mm256_set1_ps(f.cx), cy = _mm256_set1_ps(f.cy);
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
   const __m256 trunc = _mm256_set1_ps(f.truncation), minus_trunc = _mm256_set1_ps(-f.truncation);
   const __m256 minus_voxel = _mm256_set1_ps(-f.voxel_size);
   const __m256 drop_scale = _mm256_set1_ps(inv_trunc_minus_voxel);
-  const __m256 max_weight = _mm256_set1_ps(f.max_weight);
-  const __m256i tile_cols = _mm256_set1_epi32(f.tile_cols);
-  const __m256 zx = _mm256_loadu_ps(f.z_steps[0]), zy = _mm256_loadu_ps(f.z_steps[1]),
-               zz = _mm256_loadu_ps(f.z_steps[2]);
   float base[3];
   block_base(b, f, base);
-  for (int i = 0; i < kDim; ++i) {
-    for (int j = 0; j < kDim; ++j) {
-      float col[3];
-      column_start(base, f, i, j, col);
-      const __m256 x = _mm256_add_ps(_mm256_set1_ps(col[0]), zx);
-      const __m256 y = _mm256_add_ps(_mm256_set1_ps(col[1]), zy);
-      const __m256 z = _mm256_add_ps(_mm256_set1_ps(col[2]), zz);
-      const __m256 in_front = _mm256_cmp_ps(z, zero, _CMP_GT_OQ);
-      if (!_mm256_movemask_ps(in_front)) continue;
-      const __m256 inv_z = _mm256_div_ps(one, z);
-      const __m256 u = _mm256_add_ps(_mm256_mul_ps(_mm256_mul_ps(fx, x), inv_z), cx);
-      const __m256 v = _mm256_add_ps(_mm256_mul_ps(_mm256_mul_ps(fy, y), inv_z), cy);
-      __m256 inside = _mm256_and_ps(
-          _mm256_and_ps(in_front, _mm256_and_ps(_mm256_cmp_ps(u, minus_half, _CMP_GE_OQ),
-                                                _mm256_cmp_ps(u, width, _CMP_LT_OQ))),
-          _mm256_and_ps(_mm256_cmp_ps(v, minus_half, _CMP_GE_OQ),
-                        _mm256_cmp_ps(v, height, _CMP_LT_OQ)));
-      if (!_mm256_movemask_ps(inside)) continue;
-      // Lanes outside the image are zeroed before the conversion, whose result is then defined.
-      const __m256i ui = _mm256_cvttps_epi32(_mm256_and_ps(_mm256_add_ps(u, half), inside));
-      const __m256i vi = _mm256_cvttps_epi32(_mm256_and_ps(_mm256_add_ps(v, half), inside));
-      const __m256i in_image =
-          _mm256_and_si256(_mm256_cmpgt_epi32(width_i, ui), _mm256_cmpgt_epi32(height_i, vi));
-      inside = _mm256_and_ps(inside, _mm256_castsi256_ps(in_image));
-      const __m256i pixel = _mm256_and_si256(_mm256_add_epi32(_mm256_mullo_epi32(vi, width_i), ui),
-                                             _mm256_castps_si256(inside));
-      alignas(32) int px[8];
-      _mm256_store_si256(reinterpret_cast<__m256i*>(px), pixel);
-      __m256 nx, ny, nz, off;
-      load_planes(pl.plane.data(), px, nx, ny, nz, off);
-      const __m256 along_ray =
-          _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(nx, x), _mm256_mul_ps(ny, y)),
-                                      _mm256_mul_ps(nz, z)),
-                        off);
-      __m256 band = _mm256_and_ps(inside, _mm256_cmp_ps(along_ray, minus_trunc, _CMP_GE_OQ));
-      if (!f.carve) band = _mm256_and_ps(band, _mm256_cmp_ps(along_ray, trunc, _CMP_LE_OQ));
-      if (!_mm256_movemask_ps(band)) continue;
-      const __m256 cosine =
-          f.point_to_plane
-              ? _mm256_div_ps(one, _mm256_sqrt_ps(_mm256_add_ps(
-                                       _mm256_add_ps(_mm256_mul_ps(nx, nx), _mm256_mul_ps(ny, ny)),
-                                       _mm256_mul_ps(nz, nz))))
-              : one;
-      const __m256 sdf = _mm256_mul_ps(along_ray, cosine);
-      if (f.neg_behind_limit) {
-        // Only lanes in the band are gathered: the others may be off the image.
-        const __m256i tile =
-            _mm256_add_epi32(_mm256_mullo_epi32(_mm256_srli_epi32(vi, kExtentTileShift), tile_cols),
-                             _mm256_srli_epi32(ui, kExtentTileShift));
-        const __m256 limit = _mm256_mask_i32gather_ps(zero, f.neg_behind_limit, tile, band, 4);
-        band = _mm256_and_ps(band, _mm256_cmp_ps(sdf, limit, _CMP_GE_OQ));
-      }
-      __m256 w = f.grazing_weight ? cosine : one;
-      if (f.inverse_square) {
-        const __m256 d = _mm256_mask_i32gather_ps(one, f.depth, pixel, band, 4);
-        w = _mm256_mul_ps(w, _mm256_div_ps(one, _mm256_mul_ps(d, d)));
-        const __m256 dropped =
-            _mm256_mul_ps(w, _mm256_mul_ps(_mm256_add_ps(trunc, sdf), drop_scale));
-        w = _mm256_blendv_ps(w, dropped, _mm256_cmp_ps(sdf, minus_voxel, _CMP_LT_OQ));
-      }
-      const __m256 update = _mm256_and_ps(band, _mm256_cmp_ps(w, zero, _CMP_GT_OQ));
-      const int bits = _mm256_movemask_ps(update);
-      if (!bits) continue;
-      const int n0 = (i << 6) | (j << 3);
-      const __m256 w_old = _mm256_loadu_ps(b.weight + n0);
-      const __m256 w_sum = _mm256_add_ps(w_old, w);
-      const __m256 tsdf = _mm256_min_ps(sdf, trunc);
-      const __m256 d_old = _mm256_loadu_ps(b.distance + n0);
-      const __m256 d_new =
-          _mm256_div_ps(_mm256_add_ps(_mm256_mul_ps(d_old, w_old), _mm256_mul_ps(tsdf, w)), w_sum);
-      _mm256_storeu_ps(b.distance + n0, _mm256_blendv_ps(d_old, d_new, update));
-      _mm256_storeu_ps(b.weight + n0,
-                       _mm256_blendv_ps(w_old, _mm256_min_ps(w_sum, max_weight), update));
-      if (b.color) {
-        update_colors(b.color + 3 * std::size_t(n0), f.rgb, px, w_old, w, w_sum, update);
-      }
-      b.active[i] |= std::uint64_t(bits) << (8 * j);
+  BlockProjection proj;
+  project_block(base, f, proj);
+  for (int q = 0; q < std::min(kPrefetchAhead, proj.count); ++q) {
+    prefetch_planes(planes, proj.pixel[proj.columns[q]]);
+  }
+  for (int q = 0; q < proj.count; ++q) {
+    if (q + kPrefetchAhead < proj.count) {
+      prefetch_planes(planes, proj.pixel[proj.columns[q + kPrefetchAhead]]);
     }
+    const int n = proj.columns[q], i = n / kDim, j = n % kDim;
+    const Column c = column_of(base, f, i, j);
+    const int* px = proj.pixel[n];
+    __m256 nx, ny, nz, off;
+    load_planes(planes, px, nx, ny, nz, off);
+    const __m256 along_ray =
+        _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(nx, c.x), _mm256_mul_ps(ny, c.y)),
+                                    _mm256_mul_ps(nz, c.z)),
+                      off);
+    __m256 band = _mm256_and_ps(_mm256_load_ps(proj.inside[n]),
+                                _mm256_cmp_ps(along_ray, minus_trunc, _CMP_GE_OQ));
+    if (!f.carve) band = _mm256_and_ps(band, _mm256_cmp_ps(along_ray, trunc, _CMP_LE_OQ));
+    if (!_mm256_movemask_ps(band)) continue;
+    const __m256 cosine =
+        f.point_to_plane
+            ? _mm256_div_ps(one, _mm256_sqrt_ps(_mm256_add_ps(
+                                     _mm256_add_ps(_mm256_mul_ps(nx, nx), _mm256_mul_ps(ny, ny)),
+                                     _mm256_mul_ps(nz, nz))))
+            : one;
+    const __m256 sdf = _mm256_mul_ps(along_ray, cosine);
+    if (f.neg_behind_limit) {
+      // Only lanes in the band are gathered: the others may be off the image.
+      const __m256i tile = _mm256_load_si256(reinterpret_cast<const __m256i*>(proj.tile[n]));
+      const __m256 limit = _mm256_mask_i32gather_ps(zero, f.neg_behind_limit, tile, band, 4);
+      band = _mm256_and_ps(band, _mm256_cmp_ps(sdf, limit, _CMP_GE_OQ));
+    }
+    __m256 w = f.grazing_weight ? cosine : one;
+    if (f.inverse_square) {
+      const __m256i pixel = _mm256_load_si256(reinterpret_cast<const __m256i*>(px));
+      const __m256 d = _mm256_mask_i32gather_ps(one, f.depth, pixel, band, 4);
+      w = _mm256_mul_ps(w, _mm256_div_ps(one, _mm256_mul_ps(d, d)));
+      const __m256 dropped = _mm256_mul_ps(w, _mm256_mul_ps(_mm256_add_ps(trunc, sdf), drop_scale));
+      w = _mm256_blendv_ps(w, dropped, _mm256_cmp_ps(sdf, minus_voxel, _CMP_LT_OQ));
+    }
+    const __m256 update = _mm256_and_ps(band, _mm256_cmp_ps(w, zero, _CMP_GT_OQ));
+    const int bits = _mm256_movemask_ps(update);
+    if (!bits) continue;
+    fold_column(b, f, (i << 6) | (j << 3), px, sdf, w, update);
+    b.active[i] |= std::uint64_t(bits) << (8 * j);
   }
 }
 
