@@ -101,36 +101,29 @@ MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const 
   const T dz = pick(w, nb.down, pz);
   const T ux = pick(u, x * nb.up, px), uy = pick(u, nb.y_up * nb.up, py), uz = pick(u, nb.up, pz);
   const T tvx = dx - ux, tvy = dy - uy, tvz = dz - uz;
-  T cx = tuy * tvz - tuz * tvy, cy = tuz * tvx - tux * tvz, cz = tux * tvy - tuy * tvx;
+  const T cx = tuy * tvz - tuz * tvy, cy = tuz * tvx - tux * tvz, cz = tux * tvy - tuy * tvx;
   const T norm2 = cx * cx + cy * cy + cz * cz;
   const T along = cx * px + cy * py + cz * pz;
   const auto has_plane = (norm2 > 0) & (along != 0);
   const T one = constant<T>(1.0f);
-  // Unit normal facing the camera (n . P < 0), so that sdf > 0 in front of the surface.
-  const T scale = pick(along > 0, -one, one) / root(pick(has_plane, norm2, one));
-  cx = cx * scale;
-  cy = cy * scale;
-  cz = cz * scale;
   const T ray = root(one + x * x + y * y);
-  const T plane_offset = -(cx * px + cy * py + cz * pz);
-  // The cosine between the ray and the normal: 1 head-on, 0 grazing.
-  const T cosine = s.point_to_plane ? pick(has_plane, plane_offset / (d * ray), one) : one;
-  const T along_ray = one / cosine;
   // The projective distance, (d - z) * ray, is the plane z = d scaled by the ray length.
   const T zero = constant<T>(0.0f), nan = constant<T>(std::numeric_limits<float>::quiet_NaN());
-  const T projective_offset = pick(valid, d * ray, nan);
-  if (s.point_to_plane) {
-    store(nx + i, pick(has_plane, cx * along_ray, zero));
-    store(ny + i, pick(has_plane, cy * along_ray, zero));
-    store(nz + i, pick(has_plane, cz * along_ray, -ray));
-    store(offset + i,
-          pick(has_plane, pick(valid, plane_offset * along_ray, nan), projective_offset));
-  } else {
+  const T d_ray = d * ray;
+  store(offset + i, pick(valid, d_ray, nan));
+  if (!s.point_to_plane) {
     store(nx + i, zero);
     store(ny + i, zero);
     store(nz + i, -ray);
-    store(offset + i, projective_offset);
+    return;
   }
+  // The tangent plane through P, normal c, scaled so that n . X + d ray is the distance along
+  // the ray (n . P = -d ray): n = c d ray / -(c . P), facing the camera, |n| = 1 / cosine between
+  // ray and normal. One division: normalising c first would cancel out.
+  const T factor = -d_ray / pick(has_plane, along, one);
+  store(nx + i, pick(has_plane, cx * factor, zero));
+  store(ny + i, pick(has_plane, cy * factor, zero));
+  store(nz + i, pick(has_plane, cz * factor, -ray));
 }
 
 /// One row of planes, structure of arrays, and the row's edge flags (1: the visible surface ends
