@@ -37,25 +37,34 @@ void row_distances(const PixelPlanes& planes, int r, int* h, float* h_z) {
   }
 }
 
+/// Where the parabola of row q starts to lie below that of an earlier row p: the row num / den
+/// (den > 0), kept as a fraction so that comparisons are exact integer products (the divisions
+/// of the double version sat on the loop's critical path).
+struct Crossing {
+  long num, den;
+  bool after(const Crossing& o) const { return num * o.den > o.num * den; }
+  bool at_or_before(long r) const { return num <= r * den; }
+};
+
 /// Along one column of tiles (stride `cols`), the squared distance from each tile to the nearest
 /// edge tile, D(r) = min over rows q of h(q)^2 + (r - q)^2, and that edge's depth: the lower
 /// envelope of parabolas (Felzenszwalb and Huttenlocher), linear in the rows. Rows without an
-/// edge in reach (h = kFar) take no part.
+/// edge in reach (h = kFar) take no part. v[0..k] are the envelope's rows, boundary[j] where
+/// row v[j]'s parabola starts to be the lowest (boundary[0]: from the first row on).
 void column_distances(const int* h, const float* h_z, int rows, int cols, long* d2, float* source_z,
-                      int* v, double* boundary) {
-  auto f = [&](int q) {
-    return double(h[std::size_t(q) * std::size_t(cols)]) *
-           double(h[std::size_t(q) * std::size_t(cols)]);
+                      int* v, Crossing* boundary) {
+  auto height = [&](int q) {
+    const long hq = h[std::size_t(q) * std::size_t(cols)];
+    return hq * hq + long(q) * q;
   };
   int k = -1;
   for (int q = 0; q < rows; ++q) {
     if (h[std::size_t(q) * std::size_t(cols)] >= kFar) continue;
-    const double fq = f(q) + double(q) * q;
+    const long fq = height(q);
     while (k >= 0) {
       const int p = v[k];
-      // Where the parabola of q starts to lie below that of p.
-      const double s = (fq - (f(p) + double(p) * p)) / (2.0 * (q - p));
-      if (s > boundary[k]) {
+      const Crossing s{fq - height(p), 2L * (q - p)};
+      if (k == 0 || s.after(boundary[k])) {
         ++k;
         v[k] = q;
         boundary[k] = s;
@@ -66,7 +75,6 @@ void column_distances(const int* h, const float* h_z, int rows, int cols, long* 
     if (k < 0) {
       k = 0;
       v[0] = q;
-      boundary[0] = -std::numeric_limits<double>::infinity();
     }
   }
   int j = 0;
@@ -76,7 +84,7 @@ void column_distances(const int* h, const float* h_z, int rows, int cols, long* 
       d2[at] = std::numeric_limits<long>::max();
       continue;
     }
-    while (j < k && boundary[j + 1] <= r) ++j;
+    while (j < k && boundary[j + 1].at_or_before(r)) ++j;
     const int q = v[j];
     const long dh = h[std::size_t(q) * std::size_t(cols)];
     d2[at] = dh * dh + long(r - q) * (r - q);
@@ -107,7 +115,7 @@ void compute_behind_limits(const PixelPlanes& planes, const PinholeCamera& camer
   source_z.resize(n);
   tbb::parallel_for(tbb::blocked_range<int>(0, cols, 8), [&](const auto& r) {
     std::vector<int> v(std::size_t(rows) + 1);
-    std::vector<double> boundary(std::size_t(rows) + 1);
+    std::vector<Crossing> boundary(std::size_t(rows) + 1);
     for (int c = r.begin(); c < r.end(); ++c) {
       column_distances(h.data() + c, h_z.data() + c, rows, cols, d2.data() + c, source_z.data() + c,
                        v.data(), boundary.data());

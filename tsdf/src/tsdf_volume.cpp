@@ -11,6 +11,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <array>
 #include <cassert>
@@ -37,12 +38,20 @@ struct Block {
   ColorLeaf* color;
 };
 
+/// Adds the leaves made for blocks[missing[...]] (member `leaf` of Block) to `grid`, in order.
+template <typename Grid, typename Leaf>
+void add_leaves(Grid& grid, const std::vector<Block>& blocks,
+                const std::vector<std::size_t>& missing, Leaf* Block::*leaf) {
+  typename Grid::Accessor acc = grid.getAccessor();
+  for (const std::size_t b : missing) acc.addLeaf(blocks[b].*leaf);
+}
+
 /// (2) The leaves of the touched blocks: existing ones looked up in parallel (read-only probes of
 /// trees nobody modifies meanwhile). Missing ones are then made in parallel, which is most of the
 /// cost (fresh heap pages: faults are slow on this machine, 0.4 ms a frame done serially on
-/// sevenscenes), and added to the trees serially. A tree's layout depends only on which leaves it
-/// holds, not on the order they came in, so it is the same whatever the threads did. The three
-/// trees always hold the same leaves (they are created together).
+/// sevenscenes), and added to the trees in the search's order, one task per tree. A tree's layout
+/// depends only on which leaves it holds, not on the order they came in, so it is the same whatever
+/// the threads did. The three trees always hold the same leaves (they are created together).
 void find_blocks(TsdfVolume::Grids& grids, const std::vector<std::array<int, 3>>& leaves,
                  std::vector<Block>& blocks, std::vector<std::size_t>& missing,
                  IntegrationStats& stats) {
@@ -84,14 +93,11 @@ void find_blocks(TsdfVolume::Grids& grids, const std::vector<std::array<int, 3>>
       block.color = new ColorLeaf(o, color_background);
     }
   });
-  openvdb::FloatGrid::Accessor dist_acc = grids.distance->getAccessor();
-  openvdb::FloatGrid::Accessor weight_acc = grids.weight->getAccessor();
-  openvdb::Vec3fGrid::Accessor color_acc = grids.color->getAccessor();
-  for (const std::size_t b : missing) {
-    dist_acc.addLeaf(blocks[b].distance);
-    weight_acc.addLeaf(blocks[b].weight);
-    color_acc.addLeaf(blocks[b].color);
-  }
+  // One task per tree (trees share nothing): adding leaves also makes the internal nodes above
+  // them, whose fresh pages cost as much again in the first frames.
+  tbb::parallel_invoke([&] { add_leaves(*grids.distance, blocks, missing, &Block::distance); },
+                       [&] { add_leaves(*grids.weight, blocks, missing, &Block::weight); },
+                       [&] { add_leaves(*grids.color, blocks, missing, &Block::color); });
 }
 
 detail::FrameKernel frame_kernel(const TsdfOptions& options, const detail::PixelPlanes& planes,
