@@ -5,6 +5,7 @@ add_library(mm_pipeline
   src/pose_graph_builder.cpp
   src/trajectory_correction.cpp
   src/robot_alignment.cpp
+  src/closure_refinement.cpp
   src/evaluation.cpp
   src/triangle_bvh.cpp
   src/robot_stages.cpp
@@ -13,5 +14,5 @@ add_library(mm_pipeline
 )
 target_include_directories(mm_pipeline PUBLIC include PRIVATE src)
 target_link_libraries(mm_pipeline
-  PUBLIC mm_data mm_tsdf mm_pgo mm_deform Eigen3::Eigen
+  PUBLIC mm_data mm_tsdf mm_pgo mm_registration mm_deform Eigen3::Eigen
   PRIVATE mm_meshing mm_render embree yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb)

@@ -13,6 +13,7 @@
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
+#include "multimesh/pipeline/closure_refinement.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/evaluation.h"
 #include "multimesh/pipeline/pipeline.h"
@@ -512,6 +513,116 @@ TEST(RobotStages, EachSubmapFollowsTheKeyframesThatSawIt) {
   EXPECT_GT(worst_off_the_true_wall(one.mesh, half, 2 * half), 0.03);
 }
 
+// ------------------------------------------------------------------- closure refinement
+
+/// A small synthetic dataset with inlier closures only, its pose graph and its true poses.
+struct ClosureFixture {
+  explicit ClosureFixture(const std::string& name) {
+    Progress::set_enabled(false);
+    dir = temp_dir(name);
+    synth::SynthOptions options = small_synthetic();
+    options.closures.outlier_ratio = 0.0;
+    synth::generate_synthetic_dataset(dir / "data", options);
+    manifest = load_dataset(dir / "data");
+    closures = read_numbered_closures(*manifest.loop_closures);
+    for (const RobotRecording& robot : manifest.robots) {
+      const Trajectory odometry = read_tum_trajectory(*robot.odometry);
+      std::vector<double> keyframes;
+      for (std::size_t i = 0; i < odometry.size(); i += 10)
+        keyframes.push_back(odometry.poses()[i].timestamp);
+      inputs.push_back({robot.id, odometry, keyframes});
+      truth.emplace(robot.id, read_tum_trajectory(*robot.groundtruth));
+    }
+    rebuild();
+  }
+
+  void rebuild() {
+    built = build_pose_graph(inputs, closures, *manifest.loop_closures, PoseGraphNoise{});
+  }
+
+  /// Rms error of the graph's closure measurements against the true relative poses.
+  std::pair<double, double> closure_error_m_deg(const PoseGraph& graph) const {
+    double t2 = 0, r2 = 0;
+    for (std::size_t c = 0; c < built.edge_of_closure.size(); ++c) {
+      const LoopClosure& lc = closures[built.closure_of_edge[c]].closure;
+      const Pose T_true =
+          truth.at(lc.robot_i).at(lc.stamp_i)->inverse() * *truth.at(lc.robot_j).at(lc.stamp_j);
+      const Pose& measured = graph.edges[built.edge_of_closure[c]].measurement;
+      t2 += (measured.translation() - T_true.translation()).squaredNorm();
+      const double deg = rotation_angle_between(measured, T_true) * 180.0 / M_PI;
+      r2 += deg * deg;
+    }
+    const double n = double(built.edge_of_closure.size());
+    return {std::sqrt(t2 / n), std::sqrt(r2 / n)};
+  }
+
+  ClosureRefinementConfig config() const {
+    ClosureRefinementConfig c;
+    c.icp.prior_translation_sigma = PoseGraphNoise{}.loop_translation_sigma;
+    c.icp.prior_rotation_sigma = PoseGraphNoise{}.loop_rotation_sigma;
+    return c;
+  }
+
+  fs::path dir;
+  DatasetManifest manifest;
+  std::vector<NumberedClosure> closures;
+  std::vector<RobotOdometry> inputs;
+  std::map<std::string, Trajectory> truth;
+  BuiltPoseGraph built;
+};
+
+TEST(ClosureRefinement, RefinedClosuresAreNearerTheTruth) {
+  const ClosureFixture f("refine");
+  ASSERT_GT(f.built.edge_of_closure.size(), 5u);
+  PoseGraph graph = f.built.graph;
+  const std::vector<bool> inlier(graph.edges.size(), true);
+  const ClosureRefinementStats stats =
+      refine_loop_closures(graph, f.built, f.closures, inlier, f.manifest.robots, f.config());
+  EXPECT_TRUE(stats.applied);
+  EXPECT_GT(stats.refined, stats.attempted / 2);
+  const auto [t_before, r_before] = f.closure_error_m_deg(f.built.graph);
+  const auto [t_after, r_after] = f.closure_error_m_deg(graph);
+  // The synthetic closures are 3 mm and 0.2 degrees off per axis; ICP on the two frames' depth
+  // (Kinect-like noise) halves the rotation error at the 160 x 120 of this test (measured 0.33 ->
+  // 0.17 degrees, 4.1 -> 3.7 mm rms; on the full dataset's 320 x 240 a third: 0.34 -> 0.105
+  // degrees, 5.2 -> 3.5 mm, see ClosureRefinementConfig).
+  EXPECT_LT(r_after, 0.7 * r_before) << r_before << " -> " << r_after << " degrees";
+  EXPECT_LT(t_after, t_before) << t_before << " -> " << t_after << " m";
+}
+
+TEST(ClosureRefinement, RegistrationsThatDisagreeWithTheClosuresAreNotUsed) {
+  // Every closure 4 cm off along its camera's x, against a stated noise of 5 mm: the systematic
+  // disagreement between depth and poses that an unregistered depth camera gives (7-Scenes). ICP
+  // pulls each closure back by centimetres, far more than the noise allows on average (mean chi2
+  // 9.4 at 3 cm), and the graph must be left as measured rather than mixed.
+  ClosureFixture f("refine_disagree");
+  Pose offset = Pose::Identity();
+  offset.translation() = Eigen::Vector3d(0.04, 0.0, 0.0);
+  for (NumberedClosure& c : f.closures) c.closure.T_ci_cj = c.closure.T_ci_cj * offset;
+  f.rebuild();
+  PoseGraph graph = f.built.graph;
+  const std::vector<bool> inlier(graph.edges.size(), true);
+  const ClosureRefinementConfig config = f.config();
+  const ClosureRefinementStats stats =
+      refine_loop_closures(graph, f.built, f.closures, inlier, f.manifest.robots, config);
+  EXPECT_FALSE(stats.applied);
+  EXPECT_GT(stats.mean_change_chi2, config.max_mean_change_chi2);
+  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
+    EXPECT_TRUE(graph.edges[e].measurement.isApprox(f.built.graph.edges[e].measurement, 0.0));
+  }
+}
+
+TEST(ClosureRefinement, OutliersAreNotRefined) {
+  const ClosureFixture f("refine_outliers");
+  PoseGraph graph = f.built.graph;
+  std::vector<bool> inlier(graph.edges.size(), true);
+  for (std::size_t e : f.built.edge_of_closure) inlier[e] = false;
+  const ClosureRefinementStats stats =
+      refine_loop_closures(graph, f.built, f.closures, inlier, f.manifest.robots, f.config());
+  EXPECT_EQ(stats.attempted, 0u);
+  EXPECT_EQ(stats.refined, 0u);
+}
+
 TEST(PipelineEndToEnd, ExactOdometryAndClosuresGiveTheTrueTrajectories) {
   // Odometry without drift and closures without noise or outliers are all consistent with the
   // ground truth, so the optimum is the truth up to one rigid motion: any error left is a bug of
@@ -526,7 +637,10 @@ TEST(PipelineEndToEnd, ExactOdometryAndClosuresGiveTheTrueTrajectories) {
   options.closures.rotation_sigma_deg = 0.0;
   options.closures.outlier_ratio = 0.0;
   synth::generate_synthetic_dataset(dir / "data", options);
-  const RunSummary summary = run_pipeline(dir / "data", dir / "out", small_config());
+  PipelineConfig config = small_config();
+  // Exact closures are left as they are: ICP on noisy depth would move them by its own error.
+  config.closure_refinement.enabled = false;
+  const RunSummary summary = run_pipeline(dir / "data", dir / "out", config);
   ASSERT_TRUE(summary.ate_after_rmse);
   EXPECT_EQ(summary.outliers, 0);
   // 0.1 mm: the trajectory files keep 9 decimals and the solver stops at its tolerances; a wrong

@@ -128,6 +128,25 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("loop_translation_sigma", n.loop_translation_sigma, positive(), "metres");
     v.value("loop_rotation_sigma", n.loop_rotation_sigma, positive(), "radians");
   });
+  v.section("closure_refinement", [&] {
+    auto& r = c.closure_refinement;
+    v.value("enabled", r.enabled, Range{},
+            "re-measure the kept loop closures by ICP between their depth frames");
+    v.value("min_overlap", r.min_overlap, open_unit(), "share of the source frame paired");
+    v.value("min_conditioning", r.min_conditioning, non_negative(),
+            "least ICP conditioning (all six directions held)");
+    v.value("max_translation_change", r.max_translation_change, positive(),
+            "metres; a larger change keeps the closure as measured");
+    v.value("max_rotation_change_deg", r.max_rotation_change_deg, positive(), "degrees");
+    v.value("max_mean_change_chi2", r.max_mean_change_chi2, positive(),
+            "use the refinements only if they agree with the closures' noise on average");
+    v.value("translation_sigma", r.translation_sigma, positive(), "metres; refined closures");
+    v.value("rotation_sigma", r.rotation_sigma, positive(), "radians; refined closures");
+    v.value("icp_max_width", r.icp.max_width, at_least(16),
+            "pixels; wider frames are halved first");
+    v.value("icp_max_iterations", r.icp.max_iterations, at_least(1), "");
+    v.value("icp_final_gate", r.icp.final_gate, positive(), "metres; pairing distance at the end");
+  });
   v.section("robust_init", [&] {
     auto& r = c.robust_init;
     v.value("max_rotation_deg", r.max_rotation_deg, positive(),

@@ -19,6 +19,7 @@
 #include "multimesh/data/progress.h"
 #include "multimesh/deform/merge.h"
 #include "multimesh/pgo/optimize.h"
+#include "multimesh/pipeline/closure_refinement.h"
 #include "multimesh/pipeline/evaluation.h"
 #include "multimesh/pipeline/pose_graph_builder.h"
 #include "multimesh/pipeline/robot_alignment.h"
@@ -223,6 +224,32 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
     options.initialization_weights = alignment.initialization_weights;
     return pgo::optimize_pose_graph(alignment.graph, options);
   });
+  std::optional<ClosureRefinementStats> refinement;
+  if (config.closure_refinement.enabled && pgo_result.inliers > 0) {
+    PoseGraph refined = pgo_result.graph;
+    ClosureRefinementConfig refinement_config = config.closure_refinement;
+    refinement_config.icp.prior_translation_sigma = config.pose_graph.loop_translation_sigma;
+    refinement_config.icp.prior_rotation_sigma = config.pose_graph.loop_rotation_sigma;
+    refinement = timer.time("closure_refinement", [&] {
+      return refine_loop_closures(refined, built, closures, pgo_result.inlier, manifest.robots,
+                                  refinement_config);
+    });
+    spdlog::info(
+        "closure refinement: {} of {} kept closures re-measured by ICP (mean change {:.1f} mm, "
+        "{:.3f} deg, mean chi2 {:.2f} under the closures' noise)",
+        refinement->refined, refinement->attempted, refinement->mean_translation_change * 1000,
+        refinement->mean_rotation_change_deg, refinement->mean_change_chi2);
+    if (refinement->applied) {
+      pgo_result =
+          timer.time("pgo", [&] { return resolve_with_inliers(refined, pgo_result, config.pgo); });
+    } else if (refinement->refined > 0) {
+      spdlog::warn(
+          "closure refinement: ICP disagrees with the measured closures by more than their noise "
+          "(mean chi2 {:.2f} > {:.2f}); are the depth frames in the trajectories' camera frame? "
+          "The closures are kept as measured",
+          refinement->mean_change_chi2, refinement_config.max_mean_change_chi2);
+    }
+  }
   summary.loop_closures = static_cast<int>(built.closure_of_edge.size());
   summary.inliers = pgo_result.inliers;
   summary.outliers = pgo_result.outliers;
@@ -502,6 +529,20 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
                      {"final_cost", pgo_result.cost},
                      {"components", pgo_result.components},
                      {"converged", pgo_result.converged}};
+  if (refinement) {
+    graph_json["closure_refinement"] = {
+        {"attempted", refinement->attempted},
+        {"refined", refinement->refined},
+        {"missing_frame", refinement->missing_frame},
+        {"low_overlap", refinement->low_overlap},
+        {"ill_conditioned", refinement->ill_conditioned},
+        {"not_converged", refinement->not_converged},
+        {"moved_too_far", refinement->moved_too_far},
+        {"mean_translation_change_m", refinement->mean_translation_change},
+        {"mean_rotation_change_deg", refinement->mean_rotation_change_deg},
+        {"mean_change_chi2", refinement->mean_change_chi2},
+        {"applied", refinement->applied}};
+  }
   if (manifest.loop_closures) {
     const std::vector<int> truth =
         read_closure_truth_flags(*manifest.loop_closures, closures.size());

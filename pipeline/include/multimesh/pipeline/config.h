@@ -13,6 +13,7 @@
 #include "multimesh/deform/keyframes.h"
 #include "multimesh/pgo/optimize.h"
 #include "multimesh/pgo/robust_init.h"
+#include "multimesh/registration/icp.h"
 #include "multimesh/tsdf/tsdf_volume.h"
 
 namespace mm::pipeline {
@@ -56,6 +57,33 @@ struct PoseGraphNoise {
   double loop_rotation_sigma = 0.005;     ///< radians
 };
 
+/// Loop closures re-measured by ICP between the depth frames they name (closure_refinement.h).
+struct ClosureRefinementConfig {
+  bool enabled = true;
+  /// A registration is used only if it paired this share of the source frame's samples, held all
+  /// six directions (conditioning, see IcpResult), converged, and moved the measured pose by no
+  /// more than the bounds: anything else keeps the closure as measured.
+  double min_overlap = 0.3;
+  double min_conditioning = 1e-3;
+  double max_translation_change = 0.05;  ///< metres
+  double max_rotation_change_deg = 3.0;
+  /// The refinements are used only if their changes are, on average, no larger than the measured
+  /// closures' noise (PoseGraphNoise's loop sigmas) allows: a mean squared Mahalanobis distance
+  /// at most the mean of chi-square with 6 degrees of freedom. Measured: 1.9 on the synthetic
+  /// default, where the frames' depth and poses agree; 13.5 on the 7-Scenes split, whose poses are
+  /// the colour camera's and whose depth is not registered to it (ICP moved closures 13 mm and
+  /// 0.6 degrees on average, and used, it took the ATE from 3.7 to 9.4 mm).
+  double max_mean_change_chi2 = 6.0;
+  /// Noise of a refined closure, per axis. On the 251 true closures of the synthetic default
+  /// refinement took the error from 5.2 mm and 0.34 degrees rms (3 mm and 0.2 degrees per axis)
+  /// to 3.5 mm and 0.105 degrees (2 mm and 0.001 rad per axis); the graph is told a little more,
+  /// as it is for measured closures (PoseGraphNoise).
+  double translation_sigma = 0.003;  ///< metres
+  double rotation_sigma = 0.002;     ///< radians
+  /// ICP options; its prior on the measured pose is PoseGraphNoise's loop-closure noise.
+  registration::IcpOptions icp;
+};
+
 struct RenderConfig {
   bool enabled = true;
   /// Residual statistics are pooled over every `stats_every`-th depth frame of each robot.
@@ -86,6 +114,7 @@ struct PipelineConfig {
   FusionConfig fusion;
   deform::KeyframeSelection keyframes;
   PoseGraphNoise pose_graph;
+  ClosureRefinementConfig closure_refinement;
   pgo::RobustInitOptions robust_init;
   pgo::PgoOptions pgo;
   deform::DeformationOptions deformation;

@@ -1,0 +1,186 @@
+#include "multimesh/pipeline/closure_refinement.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+
+#include "multimesh/data/io.h"
+#include "multimesh/data/sequence.h"
+
+namespace mm::pipeline {
+namespace {
+
+/// Depth frames of one robot, found by stamp.
+class DepthFrames {
+ public:
+  explicit DepthFrames(const RobotRecording& robot)
+      : robot_(&robot), list_(read_image_list(robot.sequence_dir / "depth.txt")) {}
+
+  /// The frame at `stamp` (within kSameStampTolerance), or nothing.
+  std::optional<DepthImage> at(double stamp) const {
+    auto it = std::lower_bound(list_.begin(), list_.end(), stamp - kSameStampTolerance,
+                               [](const ImageEntry& e, double t) { return e.timestamp < t; });
+    if (it == list_.end() || it->timestamp > stamp + kSameStampTolerance) return std::nullopt;
+    return read_depth_png(robot_->sequence_dir / it->relative_path, robot_->camera.depth_scale);
+  }
+  const PinholeCamera& camera() const { return robot_->camera; }
+
+ private:
+  const RobotRecording* robot_;
+  std::vector<ImageEntry> list_;
+};
+
+enum class Outcome {
+  kRefined,
+  kMissingFrame,
+  kLowOverlap,
+  kIllConditioned,
+  kNotConverged,
+  kMovedTooFar
+};
+
+struct Refinement {
+  Outcome outcome = Outcome::kMissingFrame;
+  Pose T_ci_cj = Pose::Identity();
+  double translation_change = 0;
+  double rotation_change_deg = 0;
+};
+
+Refinement refine_one(const LoopClosure& closure, const DepthFrames& frames_i,
+                      const DepthFrames& frames_j, const ClosureRefinementConfig& config) {
+  Refinement r;
+  const std::optional<DepthImage> target = frames_i.at(closure.stamp_i);
+  const std::optional<DepthImage> source = frames_j.at(closure.stamp_j);
+  if (!target || !source) return r;
+  const registration::IcpResult icp = registration::refine_relative_pose(
+      {*target, frames_i.camera()}, {*source, frames_j.camera()}, closure.T_ci_cj, config.icp);
+  r.T_ci_cj = icp.T_target_source;
+  r.translation_change = (icp.T_target_source.translation() - closure.T_ci_cj.translation()).norm();
+  r.rotation_change_deg =
+      rotation_angle_between(icp.T_target_source, closure.T_ci_cj) * 180.0 / M_PI;
+  if (icp.overlap < config.min_overlap) {
+    r.outcome = Outcome::kLowOverlap;
+  } else if (icp.conditioning < config.min_conditioning) {
+    r.outcome = Outcome::kIllConditioned;
+  } else if (!icp.converged) {
+    r.outcome = Outcome::kNotConverged;
+  } else if (r.translation_change > config.max_translation_change ||
+             r.rotation_change_deg > config.max_rotation_change_deg) {
+    r.outcome = Outcome::kMovedTooFar;
+  } else {
+    r.outcome = Outcome::kRefined;
+  }
+  return r;
+}
+
+/// The squared Mahalanobis distance of a refinement's change under the measured closures' noise
+/// (per axis sigma_t and sigma_r): chi-square with 6 degrees of freedom, mean 6, if the closures
+/// were as noisy as stated and ICP exact.
+double change_chi2(const Refinement& r, const registration::IcpOptions& icp) {
+  const double t = r.translation_change / icp.prior_translation_sigma;
+  const double a = r.rotation_change_deg * M_PI / 180.0 / icp.prior_rotation_sigma;
+  return t * t + a * a;
+}
+
+void count(ClosureRefinementStats& stats, const Refinement& r,
+           const registration::IcpOptions& icp) {
+  switch (r.outcome) {
+    case Outcome::kRefined:
+      ++stats.refined;
+      stats.mean_translation_change += r.translation_change;
+      stats.mean_rotation_change_deg += r.rotation_change_deg;
+      stats.mean_change_chi2 += change_chi2(r, icp);
+      break;
+    case Outcome::kMissingFrame:
+      ++stats.missing_frame;
+      break;
+    case Outcome::kLowOverlap:
+      ++stats.low_overlap;
+      break;
+    case Outcome::kIllConditioned:
+      ++stats.ill_conditioned;
+      break;
+    case Outcome::kNotConverged:
+      ++stats.not_converged;
+      break;
+    case Outcome::kMovedTooFar:
+      ++stats.moved_too_far;
+      break;
+  }
+  if (r.outcome != Outcome::kMissingFrame) ++stats.attempted;
+}
+
+Eigen::Matrix<double, 6, 6> refined_information(const ClosureRefinementConfig& config) {
+  Eigen::Matrix<double, 6, 1> d;
+  d << Eigen::Vector3d::Constant(1.0 / (config.translation_sigma * config.translation_sigma)),
+      Eigen::Vector3d::Constant(1.0 / (config.rotation_sigma * config.rotation_sigma));
+  return d.asDiagonal();
+}
+
+}  // namespace
+
+ClosureRefinementStats refine_loop_closures(PoseGraph& graph, const BuiltPoseGraph& built,
+                                            const std::vector<NumberedClosure>& closures,
+                                            const std::vector<bool>& inlier,
+                                            const std::vector<RobotRecording>& robots,
+                                            const ClosureRefinementConfig& config) {
+  std::map<std::string, DepthFrames> frames;
+  for (const RobotRecording& robot : robots) frames.emplace(robot.id, DepthFrames(robot));
+  std::vector<std::size_t> todo;  // indices into built.edge_of_closure
+  for (std::size_t c = 0; c < built.edge_of_closure.size(); ++c) {
+    if (inlier.at(built.edge_of_closure[c])) todo.push_back(c);
+  }
+  std::vector<Refinement> results(todo.size());
+  tbb::parallel_for(std::size_t(0), todo.size(), [&](std::size_t k) {
+    const LoopClosure& closure = closures.at(built.closure_of_edge[todo[k]]).closure;
+    results[k] =
+        refine_one(closure, frames.at(closure.robot_i), frames.at(closure.robot_j), config);
+  });
+  ClosureRefinementStats stats;
+  for (const Refinement& r : results) count(stats, r, config.icp);
+  if (stats.refined == 0) return stats;
+  stats.mean_translation_change /= double(stats.refined);
+  stats.mean_rotation_change_deg /= double(stats.refined);
+  stats.mean_change_chi2 /= double(stats.refined);
+  // ICP moving the closures by more than their noise on average is a systematic disagreement:
+  // the depth is not in the trajectories' camera frame (7-Scenes' poses are the colour camera's,
+  // its depth unregistered), or the closures' noise is understated. Either way mixing the two
+  // would bend the graph.
+  if (stats.mean_change_chi2 > config.max_mean_change_chi2) return stats;
+  stats.applied = true;
+  const Eigen::Matrix<double, 6, 6> information = refined_information(config);
+  for (std::size_t k = 0; k < todo.size(); ++k) {
+    if (results[k].outcome != Outcome::kRefined) continue;
+    PoseGraphEdge& edge = graph.edges.at(built.edge_of_closure[todo[k]]);
+    edge.measurement = results[k].T_ci_cj;
+    edge.information = information;
+  }
+  return stats;
+}
+
+pgo::PgoResult resolve_with_inliers(const PoseGraph& graph, const pgo::PgoResult& previous,
+                                    const pgo::PgoOptions& options) {
+  PoseGraph inliers;
+  inliers.vertices = previous.graph.vertices;
+  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
+    if (previous.inlier.at(e)) inliers.edges.push_back(graph.edges[e]);
+  }
+  pgo::PgoOptions least_squares = options;
+  least_squares.robust = pgo::Robust::kNone;
+  least_squares.init = pgo::Init::kVertices;
+  least_squares.initialization_weights.clear();
+  const pgo::PgoResult solved = pgo::optimize_pose_graph(inliers, least_squares);
+  pgo::PgoResult result = previous;
+  result.graph = graph;
+  result.graph.vertices = solved.graph.vertices;
+  result.cost = solved.cost;
+  result.iterations += solved.iterations;
+  result.newton_iterations += solved.newton_iterations;
+  result.seconds += solved.seconds;
+  result.converged = solved.converged;
+  return result;
+}
+
+}  // namespace mm::pipeline

@@ -1,0 +1,4 @@
+# mm_registration: point-to-plane ICP between depth frames (refines measured loop closures).
+add_library(mm_registration src/icp.cpp)
+target_include_directories(mm_registration PUBLIC include)
+target_link_libraries(mm_registration PUBLIC mm_data Eigen3::Eigen)
