@@ -112,6 +112,30 @@ void count(ClosureRefinementStats& stats, const Refinement& r,
   if (r.outcome != Outcome::kMissingFrame) ++stats.attempted;
 }
 
+/// Counts and mean changes over the closures registered so far.
+ClosureRefinementStats summarise(const std::vector<std::optional<Refinement>>& results,
+                                 const registration::IcpOptions& icp) {
+  ClosureRefinementStats stats;
+  for (const std::optional<Refinement>& r : results)
+    if (r) count(stats, *r, icp);
+  if (stats.refined > 0) {
+    stats.mean_translation_change /= double(stats.refined);
+    stats.mean_rotation_change_deg /= double(stats.refined);
+    stats.mean_change_chi2 /= double(stats.refined);
+  }
+  return stats;
+}
+
+/// Indices 0..n-1 as `size` evenly spread ones (all of them if n <= size) and the others.
+std::pair<std::vector<std::size_t>, std::vector<std::size_t>> split_sample(std::size_t n,
+                                                                           std::size_t size) {
+  std::vector<bool> picked(n, n <= size);
+  for (std::size_t i = 0; i < size && n > size; ++i) picked[i * n / size] = true;
+  std::pair<std::vector<std::size_t>, std::vector<std::size_t>> out;
+  for (std::size_t k = 0; k < n; ++k) (picked[k] ? out.first : out.second).push_back(k);
+  return out;
+}
+
 Eigen::Matrix<double, 6, 6> refined_information(const ClosureRefinementConfig& config) {
   Eigen::Matrix<double, 6, 1> d;
   d << Eigen::Vector3d::Constant(1.0 / (config.translation_sigma * config.translation_sigma)),
@@ -132,29 +156,35 @@ ClosureRefinementStats refine_loop_closures(PoseGraph& graph, const BuiltPoseGra
   for (std::size_t c = 0; c < built.edge_of_closure.size(); ++c) {
     if (inlier.at(built.edge_of_closure[c])) todo.push_back(c);
   }
-  std::vector<Refinement> results(todo.size());
-  tbb::parallel_for(std::size_t(0), todo.size(), [&](std::size_t k) {
-    const LoopClosure& closure = closures.at(built.closure_of_edge[todo[k]]).closure;
-    results[k] =
-        refine_one(closure, frames.at(closure.robot_i), frames.at(closure.robot_j), config);
-  });
-  ClosureRefinementStats stats;
-  for (const Refinement& r : results) count(stats, r, config.icp);
-  if (stats.refined == 0) return stats;
-  stats.mean_translation_change /= double(stats.refined);
-  stats.mean_rotation_change_deg /= double(stats.refined);
-  stats.mean_change_chi2 /= double(stats.refined);
+  std::vector<std::optional<Refinement>> results(todo.size());
+  const auto register_picks = [&](const std::vector<std::size_t>& picks) {
+    tbb::parallel_for(std::size_t(0), picks.size(), [&](std::size_t p) {
+      const std::size_t k = picks[p];
+      const LoopClosure& closure = closures.at(built.closure_of_edge[todo[k]]).closure;
+      results[k] =
+          refine_one(closure, frames.at(closure.robot_i), frames.at(closure.robot_j), config);
+    });
+  };
+  // A sample spread over the closures first: if its registrations already disagree with the
+  // closures' noise by half as much again as allowed, the rest would not change the verdict (on
+  // the 7-Scenes split this saves 20 s of registrations).
+  const auto [sample, rest] = split_sample(todo.size(), config.sample_size);
+  register_picks(sample);
+  ClosureRefinementStats stats = summarise(results, config.icp);
+  if (stats.refined > 0 && stats.mean_change_chi2 > 1.5 * config.max_mean_change_chi2) return stats;
+  register_picks(rest);
+  stats = summarise(results, config.icp);
   // ICP moving the closures by more than their noise on average is a systematic disagreement:
   // the depth is not in the trajectories' camera frame (7-Scenes' poses are the colour camera's,
   // its depth unregistered), or the closures' noise is understated. Either way mixing the two
   // would bend the graph.
-  if (stats.mean_change_chi2 > config.max_mean_change_chi2) return stats;
+  if (stats.refined == 0 || stats.mean_change_chi2 > config.max_mean_change_chi2) return stats;
   stats.applied = true;
   const Eigen::Matrix<double, 6, 6> information = refined_information(config);
   for (std::size_t k = 0; k < todo.size(); ++k) {
-    if (results[k].outcome != Outcome::kRefined) continue;
+    if (results[k]->outcome != Outcome::kRefined) continue;
     PoseGraphEdge& edge = graph.edges.at(built.edge_of_closure[todo[k]]);
-    edge.measurement = results[k].T_ci_cj;
+    edge.measurement = results[k]->T_ci_cj;
     edge.information = information;
   }
   return stats;

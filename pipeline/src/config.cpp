@@ -140,6 +140,8 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("max_rotation_change_deg", r.max_rotation_change_deg, positive(), "degrees");
     v.value("max_mean_change_chi2", r.max_mean_change_chi2, positive(),
             "use the refinements only if they agree with the closures' noise on average");
+    v.value("sample_size", r.sample_size, at_least(1),
+            "closures registered first; the rest are skipped if these clearly disagree");
     v.value("translation_sigma", r.translation_sigma, positive(), "metres; refined closures");
     v.value("rotation_sigma", r.rotation_sigma, positive(), "radians; refined closures");
     v.value("icp_max_width", r.icp.max_width, at_least(16),

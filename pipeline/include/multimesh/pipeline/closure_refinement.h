@@ -37,7 +37,9 @@ struct ClosureRefinementStats {
 /// Replaces the measurement and information of every loop-closure edge of `graph` (built by
 /// build_pose_graph from `closures`) that `inlier` flags and whose registration passes the
 /// config's tests, unless the registrations disagree with the measured closures as a whole
-/// (mean_change_chi2 above config.max_mean_change_chi2): then `graph` is left as it was. Frames are
+/// (mean_change_chi2 above config.max_mean_change_chi2): then `graph` is left as it was. A sample
+/// of config.sample_size closures is registered first, and the others only if the sample does
+/// not already disagree clearly (the counts then cover the sample). Frames are
 /// read from each robot's depth.txt by the closure's stamps; a stamp with no depth frame keeps the
 /// closure as measured (counted). Registrations run in parallel; the result does not depend on the
 /// thread count. Throws InputError for an unreadable image.

@@ -74,6 +74,9 @@ struct ClosureRefinementConfig {
   /// the colour camera's and whose depth is not registered to it (ICP moved closures 13 mm and
   /// 0.6 degrees on average, and used, it took the ATE from 3.7 to 9.4 mm).
   double max_mean_change_chi2 = 6.0;
+  /// Closures registered first, spread over the file; the rest are skipped when these already
+  /// exceed max_mean_change_chi2 by half.
+  std::size_t sample_size = 64;
   /// Noise of a refined closure, per axis. On the 251 true closures of the synthetic default
   /// refinement took the error from 5.2 mm and 0.34 degrees rms (3 mm and 0.2 degrees per axis)
   /// to 3.5 mm and 0.105 degrees (2 mm and 0.001 rad per axis); the graph is told a little more,
