@@ -136,13 +136,6 @@ std::pair<std::vector<std::size_t>, std::vector<std::size_t>> split_sample(std::
   return out;
 }
 
-Eigen::Matrix<double, 6, 6> refined_information(const ClosureRefinementConfig& config) {
-  Eigen::Matrix<double, 6, 1> d;
-  d << Eigen::Vector3d::Constant(1.0 / (config.translation_sigma * config.translation_sigma)),
-      Eigen::Vector3d::Constant(1.0 / (config.rotation_sigma * config.rotation_sigma));
-  return d.asDiagonal();
-}
-
 }  // namespace
 
 ClosureRefinementStats refine_loop_closures(PoseGraph& graph, const BuiltPoseGraph& built,
@@ -180,7 +173,8 @@ ClosureRefinementStats refine_loop_closures(PoseGraph& graph, const BuiltPoseGra
   // would bend the graph.
   if (stats.refined == 0 || stats.mean_change_chi2 > config.max_mean_change_chi2) return stats;
   stats.applied = true;
-  const Eigen::Matrix<double, 6, 6> information = refined_information(config);
+  const Eigen::Matrix<double, 6, 6> information =
+      diagonal_information(config.translation_sigma, config.rotation_sigma);
   for (std::size_t k = 0; k < todo.size(); ++k) {
     if (results[k]->outcome != Outcome::kRefined) continue;
     PoseGraphEdge& edge = graph.edges.at(built.edge_of_closure[todo[k]]);

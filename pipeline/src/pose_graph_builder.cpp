@@ -63,13 +63,6 @@ std::vector<NumberedClosure> read_numbered_closures(const fs::path& file) {
 
 namespace {
 
-Eigen::Matrix<double, 6, 6> diagonal_information(double sigma_t, double sigma_r) {
-  Eigen::Matrix<double, 6, 1> d;
-  d << Eigen::Vector3d::Constant(1.0 / (sigma_t * sigma_t)),
-      Eigen::Vector3d::Constant(1.0 / (sigma_r * sigma_r));
-  return d.asDiagonal();
-}
-
 /// Length of the odometry path between two stamps (both with a pose).
 double path_length(const Trajectory& odometry, double from, double to) {
   const auto& poses = odometry.poses();
@@ -118,6 +111,13 @@ std::size_t node_at(const std::vector<GraphNode>& nodes, double stamp) {
 }
 
 }  // namespace
+
+Eigen::Matrix<double, 6, 6> diagonal_information(double sigma_t, double sigma_r) {
+  Eigen::Matrix<double, 6, 1> d;
+  d << Eigen::Vector3d::Constant(1.0 / (sigma_t * sigma_t)),
+      Eigen::Vector3d::Constant(1.0 / (sigma_r * sigma_r));
+  return d.asDiagonal();
+}
 
 Eigen::Matrix<double, 6, 6> odometry_information(const PoseGraphNoise& noise, double path_m) {
   const double d = std::max(path_m, 0.0);

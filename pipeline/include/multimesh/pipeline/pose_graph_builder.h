@@ -74,6 +74,8 @@ BuiltPoseGraph build_pose_graph(const std::vector<RobotOdometry>& robots,
                                 const std::filesystem::path& closures_file,
                                 const PoseGraphNoise& noise);
 
+/// diag(1/sigma_t^2 x3, 1/sigma_r^2 x3): per-axis noise in metres and radians, in g2o's order.
+Eigen::Matrix<double, 6, 6> diagonal_information(double sigma_t, double sigma_r);
 /// Information of an odometry edge spanning path length `path_m` (PoseGraphNoise's random walk).
 Eigen::Matrix<double, 6, 6> odometry_information(const PoseGraphNoise& noise, double path_m);
 Eigen::Matrix<double, 6, 6> loop_closure_information(const PoseGraphNoise& noise);
