@@ -34,10 +34,10 @@ bench: deps
 	bash scripts/bench.sh $(BUILD)
 
 format:
-	find app data tsdf meshing deform pgo render synth pipeline tests bench -name '*.cpp' -o -name '*.h' | xargs clang-format -i
+	find app data tsdf meshing deform pgo registration render synth pipeline tests bench -name '*.cpp' -o -name '*.h' | xargs clang-format -i
 
 tidy: build
-	find app data tsdf meshing deform pgo render synth pipeline -name '*.cpp' | xargs clang-tidy -p $(BUILD) --quiet
+	find app data tsdf meshing deform pgo registration render synth pipeline -name '*.cpp' | xargs clang-tidy -p $(BUILD) --quiet
 
 clean:
 	rm -rf $(BUILD) $(ASAN_BUILD)
