@@ -204,9 +204,9 @@ NormalEquations linearise(const std::vector<Pair>& pairs, const IcpOptions& o) {
   return eq;
 }
 
-/// The smallest eigenvalue of J^T J / pairs with the rotation columns divided by the mean depth
-/// (so that both halves are in metres): about 1/6 when the surfaces hold all six directions,
-/// near 0 when some motion slides the source along them (one plane, a corridor).
+/// The smallest eigenvalue of J^T J / pairs with the rotation columns (q x n, metres) divided by
+/// the mean depth so that both halves are unitless: 0.006 for the tests' room corner, 0 to
+/// rounding when some motion slides the source along the surfaces (one plane).
 double conditioning(const NormalEquations& eq) {
   const double length = eq.depth_sum / double(eq.pairs);
   Eigen::Matrix<double, 6, 1> scale;
@@ -252,6 +252,7 @@ Eigen::Matrix<double, 6, 1> gauss_newton_step(const NormalEquations& eq, const P
   return A.ldlt().solve(-b);
 }
 
+/// The update of linearise's model: turn by omega, then move by v (both in the target frame).
 Pose exp_se3_left(const Eigen::Matrix<double, 6, 1>& xi) {
   Pose step = Pose::Identity();
   const Eigen::Vector3d omega = xi.head<3>();
