@@ -591,8 +591,8 @@ TEST(ClosureRefinement, RefinedClosuresAreNearerTheTruth) {
 }
 
 TEST(ClosureRefinement, RegistrationsThatDisagreeWithTheClosuresAreNotUsed) {
-  // Every closure 4 cm off along its camera's x, against a stated noise of 5 mm: the systematic
-  // disagreement between depth and poses that an unregistered depth camera gives (7-Scenes). ICP
+  // Every closure 4 cm off along its camera's x, against a stated noise of 5 mm: a systematic
+  // disagreement between depth and poses such as 7-Scenes has (13 mm, 0.6 degrees). ICP
   // pulls each closure back by centimetres, far more than the noise allows on average (mean chi2
   // 9.4 at 3 cm), and the graph must be left as measured rather than mixed.
   ClosureFixture f("refine_disagree");

@@ -167,10 +167,9 @@ ClosureRefinementStats refine_loop_closures(PoseGraph& graph, const BuiltPoseGra
   if (stats.refined > 0 && stats.mean_change_chi2 > 1.5 * config.max_mean_change_chi2) return stats;
   register_picks(rest);
   stats = summarise(results, config.icp);
-  // ICP moving the closures by more than their noise on average is a systematic disagreement:
-  // the depth is not in the trajectories' camera frame (7-Scenes' poses are the colour camera's,
-  // its depth unregistered), or the closures' noise is understated. Either way mixing the two
-  // would bend the graph.
+  // ICP moving the closures by more than their noise on average is a systematic disagreement
+  // between the depth and the poses (as on 7-Scenes), or the closures' noise is understated.
+  // Either way mixing the two would bend the graph.
   if (stats.refined == 0 || stats.mean_change_chi2 > config.max_mean_change_chi2) return stats;
   stats.applied = true;
   const Eigen::Matrix<double, 6, 6> information =

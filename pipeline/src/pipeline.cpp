@@ -245,7 +245,9 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
     } else if (refinement->refined > 0) {
       spdlog::warn(
           "closure refinement: ICP disagrees with the measured closures by more than their noise "
-          "(mean chi2 {:.2f} > {:.2f}); are the depth frames in the trajectories' camera frame? "
+          "(mean chi2 {:.2f} > {:.2f}): the depth and the poses disagree (is the depth registered "
+          "to the "
+          "camera the trajectories are of?) or the closures' noise is understated. "
           "The closures are kept as measured",
           refinement->mean_change_chi2, refinement_config.max_mean_change_chi2);
     }

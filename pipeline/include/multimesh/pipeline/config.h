@@ -70,9 +70,9 @@ struct ClosureRefinementConfig {
   /// The refinements are used only if their changes are, on average, no larger than the measured
   /// closures' noise (PoseGraphNoise's loop sigmas) allows: a mean squared Mahalanobis distance
   /// at most the mean of chi-square with 6 degrees of freedom. Measured: 1.9 on the synthetic
-  /// default, where the frames' depth and poses agree; 13.5 on the 7-Scenes split, whose poses are
-  /// the colour camera's and whose depth is not registered to it (ICP moved closures 13 mm and
-  /// 0.6 degrees on average, and used, it took the ATE from 3.7 to 9.4 mm).
+  /// default, where the frames' depth and poses agree; 13.5 on the 7-Scenes split, whose depth and
+  /// poses disagree (ICP moved closures 13 mm and 0.6 degrees on average, and used, it took the
+  /// ATE from 3.7 to 9.4 mm; docs/pipeline.md has what was found of why).
   double max_mean_change_chi2 = 6.0;
   /// Closures registered first, spread over the file; the rest are skipped when these already
   /// exceed max_mean_change_chi2 by half.
