@@ -246,9 +246,8 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
       spdlog::warn(
           "closure refinement: ICP disagrees with the measured closures by more than their noise "
           "(mean chi2 {:.2f} > {:.2f}): the depth and the poses disagree (is the depth registered "
-          "to the "
-          "camera the trajectories are of?) or the closures' noise is understated. "
-          "The closures are kept as measured",
+          "to the camera the trajectories are of?) or the closures' noise is understated. The "
+          "closures are kept as measured",
           refinement->mean_change_chi2, refinement_config.max_mean_change_chi2);
     }
   }
