@@ -20,6 +20,20 @@ driver="$build/bench/bench_fusion"
 [[ -f "$dataset/dataset.yaml" ]] || { echo "no dataset at $dataset" >&2; exit 1; }
 mkdir -p "$out"
 
+# Before each side, wait (at most 3 minutes) for the 1-minute load to fall below 1: a side's own
+# two threads leave it near 1.5 for a minute afterwards (Open3D's two runs take about a minute),
+# which says nothing about other jobs. A load that stays above 1 is other jobs: it is recorded
+# below and the report says NOT AN IDLE RUN.
+wait_for_quiet() {
+  local waited=0
+  while awk "BEGIN { exit !($(cut -d' ' -f1 /proc/loadavg) >= 1.0) }" && ((waited < 180)); do
+    sleep 5
+    waited=$((waited + 5))
+  done
+  echo "== waited ${waited} s for a 1-minute load below 1"
+}
+
+wait_for_quiet
 echo "== $(date -u '+%F %T UTC'), load: $(cut -d' ' -f1-3 /proc/loadavg)"
 load_open3d=$(cut -d' ' -f1 /proc/loadavg)
 for policy in ACTIVE PASSIVE; do
@@ -35,6 +49,7 @@ best=$(/usr/bin/python3 -c 'import json,sys; print(min(sys.argv[1:], key=lambda 
 echo "== anchor: the faster Open3D run, $best"
 cp "$best/open3d.json" "$out/open3d.json"
 cp "$best/open3d.ply" "$out/open3d.ply"
+wait_for_quiet
 echo "== load: $(cut -d' ' -f1-3 /proc/loadavg)"
 load_ours=$(cut -d' ' -f1 /proc/loadavg)
 echo "== multimesh (TBB, 2 threads) on $dataset"
