@@ -22,6 +22,7 @@ using mm::Pose;
 using mm::TriangleMesh;
 using mm::meshing::completeness;
 using mm::meshing::extract_mesh;
+using mm::meshing::sample_surface;
 using mm::test::Box;
 using mm::test::Plane;
 using mm::test::Sphere;
@@ -294,6 +295,23 @@ TEST(SurfaceDistance, SymmetricMeanAndCompleteness) {
   // The part of the full square within 5 cm of the half one is [0, 0.55] x [0, 1]: 55 % by area;
   // binomial sampling error with 40000 samples is 0.25 %.
   EXPECT_NEAR(completeness(full, half, 0.05), 0.55, 0.01);
+}
+
+TEST(SurfaceDistance, SamplesAreSpreadByAreaNotByTriangles) {
+  // A 1 m^2 square in 4 triangles and a 2 m^2 rectangle in 2048 jittered ones: the samples go
+  // two to one by area, whatever the triangle counts (about 120000 samples at 5 mm; binomial
+  // sd of the share 0.0014).
+  TriangleMesh mesh = plane_grid(0, 1, 0, 1);
+  const TriangleMesh big = plane_grid(0, 2, 1, 32, 0.4);
+  const int offset = int(mesh.vertices.size());
+  mesh.vertices.insert(mesh.vertices.end(), big.vertices.begin(), big.vertices.end());
+  for (const Eigen::Vector3i& f : big.triangles) mesh.triangles.push_back(f.array() + offset);
+  const std::vector<Eigen::Vector3d> samples = sample_surface(mesh);
+  std::size_t on_big = 0;
+  for (const Eigen::Vector3d& p : samples) on_big += p.z() > 0.5;
+  EXPECT_NEAR(double(on_big) / double(samples.size()), 2.0 / 3.0, 0.006);
+  EXPECT_NEAR(double(samples.size()), 3.0 / (0.005 * 0.005), 2100.0);  // +-1 per triangle
+  EXPECT_EQ(samples, sample_surface(mesh));                            // deterministic
 }
 
 TEST(SurfaceDistance, SameResultWithOneAndTwoThreads) {

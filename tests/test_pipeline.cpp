@@ -13,6 +13,7 @@
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
+#include "multimesh/meshing/surface_distance.h"
 #include "multimesh/pipeline/closure_refinement.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/evaluation.h"
@@ -309,7 +310,7 @@ TEST(MeshFigures, AccuracyIsTheExactDistanceToTheReference) {
   // reference's edges and corners, so every region of the point-triangle distance is exercised.
   const TriangleMesh map = cube(0.52, 0.05);
   const double spacing = 0.02;
-  const std::vector<Eigen::Vector3d> samples = sample_surface(map, spacing);
+  const std::vector<Eigen::Vector3d> samples = meshing::sample_surface(map, {spacing});
   ASSERT_GT(samples.size(), 10000u);
   double expected = 0;
   for (const Eigen::Vector3d& p : samples) expected += distance_to_cube(p, 0.5);
@@ -335,22 +336,11 @@ TEST(MeshFigures, CompletenessCountsReferenceWithinThreshold) {
   // distance sqrt(3^2 + e^2) cm to the inset edge passes 4 cm (e > 2.65 of the 3 cm): about 1.4%
   // of the area. The same samples (seed, spacing) against the solid inset cube give the fraction.
   std::size_t within = 0;
-  const std::vector<Eigen::Vector3d> samples = sample_surface(reference, 0.02);
+  const std::vector<Eigen::Vector3d> samples = meshing::sample_surface(reference, {0.02});
   for (const Eigen::Vector3d& p : samples) within += distance_to_cube(p, 0.47) <= 0.04;
   const double expected = double(within) / double(samples.size());
   EXPECT_NEAR(expected, 0.986, 0.005);
   EXPECT_NEAR(surface.figures(cube(0.47, 0.05), 0.04).completeness, expected, 1e-12);
-}
-
-TEST(MeshFigures, SamplesAreSpreadByArea) {
-  // Each face of a cube holds a sixth of its area, whatever its triangles.
-  const TriangleMesh mesh = cube(0.5, 0.1);
-  const std::vector<Eigen::Vector3d> samples = sample_surface(mesh, 0.01);
-  std::size_t top = 0;
-  for (const Eigen::Vector3d& p : samples) top += p.z() > 0.5 - 1e-6;
-  // One face of six: 1/6 of about 60000 samples, sd about 90.
-  EXPECT_NEAR(double(top) / double(samples.size()), 1.0 / 6.0, 0.01);
-  EXPECT_EQ(samples.size(), sample_surface(mesh, 0.01).size());  // deterministic
 }
 
 }  // namespace

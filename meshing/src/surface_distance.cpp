@@ -83,43 +83,6 @@ Vec3 closest_point_on_triangle(const Vec3& p, const Triangle& t) {
   return t.a + ab * (vb / denom) + ac * (vc / denom);
 }
 
-std::vector<Vec3> sample_surface(const TriangleMesh& mesh, const SurfaceSampling& sampling) {
-  const std::size_t n = mesh.triangles.size();
-  std::vector<double> areas(n, 0.0);
-  for (std::size_t t = 0; t < n; ++t) {
-    if (!valid_face(mesh, mesh.triangles[t])) continue;
-    const Triangle tri = triangle_of(mesh, t);
-    areas[t] = 0.5 * (tri.b - tri.a).cross(tri.c - tri.a).norm();
-  }
-  const double total_area = std::accumulate(areas.begin(), areas.end(), 0.0);
-  if (!(total_area > 0) || !(sampling.spacing > 0)) return {};
-  double per_area = 1.0 / (sampling.spacing * sampling.spacing);
-  if (total_area * per_area > double(sampling.max_samples)) {
-    per_area = double(sampling.max_samples) / total_area;
-  }
-  std::vector<std::size_t> first(n + 1, 0);
-  for (std::size_t t = 0; t < n; ++t) {
-    const double expected = areas[t] * per_area;
-    const double whole = std::floor(expected);
-    const bool extra = unit_hash(sampling.seed, t, ~0ull) < expected - whole;
-    first[t + 1] = first[t] + std::size_t(whole) + (extra ? 1 : 0);
-  }
-  std::vector<Vec3> samples(first[n]);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const auto& range) {
-    for (std::size_t t = range.begin(); t < range.end(); ++t) {
-      if (first[t] == first[t + 1]) continue;
-      const Triangle tri = triangle_of(mesh, t);
-      for (std::size_t s = first[t]; s < first[t + 1]; ++s) {
-        // Uniform point in a triangle: sqrt-warped barycentrics (Osada et al. 2002).
-        const double r1 = std::sqrt(unit_hash(sampling.seed, t, 2 * s));
-        const double r2 = unit_hash(sampling.seed, t, 2 * s + 1);
-        samples[s] = (1 - r1) * tri.a + r1 * (1 - r2) * tri.b + r1 * r2 * tri.c;
-      }
-    }
-  });
-  return samples;
-}
-
 /// Cover points of every triangle in a k-d tree: the mesh's vertices (each once, standing for all
 /// its triangles) and, for triangles longer than h, the inner points of a barycentric grid.
 class TriangleLocator {
@@ -259,6 +222,43 @@ double quantile(std::vector<double> values, double q) {
 }
 
 }  // namespace
+
+std::vector<Vec3> sample_surface(const TriangleMesh& mesh, const SurfaceSampling& sampling) {
+  const std::size_t n = mesh.triangles.size();
+  std::vector<double> areas(n, 0.0);
+  for (std::size_t t = 0; t < n; ++t) {
+    if (!valid_face(mesh, mesh.triangles[t])) continue;
+    const Triangle tri = triangle_of(mesh, t);
+    areas[t] = 0.5 * (tri.b - tri.a).cross(tri.c - tri.a).norm();
+  }
+  const double total_area = std::accumulate(areas.begin(), areas.end(), 0.0);
+  if (!(total_area > 0) || !(sampling.spacing > 0)) return {};
+  double per_area = 1.0 / (sampling.spacing * sampling.spacing);
+  if (total_area * per_area > double(sampling.max_samples)) {
+    per_area = double(sampling.max_samples) / total_area;
+  }
+  std::vector<std::size_t> first(n + 1, 0);
+  for (std::size_t t = 0; t < n; ++t) {
+    const double expected = areas[t] * per_area;
+    const double whole = std::floor(expected);
+    const bool extra = unit_hash(sampling.seed, t, ~0ull) < expected - whole;
+    first[t + 1] = first[t] + std::size_t(whole) + (extra ? 1 : 0);
+  }
+  std::vector<Vec3> samples(first[n]);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const auto& range) {
+    for (std::size_t t = range.begin(); t < range.end(); ++t) {
+      if (first[t] == first[t + 1]) continue;
+      const Triangle tri = triangle_of(mesh, t);
+      for (std::size_t s = first[t]; s < first[t + 1]; ++s) {
+        // Uniform point in a triangle: sqrt-warped barycentrics (Osada et al. 2002).
+        const double r1 = std::sqrt(unit_hash(sampling.seed, t, 2 * s));
+        const double r2 = unit_hash(sampling.seed, t, 2 * s + 1);
+        samples[s] = (1 - r1) * tri.a + r1 * (1 - r2) * tri.b + r1 * r2 * tri.c;
+      }
+    }
+  });
+  return samples;
+}
 
 SurfaceDistance surface_distance(const TriangleMesh& from, const TriangleMesh& to,
                                  const SurfaceSampling& sampling) {

@@ -8,7 +8,7 @@
 #include <cmath>
 #include <limits>
 
-#include "multimesh/data/splitmix.h"
+#include "multimesh/meshing/surface_distance.h"
 #include "triangle_bvh.h"
 
 namespace mm::pipeline {
@@ -70,25 +70,15 @@ AteFigures ate(const MatchedPositions& m, const Pose& T) {
 
 namespace {
 
-/// Uniform in [0, 1) from (seed, a, b): the samples do not depend on the order they are drawn in.
-double unit_hash(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
-  const std::uint64_t h = splitmix64(splitmix64(splitmix64(seed) ^ a) + b);
-  return double(h >> 11) * (1.0 / 9007199254740992.0);
-}
-
 /// More samples than this and the spacing is widened: a mean over millions of points is already
 /// exact to far below a millimetre, and memory stays bounded on large maps.
-constexpr double kMaxSamples = 4e6;
+constexpr std::size_t kMaxSamples = 4'000'000;
 
-bool valid_face(const TriangleMesh& mesh, const Eigen::Vector3i& f) {
-  return f.minCoeff() >= 0 && f.maxCoeff() < int(mesh.vertices.size());
-}
-
-double triangle_area(const TriangleMesh& mesh, const Eigen::Vector3i& f) {
-  const Eigen::Vector3d a = mesh.vertices[f[0]].cast<double>();
-  return 0.5 * (mesh.vertices[f[1]].cast<double>() - a)
-                   .cross(mesh.vertices[f[2]].cast<double>() - a)
-                   .norm();
+std::vector<Eigen::Vector3d> samples_of(const TriangleMesh& mesh, double spacing) {
+  meshing::SurfaceSampling sampling;
+  sampling.spacing = spacing;
+  sampling.max_samples = kMaxSamples;
+  return meshing::sample_surface(mesh, sampling);
 }
 
 /// Distances from every point to the surface in `bvh` (within `radius`), in parallel.
@@ -103,45 +93,9 @@ std::vector<double> distances(const TriangleBvh& bvh, const std::vector<Eigen::V
 
 }  // namespace
 
-std::vector<Eigen::Vector3d> sample_surface(const TriangleMesh& mesh, double spacing,
-                                            std::uint64_t seed) {
-  const std::size_t n = mesh.triangles.size();
-  std::vector<double> area(n, 0.0);
-  double total = 0;
-  for (std::size_t t = 0; t < n; ++t) {
-    if (valid_face(mesh, mesh.triangles[t])) area[t] = triangle_area(mesh, mesh.triangles[t]);
-    total += area[t];
-  }
-  if (!(total > 0) || !(spacing > 0)) return {};
-  const double per_area = std::min(1.0 / (spacing * spacing), kMaxSamples / total);
-  std::vector<std::size_t> first(n + 1, 0);
-  for (std::size_t t = 0; t < n; ++t) {
-    const double expected = area[t] * per_area;
-    const double whole = std::floor(expected);
-    const bool extra = unit_hash(seed, t, ~0ull) < expected - whole;
-    first[t + 1] = first[t] + std::size_t(whole) + (extra ? 1 : 0);
-  }
-  std::vector<Eigen::Vector3d> samples(first[n]);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
-    for (std::size_t t = r.begin(); t < r.end(); ++t) {
-      const Eigen::Vector3i& f = mesh.triangles[t];
-      for (std::size_t s = first[t]; s < first[t + 1]; ++s) {
-        // Uniform in the triangle: the square root warps the first coordinate so that the
-        // density does not pile up at vertex a (Osada et al., "Shape distributions", 2002).
-        const double r1 = std::sqrt(unit_hash(seed, t, 2 * s));
-        const double r2 = unit_hash(seed, t, 2 * s + 1);
-        samples[s] = (1 - r1) * mesh.vertices[f[0]].cast<double>() +
-                     r1 * (1 - r2) * mesh.vertices[f[1]].cast<double>() +
-                     r1 * r2 * mesh.vertices[f[2]].cast<double>();
-      }
-    }
-  });
-  return samples;
-}
-
 struct ReferenceSurface::Impl {
   Impl(const TriangleMesh& reference, double spacing)
-      : bvh(reference), samples(sample_surface(reference, spacing)), spacing(spacing) {}
+      : bvh(reference), samples(samples_of(reference, spacing)), spacing(spacing) {}
   TriangleBvh bvh;
   std::vector<Eigen::Vector3d> samples;
   double spacing;
@@ -157,7 +111,7 @@ std::size_t ReferenceSurface::samples() const { return impl_->samples.size(); }
 MeshFigures ReferenceSurface::figures(const TriangleMesh& map, double threshold) const {
   MeshFigures f;
   f.map_triangles = map.num_triangles();
-  const std::vector<Eigen::Vector3d> map_samples = sample_surface(map, impl_->spacing);
+  const std::vector<Eigen::Vector3d> map_samples = samples_of(map, impl_->spacing);
   if (map_samples.empty() || impl_->bvh.empty()) return f;
   std::vector<double> d =
       distances(impl_->bvh, map_samples, std::numeric_limits<double>::infinity());

@@ -2,16 +2,18 @@
 // Distances between surfaces, for accuracy and completeness figures and for cross-checks between
 // meshes (ours against Open3D's, a fused map against a ground-truth mesh).
 
+#include <Eigen/Core>
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 #include "multimesh/data/mesh.h"
 
 namespace mm::meshing {
 
 struct SurfaceSampling {
-  double spacing = 0.005;      ///< target distance between samples on the surface, metres
-  std::uint64_t seed = 1;      ///< samples are drawn deterministically from this seed
+  double spacing = 0.005;  ///< target distance between samples on the surface, metres
+  std::uint64_t seed = 1;  ///< samples are drawn deterministically from this seed
   std::size_t max_samples = 2'000'000;
 };
 
@@ -22,6 +24,13 @@ struct SurfaceDistance {
   double p90 = 0;
   std::size_t samples = 0;
 };
+
+/// Points spread uniformly by area over the mesh's triangles, about one per spacing^2 (fewer,
+/// evenly, past max_samples): each triangle gets floor(e) points and one more with the remainder's
+/// probability, at barycentric coordinates drawn from a hash of (seed, triangle, point). The same
+/// set whatever the thread count. Triangles with an out-of-range vertex index get none.
+std::vector<Eigen::Vector3d> sample_surface(const TriangleMesh& mesh,
+                                            const SurfaceSampling& sampling = {});
 
 /// One-sided: distances from points sampled uniformly by area on `from` to the surface of `to`
 /// (nearest point on its triangles). Accuracy of a map is surface_distance(map, ground_truth).

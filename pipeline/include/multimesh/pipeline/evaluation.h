@@ -43,16 +43,10 @@ struct MeshFigures {
   std::size_t map_triangles = 0;
 };
 
-/// Points spread uniformly by area over the mesh's triangles, about one per `spacing`^2: each
-/// triangle gets floor(area / spacing^2) points and one more with the remainder's probability, at
-/// barycentric coordinates drawn from a hash of (seed, triangle, point). The same set whatever the
-/// thread count.
-std::vector<Eigen::Vector3d> sample_surface(const TriangleMesh& mesh, double spacing,
-                                            std::uint64_t seed = 1);
-
 /// The ground-truth surface prepared once for the figures of several maps: a bounding-volume
 /// hierarchy over its triangles (accuracy: the exact distance from each sample of a map to it) and
-/// its samples (completeness: whether each lies within the threshold of the map).
+/// its samples (completeness: whether each lies within the threshold of the map). Samples are
+/// meshing::sample_surface's at the given spacing (seed 1, at most 4 million).
 class ReferenceSurface {
  public:
   /// Keeps a reference to `reference`: it must outlive this object.
