@@ -2,11 +2,8 @@
 // atomic, and the shared real data reads as documented.
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
-#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -22,33 +19,16 @@
 #include "multimesh/data/sequence.h"
 #include "multimesh/data/trajectory.h"
 #include "shared_data.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-/// A fresh folder under the system's temporary directory, removed with everything in it at the end.
-class TempDir {
+/// Each test's folder, removed at its end.
+class TempDir : public mm::test::TempDir {
  public:
-  TempDir() {
-    // The process id too: CTest may run this file's tests in parallel processes.
-    static std::atomic<int> counter{0};
-    const auto now = std::chrono::steady_clock::now().time_since_epoch().count();
-    path_ = fs::temp_directory_path() / ("mm_test_data_" + std::to_string(getpid()) + "_" +
-                                         std::to_string(now) + "_" + std::to_string(counter++));
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  fs::path operator/(const std::string& name) const { return path_ / name; }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
+  TempDir() : mm::test::TempDir("data") {}
 };
 
 void write_text(const fs::path& file, const std::string& text) {

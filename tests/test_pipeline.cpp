@@ -23,6 +23,7 @@
 #include "multimesh/pipeline/trajectory_correction.h"
 #include "multimesh/synth/scene.h"
 #include "multimesh/synth/synthetic_dataset.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace mm;
@@ -30,15 +31,8 @@ using namespace mm::pipeline;
 
 namespace {
 
-// The process id too: CTest runs the tests of one file in parallel processes, and two of them
-// must never share (and remove) each other's folder.
-fs::path temp_dir(const std::string& name) {
-  const fs::path dir =
-      fs::temp_directory_path() / ("mm_test_pipeline_" + name + "_" + std::to_string(getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+/// The test's own folder, removed when it goes out of scope (temp_dir.h).
+test::TempDir temp_dir(const std::string& name) { return test::TempDir("pipeline_" + name); }
 
 void write_text(const fs::path& file, const std::string& text) {
   std::ofstream out(file);
@@ -62,7 +56,7 @@ Trajectory line_trajectory(double t0, int n) {
 // --------------------------------------------------------------------------------- config
 
 TEST(PipelineConfig, DefaultsRoundTripThroughYaml) {
-  const fs::path dir = temp_dir("config_roundtrip");
+  const test::TempDir dir = temp_dir("config_roundtrip");
   PipelineConfig config;
   config.fusion.tsdf.voxel_size = 0.015;
   config.pgo.robust = pgo::Robust::kNone;
@@ -79,7 +73,7 @@ TEST(PipelineConfig, DefaultsRoundTripThroughYaml) {
 }
 
 TEST(PipelineConfig, PartialFileKeepsOtherDefaults) {
-  const fs::path dir = temp_dir("config_partial");
+  const test::TempDir dir = temp_dir("config_partial");
   write_text(dir / "c.yaml", "fusion:\n  voxel_size: 0.03\n  truncation: 0.12\nthreads: 2\n");
   const PipelineConfig config = load_config(dir / "c.yaml");
   const PipelineConfig defaults;
@@ -105,7 +99,7 @@ void expect_input_error(const fs::path& file, const std::string& text,
 }
 
 TEST(PipelineConfig, BadValuesNameFileLineAndKey) {
-  const fs::path dir = temp_dir("config_errors");
+  const test::TempDir dir = temp_dir("config_errors");
   const fs::path f = dir / "bad.yaml";
   const std::string name = f.string();
   expect_input_error(f, "fusion:\n  voxel_size: -1\n", {name + ":2", "fusion.voxel_size", "> 0"});
@@ -122,7 +116,7 @@ TEST(PipelineConfig, BadValuesNameFileLineAndKey) {
 }
 
 TEST(PipelineConfig, UnknownKeysWarnButLoad) {
-  const fs::path dir = temp_dir("config_unknown");
+  const test::TempDir dir = temp_dir("config_unknown");
   write_text(dir / "c.yaml", "fusion:\n  voxel_sise: 0.5\n  voxel_size: 0.02\nextra: 1\n");
   const PipelineConfig config = load_config(dir / "c.yaml");
   EXPECT_EQ(config.fusion.tsdf.voxel_size, 0.02);
@@ -159,7 +153,6 @@ TEST(PoseGraphBuilder, RobotKeyCharacters) {
 class HandMadeGraph : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = temp_dir("graph");
     a_.id = "a";
     a_.odometry = line_trajectory(100.0, 30);  // 100.0 .. 102.9
     a_.keyframe_stamps = {100.0, 101.0, 102.0, 102.9};
@@ -176,7 +169,7 @@ class HandMadeGraph : public ::testing::Test {
                "a 105.0 b 200.0 0 0 0 0 0 0 1\n"      // line 6: no odometry at 105
                "b 200.3 a 102.9 0.3 0 0 0 0 0 1\n");  // line 7: a new node for b at 200.3
   }
-  fs::path dir_;
+  const test::TempDir dir_{"pipeline_graph"};
   RobotOdometry a_, b_;
 };
 
@@ -377,7 +370,7 @@ PipelineConfig small_config() {
 
 TEST(RobotStages, SubmapsSplitThePathAndTileTheMesh) {
   Progress::set_enabled(false);
-  const fs::path dir = temp_dir("submaps");
+  const test::TempDir dir = temp_dir("submaps");
   synth::SynthOptions options = small_synthetic();
   options.robots = 1;
   synth::generate_synthetic_dataset(dir / "data", options);
@@ -507,9 +500,8 @@ TEST(RobotStages, EachSubmapFollowsTheKeyframesThatSawIt) {
 
 /// A small synthetic dataset with inlier closures only, its pose graph and its true poses.
 struct ClosureFixture {
-  explicit ClosureFixture(const std::string& name) {
+  explicit ClosureFixture(const std::string& name) : dir("pipeline_" + name) {
     Progress::set_enabled(false);
-    dir = temp_dir(name);
     synth::SynthOptions options = small_synthetic();
     options.closures.outlier_ratio = 0.0;
     synth::generate_synthetic_dataset(dir / "data", options);
@@ -553,7 +545,7 @@ struct ClosureFixture {
     return c;
   }
 
-  fs::path dir;
+  test::TempDir dir;
   DatasetManifest manifest;
   std::vector<NumberedClosure> closures;
   std::vector<RobotOdometry> inputs;
@@ -620,7 +612,7 @@ TEST(PipelineEndToEnd, ExactOdometryAndClosuresGiveTheTrueTrajectories) {
   // correction between nodes. (This is the control that cleared them of the ~1 cm pose error seen
   // on the synthetic default; see docs/pipeline.md.)
   Progress::set_enabled(false);
-  const fs::path dir = temp_dir("exact");
+  const test::TempDir dir = temp_dir("exact");
   synth::SynthOptions options = small_synthetic();
   options.drift = synth::DriftModel{0.0, 0.0, 0.0, 0.0};
   options.closures.translation_sigma_m = 0.0;
@@ -640,7 +632,7 @@ TEST(PipelineEndToEnd, ExactOdometryAndClosuresGiveTheTrueTrajectories) {
 
 TEST(PipelineEndToEnd, SmallSyntheticRunImprovesAte) {
   Progress::set_enabled(false);
-  const fs::path dir = temp_dir("e2e");
+  const test::TempDir dir = temp_dir("e2e");
   synth::generate_synthetic_dataset(dir / "data", small_synthetic());
   const RunSummary summary = run_pipeline(dir / "data", dir / "out", small_config());
   ASSERT_TRUE(summary.ate_before_rmse && summary.ate_after_rmse);

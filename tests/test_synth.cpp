@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <sstream>
 
 #include "multimesh/data/dataset.h"
@@ -22,20 +23,15 @@
 #include "multimesh/synth/synthetic_dataset.h"
 #include "multimesh/tsdf/tsdf_volume.h"
 #include "shared_data.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 
 namespace mm::synth {
 namespace {
 
-// The process id too: CTest runs the tests of one file in parallel processes, and two of them
-// must never share (and remove) each other's folder.
-fs::path temp_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() /
-                        ("mm_test_synth_" + name + "_" + std::to_string(getpid()));
-  fs::remove_all(dir);
-  return dir;
-}
+/// The test's own folder, removed when it goes out of scope (temp_dir.h).
+test::TempDir temp_dir(const std::string& name) { return test::TempDir("synth_" + name); }
 
 std::string slurp(const fs::path& file) {
   std::ifstream in(file, std::ios::binary);
@@ -95,12 +91,16 @@ class SynthDataset : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     Progress::set_enabled(false);
-    dir_ = temp_dir("small");
+    folder_ = std::make_unique<test::TempDir>("synth_small");
+    dir_ = folder_->path();
     summary_ = generate_synthetic_dataset(dir_, small_options());
   }
+  static void TearDownTestSuite() { folder_.reset(); }
+  static std::unique_ptr<test::TempDir> folder_;
   static fs::path dir_;
   static SynthSummary summary_;
 };
+std::unique_ptr<test::TempDir> SynthDataset::folder_;
 fs::path SynthDataset::dir_;
 SynthSummary SynthDataset::summary_;
 
@@ -183,24 +183,24 @@ TEST_F(SynthDataset, LoopClosuresAgreeWithGroundTruth) {
 }
 
 TEST_F(SynthDataset, SameSeedGivesTheSameFiles) {
-  const fs::path again = temp_dir("again");
+  const test::TempDir again_folder = temp_dir("again");
+  const fs::path& again = again_folder.path();
   SynthOptions o = small_options();
   o.robots = 1;
   o.frames = 20;
   generate_synthetic_dataset(again, o);
-  const fs::path again2 = temp_dir("again2");
+  const test::TempDir again2_folder = temp_dir("again2");
+  const fs::path& again2 = again2_folder.path();
   generate_synthetic_dataset(again2, o);
   for (const char* f : {"robot_a/depth/000013.png", "robot_a/rgb/000007.png",
                         "robot_a/odometry.txt", "loop_closures.txt", "gt_mesh.ply"}) {
     EXPECT_EQ(slurp(again / f), slurp(again2 / f)) << f;
   }
   o.seed = 2;
-  const fs::path other = temp_dir("other");
+  const test::TempDir other_folder = temp_dir("other");
+  const fs::path& other = other_folder.path();
   generate_synthetic_dataset(other, o);
   EXPECT_NE(slurp(again / "robot_a/depth/000013.png"), slurp(other / "robot_a/depth/000013.png"));
-  fs::remove_all(again);
-  fs::remove_all(again2);
-  fs::remove_all(other);
 }
 
 /// Fuses a robot at 1 cm voxels with the chosen trajectory; returns the mesh.
@@ -242,7 +242,8 @@ render::DepthResidualStats consistency(const TriangleMesh& mesh, const RobotReco
 
 TEST(SynthFusion, GroundTruthPosesReproduceTheMeshAndOdometryIsWorse) {
   Progress::set_enabled(false);
-  const fs::path dir = temp_dir("fusion");
+  const test::TempDir dir_folder = temp_dir("fusion");
+  const fs::path& dir = dir_folder.path();
   SynthOptions o;
   o.robots = 1;
   o.frames = 90;  // the whole loop, at 320x240 (one frame in 2 fused: 45 frames)
@@ -271,17 +272,18 @@ TEST(SynthFusion, GroundTruthPosesReproduceTheMeshAndOdometryIsWorse) {
       "%.1f%% within 3 cm; odometry: median %.1f mm, %.1f%% within 3 cm\n",
       accuracy.mean * 1000, good.median_abs_residual_m * 1000, good.inlier_ratio * 100,
       bad.median_abs_residual_m * 1000, bad.inlier_ratio * 100);
-  fs::remove_all(dir);
 }
 
 TEST(Split, SingleRobotRecordingBecomesThreeRobots) {
   Progress::set_enabled(false);
-  const fs::path source = temp_dir("split_source");
+  const test::TempDir source_folder = temp_dir("split_source");
+  const fs::path& source = source_folder.path();
   SynthOptions o = small_options();
   o.robots = 1;
   o.frames = 150;
   generate_synthetic_dataset(source, o);
-  const fs::path out = temp_dir("split_out");
+  const test::TempDir out_folder = temp_dir("split_out");
+  const fs::path& out = out_folder.path();
   SplitOptions s;
   s.robots = 3;
   s.keyframe_every = 5;
@@ -316,14 +318,13 @@ TEST(Split, SingleRobotRecordingBecomesThreeRobots) {
   const auto truth = read_closures_truth(out / "loop_closures_truth.txt");
   EXPECT_EQ(truth.size(), summary.inlier_closures + summary.outlier_closures);
   EXPECT_GT(summary.inlier_closures, 3u);
-  fs::remove_all(source);
-  fs::remove_all(out);
 }
 
 TEST(Split, SevenScenesReadsBack) {
   MM_REQUIRE_SHARED("rgbd/sevenscenes_1000");
   Progress::set_enabled(false);
-  const fs::path out = temp_dir("split_7scenes");
+  const test::TempDir out_folder = temp_dir("split_7scenes");
+  const fs::path& out = out_folder.path();
   SplitOptions s;
   s.robots = 3;
   const SplitSummary summary = split_dataset(mm_shared_path, out, s);
@@ -342,7 +343,6 @@ TEST(Split, SevenScenesReadsBack) {
   EXPECT_GE(frames, 18u);  // 1000 frames, one in 50 read back
   // 1000 frames of one room: consecutive segments see common surfaces.
   EXPECT_GT(summary.inlier_closures, 3u);
-  fs::remove_all(out);
 }
 
 }  // namespace
