@@ -1,65 +1,60 @@
 // `multimesh map DATASET_DIR -o OUT`: fuses each chosen robot's frames into a TSDF in its own pose
-// frame and writes its marching-cubes mesh, plus OUT/stats.json.
+// frame and writes its marching-cubes mesh, plus OUT/stats.json. The fusion loop is the pipeline's
+// (pipeline::fuse_robot), with one TSDF per robot and the stage libraries' defaults.
 
 #include <spdlog/spdlog.h>
 #include <sys/resource.h>
+#include <tbb/global_control.h>
 
-#include <chrono>
-#include <cmath>
-#include <condition_variable>
-#include <deque>
-#include <exception>
 #include <filesystem>
+#include <iostream>
 #include <memory>
-#include <mutex>
 #include <nlohmann/json.hpp>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "commands.h"
+#include "config_args.h"
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
-#include "multimesh/data/progress.h"
-#include "multimesh/data/sequence.h"
-#include "multimesh/meshing/marching_cubes.h"
-#include "multimesh/tsdf/tsdf_volume.h"
+#include "multimesh/pipeline/robot_stages.h"
 
 namespace mm::app {
 namespace {
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
 
-struct MapOptions {
+struct MapArgs {
   std::string dataset;
   std::string out;
   std::vector<std::string> robots;
   std::string poses = "groundtruth";
   std::string format = "ply";
-  std::string weighting = "constant";
-  tsdf::TsdfOptions tsdf;
-  meshing::MeshingOptions meshing;
-  std::size_t every = 1;
-  std::size_t max_frames = 0;
+  ConfigArgs config{{},
+                    {},
+                    false,
+                    {{"--voxel", "fusion.voxel_size", {}},
+                     {"--trunc", "fusion.truncation", {}},
+                     {"--min-depth", "fusion.min_depth", {}},
+                     {"--max-depth", "fusion.max_depth", {}},
+                     {"--max-weight", "fusion.max_weight", {}},
+                     {"--weighting", "fusion.weighting", {}},
+                     {"--min-weight", "fusion.min_weight", {}},
+                     {"--every", "fusion.every", {}},
+                     {"--max-frames", "fusion.max_frames", {}},
+                     {"--threads", "threads", {}}},
+                    {{"--carve", "fusion.carve_free_space", "true",
+                      "Also update voxels farther than the truncation in front of the surface"},
+                     {"--no-color", "fusion.integrate_color", "false", "Do not fuse colour"}}};
 };
 
-struct RobotResult {
-  std::string id;
-  TriangleMesh mesh;
-  std::size_t frames_integrated = 0;
-  std::size_t frames_skipped = 0;
-  double read_seconds = 0;
-  double integrate_seconds = 0;
-  double mesh_seconds = 0;
-  std::size_t active_voxels = 0;
-  std::size_t blocks = 0;
-  std::size_t tsdf_bytes = 0;
-};
-
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
+/// `map`'s defaults: the stage libraries' own (TsdfOptions, MeshingOptions), one TSDF per robot.
+pipeline::PipelineConfig map_defaults() {
+  pipeline::PipelineConfig config;
+  config.fusion = pipeline::FusionConfig{};
+  config.fusion.submap_length = 0;
+  return config;
 }
 
 /// Peak resident set size of this process, MB (Linux reports ru_maxrss in KiB).
@@ -69,228 +64,72 @@ double peak_rss_mb() {
   return double(usage.ru_maxrss) / 1024.0;
 }
 
-bool finite_pose(const Pose& pose) { return pose.matrix().allFinite(); }
-
-/// Reads the frames on a thread of its own, up to two ahead, so that decoding the next frame's
-/// images overlaps the fusion of this one. Frames, errors and skip counts arrive in the reader's
-/// order: the map is the same as with reading in line.
-class FramePrefetcher {
- public:
-  struct Item {
-    bool have = false;  ///< false at the end (or with `error`)
-    Frame frame;
-    std::exception_ptr error;       ///< what reading this frame threw
-    std::size_t newly_skipped = 0;  ///< frames the reader skipped (no pose) before this one
-  };
-
-  explicit FramePrefetcher(SequenceReader& reader) : reader_(reader), thread_([this] { run(); }) {}
-  ~FramePrefetcher() {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
-    }
-    changed_.notify_all();
-    thread_.join();
-  }
-  FramePrefetcher(const FramePrefetcher&) = delete;
-  FramePrefetcher& operator=(const FramePrefetcher&) = delete;
-
-  /// The next item; blocks until the reader thread has it.
-  Item next() {
-    std::unique_lock<std::mutex> lock(mutex_);
-    changed_.wait(lock, [&] { return !queue_.empty(); });
-    Item item = std::move(queue_.front());
-    queue_.pop_front();
-    changed_.notify_all();
-    return item;
-  }
-
- private:
-  static constexpr std::size_t kAhead = 2;
-
-  void run() {
-    for (;;) {
-      Item item;
-      const std::size_t skipped_before = reader_.frames_skipped();
-      try {
-        item.have = reader_.next(item.frame);
-      } catch (...) {
-        item.error = std::current_exception();
-      }
-      item.newly_skipped = reader_.frames_skipped() - skipped_before;
-      const bool last = !item.have && !item.error;
-      std::unique_lock<std::mutex> lock(mutex_);
-      changed_.wait(lock, [&] { return stop_ || queue_.size() < kAhead; });
-      if (stop_) return;
-      queue_.push_back(std::move(item));
-      changed_.notify_all();
-      if (last) return;
-    }
-  }
-
-  SequenceReader& reader_;
-  std::mutex mutex_;
-  std::condition_variable changed_;
-  std::deque<Item> queue_;
-  bool stop_ = false;
-  std::thread thread_;  // last: started once the members it uses exist
-};
-
-RobotResult map_robot(const RobotRecording& robot, const MapOptions& options) {
-  const bool odometry = options.poses == "odometry";
-  const std::optional<fs::path>& trajectory_file = odometry ? robot.odometry : robot.groundtruth;
-  if (!trajectory_file) {
-    throw InputError(robot.sequence_dir, "robot " + robot.id + " has no " + options.poses +
+const fs::path& trajectory_file(const RobotRecording& robot, const std::string& poses) {
+  const std::optional<fs::path>& file = poses == "odometry" ? robot.odometry : robot.groundtruth;
+  if (!file) {
+    throw InputError(robot.sequence_dir, "robot " + robot.id + " has no " + poses +
                                              " trajectory in the manifest (choose --poses)");
   }
-  SequenceReader::Options read_options;
-  read_options.load_color = options.tsdf.integrate_color;
-  read_options.every = options.every;
-  read_options.max_frames = options.max_frames;
-  SequenceReader reader(robot, read_tum_trajectory(*trajectory_file), read_options);
-
-  RobotResult result;
-  result.id = robot.id;
-  tsdf::TsdfVolume volume(options.tsdf);
-  std::size_t unusable = 0;  // frames the reader delivered that we could not use
-  {
-    Progress progress("fusing robot " + robot.id, reader.frames_to_visit());
-    FramePrefetcher prefetcher(reader);
-    for (;;) {
-      // read_seconds: time spent waiting for the reader thread (decoding not overlapped).
-      const auto read_start = Clock::now();
-      FramePrefetcher::Item item = prefetcher.next();
-      result.read_seconds += seconds_since(read_start);
-      progress.advance(item.newly_skipped);
-      if (item.error) {
-        try {
-          std::rethrow_exception(item.error);
-        } catch (const InputError& e) {
-          // An unreadable or malformed image: skip that frame, say why, go on with the next.
-          spdlog::warn("skipped: {}", e.what());
-          ++unusable;
-          progress.advance();
-          continue;
-        }
-      }
-      if (!item.have) break;
-      const Frame& frame = item.frame;
-      if (!finite_pose(frame.T_world_camera)) {
-        spdlog::warn("{}: frame {} ({}): pose is not finite, skipped", robot.sequence_dir.string(),
-                     frame.index, frame.depth_path);
-        ++unusable;
-        progress.advance();
-        continue;
-      }
-      const ColorImage* color = frame.color && frame.color->width == frame.depth.width &&
-                                        frame.color->height == frame.depth.height
-                                    ? &*frame.color
-                                    : nullptr;
-      const auto start = Clock::now();
-      const tsdf::IntegrationStats stats =
-          volume.integrate(frame.depth, color, robot.camera, frame.T_world_camera);
-      result.integrate_seconds += seconds_since(start);
-      if (stats.valid_pixels == 0) {
-        spdlog::debug("{}: frame {} ({}): no depth within [{}, {}] m, skipped",
-                      robot.sequence_dir.string(), frame.index, frame.depth_path,
-                      options.tsdf.min_depth, options.tsdf.max_depth);
-        ++unusable;
-      } else {
-        ++result.frames_integrated;
-      }
-      progress.advance();
-    }
-  }
-  result.frames_skipped = reader.frames_skipped() + unusable;
-  if (result.frames_integrated == 0) {
-    throw InputError(robot.sequence_dir / "depth.txt",
-                     "robot " + robot.id + ": no frame could be used (" +
-                         std::to_string(result.frames_skipped) +
-                         " skipped: no pose, unreadable image or no depth in range)");
-  }
-  if (reader.frames_skipped() > 0) {
-    spdlog::info("robot {}: {} frames had no pose, e.g. {}", robot.id, reader.frames_skipped(),
-                 reader.skip_reasons().front());
-  }
-  const auto mesh_start = Clock::now();
-  result.mesh = meshing::extract_mesh(volume, options.meshing);
-  result.mesh_seconds = seconds_since(mesh_start);
-  result.active_voxels = volume.active_voxels();
-  result.blocks = volume.blocks();
-  result.tsdf_bytes = volume.memory_bytes();
-  return result;
+  return *file;
 }
 
-nlohmann::json stats_of(const RobotResult& r) {
-  return {{"frames_integrated", r.frames_integrated},
-          {"frames_skipped", r.frames_skipped},
-          {"read_seconds", r.read_seconds},
-          {"integrate_seconds", r.integrate_seconds},
-          {"integrate_ms_per_frame", 1000.0 * r.integrate_seconds / double(r.frames_integrated)},
-          {"mesh_seconds", r.mesh_seconds},
-          {"vertices", r.mesh.num_vertices()},
-          {"triangles", r.mesh.num_triangles()},
-          {"active_voxels", r.active_voxels},
-          {"blocks", r.blocks},
-          {"tsdf_mb", double(r.tsdf_bytes) / (1024.0 * 1024.0)}};
+nlohmann::json stats_of(const pipeline::FusedMap& m) {
+  const pipeline::FrameCounts& f = m.frames;
+  return {{"frames_visited", f.visited},
+          {"frames_integrated", f.fused},
+          {"frames_skipped", f.skipped()},
+          {"frames_without_pose", f.no_pose},
+          {"frames_unreadable", f.unreadable},
+          {"frames_non_finite_pose", f.non_finite_pose},
+          {"frames_no_depth_in_range", f.no_depth_in_range},
+          {"frames_without_color", f.without_color},
+          {"read_seconds", m.read_wait_seconds},
+          {"integrate_seconds", m.integrate_seconds},
+          {"integrate_ms_per_frame", 1000.0 * m.integrate_seconds / double(f.fused)},
+          {"mesh_seconds", m.mesh_seconds},
+          {"vertices", m.mesh.num_vertices()},
+          {"triangles", m.mesh.num_triangles()},
+          {"active_voxels", m.active_voxels},
+          {"blocks", m.blocks},
+          {"tsdf_mb", double(m.memory_bytes) / (1024.0 * 1024.0)}};
 }
 
-void run_map(const MapOptions& options) {
-  if (options.poses != "groundtruth" && options.poses != "odometry") {
-    throw InputError("--poses must be groundtruth or odometry, not " + options.poses);
+/// Sums of the robots' figures (the mesh: all robots' triangles together).
+pipeline::FusedMap total_of(const std::vector<pipeline::FusedMap>& maps) {
+  pipeline::FusedMap total;
+  for (const pipeline::FusedMap& m : maps) {
+    pipeline::FrameCounts& t = total.frames;
+    t.visited += m.frames.visited;
+    t.fused += m.frames.fused;
+    t.no_pose += m.frames.no_pose;
+    t.unreadable += m.frames.unreadable;
+    t.non_finite_pose += m.frames.non_finite_pose;
+    t.no_depth_in_range += m.frames.no_depth_in_range;
+    t.without_color += m.frames.without_color;
+    total.read_wait_seconds += m.read_wait_seconds;
+    total.integrate_seconds += m.integrate_seconds;
+    total.mesh_seconds += m.mesh_seconds;
+    total.active_voxels += m.active_voxels;
+    total.blocks += m.blocks;
+    total.memory_bytes += m.memory_bytes;
+    append_mesh(total.mesh, m.mesh);
   }
-  if (options.format != "ply" && options.format != "obj") {
-    throw InputError("--format must be ply or obj, not " + options.format);
-  }
-  const DatasetManifest dataset = load_dataset(options.dataset);
-  std::vector<const RobotRecording*> robots;
-  if (options.robots.empty()) {
-    for (const RobotRecording& r : dataset.robots) robots.push_back(&r);
-  } else {
-    for (const std::string& id : options.robots) robots.push_back(&dataset.robot(id));
-  }
-  if (robots.empty()) throw InputError(dataset.manifest_path, "the dataset has no robots");
+  return total;
+}
 
-  // Every robot is fused and meshed before anything is written: a failed run writes no mesh.
-  std::vector<RobotResult> results;
-  for (const RobotRecording* robot : robots) results.push_back(map_robot(*robot, options));
-
-  const fs::path out(options.out);
-  nlohmann::json stats;
-  stats["dataset"] = dataset.manifest_path.string();
-  stats["poses"] = options.poses;
-  stats["voxel_size"] = options.tsdf.voxel_size;
-  stats["truncation"] = options.tsdf.truncation;
-  stats["max_depth"] = options.tsdf.max_depth;
-  stats["min_weight"] = options.meshing.min_weight;
-  stats["weighting"] = options.weighting;
-  RobotResult total;
-  for (const RobotResult& r : results) {
-    stats["robots"][r.id] = stats_of(r);
-    total.frames_integrated += r.frames_integrated;
-    total.frames_skipped += r.frames_skipped;
-    total.read_seconds += r.read_seconds;
-    total.integrate_seconds += r.integrate_seconds;
-    total.mesh_seconds += r.mesh_seconds;
-    total.active_voxels += r.active_voxels;
-    total.blocks += r.blocks;
-    total.tsdf_bytes += r.tsdf_bytes;
-    append_mesh(total.mesh, r.mesh);
-  }
-  const nlohmann::json totals = stats_of(total);
-  for (const auto& item : totals.items()) stats[item.key()] = item.value();
-  stats["peak_rss_mb"] = peak_rss_mb();
-
-  // Each file is written atomically; if a later one fails, the meshes of this run are removed too.
+/// Each file atomically; if a later one fails, the meshes already written by this run go too.
+void write_outputs(const fs::path& out, const std::vector<std::string>& ids,
+                   const std::vector<pipeline::FusedMap>& maps, const std::string& format,
+                   const nlohmann::json& stats) {
   std::vector<fs::path> written;
   try {
-    for (const RobotResult& r : results) {
-      const fs::path dir = out / r.id;
+    for (std::size_t r = 0; r < maps.size(); ++r) {
+      const fs::path dir = out / ids[r];
       std::error_code ec;
       fs::create_directories(dir, ec);
       if (ec) throw OutputError(dir, "cannot create the folder: " + ec.message());
-      const fs::path file = dir / ("mesh." + options.format);
-      write_mesh(file, r.mesh);
+      const fs::path file = dir / ("mesh." + format);
+      write_mesh(file, maps[r].mesh);
       written.push_back(file);
     }
     write_text_file_atomically(out / "stats.json", stats.dump(2) + "\n");
@@ -301,78 +140,76 @@ void run_map(const MapOptions& options) {
     }
     throw;
   }
+}
+
+void run_map(const MapArgs& args) {
+  const pipeline::PipelineConfig config = build_config(args.config, map_defaults());
+  if (args.config.list) {
+    std::cout << pipeline::config_to_yaml(config);
+    return;
+  }
+  std::unique_ptr<tbb::global_control> threads;
+  if (config.threads > 0) {
+    threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
+                                                    config.threads);
+  }
+  const DatasetManifest dataset = load_dataset(args.dataset);
+  std::vector<const RobotRecording*> robots;
+  for (const RobotRecording& r : dataset.robots) {
+    if (args.robots.empty()) robots.push_back(&r);
+  }
+  for (const std::string& id : args.robots) robots.push_back(&dataset.robot(id));
+  if (robots.empty()) throw InputError(dataset.manifest_path, "the dataset has no robots");
+
+  // Every robot is fused and meshed before anything is written: a failed run writes no mesh.
+  std::vector<pipeline::FusedMap> maps;
+  std::vector<std::string> ids;
+  for (const RobotRecording* robot : robots) {
+    const Trajectory poses = read_tum_trajectory(trajectory_file(*robot, args.poses));
+    maps.push_back(pipeline::fuse_robot(*robot, poses, config.fusion, "fusing robot " + robot->id));
+    ids.push_back(robot->id);
+  }
+  const pipeline::FusedMap total = total_of(maps);
+  nlohmann::json stats = {{"dataset", dataset.manifest_path.string()},
+                          {"poses", args.poses},
+                          {"config", pipeline::config_to_yaml(config)}};
+  for (std::size_t r = 0; r < maps.size(); ++r) stats["robots"][ids[r]] = stats_of(maps[r]);
+  const nlohmann::json totals = stats_of(total);
+  for (const auto& item : totals.items()) stats[item.key()] = item.value();
+  stats["peak_rss_mb"] = peak_rss_mb();
+  write_outputs(args.out, ids, maps, args.format, stats);
 
   spdlog::info(
       "map: {} robot(s), {} frames fused ({} skipped): integrate {:.2f} s ({:.2f} ms/frame), "
-      "mesh {:.3f} s, read {:.2f} s; {} vertices, {} triangles, {} voxels; peak {:.0f} MB -> {}",
-      results.size(), total.frames_integrated, total.frames_skipped, total.integrate_seconds,
-      1000.0 * total.integrate_seconds / double(total.frames_integrated), total.mesh_seconds,
-      total.read_seconds, total.mesh.num_vertices(), total.mesh.num_triangles(),
-      total.active_voxels, peak_rss_mb(), out.string());
+      "mesh {:.3f} s, waiting for frames {:.2f} s; {} vertices, {} triangles, {} voxels; peak "
+      "{:.0f} MB -> {}",
+      maps.size(), total.frames.fused, total.frames.skipped(), total.integrate_seconds,
+      1000.0 * total.integrate_seconds / double(total.frames.fused), total.mesh_seconds,
+      total.read_wait_seconds, total.mesh.num_vertices(), total.mesh.num_triangles(),
+      total.active_voxels, peak_rss_mb(), args.out);
 }
 
 }  // namespace
 
 void add_map_command(CLI::App& app, int& exit_code) {
-  auto options = std::make_shared<MapOptions>();
+  auto args = std::make_shared<MapArgs>();
   CLI::App* cmd = app.add_subcommand(
       "map", "Fuse each robot's depth (and colour) frames into a TSDF and write its mesh");
-  cmd->add_option("DATASET_DIR", options->dataset, "Dataset folder or its dataset.yaml")
-      ->required();
-  cmd->add_option("-o,--out", options->out,
-                  "Output folder: OUT/<robot id>/mesh.<format>, stats.json")
-      ->required();
-  cmd->add_option("--robot", options->robots, "Robot id to fuse (repeatable; default: all)");
-  cmd->add_option("--poses", options->poses, "Trajectory to fuse at: groundtruth or odometry")
+  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder or its dataset.yaml");
+  cmd->add_option("-o,--out", args->out, "Output folder: OUT/<robot id>/mesh.<format>, stats.json");
+  cmd->add_option("--robot", args->robots, "Robot id to fuse (repeatable; default: all)");
+  cmd->add_option("--poses", args->poses, "Trajectory to fuse at: groundtruth or odometry")
       ->check(CLI::IsMember({"groundtruth", "odometry"}))
       ->capture_default_str();
-  cmd->add_option("--voxel", options->tsdf.voxel_size, "Voxel size, metres")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  cmd->add_option("--trunc", options->tsdf.truncation, "Truncation distance, metres")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  cmd->add_option("--min-depth", options->tsdf.min_depth, "Ignore nearer depth, metres")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  cmd->add_option("--max-depth", options->tsdf.max_depth, "Ignore farther depth, metres")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  cmd->add_option("--max-weight", options->tsdf.max_weight, "Cap of a voxel's accumulated weight")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  cmd->add_option("--weighting", options->weighting,
-                  "constant, or inverse-square (Voxblox 1/z^2 with drop-off behind the surface)")
-      ->check(CLI::IsMember({"constant", "inverse-square"}))
-      ->capture_default_str();
-  cmd->add_flag("--carve", options->tsdf.carve_free_space,
-                "Also update voxels farther than the truncation in front of the surface");
-  cmd->add_option("--min-weight", options->meshing.min_weight,
-                  "Drop faces with a corner of lower weight")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  cmd->add_option("--format", options->format, "Mesh format: ply or obj")
+  cmd->add_option("--format", args->format, "Mesh format: ply or obj")
       ->check(CLI::IsMember({"ply", "obj"}))
       ->capture_default_str();
-  cmd->add_flag(
-      "--no-color", [options](std::int64_t) { options->tsdf.integrate_color = false; },
-      "Do not fuse colour");
-  cmd->add_option("--every", options->every, "Use one frame in N")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  cmd->add_option("--max-frames", options->max_frames, "Stop after N frames per robot (0: all)")
-      ->capture_default_str();
-  cmd->callback([options, &exit_code] {
-    options->tsdf.weighting = options->weighting == "inverse-square"
-                                  ? tsdf::Weighting::kInverseSquareDepth
-                                  : tsdf::Weighting::kConstant;
-    if (!(options->tsdf.truncation > options->tsdf.voxel_size)) {
-      throw InputError("--trunc must be larger than --voxel");
+  add_config_options(*cmd, args->config);
+  cmd->callback([args, &exit_code] {
+    if (!args->config.list && (args->dataset.empty() || args->out.empty())) {
+      throw InputError("map: DATASET_DIR and -o OUT are required");
     }
-    if (!(options->tsdf.max_depth > options->tsdf.min_depth)) {
-      throw InputError("--max-depth must be larger than --min-depth");
-    }
-    run_map(*options);
+    run_map(*args);
     exit_code = 0;
   });
 }

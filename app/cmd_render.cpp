@@ -13,9 +13,8 @@
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
-#include "multimesh/data/progress.h"
-#include "multimesh/data/sequence.h"
 #include "multimesh/render/consistency.h"
+#include "multimesh/render/consistency_pass.h"
 #include "multimesh/render/rasterizer.h"
 #include "multimesh/render/ray_caster.h"
 
@@ -68,6 +67,12 @@ void draw_trajectory(ColorImage& image, const render::OverviewView& view, const 
   }
 }
 
+std::string frame_image_name(std::size_t index) {
+  char name[64];
+  std::snprintf(name, sizeof name, "frame_%06zu.png", index);
+  return name;
+}
+
 nlohmann::json stats_json(const render::DepthResidualStats& s) {
   return {{"pixels_both_valid", s.both_valid},
           {"median_abs_depth_residual_m", s.median_abs_residual_m},
@@ -86,48 +91,31 @@ void run(const RenderArgs& args) {
   if (ec) throw OutputError(out, "cannot create the folder: " + ec.message());
 
   const render::RayCaster caster(mesh);
-  SequenceReader::Options reader_options;
-  reader_options.every = std::max<std::size_t>(1, args.every);
-  reader_options.max_frames = args.max_frames;
-  SequenceReader reader(robot, poses, reader_options);
-  Progress progress("render: frames", reader.frames_to_visit());
-
+  render::ConsistencyPassOptions pass_options;
+  pass_options.every = std::max<std::size_t>(1, args.every);
+  pass_options.max_frames = args.max_frames;
+  pass_options.pictures = render::ConsistencyPassOptions::kAllPictures;
+  pass_options.residual_scale_m = args.scale_m;
+  const std::string view_name = "poses: " + args.poses;
+  render::ConsistencyPassResult pass = render::consistency_pass(
+      robot, {{view_name, &caster, &poses}}, pass_options,
+      [&](const Frame& frame, const ColorImage& picture) {
+        write_color_png(out / "frames" / frame_image_name(frame.index), picture);
+      });
   nlohmann::json frames = nlohmann::json::array();
-  std::vector<float> pooled;
-  Frame frame;
-  while (reader.next(frame)) {
-    const render::RenderedView view = caster.render(robot.camera, frame.T_world_camera);
-    render::ConsistencyPanels panels;
-    panels.recorded_color = frame.color;
-    panels.rendered_color = render::shaded_color(view, robot.camera);
-    panels.residual = render::depth_residual(frame.depth, view.depth);
-    panels.residual_scale_m = args.scale_m;
-    std::vector<float> residuals = render::abs_residuals(panels.residual);
-    pooled.insert(pooled.end(), residuals.begin(), residuals.end());
-    const render::DepthResidualStats stats = render::residual_stats(std::move(residuals));
-    char caption[256];
-    std::snprintf(caption, sizeof caption,
-                  "robot %s, frame %zu, t = %.3f, poses: %s | median |dz| = %.1f mm, within 3 cm: "
-                  "%.1f%%",
-                  robot.id.c_str(), frame.index, frame.timestamp, args.poses.c_str(),
-                  stats.median_abs_residual_m * 1000.0, stats.inlier_ratio * 100.0);
-    panels.caption = caption;
-    char name[64];
-    std::snprintf(name, sizeof name, "frame_%06zu.png", frame.index);
-    write_color_png(out / "frames" / name, render::compose_consistency_image(panels));
-    nlohmann::json entry = stats_json(stats);
-    entry["index"] = frame.index;
-    entry["timestamp"] = frame.timestamp;
-    entry["image"] = std::string("frames/") + name;
+  for (const render::FrameConsistency& f : pass.frames) {
+    nlohmann::json entry = stats_json(f.per_view.front());
+    entry["index"] = f.index;
+    entry["timestamp"] = f.timestamp;
+    entry["image"] = "frames/" + frame_image_name(f.index);
     frames.push_back(entry);
-    progress.advance();
   }
-  progress.finish();
   if (frames.empty()) {
     throw InputError(manifest.manifest_path,
                      "robot '" + robot.id + "': no frame has a pose in the chosen trajectory");
   }
-  const render::DepthResidualStats overall = render::residual_stats(std::move(pooled));
+  const render::DepthResidualStats overall =
+      render::residual_stats(std::move(pass.residuals.front()));
 
   // Overviews: a doll's-house orbit (back faces culled) and a top-down view with the trajectory.
   if (args.up.size() != 3) throw InputError("--up needs three numbers");
@@ -156,7 +144,7 @@ void run(const RenderArgs& args) {
                            {"robot", robot.id},
                            {"poses", args.poses},
                            {"every", args.every},
-                           {"frames_skipped", reader.frames_skipped()},
+                           {"frames_skipped", pass.frames_skipped},
                            {"overall", stats_json(overall)},
                            {"frames", frames},
                            {"overviews", overviews}};

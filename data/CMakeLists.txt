@@ -11,6 +11,7 @@ add_library(mm_data
   src/dataset.cpp
   src/loop_closure_io.cpp
   src/sequence.cpp
+  src/frame_prefetcher.cpp
   src/mesh_io.cpp
   src/ply_writer.cpp
   src/ply_reader.cpp
@@ -18,7 +19,8 @@ add_library(mm_data
   src/assimp_reader.cpp
   src/g2o_io.cpp
 )
+find_package(Threads REQUIRED)
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data
   PUBLIC Eigen3::Eigen
-  PRIVATE yaml-cpp opencv_core opencv_imgcodecs opencv_imgproc assimp::assimp spdlog::spdlog)
+  PRIVATE Threads::Threads yaml-cpp opencv_core opencv_imgcodecs opencv_imgproc assimp::assimp spdlog::spdlog)

@@ -8,8 +8,16 @@ add_library(mm_pipeline
   src/closure_refinement.cpp
   src/evaluation.cpp
   src/triangle_bvh.cpp
+  src/fusion_loop.cpp
   src/robot_stages.cpp
   src/renders.cpp
+  src/stage_load.cpp
+  src/stage_back_end.cpp
+  src/stage_maps.cpp
+  src/stage_render.cpp
+  src/stage_evaluation.cpp
+  src/outputs.cpp
+  src/report.cpp
   src/pipeline.cpp
 )
 target_include_directories(mm_pipeline PUBLIC include PRIVATE src)

@@ -4,6 +4,7 @@ add_library(mm_render
   src/ray_caster.cpp
   src/rasterizer.cpp
   src/consistency.cpp
+  src/consistency_pass.cpp
 )
 target_include_directories(mm_render PUBLIC include)
 target_link_libraries(mm_render

@@ -10,6 +10,7 @@
 #include <charconv>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <set>
 #include <sstream>
 #include <type_traits>
@@ -71,6 +72,7 @@ Range non_negative() { return {0, kInf, false, false}; }
 Range at_least(double lo) { return {lo, kInf, false, false}; }
 Range above(double lo) { return {lo, kInf, true, false}; }
 Range open_unit() { return {0, 1, true, true}; }
+Range between(double lo, double hi) { return {lo, hi, false, false}; }
 
 template <typename E>
 using Choices = std::vector<std::pair<const char*, E>>;
@@ -78,6 +80,8 @@ using Choices = std::vector<std::pair<const char*, E>>;
 const Choices<tsdf::Weighting> kWeightings = {
     {"constant", tsdf::Weighting::kConstant},
     {"inverse_square_depth", tsdf::Weighting::kInverseSquareDepth}};
+const Choices<tsdf::Distance> kDistances = {{"point_to_plane", tsdf::Distance::kPointToPlane},
+                                            {"projective", tsdf::Distance::kProjective}};
 const Choices<pgo::Robust> kRobust = {{"gnc", pgo::Robust::kGnc}, {"none", pgo::Robust::kNone}};
 const Choices<pgo::Init> kInit = {{"chordal", pgo::Init::kChordal},
                                   {"vertices", pgo::Init::kVertices},
@@ -94,13 +98,18 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("min_depth", t.min_depth, non_negative(), "metres; nearer measurements are ignored");
     v.value("max_depth", t.max_depth, positive(), "metres; farther measurements are ignored");
     v.choice("weighting", t.weighting, kWeightings, "constant | inverse_square_depth");
+    v.choice("distance", t.distance, kDistances, "point_to_plane | projective");
+    v.value("grazing_weight", t.grazing_weight, Range{},
+            "weigh a measurement by the cosine between its ray and the surface normal");
+    v.value("carve_free_space", t.carve_free_space, Range{},
+            "also update voxels farther than the truncation in front of the surface");
     v.value("integrate_color", t.integrate_color, Range{}, "fuse colour too");
     v.value("bound_behind_band", t.bound_behind_band, Range{},
             "a pixel updates voxels behind its surface only as deep as its surface visibly extends "
             "sideways");
     v.value("min_behind_band_voxels", t.min_behind_band_voxels, non_negative(),
             "voxels; the least depth behind the surface with bound_behind_band");
-    v.value("block_search_stride", t.block_search_stride, at_least(1),
+    v.value("block_search_stride", t.block_search_stride, between(1, 16),
             "side in pixels of the block-search tiles");
     v.value("every", c.fusion.every, at_least(1), "fuse one depth frame in `every`");
     v.value("max_frames", c.fusion.max_frames, non_negative(), "per robot; 0 = all");
@@ -173,13 +182,12 @@ void visit_config(PipelineConfig& c, V& v) {
   v.section("deformation", [&] {
     auto& d = c.deformation;
     v.value("node_grid", d.node_grid, positive(), "metres; vertex-clustering grid of nodes");
-    v.value("k", d.k, at_least(1), "nodes per vertex (eq. 12-13)");
+    v.value("k", d.k, between(1, 32), "nodes per vertex (eq. 12-13)");
     v.value("node_rotations", d.node_rotations, Range{}, "give nodes a rotation too");
     v.value("anchor_weight", d.anchor_weight, positive(), "eq. 11 keyframe anchor");
-    v.value("rigidity_weight", d.rigidity_weight, non_negative(), "eq. 11 node-node term");
-    v.value("observation_weight", d.observation_weight, non_negative(),
-            "eq. 11 keyframe-node term");
-    v.value("min_depth", d.min_depth, non_negative(), "metres; keyframe visibility");
+    v.value("rigidity_weight", d.rigidity_weight, positive(), "eq. 11 node-node term");
+    v.value("observation_weight", d.observation_weight, positive(), "eq. 11 keyframe-node term");
+    v.value("min_depth", d.min_depth, positive(), "metres; keyframe visibility");
     v.value("max_depth", d.max_depth, positive(), "metres; keyframe visibility");
     v.value("visibility_downsample", d.visibility_downsample, at_least(1), "pixels per cell");
     v.value("max_iterations", d.max_iterations, at_least(1), "Levenberg-Marquardt");
@@ -266,7 +274,8 @@ std::string join(const std::vector<std::string>& path, const std::string& key) {
 
 class YamlReader {
  public:
-  YamlReader(fs::path file, const YAML::Node& root) : file_(std::move(file)) {
+  YamlReader(fs::path file, const YAML::Node& root, std::map<std::string, std::string>& origins)
+      : file_(std::move(file)), origins_(origins) {
     nodes_.push_back(root);
     known_.emplace_back();
   }
@@ -293,6 +302,7 @@ class YamlReader {
     const YAML::Node child = nodes_.back()[key];
     if (!child) return;
     target = parse_value<T>(child, range, where(key, child));
+    record(key, child);
   }
 
   template <typename E>
@@ -301,6 +311,7 @@ class YamlReader {
     const YAML::Node child = nodes_.back()[key];
     if (!child) return;
     target = parse_choice(child, choices, where(key, child));
+    record(key, child);
   }
 
   /// Unknown keys of the mapping on top of the stack: a warning each (a typo must not pass
@@ -315,19 +326,40 @@ class YamlReader {
   }
 
  private:
-  std::string where(const char* key, const YAML::Node& node) const {
-    return file_.string() + ":" + std::to_string(node.Mark().line + 1) + ": key " +
-           join(path_, key);
+  std::string place(const YAML::Node& node) const {
+    return file_.string() + ":" + std::to_string(node.Mark().line + 1);
   }
+  std::string where(const char* key, const YAML::Node& node) const {
+    return place(node) + ": key " + join(path_, key);
+  }
+  void record(const char* key, const YAML::Node& node) { origins_[join(path_, key)] = place(node); }
 
   fs::path file_;
+  std::map<std::string, std::string>& origins_;
   std::vector<YAML::Node> nodes_;
   std::vector<std::set<std::string>> known_;
   std::vector<std::string> path_;
 };
 
+/// Base of the visitors that only need each value's dotted key ("fusion.voxel_size").
+class KeyPathVisitor {
+ public:
+  template <typename F>
+  void section(const char* name, F&& body) {
+    path_.push_back(name);
+    body();
+    path_.pop_back();
+  }
+
+ protected:
+  std::string full_key(const char* key) const { return join(path_, key); }
+
+ private:
+  std::vector<std::string> path_;
+};
+
 /// Sets the value whose dotted key matches.
-class SingleSetter {
+class SingleSetter : public KeyPathVisitor {
  public:
   SingleSetter(std::string key, const std::string& text, std::string source)
       : key_(std::move(key)), source_(std::move(source)) {
@@ -339,21 +371,15 @@ class SingleSetter {
     if (!node_ || node_.IsNull()) throw InputError(source_ + ": key " + key_ + ": empty value");
   }
 
-  template <typename F>
-  void section(const char* name, F&& body) {
-    path_.push_back(name);
-    body();
-    path_.pop_back();
-  }
   template <typename T>
   void value(const char* key, T& target, const Range& range, const char*) {
-    if (join(path_, key) != key_) return;
+    if (full_key(key) != key_) return;
     target = parse_value<T>(node_, range, source_ + ": key " + key_);
     found_ = true;
   }
   template <typename E>
   void choice(const char* key, E& target, const Choices<E>& choices, const char*) {
-    if (join(path_, key) != key_) return;
+    if (full_key(key) != key_) return;
     target = parse_choice(node_, choices, source_ + ": key " + key_);
     found_ = true;
   }
@@ -363,7 +389,6 @@ class SingleSetter {
   std::string key_;
   std::string source_;
   YAML::Node node_;
-  std::vector<std::string> path_;
   bool found_ = false;
 };
 
@@ -418,26 +443,48 @@ class YamlWriter {
   int depth_ = 0;
 };
 
-class KeyLister {
+class KeyLister : public KeyPathVisitor {
  public:
-  template <typename F>
-  void section(const char* name, F&& body) {
-    path_.push_back(name);
-    body();
-    path_.pop_back();
-  }
   template <typename T>
   void value(const char* key, T&, const Range&, const char*) {
-    keys.push_back(join(path_, key));
+    keys.push_back(full_key(key));
   }
   template <typename E>
   void choice(const char* key, E&, const Choices<E>&, const char*) {
-    keys.push_back(join(path_, key));
+    keys.push_back(full_key(key));
   }
   std::vector<std::string> keys;
+};
+
+/// Where a key's value came from, for messages.
+std::string origin(const std::map<std::string, std::string>& origins, const std::string& key) {
+  const auto it = origins.find(key);
+  return it == origins.end() ? "built-in default" : "from " + it->second;
+}
+
+/// Checks every value against its range, wherever it came from (a file, --set, a flag, a default
+/// of the pipeline or of a stage library), naming where it was set.
+class RangeChecker : public KeyPathVisitor {
+ public:
+  RangeChecker(const PipelineConfig& config, std::string source)
+      : origins_(config.origins), source_(std::move(source)) {}
+  template <typename T>
+  void value(const char* key, const T& v, const Range& range, const char*) {
+    if constexpr (!std::is_same_v<T, bool>) {
+      if (range.contains(static_cast<double>(v))) return;
+      const std::string name = full_key(key);
+      std::ostringstream text;
+      text << v;
+      throw InputError(source_ + ": key " + name + " (" + origin(origins_, name) + ") must be " +
+                       range.describe() + ", got " + text.str());
+    }
+  }
+  template <typename E>
+  void choice(const char*, const E&, const Choices<E>&, const char*) {}
 
  private:
-  std::vector<std::string> path_;
+  const std::map<std::string, std::string>& origins_;
+  std::string source_;
 };
 
 }  // namespace
@@ -456,7 +503,7 @@ PipelineConfig load_config(const fs::path& file, const PipelineConfig& base) {
   PipelineConfig config = base;
   if (!root || root.IsNull()) return config;  // an empty file changes nothing
   if (!root.IsMap()) throw InputError(file, "expected a mapping of config keys at the top level");
-  YamlReader reader(file, root);
+  YamlReader reader(file, root, config.origins);
   visit_config(config, reader);
   reader.warn_unknown();
   check_config(config, file.string());
@@ -471,6 +518,7 @@ void set_config_value(PipelineConfig& config, const std::string& key, const std:
     throw InputError(source + ": unknown config key '" + key +
                      "' (multimesh run --list-config shows every key)");
   }
+  config.origins[key] = source;
 }
 
 std::string config_to_yaml(const PipelineConfig& config) {
@@ -489,19 +537,27 @@ std::vector<std::string> config_keys() {
 }
 
 void check_config(const PipelineConfig& config, const std::string& source) {
+  PipelineConfig copy = config;  // visit_config takes a mutable config; the checker only reads it
+  RangeChecker checker(config, source);
+  visit_config(copy, checker);
+  // Keys that constrain each other: each named with its value and where it came from.
+  const auto value_of = [&](const std::string& key, double v) {
+    return key + " (" + format_number(v) + ", " + origin(config.origins, key) + ")";
+  };
   const auto& t = config.fusion.tsdf;
   if (!(t.min_depth < t.max_depth)) {
-    throw InputError(source + ": fusion.min_depth (" + format_number(t.min_depth) +
-                     ") must be below fusion.max_depth (" + format_number(t.max_depth) + ")");
+    throw InputError(source + ": " + value_of("fusion.min_depth", t.min_depth) + " must be below " +
+                     value_of("fusion.max_depth", t.max_depth));
   }
-  if (!(t.truncation >= t.voxel_size)) {
-    throw InputError(source + ": fusion.truncation (" + format_number(t.truncation) +
-                     ") must be at least fusion.voxel_size (" + format_number(t.voxel_size) +
-                     "): the zero crossing needs a voxel on each side");
+  if (!(t.truncation > t.voxel_size)) {
+    throw InputError(source + ": " + value_of("fusion.truncation", t.truncation) +
+                     " must be larger than " + value_of("fusion.voxel_size", t.voxel_size) +
+                     ": the zero crossing needs a voxel on each side");
   }
   const auto& d = config.deformation;
   if (!(d.min_depth < d.max_depth)) {
-    throw InputError(source + ": deformation.min_depth must be below deformation.max_depth");
+    throw InputError(source + ": " + value_of("deformation.min_depth", d.min_depth) +
+                     " must be below " + value_of("deformation.max_depth", d.max_depth));
   }
   if (!config.output.ply && !config.output.obj) {
     throw InputError(source +

@@ -8,8 +8,8 @@
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
-#include "multimesh/data/sequence.h"
 #include "multimesh/render/consistency.h"
+#include "multimesh/render/consistency_pass.h"
 #include "multimesh/render/rasterizer.h"
 #include "multimesh/render/ray_caster.h"
 
@@ -27,18 +27,6 @@ ResidualFigures figures_of(std::vector<float> residuals) {
   return f;
 }
 
-/// `top` above `bottom` (widths padded to the wider one, black).
-ColorImage stack_vertically(const ColorImage& top, const ColorImage& bottom) {
-  ColorImage out(std::max(top.width, bottom.width), top.height + bottom.height);
-  for (int v = 0; v < top.height; ++v)
-    for (int u = 0; u < top.width; ++u)
-      for (int c = 0; c < 3; ++c) out.at(u, v, c) = top.at(u, v, c);
-  for (int v = 0; v < bottom.height; ++v)
-    for (int u = 0; u < bottom.width; ++u)
-      for (int c = 0; c < 3; ++c) out.at(u, top.height + v, c) = bottom.at(u, v, c);
-  return out;
-}
-
 ColorImage side_by_side(const ColorImage& left, const ColorImage& right) {
   ColorImage out(left.width + right.width, std::max(left.height, right.height));
   for (int v = 0; v < left.height; ++v)
@@ -48,27 +36,6 @@ ColorImage side_by_side(const ColorImage& left, const ColorImage& right) {
     for (int u = 0; u < right.width; ++u)
       for (int c = 0; c < 3; ++c) out.at(left.width + u, v, c) = right.at(u, v, c);
   return out;
-}
-
-render::ConsistencyPanels panels_for(const render::RayCaster& caster, const RobotRecording& robot,
-                                     const Frame& frame, const Pose& pose, const char* which,
-                                     std::vector<float>& pooled) {
-  const render::RenderedView view = caster.render(robot.camera, pose);
-  render::ConsistencyPanels panels;
-  panels.recorded_color = frame.color;
-  panels.rendered_color = render::shaded_color(view, robot.camera);
-  panels.residual = render::depth_residual(frame.depth, view.depth);
-  std::vector<float> residuals = render::abs_residuals(panels.residual);
-  const render::DepthResidualStats stats = render::residual_stats(residuals);
-  pooled.insert(pooled.end(), residuals.begin(), residuals.end());
-  char caption[256];
-  std::snprintf(caption, sizeof caption,
-                "%s correction: robot %s, frame %zu, t = %.3f | median |dz| = %.1f mm, within 3 "
-                "cm: %.1f%%",
-                which, robot.id.c_str(), frame.index, frame.timestamp,
-                stats.median_abs_residual_m * 1000.0, stats.inlier_ratio * 100.0);
-  panels.caption = caption;
-  return panels;
 }
 
 }  // namespace
@@ -85,43 +52,26 @@ ConsistencyFigures render_consistency(const std::vector<RobotRecording>& robots,
   if (ec) throw OutputError(out / "consistency", "cannot create the folder: " + ec.message());
   const render::RayCaster before(map_before);
   const render::RayCaster after(map_after);
+  render::ConsistencyPassOptions options;
+  options.every = config.stats_every;
+  options.pictures = config.images_per_robot;
   std::vector<float> all_before, all_after;
   for (const RobotRecording& robot : robots) {
-    SequenceReader::Options options;
-    options.every = config.stats_every;
-    SequenceReader reader(robot, poses_after.at(robot.id), options);
-    const std::size_t visits = reader.frames_to_visit();
-    const std::size_t image_every =
-        std::max<std::size_t>(1, visits / std::max<std::size_t>(1, config.images_per_robot));
-    Progress progress("render consistency " + robot.id, visits);
-    std::vector<float> robot_before, robot_after;
-    Frame frame;
-    std::size_t sample = 0;
-    while (reader.next(frame)) {
-      const auto pose_before = poses_before.at(robot.id).at(frame.timestamp);
-      if (pose_before) {
-        const bool picture = config.images_per_robot > 0 && sample % image_every == image_every / 2;
-        const auto p_before =
-            panels_for(before, robot, frame, *pose_before, "before", robot_before);
-        const auto p_after =
-            panels_for(after, robot, frame, frame.T_world_camera, "after", robot_after);
-        if (picture) {
+    const std::vector<render::ConsistencyView> views = {
+        {"before correction", &before, &poses_before.at(robot.id)},
+        {"after correction", &after, &poses_after.at(robot.id)}};
+    render::ConsistencyPassResult pass = render::consistency_pass(
+        robot, views, options, [&](const Frame& frame, const ColorImage& picture) {
           char name[96];
           std::snprintf(name, sizeof name, "consistency/%s_%06zu.png", robot.id.c_str(),
                         frame.index);
-          write_color_png(out / name, stack_vertically(render::compose_consistency_image(p_before),
-                                                       render::compose_consistency_image(p_after)));
+          write_color_png(out / name, picture);
           figures.images.push_back(name);
-        }
-      }
-      ++sample;
-      progress.advance();
-    }
-    progress.finish();
-    all_before.insert(all_before.end(), robot_before.begin(), robot_before.end());
-    all_after.insert(all_after.end(), robot_after.begin(), robot_after.end());
-    figures.before[robot.id] = figures_of(std::move(robot_before));
-    figures.after[robot.id] = figures_of(std::move(robot_after));
+        });
+    all_before.insert(all_before.end(), pass.residuals[0].begin(), pass.residuals[0].end());
+    all_after.insert(all_after.end(), pass.residuals[1].begin(), pass.residuals[1].end());
+    figures.before[robot.id] = figures_of(std::move(pass.residuals[0]));
+    figures.after[robot.id] = figures_of(std::move(pass.residuals[1]));
   }
   figures.before_all = figures_of(std::move(all_before));
   figures.after_all = figures_of(std::move(all_after));

@@ -11,20 +11,9 @@
 #include "multimesh/data/mesh.h"
 #include "multimesh/data/trajectory.h"
 #include "multimesh/pipeline/config.h"
+#include "multimesh/pipeline/stages.h"
 
 namespace mm::pipeline {
-
-struct ResidualFigures {
-  std::size_t pixels = 0;
-  double median_abs_residual_m = 0;
-  double inlier_ratio_3cm = 0;
-};
-
-struct ConsistencyFigures {
-  std::map<std::string, ResidualFigures> before, after;  ///< per robot id
-  ResidualFigures before_all, after_all;
-  std::vector<std::string> images;  ///< relative to the output folder
-};
 
 /// For every robot, every config.stats_every-th depth frame: the merged map before correction seen
 /// from the frame's pose before correction, and after from after; residual statistics pooled, and

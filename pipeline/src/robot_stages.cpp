@@ -1,92 +1,11 @@
 #include "multimesh/pipeline/robot_stages.h"
 
 #include <algorithm>
-#include <chrono>
-#include <memory>
 
-#include "multimesh/data/progress.h"
 #include "multimesh/data/sequence.h"
-#include "multimesh/meshing/marching_cubes.h"
-#include "multimesh/tsdf/tsdf_volume.h"
+#include "multimesh/data/stopwatch.h"
 
 namespace mm::pipeline {
-namespace {
-
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-/// Meshes `volume` and appends the result to `out` as a sub-map of frames [first, last].
-void close_submap(const tsdf::TsdfVolume& volume, const FusionConfig& config, double first_stamp,
-                  double last_stamp, FusedMap& out) {
-  const auto start = Clock::now();
-  meshing::MeshingOptions meshing_options;
-  meshing_options.min_weight = static_cast<float>(config.min_weight);
-  meshing_options.colors = config.tsdf.integrate_color;
-  const TriangleMesh piece = meshing::extract_mesh(volume, meshing_options);
-  Submap submap;
-  submap.first_stamp = first_stamp;
-  submap.last_stamp = last_stamp;
-  submap.first_vertex = out.mesh.num_vertices();
-  submap.first_triangle = out.mesh.num_triangles();
-  // An empty piece is not appended: append_mesh would take its missing normals for all.
-  if (piece.num_vertices() > 0) append_mesh(out.mesh, piece);
-  submap.end_vertex = out.mesh.num_vertices();
-  submap.end_triangle = out.mesh.num_triangles();
-  out.submaps.push_back(submap);
-  out.active_voxels += volume.active_voxels();
-  out.memory_bytes = std::max(out.memory_bytes, volume.memory_bytes());
-  out.mesh_seconds += seconds_since(start);
-}
-
-}  // namespace
-
-FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
-                    const FusionConfig& config, const std::string& label) {
-  FusedMap out;
-  SequenceReader::Options reader_options;
-  reader_options.load_color = config.tsdf.integrate_color;
-  reader_options.every = config.every;
-  reader_options.max_frames = config.max_frames;
-  SequenceReader reader(robot, poses, reader_options);
-  auto volume = std::make_unique<tsdf::TsdfVolume>(config.tsdf);
-  double submap_first = 0, submap_path = 0;
-  Eigen::Vector3d last_position = Eigen::Vector3d::Zero();
-  const auto start = Clock::now();
-  {
-    Progress progress(label, reader.frames_to_visit());
-    Frame frame;
-    while (reader.next(frame)) {
-      const Eigen::Vector3d position = frame.T_world_camera.translation();
-      if (out.fused_stamps.empty()) {
-        submap_first = frame.timestamp;
-      } else {
-        submap_path += (position - last_position).norm();
-        if (config.submap_length > 0 && submap_path >= config.submap_length) {
-          close_submap(*volume, config, submap_first, out.fused_stamps.back(), out);
-          volume = std::make_unique<tsdf::TsdfVolume>(config.tsdf);
-          submap_first = frame.timestamp;
-          submap_path = 0;
-        }
-      }
-      last_position = position;
-      const ColorImage* color =
-          frame.color && frame.color->width == frame.depth.width ? &*frame.color : nullptr;
-      volume->integrate(frame.depth, color, robot.camera, frame.T_world_camera);
-      out.fused_stamps.push_back(frame.timestamp);
-      progress.advance();
-    }
-    progress.finish();
-  }
-  out.frames_skipped = reader.frames_skipped();
-  if (!out.fused_stamps.empty()) {
-    close_submap(*volume, config, submap_first, out.fused_stamps.back(), out);
-  }
-  // Integration time without the sub-maps' meshing, which ran inside the loop.
-  out.integrate_seconds = seconds_since(start) - out.mesh_seconds;
-  return out;
-}
 
 Trajectory poses_at_depth_stamps(const RobotRecording& robot, const Trajectory& trajectory) {
   std::vector<StampedPose> poses;
@@ -165,7 +84,7 @@ void add_stats(const deform::DeformationStats& s, deform::DeformationStats& tota
 DeformedMap deform_robot(const FusedMap& fused, const std::vector<deform::Keyframe>& keyframes,
                          const PinholeCamera& camera, const deform::DeformationOptions& options) {
   DeformedMap out;
-  const auto start = Clock::now();
+  const Stopwatch watch;
   out.mesh = fused.mesh;
   for (const Submap& s : fused.submaps) {
     if (s.end_vertex == s.first_vertex) continue;
@@ -175,7 +94,7 @@ DeformedMap deform_robot(const FusedMap& fused, const std::vector<deform::Keyfra
     graph.deform_in_place(out.mesh, s.first_vertex, s.end_vertex);
     add_stats(graph.stats(), out.stats);
   }
-  out.seconds = seconds_since(start);
+  out.seconds = watch.seconds();
   return out;
 }
 

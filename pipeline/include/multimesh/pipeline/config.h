@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -127,6 +128,10 @@ struct PipelineConfig {
   /// Also re-fuse every robot with its optimised poses (the exact reference for the deformation).
   bool reintegrate = false;
   int threads = 0;  ///< 0 = every core; results do not depend on it
+
+  /// Where each value that is not a built-in default came from ("run.yaml:12", "--set",
+  /// "--voxel"), by dotted key: for messages only, never written to OUT/config.yaml.
+  std::map<std::string, std::string> origins;
 };
 
 /// Reads `file` on top of `base`: keys it names replace base's values, others stay. Unknown keys
@@ -145,8 +150,10 @@ std::string config_to_yaml(const PipelineConfig& config);
 /// Every dotted key, in the order config_to_yaml writes them.
 std::vector<std::string> config_keys();
 
-/// Checks values that constrain each other (depth range, truncation against voxel size); throws
-/// InputError naming `source` and the keys.
+/// The one check of every option, run before any work starts: each value against its range
+/// (whatever set it: a file, --set, a flag, or a default of the pipeline or of a stage library),
+/// then the values that constrain each other (depth ranges, truncation against voxel size).
+/// Throws InputError naming `source`, the key, its value and where it came from.
 void check_config(const PipelineConfig& config, const std::string& source);
 
 }  // namespace mm::pipeline

@@ -26,23 +26,42 @@ struct Submap {
   std::size_t end_triangle = 0;
 };
 
+/// What became of the depth frames a fusion visited. The same rules for `map`, `run` and
+/// `--reintegrate`: a frame is fused unless it has no pose, its images cannot be read, its pose is
+/// not finite or none of its depth lies in the TSDF's range.
+struct FrameCounts {
+  std::size_t visited = 0;          ///< depth.txt entries visited (after `every`, `max_frames`)
+  std::size_t fused = 0;            ///< integrated into a TSDF
+  std::size_t no_pose = 0;          ///< outside the trajectory's time span or in a gap
+  std::size_t unreadable = 0;       ///< a missing or undecodable image, or a wrong-sized depth
+  std::size_t non_finite_pose = 0;  ///< the trajectory gave a NaN or infinite pose
+  std::size_t no_depth_in_range = 0;
+  std::size_t without_color = 0;  ///< fused, but without colour: its colour image has another size
+  std::size_t skipped() const { return no_pose + unreadable + non_finite_pose + no_depth_in_range; }
+};
+
 struct FusedMap {
   /// The sub-maps' meshes one after the other (each triangle indexes its own sub-map's vertices).
   TriangleMesh mesh;
   std::vector<Submap> submaps;       ///< in time order; one if config.submap_length is 0
   std::vector<double> fused_stamps;  ///< depth stamps of the frames fused, in order
-  std::size_t frames_skipped = 0;    ///< visited frames with no pose
-  std::size_t active_voxels = 0;     ///< summed over the sub-maps
-  std::size_t memory_bytes = 0;      ///< the largest sub-map's TSDF (one is held at a time)
+  FrameCounts frames;
+  std::size_t active_voxels = 0;  ///< summed over the sub-maps
+  std::size_t blocks = 0;         ///< summed over the sub-maps
+  std::size_t memory_bytes = 0;   ///< the largest sub-map's TSDF (one is held at a time)
+  double read_wait_seconds = 0;   ///< waiting for frames (decoding that fusion did not hide)
   double integrate_seconds = 0;
   double mesh_seconds = 0;
 };
 
-/// Fuses the robot's depth frames (config.every, config.max_frames) at the poses of `poses` (the
-/// reader interpolates them at each depth stamp) into TSDFs and meshes them with marching cubes.
-/// A new sub-map (a fresh TSDF) starts whenever the camera has travelled config.submap_length
-/// along `poses` since the current one began; each finished sub-map is meshed and its TSDF freed.
-/// `label` names the run in the progress line ("fusion a (odometry)").
+/// The one fusion loop of `map`, `run` and `--reintegrate`. Reads the robot's depth (and colour)
+/// frames (config.every, config.max_frames) on a prefetching thread, fuses each at its pose in
+/// `poses` (interpolated at its depth stamp) into TSDFs and meshes them with marching cubes. A new
+/// sub-map (a fresh TSDF) starts whenever the camera has travelled config.submap_length along
+/// `poses` since the current one began; each finished sub-map is meshed and its TSDF freed.
+/// Frames that cannot be used are skipped with a warning and counted (FrameCounts); a robot none
+/// of whose frames can be used throws InputError naming its depth.txt. `label` names the run in
+/// the progress line ("fusion a (odometry)").
 FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
                     const FusionConfig& config, const std::string& label);
 

@@ -1,0 +1,87 @@
+#pragma once
+// OUT/report.json and the one-line summary of a run, from a RunRecord: the figures of every stage,
+// gathered after the run (or made by hand in a test).
+
+#include <cstddef>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "multimesh/deform/deformation_graph.h"
+#include "multimesh/pipeline/closure_refinement.h"
+#include "multimesh/pipeline/evaluation.h"
+#include "multimesh/pipeline/robot_stages.h"
+#include "multimesh/pipeline/stages.h"
+
+namespace mm::pipeline {
+
+struct RobotRecord {
+  std::string id;
+  char key_character = 0;
+  std::size_t depth_frames_with_odometry = 0;
+  FrameCounts frames;
+  std::size_t submaps = 0;
+  std::size_t keyframes = 0;
+  std::size_t graph_nodes = 0;
+  std::size_t tsdf_active_voxels = 0;
+  std::size_t tsdf_memory_bytes = 0;
+  std::size_t mesh_odometry_triangles = 0;
+  std::size_t mesh_corrected_triangles = 0;
+  bool initialised_by_alignment = false;
+  double integration_seconds = 0;
+  double meshing_seconds = 0;
+  double deformation_seconds = 0;
+  std::optional<double> reintegration_seconds;
+  deform::DeformationStats deformation;
+};
+
+/// Kept and rejected closures against loop_closures_truth.txt.
+struct ClosureTruthCounts {
+  int true_kept = 0, outliers_kept = 0, true_rejected = 0, outliers_rejected = 0;
+  double precision() const;
+  double recall() const;
+};
+
+struct GraphRecord {
+  std::size_t nodes = 0;
+  std::size_t odometry_edges = 0;
+  std::size_t closures_read = 0;
+  std::size_t closures_used = 0;
+  std::size_t closures_skipped = 0;
+  std::size_t inter_robot_closures = 0;
+  std::size_t inter_robot_consistent = 0;
+  int inliers = 0, outliers = 0;
+  int gnc_iterations = 0, lm_iterations = 0;
+  double initial_cost = 0, final_cost = 0;
+  int components = 1;
+  bool converged = false;
+  std::optional<ClosureRefinementStats> refinement;
+  std::optional<ClosureTruthCounts> truth;
+};
+
+struct RunRecord {
+  std::string dataset;  ///< the manifest's path
+  std::string name;
+  std::string output;
+  std::vector<RobotRecord> robots;
+  GraphRecord graph;
+  std::optional<RenderResult> render;
+  std::optional<TrajectoryEvaluation> trajectories;
+  std::optional<MeshEvaluation> meshes;
+  bool reintegrated = false;
+  std::map<std::string, double> seconds;  ///< per stage, and "total"
+};
+
+/// The figures of the stages' results, for the report.
+RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
+                         const RobotCorrection& correction, const BackEndResult& back_end,
+                         const std::optional<FusedMap>& reintegrated);
+GraphRecord graph_record(const RunInputs& inputs, const BackEndResult& back_end);
+
+/// report.json's text (docs/pipeline.md lists its fields).
+std::string report_json(const RunRecord& record);
+/// "run: 3 robots, 359 closures (251 kept, 108 rejected), ATE ... | s: fusion ..., total ...".
+std::string summary_line(const RunRecord& record);
+
+}  // namespace mm::pipeline

@@ -1,0 +1,173 @@
+#pragma once
+// The stages of `multimesh run`, each a function over explicit inputs and outputs, in the order
+// run_pipeline (pipeline.h) calls them:
+//
+//   load_run_inputs        the manifest, each robot's trajectories, the loop closures
+//   map_robot              per robot, its data alone: fusion + meshing in its odometry frame,
+//                          keyframes
+//   run_back_end           the robots meet: pose graph, robust placement (eq. 4-6), GNC-TLS
+//                          optimisation, closure refinement
+//   correct_robot          per robot again: every frame's optimised pose, the deformed mesh
+//                          (eq. 11-13)
+//   merge_meshes           the robots' meshes as one map
+//   fuse_reference_map     optional references: fusion at optimised or true poses
+//   render_run             consistency images and overviews
+//   evaluate_trajectories, evaluate_meshes   figures against ground truth, where there is some
+//
+// Writing the outputs and the report are in outputs.h and report.h.
+
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "multimesh/data/dataset.h"
+#include "multimesh/data/mesh.h"
+#include "multimesh/data/trajectory.h"
+#include "multimesh/pgo/optimize.h"
+#include "multimesh/pipeline/closure_refinement.h"
+#include "multimesh/pipeline/config.h"
+#include "multimesh/pipeline/evaluation.h"
+#include "multimesh/pipeline/pose_graph_builder.h"
+#include "multimesh/pipeline/robot_alignment.h"
+#include "multimesh/pipeline/robot_stages.h"
+
+namespace mm::pipeline {
+
+/// Wall time per stage ("fusion", "pgo", ...), summed over calls.
+class StageTimes {
+ public:
+  void add(const std::string& stage, double seconds) { seconds_[stage] += seconds; }
+  /// Seconds of `stage` so far; 0 if it never ran.
+  double operator[](const std::string& stage) const;
+  const std::map<std::string, double>& all() const { return seconds_; }
+
+ private:
+  std::map<std::string, double> seconds_;
+};
+
+// ---- load
+
+struct RobotInput {
+  RobotRecording recording;
+  Trajectory odometry;              ///< T_odom_camera, as read
+  std::optional<Trajectory> truth;  ///< T_world_camera, as read: for evaluation only
+  Trajectory frames_odometry;       ///< the odometry at every depth stamp that has a pose
+};
+
+struct RunInputs {
+  DatasetManifest manifest;
+  std::vector<RobotInput> robots;
+  std::vector<NumberedClosure> closures;
+  /// Per closure, whether it is a true one, from loop_closures_truth.txt beside the closures
+  /// (synthetic datasets); empty when there is no such file.
+  std::vector<bool> closure_truth;
+  bool all_robots_have_truth() const;
+};
+
+/// Reads the manifest, each robot's trajectories and the loop closures. A robot without odometry
+/// uses its ground truth with a warning (until the front end tracks it). Throws InputError for a
+/// dataset without robots, a robot with neither trajectory, or one whose depth frames have no
+/// odometry pose.
+RunInputs load_run_inputs(const std::filesystem::path& dataset);
+
+// ---- per robot: its own data only
+
+struct RobotMap {
+  FusedMap fused;  ///< in the odometry frame, sub-maps of config.fusion.submap_length
+  std::vector<double> keyframe_stamps;
+};
+RobotMap map_robot(const RobotInput& robot, const PipelineConfig& config);
+
+// ---- back end: the robots meet
+
+struct BackEndResult {
+  BuiltPoseGraph built;
+  RobotAlignment alignment;
+  pgo::PgoResult pgo;
+  std::optional<ClosureRefinementStats> refinement;  ///< if refinement ran
+  /// The input closures the optimisation kept, in input order.
+  std::vector<LoopClosure> inlier_closures(const std::vector<NumberedClosure>& closures) const;
+};
+
+/// Pose graph of every robot's keyframes and closure frames, robust placement of the robots,
+/// GNC-TLS optimisation, then (config.closure_refinement) the kept closures re-measured by ICP and
+/// the graph solved again. `times` gets pose_graph, robust_init, pgo and closure_refinement.
+BackEndResult run_back_end(const RunInputs& inputs, const std::vector<RobotMap>& maps,
+                           const PipelineConfig& config, StageTimes& times);
+
+// ---- per robot again: onto the optimised trajectory
+
+struct RobotCorrection {
+  Pose T_world_odom = Pose::Identity();  ///< the robust placement: the "before" world frame
+  Trajectory frames_corrected;           ///< optimised, world frame, at frames_odometry's stamps
+  DeformedMap deformed;                  ///< the odometry-frame mesh moved onto them
+};
+RobotCorrection correct_robot(const RobotInput& robot, const RobotMap& map,
+                              const BackEndResult& back_end, const PipelineConfig& config);
+
+// ---- maps
+
+/// The meshes as one (deform::merge_robot_meshes): per-vertex robot ids, colours kept or by robot.
+TriangleMesh merge_meshes(const std::vector<TriangleMesh>& meshes, bool color_by_robot = false);
+/// Each robot's odometry-frame mesh at its robust placement: the map before correction.
+std::vector<TriangleMesh> meshes_before_correction(const std::vector<RobotMap>& maps,
+                                                   const std::vector<RobotCorrection>& corrections);
+/// A robot fused at `poses` in one TSDF (a reference: optimised poses for --reintegrate, or true
+/// poses for the evaluation).
+FusedMap fuse_reference_map(const RobotInput& robot, const Trajectory& poses,
+                            const PipelineConfig& config, const std::string& label);
+
+// ---- renders
+
+struct ResidualFigures {
+  std::size_t pixels = 0;
+  double median_abs_residual_m = 0;
+  double inlier_ratio_3cm = 0;
+};
+struct ConsistencyFigures {
+  std::map<std::string, ResidualFigures> before, after;  ///< per robot id
+  ResidualFigures before_all, after_all;
+  std::vector<std::string> images;  ///< relative to the output folder
+};
+struct RenderResult {
+  ConsistencyFigures consistency;
+  std::vector<std::string> overviews;  ///< relative to the output folder
+};
+/// Consistency images of the map before and after correction from each robot's poses, and
+/// overview pictures coloured by robot, into out/consistency/ and out/overviews/.
+RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
+                        const std::vector<RobotCorrection>& corrections, const TriangleMesh& merged,
+                        const RenderConfig& config, const std::filesystem::path& out);
+
+// ---- evaluation
+
+struct TrajectoryEvaluation {
+  double ate_before_rmse = 0;  ///< odometry, each robot aligned alone, pooled over robots
+  AteFigures ate_after;        ///< optimised, one rigid alignment for all robots
+  Pose joint_alignment = Pose::Identity();  ///< T_truth_world of that alignment
+  std::map<std::string, AteFigures> before_per_robot, after_per_robot;
+};
+/// Needs every robot's ground truth.
+TrajectoryEvaluation evaluate_trajectories(const RunInputs& inputs,
+                                           const std::vector<RobotCorrection>& corrections);
+
+/// The maps to compare with the ground-truth mesh; null = not made.
+struct MapsToEvaluate {
+  std::vector<const TriangleMesh*> odometry_meshes;  ///< per robot, in its odometry frame
+  const TriangleMesh* merged = nullptr;              ///< after correction, world frame
+  const TriangleMesh* truth_fusion = nullptr;        ///< fused at true poses
+  const TriangleMesh* reintegrated = nullptr;        ///< fused at optimised poses, world frame
+};
+struct MeshEvaluation {
+  MeshFigures before;  ///< each odometry map placed by its robot's first true pose
+  MeshFigures after;
+  std::optional<MeshFigures> truth_fusion, reintegrated;
+};
+/// `joint_alignment` puts the world frame on the truth (the optimisation's gauge is arbitrary).
+MeshEvaluation evaluate_meshes(const RunInputs& inputs, const TriangleMesh& reference,
+                               const MapsToEvaluate& maps, const Pose& joint_alignment,
+                               const EvaluationConfig& config);
+
+}  // namespace mm::pipeline

@@ -1,0 +1,29 @@
+#pragma once
+// Private to the pipeline: the files a run writes into OUT (each whole or not at all).
+
+#include <filesystem>
+#include <vector>
+
+#include "multimesh/data/mesh.h"
+#include "multimesh/pipeline/config.h"
+#include "multimesh/pipeline/stages.h"
+
+namespace mm::pipeline {
+
+/// Throws OutputError naming the folder if it cannot be made.
+void create_folder(const std::filesystem::path& dir);
+
+/// `stem`.ply and/or `stem`.obj, as the config asks.
+void write_mesh_formats(const std::filesystem::path& stem, const TriangleMesh& mesh,
+                        const OutputConfig& config);
+
+/// `stem`.ply, or `stem`.obj when PLY is off: a robot's mesh in one format.
+void write_robot_mesh(const std::filesystem::path& stem, const TriangleMesh& mesh,
+                      const OutputConfig& config);
+
+/// trajectories/<id>.txt (world frame, TUM), pose_graph.g2o and loop_closures_inliers.txt.
+void write_back_end_outputs(const std::filesystem::path& out, const RunInputs& inputs,
+                            const BackEndResult& back_end,
+                            const std::vector<RobotCorrection>& corrections);
+
+}  // namespace mm::pipeline

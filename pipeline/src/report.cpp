@@ -1,0 +1,283 @@
+// report.json and the summary line (report.h). The field names are documented in docs/pipeline.md.
+
+#include "multimesh/pipeline/report.h"
+
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+namespace mm::pipeline {
+using json = nlohmann::json;
+
+double ClosureTruthCounts::precision() const {
+  return true_kept + outliers_kept ? double(true_kept) / (true_kept + outliers_kept) : 1.0;
+}
+double ClosureTruthCounts::recall() const {
+  return true_kept + true_rejected ? double(true_kept) / (true_kept + true_rejected) : 1.0;
+}
+
+RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
+                         const RobotCorrection& correction, const BackEndResult& back_end,
+                         const std::optional<FusedMap>& reintegrated) {
+  const std::string& id = robot.recording.id;
+  RobotRecord r;
+  r.id = id;
+  r.key_character = back_end.built.key_characters.at(id);
+  r.depth_frames_with_odometry = robot.frames_odometry.size();
+  r.frames = map.fused.frames;
+  r.submaps = map.fused.submaps.size();
+  r.keyframes = map.keyframe_stamps.size();
+  r.graph_nodes = back_end.built.nodes.at(id).size();
+  r.tsdf_active_voxels = map.fused.active_voxels;
+  r.tsdf_memory_bytes = map.fused.memory_bytes;
+  r.mesh_odometry_triangles = map.fused.mesh.num_triangles();
+  r.mesh_corrected_triangles = correction.deformed.mesh.num_triangles();
+  r.initialised_by_alignment = back_end.alignment.initialised.at(id);
+  r.integration_seconds = map.fused.integrate_seconds;
+  r.meshing_seconds = map.fused.mesh_seconds;
+  r.deformation_seconds = correction.deformed.seconds;
+  if (reintegrated) {
+    r.reintegration_seconds = reintegrated->integrate_seconds + reintegrated->mesh_seconds;
+  }
+  r.deformation = correction.deformed.stats;
+  return r;
+}
+
+GraphRecord graph_record(const RunInputs& inputs, const BackEndResult& back_end) {
+  GraphRecord g;
+  const pgo::PgoResult& p = back_end.pgo;
+  g.nodes = back_end.built.graph.vertices.size();
+  g.odometry_edges = back_end.built.odometry_edges;
+  g.closures_read = inputs.closures.size();
+  g.closures_used = back_end.built.closure_of_edge.size();
+  g.closures_skipped = back_end.built.closures_skipped;
+  g.inter_robot_closures = back_end.alignment.inter_robot_closures;
+  g.inter_robot_consistent = back_end.alignment.inter_robot_consistent;
+  g.inliers = p.inliers;
+  g.outliers = p.outliers;
+  g.gnc_iterations = p.gnc_iterations;
+  g.lm_iterations = p.iterations;
+  g.initial_cost = p.initial_cost;
+  g.final_cost = p.cost;
+  g.components = p.components;
+  g.converged = p.converged;
+  g.refinement = back_end.refinement;
+  if (!inputs.closure_truth.empty()) {
+    ClosureTruthCounts t;
+    for (std::size_t c = 0; c < back_end.built.edge_of_closure.size(); ++c) {
+      const bool kept = p.inlier[back_end.built.edge_of_closure[c]];
+      const bool real = inputs.closure_truth[back_end.built.closure_of_edge[c]];
+      (kept ? (real ? t.true_kept : t.outliers_kept)
+            : (real ? t.true_rejected : t.outliers_rejected))++;
+    }
+    g.truth = t;
+  }
+  return g;
+}
+
+namespace {
+
+json ate_json(const AteFigures& a) {
+  return {{"rmse_m", a.rmse}, {"mean_m", a.mean}, {"max_m", a.max}, {"pairs", a.pairs}};
+}
+json mesh_json(const MeshFigures& m) {
+  return {{"accuracy_mean_m", m.accuracy_mean_m},
+          {"accuracy_median_m", m.accuracy_median_m},
+          {"completeness", m.completeness},
+          {"triangles", m.map_triangles}};
+}
+json residual_json(const ResidualFigures& r) {
+  return {{"pixels", r.pixels},
+          {"median_abs_depth_residual_m", r.median_abs_residual_m},
+          {"inlier_ratio_3cm", r.inlier_ratio_3cm}};
+}
+double ratio(double a, double b) { return b > 0 ? a / b : 0; }
+
+json deformation_json(const deform::DeformationStats& d) {
+  return {{"nodes", d.num_nodes},
+          {"edges", d.num_edges},
+          {"keyframes", d.num_keyframes},
+          {"observations", d.num_observations},
+          {"fallback_observations", d.num_fallback_observations},
+          {"iterations", d.iterations},
+          {"initial_cost", d.initial_cost},
+          {"final_cost", d.final_cost},
+          {"converged", d.converged}};
+}
+
+json robot_json(const RobotRecord& r) {
+  json seconds = {{"integration", r.integration_seconds},
+                  {"meshing", r.meshing_seconds},
+                  {"deformation", r.deformation_seconds}};
+  if (r.reintegration_seconds) seconds["reintegration"] = *r.reintegration_seconds;
+  return {{"id", r.id},
+          {"key_character", std::string(1, r.key_character)},
+          {"depth_frames_with_odometry", r.depth_frames_with_odometry},
+          {"frames_fused", r.frames.fused},
+          {"frames_skipped", r.frames.skipped()},
+          {"frames_skipped_by_reason",
+           {{"no_pose", r.frames.no_pose},
+            {"unreadable", r.frames.unreadable},
+            {"non_finite_pose", r.frames.non_finite_pose},
+            {"no_depth_in_range", r.frames.no_depth_in_range}}},
+          {"frames_without_color", r.frames.without_color},
+          {"submaps", r.submaps},
+          {"keyframes", r.keyframes},
+          {"graph_nodes", r.graph_nodes},
+          {"tsdf_active_voxels", r.tsdf_active_voxels},
+          {"tsdf_memory_bytes", r.tsdf_memory_bytes},
+          {"mesh_odometry_triangles", r.mesh_odometry_triangles},
+          {"mesh_corrected_triangles", r.mesh_corrected_triangles},
+          {"initialised_by_alignment", r.initialised_by_alignment},
+          {"seconds", seconds},
+          {"deformation", deformation_json(r.deformation)}};
+}
+
+json refinement_json(const ClosureRefinementStats& r) {
+  return {{"attempted", r.attempted},
+          {"refined", r.refined},
+          {"missing_frame", r.missing_frame},
+          {"low_overlap", r.low_overlap},
+          {"ill_conditioned", r.ill_conditioned},
+          {"not_converged", r.not_converged},
+          {"moved_too_far", r.moved_too_far},
+          {"mean_translation_change_m", r.mean_translation_change},
+          {"mean_rotation_change_deg", r.mean_rotation_change_deg},
+          {"mean_change_chi2", r.mean_change_chi2},
+          {"applied", r.applied}};
+}
+
+json graph_json(const GraphRecord& g) {
+  json out = {{"nodes", g.nodes},
+              {"odometry_edges", g.odometry_edges},
+              {"loop_closures_read", g.closures_read},
+              {"loop_closures_used", g.closures_used},
+              {"loop_closures_skipped", g.closures_skipped},
+              {"inter_robot_closures", g.inter_robot_closures},
+              {"inter_robot_consistent_in_alignment", g.inter_robot_consistent},
+              {"inliers", g.inliers},
+              {"outliers", g.outliers},
+              {"gnc_iterations", g.gnc_iterations},
+              {"lm_iterations", g.lm_iterations},
+              {"initial_cost", g.initial_cost},
+              {"final_cost", g.final_cost},
+              {"components", g.components},
+              {"converged", g.converged}};
+  if (g.refinement) out["closure_refinement"] = refinement_json(*g.refinement);
+  if (g.truth) {
+    const ClosureTruthCounts& t = *g.truth;
+    out["closure_truth"] = {{"true_inliers_kept", t.true_kept},
+                            {"outliers_kept", t.outliers_kept},
+                            {"true_inliers_rejected", t.true_rejected},
+                            {"outliers_rejected", t.outliers_rejected},
+                            {"precision", t.precision()},
+                            {"recall", t.recall()}};
+  }
+  return out;
+}
+
+json render_json(const RenderResult& r) {
+  json per_robot;
+  for (const auto& [id, f] : r.consistency.before) {
+    per_robot[id] = {{"before", residual_json(f)},
+                     {"after", residual_json(r.consistency.after.at(id))}};
+  }
+  return {{"consistency_before", residual_json(r.consistency.before_all)},
+          {"consistency_after", residual_json(r.consistency.after_all)},
+          {"consistency_per_robot", per_robot},
+          {"consistency_images", r.consistency.images},
+          {"overviews", r.overviews}};
+}
+
+void add_trajectory_json(const TrajectoryEvaluation& t, json& e) {
+  e["ate_before_rmse_m"] = t.ate_before_rmse;
+  e["ate_after_rmse_m"] = t.ate_after.rmse;
+  e["ate_after_over_before"] = ratio(t.ate_after.rmse, t.ate_before_rmse);
+  e["ate_after"] = ate_json(t.ate_after);
+  for (const auto& [id, a] : t.before_per_robot) {
+    e["per_robot"][id]["ate_before_aligned_alone"] = ate_json(a);
+    e["per_robot"][id]["ate_after_joint_alignment"] = ate_json(t.after_per_robot.at(id));
+  }
+}
+
+void add_mesh_json(const MeshEvaluation& m, json& e) {
+  e["mesh_before_first_true_pose"] = mesh_json(m.before);
+  e["mesh_after"] = mesh_json(m.after);
+  e["accuracy_after_over_before"] = ratio(m.after.accuracy_mean_m, m.before.accuracy_mean_m);
+  if (m.truth_fusion) {
+    e["mesh_groundtruth_fusion"] = mesh_json(*m.truth_fusion);
+    e["completeness_after_over_groundtruth_fusion"] =
+        ratio(m.after.completeness, m.truth_fusion->completeness);
+  }
+  if (m.reintegrated) {
+    e["mesh_reintegrated"] = mesh_json(*m.reintegrated);
+    if (m.truth_fusion && m.truth_fusion->accuracy_mean_m > 0) {
+      e["accuracy_reintegrated_over_groundtruth_fusion"] =
+          m.reintegrated->accuracy_mean_m / m.truth_fusion->accuracy_mean_m;
+    }
+  }
+}
+
+double seconds_of(const RunRecord& record, const std::string& stage) {
+  const auto it = record.seconds.find(stage);
+  return it == record.seconds.end() ? 0.0 : it->second;
+}
+
+}  // namespace
+
+std::string report_json(const RunRecord& record) {
+  json robots = json::array();
+  json keys = json::object();
+  for (const RobotRecord& r : record.robots) {
+    robots.push_back(robot_json(r));
+    keys[r.id] = std::string(1, r.key_character);
+  }
+  json evaluation = json::object();
+  if (record.trajectories) add_trajectory_json(*record.trajectories, evaluation);
+  if (record.meshes) add_mesh_json(*record.meshes, evaluation);
+  if (record.reintegrated && seconds_of(record, "reintegration") > 0) {
+    evaluation["deformation_over_reintegration_seconds"] =
+        seconds_of(record, "deformation") / seconds_of(record, "reintegration");
+  }
+  const json report = {{"dataset", record.dataset},
+                       {"name", record.name},
+                       {"output", record.output},
+                       {"robot_key_characters", keys},
+                       {"robots", robots},
+                       {"pose_graph", graph_json(record.graph)},
+                       {"seconds", record.seconds},
+                       {"render", record.render ? render_json(*record.render) : json::object()},
+                       {"evaluation", evaluation}};
+  return report.dump(2) + "\n";
+}
+
+std::string summary_line(const RunRecord& record) {
+  const auto sec = [&](const char* stage) { return seconds_of(record, stage); };
+  std::ostringstream line;
+  line.setf(std::ios::fixed);
+  line.precision(2);
+  line << "run: " << record.robots.size() << " robots, " << record.graph.closures_used
+       << " closures (" << record.graph.inliers << " kept, " << record.graph.outliers
+       << " rejected)";
+  if (record.trajectories) {
+    line.precision(3);
+    line << ", ATE " << record.trajectories->ate_before_rmse << " -> "
+         << record.trajectories->ate_after.rmse << " m";
+  }
+  if (record.meshes) {
+    line.precision(1);
+    line << ", accuracy " << record.meshes->before.accuracy_mean_m * 1000 << " -> "
+         << record.meshes->after.accuracy_mean_m * 1000 << " mm";
+    line.precision(3);
+    line << ", completeness " << record.meshes->before.completeness << " -> "
+         << record.meshes->after.completeness;
+  }
+  line.precision(1);
+  line << " | s: fusion " << sec("fusion") << ", meshing " << sec("meshing") << ", pgo "
+       << sec("pgo") << ", deformation " << sec("deformation");
+  if (record.reintegrated) line << ", reintegration " << sec("reintegration");
+  line << ", render " << sec("render") << ", evaluation "
+       << sec("evaluation") + sec("groundtruth_fusion") << ", total " << sec("total");
+  return line.str();
+}
+
+}  // namespace mm::pipeline

@@ -1,0 +1,78 @@
+// Stage "evaluation" (stages.h): trajectories and maps against the ground truth.
+
+#include "multimesh/data/progress.h"
+#include "multimesh/pipeline/stages.h"
+
+namespace mm::pipeline {
+
+TrajectoryEvaluation evaluate_trajectories(const RunInputs& inputs,
+                                           const std::vector<RobotCorrection>& corrections) {
+  TrajectoryEvaluation e;
+  MatchedPositions all_after;
+  std::vector<MatchedPositions> after_per_robot;
+  double sum_sq_before = 0;
+  std::size_t pairs_before = 0;
+  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+    const RobotInput& robot = inputs.robots[r];
+    // Before: each robot's odometry on its own; its frame is arbitrary, so it is aligned alone.
+    const MatchedPositions before = match_positions(robot.frames_odometry, *robot.truth);
+    const AteFigures ate_before = ate(before, align_rigid(before));
+    sum_sq_before += ate_before.rmse * ate_before.rmse * double(ate_before.pairs);
+    pairs_before += ate_before.pairs;
+    e.before_per_robot[robot.recording.id] = ate_before;
+    after_per_robot.push_back(match_positions(corrections[r].frames_corrected, *robot.truth));
+    all_after.append(after_per_robot.back());
+  }
+  // After: all robots in one world frame, so one alignment for all of them.
+  e.joint_alignment = align_rigid(all_after);
+  e.ate_after = ate(all_after, e.joint_alignment);
+  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+    e.after_per_robot[inputs.robots[r].recording.id] = ate(after_per_robot[r], e.joint_alignment);
+  }
+  e.ate_before_rmse = pairs_before ? std::sqrt(sum_sq_before / double(pairs_before)) : 0;
+  return e;
+}
+
+namespace {
+
+/// Each robot's odometry-frame mesh placed by its first true pose: the map before correction, in
+/// the truth's frame.
+TriangleMesh placed_by_first_true_pose(const RunInputs& inputs,
+                                       const std::vector<const TriangleMesh*>& meshes) {
+  std::vector<TriangleMesh> placed;
+  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+    const RobotInput& robot = inputs.robots[r];
+    for (const StampedPose& p : robot.frames_odometry.poses()) {
+      if (const auto truth = robot.truth->at(p.timestamp)) {
+        placed.push_back(transformed(*meshes[r], *truth * p.pose.inverse()));
+        break;
+      }
+    }
+  }
+  return merge_meshes(placed);
+}
+
+}  // namespace
+
+MeshEvaluation evaluate_meshes(const RunInputs& inputs, const TriangleMesh& reference_mesh,
+                               const MapsToEvaluate& maps, const Pose& joint_alignment,
+                               const EvaluationConfig& config) {
+  const ReferenceSurface reference(reference_mesh, config.sample_spacing);
+  const double threshold = config.completeness_threshold;
+  MeshEvaluation e;
+  Progress progress("evaluation: mesh metrics", 4, "maps");
+  e.before = reference.figures(placed_by_first_true_pose(inputs, maps.odometry_meshes), threshold);
+  progress.advance();
+  e.after = reference.figures(transformed(*maps.merged, joint_alignment), threshold);
+  progress.advance();
+  if (maps.truth_fusion) e.truth_fusion = reference.figures(*maps.truth_fusion, threshold);
+  progress.advance();
+  if (maps.reintegrated) {
+    e.reintegrated = reference.figures(transformed(*maps.reintegrated, joint_alignment), threshold);
+  }
+  progress.advance();
+  progress.finish();
+  return e;
+}
+
+}  // namespace mm::pipeline

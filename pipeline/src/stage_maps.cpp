@@ -1,0 +1,66 @@
+// Per-robot stages (stages.h): the odometry-frame map, its correction, and the maps made of them.
+
+#include <spdlog/spdlog.h>
+
+#include "multimesh/deform/merge.h"
+#include "multimesh/pipeline/stages.h"
+#include "multimesh/pipeline/trajectory_correction.h"
+
+namespace mm::pipeline {
+
+RobotMap map_robot(const RobotInput& robot, const PipelineConfig& config) {
+  const std::string& id = robot.recording.id;
+  RobotMap map;
+  map.fused =
+      fuse_robot(robot.recording, robot.odometry, config.fusion, "fusion " + id + " (odometry)");
+  map.keyframe_stamps = choose_keyframes(robot.odometry, map.fused.fused_stamps, config.keyframes);
+  spdlog::info(
+      "robot {}: {} frames fused, {} skipped, {} sub-maps, {} keyframes, mesh {} triangles", id,
+      map.fused.frames.fused, map.fused.frames.skipped(), map.fused.submaps.size(),
+      map.keyframe_stamps.size(), map.fused.mesh.num_triangles());
+  return map;
+}
+
+RobotCorrection correct_robot(const RobotInput& robot, const RobotMap& map,
+                              const BackEndResult& back_end, const PipelineConfig& config) {
+  const std::string& id = robot.recording.id;
+  RobotCorrection out;
+  out.T_world_odom = back_end.alignment.T_world_odom.at(id);
+  std::vector<NodeCorrection> nodes;
+  std::vector<deform::Keyframe> keyframes;
+  for (const GraphNode& n : back_end.built.nodes.at(id)) {
+    const Pose& optimised = back_end.pgo.graph.vertices.at(n.key);
+    nodes.push_back({n.stamp, n.T_odom_camera, optimised});
+    if (n.keyframe) keyframes.push_back({n.stamp, n.T_odom_camera, optimised});
+  }
+  out.frames_corrected = TrajectoryCorrection(std::move(nodes)).correct(robot.frames_odometry);
+  deform::DeformationOptions deformation = config.deformation;
+  deformation.num_threads = config.threads;
+  out.deformed = deform_robot(map.fused, keyframes, robot.recording.camera, deformation);
+  return out;
+}
+
+TriangleMesh merge_meshes(const std::vector<TriangleMesh>& meshes, bool color_by_robot) {
+  deform::MergeOptions options;
+  options.color_by_robot = color_by_robot;
+  return deform::merge_robot_meshes(meshes, options);
+}
+
+std::vector<TriangleMesh> meshes_before_correction(
+    const std::vector<RobotMap>& maps, const std::vector<RobotCorrection>& corrections) {
+  std::vector<TriangleMesh> placed;
+  for (std::size_t r = 0; r < maps.size(); ++r) {
+    placed.push_back(transformed(maps[r].fused.mesh, corrections[r].T_world_odom));
+  }
+  return placed;
+}
+
+FusedMap fuse_reference_map(const RobotInput& robot, const Trajectory& poses,
+                            const PipelineConfig& config, const std::string& label) {
+  // Fusion at true or optimised poses has no drift to keep apart: one TSDF per robot.
+  FusionConfig one_map = config.fusion;
+  one_map.submap_length = 0;
+  return fuse_robot(robot.recording, poses, one_map, label);
+}
+
+}  // namespace mm::pipeline

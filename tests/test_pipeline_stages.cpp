@@ -1,0 +1,293 @@
+// Tests of the stages of `multimesh run` (pipeline/stages.h, report.h), each called alone on a
+// small synthetic dataset made here, and of the one fusion loop that `map`, `run` and
+// `--reintegrate` share.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+
+#include "multimesh/data/io.h"
+#include "multimesh/data/progress.h"
+#include "multimesh/data/sequence.h"
+#include "multimesh/pipeline/pipeline.h"
+#include "multimesh/pipeline/report.h"
+#include "multimesh/pipeline/stages.h"
+#include "multimesh/synth/synthetic_dataset.h"
+#include "temp_dir.h"
+
+namespace fs = std::filesystem;
+using namespace mm;
+using namespace mm::pipeline;
+using json = nlohmann::json;
+
+namespace {
+
+synth::SynthOptions two_robots() {
+  synth::SynthOptions options;
+  options.robots = 2;
+  options.frames = 60;
+  options.seed = 7;
+  options.camera = PinholeCamera{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
+  options.keyframe_every = 3;
+  options.closures.min_frame_gap = 30;
+  options.closures.min_spacing = 4;
+  return options;
+}
+
+PipelineConfig small_config() {
+  PipelineConfig config;
+  config.fusion.tsdf.voxel_size = 0.03;
+  config.fusion.tsdf.truncation = 0.12;
+  config.render.enabled = false;
+  config.evaluation.groundtruth_fusion = false;
+  config.evaluation.sample_spacing = 0.05;
+  return config;
+}
+
+/// One small dataset for the whole suite (made once; each test reads it only).
+class Stages : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    Progress::set_enabled(false);
+    dir_ = new test::TempDir("stages");
+    summary_ = synth::generate_synthetic_dataset(dir_->path() / "data", two_robots());
+    inputs_ = new RunInputs(load_run_inputs(dir_->path() / "data"));
+  }
+  static void TearDownTestSuite() {
+    delete inputs_;
+    delete dir_;
+  }
+  static test::TempDir* dir_;
+  static synth::SynthSummary summary_;
+  static RunInputs* inputs_;
+};
+test::TempDir* Stages::dir_ = nullptr;
+synth::SynthSummary Stages::summary_;
+RunInputs* Stages::inputs_ = nullptr;
+
+TEST_F(Stages, LoadReadsEveryRobotAndTheClosuresWithTheirTruth) {
+  ASSERT_EQ(inputs_->robots.size(), 2u);
+  for (const RobotInput& r : inputs_->robots) {
+    EXPECT_EQ(r.frames_odometry.size(), 60u) << r.recording.id;  // every depth frame has a pose
+    EXPECT_TRUE(r.truth);
+  }
+  EXPECT_TRUE(inputs_->all_robots_have_truth());
+  EXPECT_EQ(inputs_->closures.size(), summary_.inlier_closures + summary_.outlier_closures);
+  ASSERT_EQ(inputs_->closure_truth.size(), inputs_->closures.size());
+  EXPECT_EQ(
+      std::size_t(std::count(inputs_->closure_truth.begin(), inputs_->closure_truth.end(), true)),
+      summary_.inlier_closures);
+}
+
+TEST_F(Stages, MapRobotFusesEveryFrameAndKeyframesAreFusedFrames) {
+  const RobotMap map = map_robot(inputs_->robots[0], small_config());
+  EXPECT_EQ(map.fused.frames.fused, 60u);
+  EXPECT_EQ(map.fused.frames.skipped(), 0u);
+  EXPECT_GT(map.fused.mesh.num_triangles(), 1000u);
+  ASSERT_GE(map.keyframe_stamps.size(), 2u);
+  for (double s : map.keyframe_stamps) {
+    EXPECT_TRUE(std::find(map.fused.fused_stamps.begin(), map.fused.fused_stamps.end(), s) !=
+                map.fused.fused_stamps.end());
+  }
+}
+
+/// The stages up to the back end, shared by the tests below.
+struct BackEndRun {
+  std::vector<RobotMap> maps;
+  BackEndResult back_end;
+  std::vector<RobotCorrection> corrections;
+};
+
+const BackEndRun& back_end_run(const RunInputs& inputs) {
+  static const BackEndRun run = [&] {
+    BackEndRun r;
+    const PipelineConfig config = small_config();
+    for (const RobotInput& robot : inputs.robots) r.maps.push_back(map_robot(robot, config));
+    StageTimes times;
+    r.back_end = run_back_end(inputs, r.maps, config, times);
+    for (std::size_t i = 0; i < inputs.robots.size(); ++i) {
+      r.corrections.push_back(correct_robot(inputs.robots[i], r.maps[i], r.back_end, config));
+    }
+    return r;
+  }();
+  return run;
+}
+
+TEST_F(Stages, BackEndRejectsEveryOutlierAndKeepsTheTrueClosures) {
+  const BackEndRun& run = back_end_run(*inputs_);
+  const GraphRecord g = graph_record(*inputs_, run.back_end);
+  ASSERT_TRUE(g.truth);
+  EXPECT_EQ(g.truth->outliers_kept, 0);
+  EXPECT_GT(g.truth->outliers_rejected, 0);
+  // Measured: every true closure kept on this set (recall 1).
+  EXPECT_GE(g.truth->recall(), 0.95);
+  EXPECT_EQ(g.inliers + g.outliers, int(g.closures_used));
+  EXPECT_EQ(run.back_end.inlier_closures(inputs_->closures).size(), std::size_t(g.inliers));
+}
+
+TEST_F(Stages, CorrectionMovesEveryFrameAndKeepsTheMeshTopology) {
+  const BackEndRun& run = back_end_run(*inputs_);
+  for (std::size_t r = 0; r < inputs_->robots.size(); ++r) {
+    const RobotCorrection& c = run.corrections[r];
+    EXPECT_EQ(c.frames_corrected.size(), inputs_->robots[r].frames_odometry.size());
+    EXPECT_EQ(c.deformed.mesh.num_vertices(), run.maps[r].fused.mesh.num_vertices());
+    EXPECT_EQ(c.deformed.mesh.triangles, run.maps[r].fused.mesh.triangles);
+  }
+  // The deformation moved robot b's mesh (its frame differs from the world frame by the robust
+  // placement and its drift): its vertices are not where they were in its odometry frame.
+  const TriangleMesh& before = run.maps[1].fused.mesh;
+  const TriangleMesh& after = run.corrections[1].deformed.mesh;
+  double moved = 0;
+  for (std::size_t v = 0; v < before.num_vertices(); ++v) {
+    moved += (after.vertices[v] - before.vertices[v]).norm();
+  }
+  EXPECT_GT(moved / double(before.num_vertices()), 0.01);  // metres, mean over vertices
+}
+
+TEST_F(Stages, EvaluationOfTheTruthMovedRigidlyIsZeroAndFindsTheMotion) {
+  // Corrections whose trajectories are the truth moved by one rigid motion M: the joint ATE is 0
+  // and its alignment is M^-1; the odometry's ATE is that of the dataset's drift (not 0).
+  Pose M = Pose::Identity();
+  M.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  M.translation() = Eigen::Vector3d(1.5, -2.0, 0.25);
+  std::vector<RobotCorrection> corrections(inputs_->robots.size());
+  for (std::size_t r = 0; r < inputs_->robots.size(); ++r) {
+    std::vector<StampedPose> moved;
+    for (const StampedPose& p : inputs_->robots[r].truth->poses()) {
+      moved.push_back({p.timestamp, M * p.pose});
+    }
+    corrections[r].frames_corrected = Trajectory(std::move(moved));
+  }
+  const TrajectoryEvaluation e = evaluate_trajectories(*inputs_, corrections);
+  EXPECT_LT(e.ate_after.rmse, 1e-9);
+  EXPECT_TRUE((e.joint_alignment * M).isApprox(Pose::Identity(), 1e-9));
+  EXPECT_GT(e.ate_before_rmse, 1e-3);
+  EXPECT_EQ(e.after_per_robot.size(), 2u);
+}
+
+TEST(Report, WritesAHandMadeRecordFieldByField) {
+  RunRecord record;
+  record.dataset = "/data/dataset.yaml";
+  record.name = "hand made";
+  RobotRecord robot;
+  robot.id = "a";
+  robot.key_character = 'a';
+  robot.frames.fused = 10;
+  robot.frames.no_pose = 2;
+  robot.frames.unreadable = 1;
+  record.robots.push_back(robot);
+  record.graph.closures_used = 5;
+  record.graph.inliers = 4;
+  record.graph.outliers = 1;
+  record.graph.truth = ClosureTruthCounts{3, 1, 0, 1};
+  TrajectoryEvaluation t;
+  t.ate_before_rmse = 0.05;
+  t.ate_after.rmse = 0.005;
+  t.before_per_robot["a"] = AteFigures{0.05, 0.04, 0.1, 10};
+  t.after_per_robot["a"] = AteFigures{0.005, 0.004, 0.01, 10};
+  record.trajectories = t;
+  record.seconds = {{"fusion", 1.5}, {"total", 4.0}};
+  const json report = json::parse(report_json(record));
+  EXPECT_EQ(report["name"], "hand made");
+  EXPECT_EQ(report["robots"][0]["frames_fused"], 10);
+  EXPECT_EQ(report["robots"][0]["frames_skipped"], 3);
+  EXPECT_EQ(report["robots"][0]["frames_skipped_by_reason"]["unreadable"], 1);
+  EXPECT_EQ(report["pose_graph"]["closure_truth"]["precision"], 0.75);
+  EXPECT_DOUBLE_EQ(report["evaluation"]["ate_after_over_before"].get<double>(), 0.1);
+  EXPECT_EQ(report["evaluation"]["per_robot"]["a"]["ate_after_joint_alignment"]["pairs"], 10);
+  EXPECT_EQ(report["seconds"]["total"], 4.0);
+  EXPECT_FALSE(report["evaluation"].contains("mesh_after"));
+  const std::string line = summary_line(record);
+  EXPECT_NE(line.find("1 robots, 5 closures (4 kept, 1 rejected)"), std::string::npos) << line;
+  EXPECT_NE(line.find("ATE 0.050 -> 0.005 m"), std::string::npos) << line;
+  EXPECT_NE(line.find("total 4.0"), std::string::npos) << line;
+}
+
+// ------------------------------------------------------------------------ the fusion loop
+
+/// A one-robot dataset with three bad frames: 10 (depth PNG is not a PNG), 20 (colour image of
+/// another size), 30 (no pose: the odometry has a gap there).
+fs::path dataset_with_bad_frames(const test::TempDir& dir) {
+  synth::SynthOptions options = two_robots();
+  options.robots = 1;
+  options.frames = 40;
+  synth::generate_synthetic_dataset(dir / "data", options);
+  const DatasetManifest manifest = load_dataset(dir / "data");
+  const RobotRecording& robot = manifest.robots[0];
+  const std::vector<ImageEntry> depth = read_image_list(robot.sequence_dir / "depth.txt");
+  const std::vector<ImageEntry> color = read_image_list(robot.sequence_dir / "rgb.txt");
+  std::ofstream(robot.sequence_dir / depth[10].relative_path) << "not a png";
+  write_color_png(robot.sequence_dir / color[20].relative_path, ColorImage(40, 30));
+  // A gap of more than 0.5 s around frame 30 (30 Hz): drop the odometry entries in it.
+  Trajectory odometry = read_tum_trajectory(*robot.odometry);
+  std::vector<StampedPose> kept;
+  for (const StampedPose& p : odometry.poses()) {
+    if (std::abs(p.timestamp - depth[30].timestamp) > 0.3) kept.push_back(p);
+  }
+  write_tum_trajectory(*robot.odometry, Trajectory(kept));
+  return dir / "data";
+}
+
+TEST(FusionLoop, CountsEachKindOfBadFrameAndFusesTheRest) {
+  Progress::set_enabled(false);
+  const test::TempDir dir("fusion_loop_bad");
+  const DatasetManifest manifest = load_dataset(dataset_with_bad_frames(dir));
+  const RobotRecording& robot = manifest.robots[0];
+  Trajectory odometry = read_tum_trajectory(*robot.odometry);
+  // A non-finite pose cannot come from a file (the reader rejects it), but can from a tracker.
+  const std::vector<ImageEntry> depth = read_image_list(robot.sequence_dir / "depth.txt");
+  for (StampedPose& p : odometry.poses()) {
+    if (std::abs(p.timestamp - depth[5].timestamp) < 0.02) {
+      p.pose.translation().x() = std::numeric_limits<double>::quiet_NaN();
+    }
+  }
+  FusionConfig config = small_config().fusion;
+  config.submap_length = 0;
+  const FusedMap map = fuse_robot(robot, odometry, config, "bad frames");
+  const FrameCounts& f = map.frames;
+  EXPECT_EQ(f.visited, 40u);
+  EXPECT_EQ(f.unreadable, 1u);
+  EXPECT_EQ(f.without_color, 1u);
+  // The 0.6 s without odometry entries around frame 30 (plus the half-step to the nearest kept
+  // entry on each side) holds 19 of the 30 Hz frames; only frame 5 sits on the NaN entry.
+  EXPECT_EQ(f.no_pose, 19u);
+  EXPECT_EQ(f.non_finite_pose, 1u);
+  EXPECT_EQ(f.fused, 19u);
+  EXPECT_EQ(f.fused + f.skipped(), f.visited);
+  EXPECT_GT(map.mesh.num_triangles(), 0u);
+}
+
+#ifdef MM_MULTIMESH_BIN
+/// `map` and `run` read the same dataset through the same loop: the same frames skipped.
+TEST(FusionLoop, MapAndRunSkipTheSameFrames) {
+  Progress::set_enabled(false);
+  const test::TempDir dir("fusion_loop_map_run");
+  const fs::path data = dataset_with_bad_frames(dir);
+  const std::string map_command = std::string(MM_MULTIMESH_BIN) + " map " + data.string() + " -o " +
+                                  (dir / "map").string() +
+                                  " --poses odometry --voxel 0.03 --trunc 0.12 > /dev/null 2>&1";
+  ASSERT_EQ(std::system(map_command.c_str()), 0) << map_command;
+  const json map_stats = json::parse(std::ifstream(dir / "map" / "stats.json"));
+  PipelineConfig config = small_config();
+  config.closure_refinement.enabled = false;
+  run_pipeline(data, dir / "run", config);
+  const json report = json::parse(std::ifstream(dir / "run" / "report.json"));
+  const json& robot = report["robots"][0];
+  const json& by_reason = robot["frames_skipped_by_reason"];
+  const json& map_robot_stats = map_stats["robots"]["a"];
+  EXPECT_EQ(robot["frames_fused"], map_robot_stats["frames_integrated"]);
+  EXPECT_EQ(robot["frames_skipped"], map_robot_stats["frames_skipped"]);
+  EXPECT_EQ(by_reason["unreadable"], map_robot_stats["frames_unreadable"]);
+  EXPECT_EQ(by_reason["no_pose"], map_robot_stats["frames_without_pose"]);
+  EXPECT_EQ(robot["frames_without_color"], map_robot_stats["frames_without_color"]);
+  EXPECT_EQ(by_reason["unreadable"], 1);
+  EXPECT_EQ(robot["frames_without_color"], 1);
+}
+#endif
+
+}  // namespace
