@@ -8,10 +8,15 @@ target_link_libraries(bench_render PRIVATE mm_render mm_synth benchmark::benchma
 add_executable(bench_deform bench_deform.cpp)
 target_link_libraries(bench_deform PRIVATE mm_deform benchmark::benchmark)
 
-# Pose-graph optimisation: objective beside SE-Sync's certified optima, and GNC under outliers.
-add_executable(bench_pgo bench_pgo.cpp)
-target_link_libraries(bench_pgo PRIVATE mm_pgo mm_data spdlog::spdlog)
-target_compile_definitions(bench_pgo PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+# The load average printed before each side of a comparison.
+add_library(mm_bench_load STATIC machine_load.cpp)
+
+# Pose-graph optimisation: ours, a plain Ceres solve as Ceres' pose_graph_3d example and Open3D's
+# global optimisation on the same graphs, one cost function; and GNC under outliers.
+add_executable(bench_pgo bench_pgo.cpp ceres_pose_graph_3d.cpp)
+target_link_libraries(bench_pgo PRIVATE mm_pgo mm_data mm_bench_load Ceres::ceres spdlog::spdlog)
+target_compile_definitions(bench_pgo PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+                                             MM_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 
 # Fusion: our TSDF + marching cubes against Open3D's ScalableTSDFVolume (scripts/bench_fusion.sh).
 add_executable(bench_fusion bench_fusion.cpp)
