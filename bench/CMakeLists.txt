@@ -2,14 +2,15 @@
 # prints the ratio. Run them with `make bench` (not part of `make test`).
 find_package(benchmark REQUIRED)
 
-# One block per benchmark.
-add_executable(bench_render bench_render.cpp)
-target_link_libraries(bench_render PRIVATE mm_render mm_synth benchmark::benchmark)
-add_executable(bench_deform bench_deform.cpp)
-target_link_libraries(bench_deform PRIVATE mm_deform benchmark::benchmark)
-
 # The load average printed before each side of a comparison.
 add_library(mm_bench_load STATIC machine_load.cpp)
+
+# One block per benchmark.
+# Rendering: our packet ray caster beside a one-ray-at-a-time rtcIntersect1 loop and OSMesa.
+add_executable(bench_render bench_render.cpp embree_single_ray.cpp)
+target_link_libraries(bench_render PRIVATE mm_render mm_synth mm_bench_load embree TBB::tbb)
+add_executable(bench_deform bench_deform.cpp)
+target_link_libraries(bench_deform PRIVATE mm_deform benchmark::benchmark)
 
 # Pose-graph optimisation: ours, a plain Ceres solve as Ceres' pose_graph_3d example and Open3D's
 # global optimisation on the same graphs, one cost function; and GNC under outliers.
