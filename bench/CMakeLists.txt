@@ -1,21 +1,22 @@
 # Benchmarks: each measures our code and the anchor it names side by side, on the same input, and
 # prints the ratio. Run them with `make bench` (not part of `make test`).
-find_package(benchmark REQUIRED)
 
-# The load average printed before each side of a comparison.
-add_library(mm_bench_load STATIC machine_load.cpp)
+# The load average printed before each side of a comparison, and the benchmarks' flags.
+add_library(mm_bench_common STATIC machine_load.cpp value_flags.cpp)
 
 # One block per benchmark.
+
 # Rendering: our packet ray caster beside a one-ray-at-a-time rtcIntersect1 loop and OSMesa.
 add_executable(bench_render bench_render.cpp embree_single_ray.cpp)
-target_link_libraries(bench_render PRIVATE mm_render mm_synth mm_bench_load embree TBB::tbb)
+target_link_libraries(bench_render PRIVATE mm_render mm_synth mm_bench_common embree TBB::tbb)
+# Deformation beside re-integration of the same frames at the same poses (synthetic default).
 add_executable(bench_deform bench_deform.cpp)
-target_link_libraries(bench_deform PRIVATE mm_deform benchmark::benchmark)
+target_link_libraries(bench_deform PRIVATE mm_pipeline mm_synth mm_bench_common TBB::tbb)
 
 # Pose-graph optimisation: ours, a plain Ceres solve as Ceres' pose_graph_3d example and Open3D's
 # global optimisation on the same graphs, one cost function; and GNC under outliers.
 add_executable(bench_pgo bench_pgo.cpp ceres_pose_graph_3d.cpp)
-target_link_libraries(bench_pgo PRIVATE mm_pgo mm_data mm_bench_load Ceres::ceres spdlog::spdlog)
+target_link_libraries(bench_pgo PRIVATE mm_pgo mm_data mm_bench_common Ceres::ceres spdlog::spdlog)
 target_compile_definitions(bench_pgo PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
                                              MM_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 

@@ -1,170 +1,152 @@
-// Deformation of a ~1M-vertex room mesh: build (clustering, visibility) + optimise (eq. 11) +
-// interpolate (eq. 12-13), with and without node rotations. There is no outside anchor for this
-// stage on this machine (Kimera-PGMO needs ROS); what it is weighed against is re-integrating the
-// frames, which the pipeline's benchmark measures. Prints each stage's time and the vertex rate.
+// Deformation beside re-integration, in one run on the same data: robot "a" of the synthetic
+// default dataset (generated at bench time, `multimesh synth` defaults), fused in its drifting
+// odometry frame with `multimesh run`'s built-in settings (1 cm voxels, 2 m sub-maps). Its ground
+// truth stands in for the optimised trajectory (the best a back end can give), and both sides
+// move the map onto it:
+//  - deformation: graph build + optimise (seed eq. 11) + deform (eq. 12-13) of the odometry mesh,
+//    one graph per sub-map, as `multimesh run` does (pipeline::deform_robot);
+//  - re-integration: every fused frame again at the same poses into one TSDF + marching cubes
+//    (pipeline::fuse_robot, as `multimesh run --reintegrate`).
+// Prints both times and deformation / re-integration, and each map's accuracy and completeness
+// against the dataset's true mesh, so that a fast deformation that moved nothing would show.
 //
-//   bench_deform [--benchmark_filter=...]   (Release build; MM_DEFORM_BENCH_SPACING=0.0134 m)
+//   bench_deform [--threads N] [--keep DIR]
+// Default 2 threads, the dataset in a temporary folder; --keep DIR generates it in DIR and keeps
+// it, and a later run with the same DIR reuses it.
 
-#include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
+#include <unistd.h>
 
-#include <chrono>
-#include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <string>
 #include <vector>
 
+#include "machine_load.h"
+#include "multimesh/data/dataset.h"
+#include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
-#include "multimesh/deform/deformation_graph.h"
-#include "multimesh/deform/keyframes.h"
+#include "multimesh/data/stopwatch.h"
+#include "multimesh/pipeline/config.h"
+#include "multimesh/pipeline/evaluation.h"
+#include "multimesh/pipeline/robot_stages.h"
+#include "multimesh/synth/synthetic_dataset.h"
+#include "value_flags.h"
 
 namespace {
 
-using mm::Pose;
-using mm::TriangleMesh;
+namespace fs = std::filesystem;
 
-constexpr double kPi = 3.14159265358979323846;
-
-/// A planar grid of triangles from `origin` along u (length lu) and v (length lv).
-void add_grid(TriangleMesh& mesh, const Eigen::Vector3d& origin, const Eigen::Vector3d& u,
-              const Eigen::Vector3d& v, double lu, double lv, double step) {
-  const int nu = static_cast<int>(std::ceil(lu / step)),
-            nv = static_cast<int>(std::ceil(lv / step));
-  const int base = static_cast<int>(mesh.vertices.size());
-  for (int j = 0; j <= nv; ++j) {
-    for (int i = 0; i <= nu; ++i) {
-      mesh.vertices.push_back((origin + (lu * i / nu) * u + (lv * j / nv) * v).cast<float>());
-      mesh.colors.emplace_back(200, 180, 160);
-    }
-  }
-  for (int j = 0; j < nv; ++j) {
-    for (int i = 0; i < nu; ++i) {
-      const int a = base + j * (nu + 1) + i;
-      mesh.triangles.emplace_back(a, a + 1, a + nu + 2);
-      mesh.triangles.emplace_back(a, a + nu + 2, a + nu + 1);
-    }
-  }
-}
-
-/// The inside of an 8 x 6 x 3 m room (floor, ceiling, four walls), z up.
-TriangleMesh room_mesh(double step) {
-  TriangleMesh mesh;
-  const Eigen::Vector3d X = Eigen::Vector3d::UnitX(), Y = Eigen::Vector3d::UnitY(),
-                        Z = Eigen::Vector3d::UnitZ();
-  add_grid(mesh, {0, 0, 0}, X, Y, 8, 6, step);
-  add_grid(mesh, {0, 0, 3}, X, Y, 8, 6, step);
-  add_grid(mesh, {0, 0, 0}, X, Z, 8, 3, step);
-  add_grid(mesh, {0, 6, 0}, X, Z, 8, 3, step);
-  add_grid(mesh, {0, 0, 0}, Y, Z, 6, 3, step);
-  add_grid(mesh, {8, 0, 0}, Y, Z, 6, 3, step);
-  return mesh;
-}
-
-/// Camera at `position` looking horizontally along `direction` (optical frame: y down = -z).
-Pose camera_looking(const Eigen::Vector3d& position, const Eigen::Vector3d& direction) {
-  const Eigen::Vector3d z = direction.normalized();
-  const Eigen::Vector3d y = -Eigen::Vector3d::UnitZ();
-  Pose T = Pose::Identity();
-  T.linear().col(0) = y.cross(z);
-  T.linear().col(1) = y;
-  T.linear().col(2) = z;
-  T.translation() = position;
-  return T;
-}
-
-struct Scene {
-  TriangleMesh mesh;
-  std::vector<mm::deform::Keyframe> keyframes;
+struct Options {
+  int threads = 2;
+  fs::path keep;  ///< empty: a temporary folder, removed at the end
 };
 
-/// Two laps of an ellipse inside the room looking outwards, 1200 frames; the optimised poses
-/// differ from odometry by a correction that grows along the path (yaw 0.5 deg/m, 1 %/m).
-const Scene& scene() {
-  static const Scene s = [] {
-    Scene scene;
-    const char* spacing = std::getenv("MM_DEFORM_BENCH_SPACING");
-    scene.mesh = room_mesh(spacing != nullptr ? std::atof(spacing) : 0.0134);
-    std::vector<mm::StampedPose> odometry;
-    for (int f = 0; f < 1200; ++f) {
-      const double phi = 4 * kPi * f / 1200;
-      const Eigen::Vector3d p(4 + 2.5 * std::cos(phi), 3 + 1.5 * std::sin(phi), 1.5);
-      odometry.push_back(
-          {f / 30.0, camera_looking(p, Eigen::Vector3d(std::cos(phi), std::sin(phi), 0))});
-    }
-    double s_path = 0;
-    Eigen::Vector3d prev = odometry.front().pose.translation();
-    std::vector<double> arc;
-    for (const auto& sp : odometry) {
-      s_path += (sp.pose.translation() - prev).norm();
-      prev = sp.pose.translation();
-      arc.push_back(s_path);
-    }
-    for (std::size_t i : mm::deform::select_keyframes(mm::Trajectory(odometry))) {
-      Pose C = Pose::Identity();
-      C.linear() =
-          Eigen::AngleAxisd(0.5 * kPi / 180 * arc[i], Eigen::Vector3d::UnitZ()).toRotationMatrix();
-      C.translation() = Eigen::Vector3d(0.01, -0.006, 0.002) * arc[i];
-      scene.keyframes.push_back({odometry[i].timestamp, odometry[i].pose, C * odometry[i].pose});
-    }
-    return scene;
-  }();
-  return s;
+Options parse(int argc, char** argv) {
+  const auto flags = mm::bench::parse_value_flags(argc, argv, {"--threads", "--keep"},
+                                                  "bench_deform [--threads N] [--keep DIR]");
+  Options o;
+  o.threads = int(mm::bench::flag_or(flags, "--threads", o.threads));
+  if (flags.count("--keep") != 0) o.keep = flags.at("--keep");
+  return o;
 }
 
-mm::PinholeCamera camera() {
-  mm::PinholeCamera c;
-  c.width = 640;
-  c.height = 480;
-  c.fx = c.fy = 525;
-  c.cx = 319.5;
-  c.cy = 239.5;
-  return c;
-}
-
-double seconds(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
-}
-
-void BM_DeformRoom(benchmark::State& state) {
-  mm::Progress::set_enabled(false);
-  const Scene& s = scene();
-  mm::deform::DeformationOptions options;
-  options.node_rotations = state.range(0) != 0;
-  options.node_grid = state.range(1) / 100.0;
-  double build = 0, optimise = 0, interpolate = 0;
-  mm::deform::DeformationStats stats;
-  for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
-    auto graph = mm::deform::DeformationGraph::build(s.mesh, s.keyframes, camera(), options);
-    const auto t1 = std::chrono::steady_clock::now();
-    graph.optimize();
-    const auto t2 = std::chrono::steady_clock::now();
-    TriangleMesh out = graph.deform(s.mesh);
-    const auto t3 = std::chrono::steady_clock::now();
-    benchmark::DoNotOptimize(out.vertices.data());
-    build += seconds(t0, t1);
-    optimise += seconds(t1, t2);
-    interpolate += seconds(t2, t3);
-    stats = graph.stats();
+/// Keyframes chosen on the odometry as `multimesh run` chooses them, each with its true pose as
+/// the optimised one.
+std::vector<mm::deform::Keyframe> keyframes_onto_truth(const mm::pipeline::FusedMap& fused,
+                                                       const mm::Trajectory& odometry,
+                                                       const mm::Trajectory& truth,
+                                                       const mm::pipeline::PipelineConfig& config) {
+  std::vector<mm::deform::Keyframe> keyframes;
+  for (double stamp :
+       mm::pipeline::choose_keyframes(odometry, fused.fused_stamps, config.keyframes)) {
+    const auto odom = odometry.at(stamp), world = truth.at(stamp);
+    if (odom && world) keyframes.push_back({stamp, *odom, *world});
   }
-  const double n = static_cast<double>(state.iterations());
-  state.counters["vertices"] = static_cast<double>(s.mesh.num_vertices());
-  state.counters["nodes"] = static_cast<double>(stats.num_nodes);
-  state.counters["keyframes"] = static_cast<double>(stats.num_keyframes);
-  state.counters["observations"] = static_cast<double>(stats.num_observations);
-  state.counters["lm_iterations"] = stats.iterations;
-  state.counters["build_s"] = build / n;
-  state.counters["optimise_s"] = optimise / n;
-  state.counters["interpolate_s"] = interpolate / n;
-  state.counters["Mvertices_per_s"] =
-      s.mesh.num_vertices() / ((build + optimise + interpolate) / n) / 1e6;
+  return keyframes;
 }
-BENCHMARK(BM_DeformRoom)
-    ->ArgNames({"node_rotations", "grid_cm"})
-    ->Args({0, 50})
-    ->Args({1, 50})
-    ->Args({1, 25})
-    ->Unit(benchmark::kSecond)
-    ->Iterations(2);
+
+void compare(const mm::DatasetManifest& manifest, int threads) {
+  const mm::RobotRecording& robot = manifest.robots.front();
+  mm::pipeline::PipelineConfig config;
+  config.deformation.num_threads = threads;
+  mm::pipeline::FusionConfig one_map = config.fusion;
+  one_map.submap_length = 0;  // re-fusion has no drift to keep apart (pipeline.cpp does the same)
+  const mm::Trajectory odometry = mm::read_tum_trajectory(*robot.odometry);
+  const mm::Trajectory truth = mm::read_tum_trajectory(*robot.groundtruth);
+
+  const mm::pipeline::FusedMap fused =
+      mm::pipeline::fuse_robot(robot, odometry, config.fusion, "odometry");
+  const std::vector<mm::deform::Keyframe> keyframes =
+      keyframes_onto_truth(fused, odometry, truth, config);
+  std::printf(
+      "robot %s: %zu frames, %zu sub-maps, %zu keyframes, odometry mesh %zu vertices (fused in "
+      "%.2f s + meshed in %.2f s: the input, not timed below)\n",
+      robot.id.c_str(), fused.fused_stamps.size(), fused.submaps.size(), keyframes.size(),
+      fused.mesh.num_vertices(), fused.integrate_seconds, fused.mesh_seconds);
+  std::fflush(stdout);
+
+  mm::bench::print_load_before("deformation");
+  const mm::pipeline::DeformedMap deformed =
+      mm::pipeline::deform_robot(fused, keyframes, robot.camera, config.deformation);
+  mm::bench::print_load_before("re-integration");
+  const mm::pipeline::FusedMap refused =
+      mm::pipeline::fuse_robot(robot, truth, one_map, "re-integration");
+  const double reintegration = refused.integrate_seconds + refused.mesh_seconds;
+
+  // The figures `multimesh run` reports: accuracy against the true mesh, and completeness of
+  // the true mesh (the whole room, of which one robot sees a part) within 5 cm.
+  const mm::TriangleMesh true_mesh = mm::read_mesh(*manifest.ground_truth_mesh);
+  const mm::pipeline::ReferenceSurface truth_surface(true_mesh, config.evaluation.sample_spacing);
+  const double threshold = config.evaluation.completeness_threshold;
+  const auto row = [&](const char* side, double seconds, const mm::TriangleMesh& map,
+                       const std::string& detail) {
+    const mm::pipeline::MeshFigures f = truth_surface.figures(map, threshold);
+    char time[32] = "-";
+    if (seconds >= 0) std::snprintf(time, sizeof time, "%.2f", seconds);
+    std::printf("  %-40s %9s %10zu %12.2f %13.3f   %s\n", side, time, map.num_vertices(),
+                1000 * f.accuracy_mean_m, f.completeness, detail.c_str());
+    std::fflush(stdout);
+  };
+  char detail[160];
+  std::printf("  %-40s %9s %10s %12s %13s\n", "side", "seconds", "vertices", "accuracy mm",
+              "completeness");
+  row("odometry mesh (the input)", -1, fused.mesh, "");
+  std::snprintf(detail, sizeof detail, "build %.2f + optimise %.2f s, %zu nodes",
+                deformed.stats.build_seconds, deformed.stats.optimize_seconds,
+                deformed.stats.num_nodes);
+  row("deformation (build + optimise + deform)", deformed.seconds, deformed.mesh, detail);
+  std::snprintf(detail, sizeof detail, "integrate %.2f + marching cubes %.2f s",
+                refused.integrate_seconds, refused.mesh_seconds);
+  row("re-integration (TSDF + marching cubes)", reintegration, refused.mesh, detail);
+  std::printf("  deformation / re-integration time: %.3f (frames re-fused: %zu of %zu)\n",
+              deformed.seconds / reintegration, refused.fused_stamps.size(),
+              fused.fused_stamps.size());
+}
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  const Options options = parse(argc, argv);
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism,
+                            std::size_t(options.threads));
+  mm::Progress::set_enabled(false);
+  const fs::path dir = options.keep.empty() ? fs::temp_directory_path() /
+                                                  ("bench_deform_" + std::to_string(getpid()))
+                                            : options.keep;
+  std::printf("== Deformation beside re-integration: TBB threads %d on both sides ==\n",
+              options.threads);
+  if (!options.keep.empty() && fs::exists(dir / "dataset.yaml")) {
+    std::printf("synthetic dataset reused from %s (made by an earlier --keep run)\n", dir.c_str());
+  } else {
+    const mm::Stopwatch clock;
+    mm::synth::generate_synthetic_dataset(dir, mm::synth::SynthOptions{});
+    std::printf("synthetic default dataset generated in %.1f s (%s)\n", clock.seconds(),
+                dir.c_str());
+  }
+  compare(mm::load_dataset(dir), options.threads);
+  mm::bench::print_idle_verdict();
+  if (options.keep.empty()) fs::remove_all(dir);
+  return 0;
+}

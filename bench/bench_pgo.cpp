@@ -82,6 +82,11 @@ struct NamedGraph {
 /// The graphs of `dir`: every .g2o file on its own, except in a folder of per-robot files
 /// (0.g2o, 1.g2o, ...), which is one graph; a full-graph copy beside them is skipped.
 std::vector<NamedGraph> graphs_in(const fs::path& dir, const std::string& name) {
+  if (!fs::is_directory(dir)) {
+    std::fprintf(stderr, "bench_pgo: no graph folder %s (give the folders on the command line)\n",
+                 dir.c_str());
+    std::exit(2);
+  }
   std::vector<fs::path> files;
   for (const auto& entry : fs::directory_iterator(dir)) {
     if (entry.path().extension() == ".g2o") files.push_back(entry.path());

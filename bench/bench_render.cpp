@@ -27,6 +27,7 @@
 #include "multimesh/render/ray_caster.h"
 #include "multimesh/synth/scene.h"
 #include "multimesh/synth/synthetic_dataset.h"
+#include "value_flags.h"
 
 namespace {
 
@@ -39,20 +40,13 @@ struct Options {
 };
 
 Options parse(int argc, char** argv) {
+  const auto flags =
+      mm::bench::parse_value_flags(argc, argv, {"--threads", "--passes", "--cell"},
+                                   "bench_render [--threads N] [--passes P] [--cell METRES]");
   Options o;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string arg = argv[i];
-    if (arg == "--threads") {
-      o.threads = std::atoi(argv[i + 1]);
-    } else if (arg == "--passes") {
-      o.passes = std::atoi(argv[i + 1]);
-    } else if (arg == "--cell") {
-      o.cell_m = std::atof(argv[i + 1]);
-    } else {
-      std::fprintf(stderr, "usage: bench_render [--threads N] [--passes P] [--cell METRES]\n");
-      std::exit(2);
-    }
-  }
+  o.threads = int(mm::bench::flag_or(flags, "--threads", o.threads));
+  o.passes = int(mm::bench::flag_or(flags, "--passes", o.passes));
+  o.cell_m = mm::bench::flag_or(flags, "--cell", o.cell_m);
   return o;
 }
 

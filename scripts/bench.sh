@@ -8,11 +8,13 @@ build="${1:-$here/build}"
 echo "### fusion: multimesh TSDF + marching cubes against Open3D 0.16 ScalableTSDFVolume"
 bash "$here/scripts/bench_fusion.sh" "$build"
 echo
-echo "### pose-graph optimisation: SE-Sync optima, GNC under added outliers"
-"$build/bench/bench_pgo"
+echo "### pose-graph optimisation: multimesh beside a plain Ceres solve (pose_graph_3d) and Open3D 0.16, same graphs, one cost"
+# One thread on every side: the pgo stage's Ceres is single-threaded, and these pin Open3D's
+# OpenMP and the BLAS under CHOLMOD to one as well (read when the libraries load, hence here).
+OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 "$build/bench/bench_pgo"
 echo
-echo "### rendering: Embree ray casting and OSMesa rasterisation on a ~1M-triangle mesh"
-"$build/bench/bench_render"
+echo "### rendering: Embree packet ray caster beside a one-ray rtcIntersect1 loop and OSMesa, same mesh and poses"
+"$build/bench/bench_render" --threads 2
 echo
-echo "### deformation: build + optimise (eq. 11) + interpolate (eq. 12-13) on a ~1M-vertex mesh"
-"$build/bench/bench_deform"
+echo "### deformation beside re-integration of the same frames at the same poses (synthetic default robot)"
+"$build/bench/bench_deform" --threads 2
