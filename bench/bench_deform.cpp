@@ -80,6 +80,11 @@ void compare(const mm::DatasetManifest& manifest, int threads) {
       mm::pipeline::fuse_robot(robot, odometry, config.fusion, "odometry");
   const std::vector<mm::deform::Keyframe> keyframes =
       keyframes_onto_truth(fused, odometry, truth, config);
+  if (keyframes.empty()) {
+    std::fprintf(stderr, "bench_deform: no fused frame of robot %s has both poses\n",
+                 robot.id.c_str());
+    std::exit(1);
+  }
   std::printf(
       "robot %s: %zu frames, %zu sub-maps, %zu keyframes, odometry mesh %zu vertices (fused in "
       "%.2f s + meshed in %.2f s: the input, not timed below)\n",
@@ -112,7 +117,12 @@ void compare(const mm::DatasetManifest& manifest, int threads) {
   char detail[160];
   std::printf("  %-40s %9s %10s %12s %13s\n", "side", "seconds", "vertices", "accuracy mm",
               "completeness");
-  row("odometry mesh (the input)", -1, fused.mesh, "");
+  // The input as the pipeline's "before" figures place it: the odometry frame put on the true
+  // trajectory at the first keyframe (the first fused frame).
+  const mm::Pose T_world_odom =
+      keyframes.front().T_world_camera_optimised * keyframes.front().T_odom_camera.inverse();
+  row("odometry mesh (at the first true pose)", -1,
+      mm::pipeline::transformed(fused.mesh, T_world_odom), "");
   std::snprintf(detail, sizeof detail, "build %.2f + optimise %.2f s, %zu nodes",
                 deformed.stats.build_seconds, deformed.stats.optimize_seconds,
                 deformed.stats.num_nodes);
