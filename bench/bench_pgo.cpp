@@ -144,10 +144,10 @@ SideResult run_open3d(const mm::PoseGraph& graph, const fs::path& work,
                               in.string() + "' '" + out.string() + "' > '" + log.string() + "'";
   const int status = std::system(command.c_str());
   if (status != 0 || !fs::exists(out)) {
-    side.note =
-        WIFEXITED(status) && WEXITSTATUS(status) == 124
-            ? "did not finish in " + std::to_string(int(limits.seconds)) + " s"
-            : "failed (exit status " + std::to_string(status) + ", see " + log.string() + ")";
+    side.note = WIFEXITED(status) && WEXITSTATUS(status) == 124
+                    ? "did not finish in " + std::to_string(int(limits.seconds)) + " s"
+                    : "failed (exit status " + std::to_string(status) +
+                          "; is python3-open3d installed? make bench installs it)";
     return side;
   }
   std::ifstream report(log);
