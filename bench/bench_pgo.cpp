@@ -22,6 +22,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -94,7 +95,8 @@ std::vector<NamedGraph> graphs_in(const fs::path& dir, const std::string& name) 
   std::sort(files.begin(), files.end());
   const auto per_robot = [](const fs::path& f) {
     const std::string stem = f.stem().string();
-    return !stem.empty() && std::all_of(stem.begin(), stem.end(), ::isdigit);
+    return !stem.empty() && std::all_of(stem.begin(), stem.end(),
+                                        [](unsigned char c) { return std::isdigit(c) != 0; });
   };
   if (!files.empty() && per_robot(files.front())) {
     files.erase(std::remove_if(files.begin(), files.end(), [&](auto& f) { return !per_robot(f); }),
