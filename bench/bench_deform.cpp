@@ -98,7 +98,9 @@ void compare(const mm::DatasetManifest& manifest, int threads) {
   mm::bench::print_load_before("re-integration");
   const mm::pipeline::FusedMap refused =
       mm::pipeline::fuse_robot(robot, truth, one_map, "re-integration");
-  const double reintegration = refused.integrate_seconds + refused.mesh_seconds;
+  // Re-integration reads every frame again; the wait for frames the prefetcher did not hide counts.
+  const double reintegration =
+      refused.read_wait_seconds + refused.integrate_seconds + refused.mesh_seconds;
 
   // The figures `multimesh run` reports: accuracy against the true mesh, and completeness of
   // the true mesh (the whole room, of which one robot sees a part) within 5 cm.
