@@ -1,5 +1,6 @@
 // multimesh: multi-robot RGB-D mapping. Parses the command line, runs one command, reports errors.
 
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
@@ -10,6 +11,9 @@
 #include "multimesh/data/error.h"
 
 int main(int argc, char** argv) {
+  // Messages and errors go to stderr, beside the progress lines: stdout is for what a command
+  // prints as its result (--list-config's YAML), so that it can be piped.
+  spdlog::set_default_logger(spdlog::stderr_color_mt("multimesh"));
   CLI::App app{"multimesh: fuses RGB-D recordings of several robots into one consistent coloured mesh"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "multimesh 0.1.0");

@@ -4,7 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <utility>
 #include <map>
 #include <set>
 #include <string>
@@ -176,6 +182,41 @@ TEST(ConfigCheck, KeysThatConstrainEachOtherNameBothAndWhereTheyCameFrom) {
   set_config_value(equal, "fusion.truncation", "0.01", "--truncation");
   EXPECT_THROW(check_config(equal, "command line"), InputError);
 }
+
+#ifdef MM_MULTIMESH_BIN
+/// The command's exit code and what it printed on stderr.
+std::pair<int, std::string> run_command(const std::string& arguments, const test::TempDir& dir) {
+  const std::string command = std::string(MM_MULTIMESH_BIN) + " " + arguments + " 2> " +
+                              (dir / "stderr.txt").string() + " > /dev/null";
+  const int status = std::system(command.c_str());
+  std::ifstream in(dir / "stderr.txt");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, text};
+}
+
+TEST(ConfigCheck, TheExecutableExitsWithCode2NamingTheKeyBeforeAnyWork) {
+  // The dataset does not exist: a run that got past the option check would fail on it instead,
+  // with another message, so the key in the message shows the check came first.
+  // One key in six through the executable (each start loads every library: about 0.1 s idle); the
+  // in-process tests above cover every key, and the executable's path is the same for all.
+  const test::TempDir dir("config_check_exit");
+  std::size_t i = 0;
+  for (const auto& [key, value] : bad_values()) {
+    if (i++ % 6 != 0) continue;
+    const auto [code, text] = run_command("run /nonexistent/dataset -o " +
+                                              (dir / "out").string() + " --set '" + key + "=" +
+                                              value + "'",
+                                          dir);
+    EXPECT_EQ(code, 2) << key << ": " << text;
+    EXPECT_NE(text.find(key), std::string::npos) << text;
+    EXPECT_FALSE(std::filesystem::exists(dir / "out")) << key;
+  }
+  const auto [code, text] = run_command("map /nonexistent -o x --voxel 0.05 --trunc 0.05", dir);
+  EXPECT_EQ(code, 2) << text;
+  EXPECT_NE(text.find("fusion.truncation"), std::string::npos) << text;
+  EXPECT_NE(text.find("--trunc"), std::string::npos) << text;
+}
+#endif
 
 TEST(ConfigCheck, ValuesAtTheRangeEdgesAreAccepted) {
   PipelineConfig config;
