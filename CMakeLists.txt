@@ -24,6 +24,7 @@ find_package(Ceres REQUIRED)
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
 find_package(TBB REQUIRED)
+find_package(Boost 1.74 REQUIRED)  # header-only parts: Boost.Math
 find_package(assimp REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)

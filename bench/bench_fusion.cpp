@@ -10,7 +10,6 @@
 #include <time.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -23,13 +22,12 @@
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/sequence.h"
+#include "multimesh/data/stopwatch.h"
 #include "multimesh/meshing/marching_cubes.h"
 #include "multimesh/meshing/surface_distance.h"
 #include "multimesh/tsdf/tsdf_volume.h"
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
 
 double peak_rss_mb() {
   rusage usage{};
@@ -43,10 +41,6 @@ double process_cpu_seconds() {
   timespec t{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
   return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
-}
-
-double seconds_since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
 int run(int argc, char** argv) {
@@ -101,18 +95,18 @@ int run(int argc, char** argv) {
   while (reader.next(frame)) {
     const mm::ColorImage* rgb =
         frame.color && frame.color->width == frame.depth.width ? &*frame.color : nullptr;
-    const auto start = Clock::now();
+    const mm::Stopwatch stopwatch;
     const double cpu_start = process_cpu_seconds();
     blocks_touched +=
         volume.integrate(frame.depth, rgb, robot.camera, frame.T_world_camera).blocks_touched;
     integrate_cpu += process_cpu_seconds() - cpu_start;
-    frame_ms.push_back(1000.0 * seconds_since(start));
+    frame_ms.push_back(1000.0 * stopwatch.seconds());
   }
   if (frame_ms.empty()) throw mm::InputError(dataset.manifest_path, "no frame could be used");
-  const auto mesh_start = Clock::now();
+  const mm::Stopwatch mesh_stopwatch;
   const double mesh_cpu_start = process_cpu_seconds();
   const mm::TriangleMesh mesh = mm::meshing::extract_mesh(volume);
-  const double mesh_seconds = seconds_since(mesh_start);
+  const double mesh_seconds = mesh_stopwatch.seconds();
   const double mesh_cpu = process_cpu_seconds() - mesh_cpu_start;
   const double peak = peak_rss_mb();
 

@@ -17,4 +17,4 @@ find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
 target_include_directories(mm_pgo PUBLIC include PRIVATE src ${CHOLMOD_INCLUDE_DIR})
 target_link_libraries(mm_pgo
   PUBLIC mm_data Eigen3::Eigen
-  PRIVATE Ceres::ceres spdlog::spdlog ${CHOLMOD_LIBRARY})
+  PRIVATE Ceres::ceres Boost::headers spdlog::spdlog ${CHOLMOD_LIBRARY})

@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config git
-  libopenvdb-dev libboost-iostreams-dev zlib1g-dev libtbb-dev
+  libopenvdb-dev libboost-iostreams-dev libboost-dev zlib1g-dev libtbb-dev
   libceres-dev libeigen3-dev
   libassimp-dev libembree-dev libosmesa6-dev libopencv-dev
   libnanoflann-dev libyaml-cpp-dev libcli11-dev libspdlog-dev

@@ -259,6 +259,25 @@ TriangleMesh plane_grid(double x0, double x1, double z, int n, double jitter = 0
   return mesh;
 }
 
+TEST(SurfaceDistance, ClosestPointOnTriangleInEveryRegion) {
+  using mm::meshing::closest_point_on_triangle;
+  using V = Eigen::Vector3d;
+  const V a(0, 0, 0), b(2, 0, 0), c(0, 2, 0);
+  const auto expect = [&](const V& p, const V& want) {
+    EXPECT_NEAR((closest_point_on_triangle(p, a, b, c) - want).norm(), 0.0, 1e-12) << p.transpose();
+  };
+  expect(V(0.5, 0.5, 3), V(0.5, 0.5, 0));  // above the face: the foot of the perpendicular
+  expect(V(-1, -1, 1), a);                 // the three vertex regions
+  expect(V(3, -0.5, 0), b);
+  expect(V(-0.5, 3, -2), c);
+  expect(V(1, -2, 0), V(1, 0, 0));  // the three edge regions
+  expect(V(-3, 1.5, 1), V(0, 1.5, 0));
+  expect(V(2, 2, 0), V(1, 1, 0));  // beyond the hypotenuse: its midpoint
+  // A degenerate (collinear) triangle still gives a point of it, the nearest one on the segment.
+  EXPECT_NEAR((closest_point_on_triangle(V(1, 1, 0), a, b, V(1, 0, 0)) - V(1, 0, 0)).norm(), 0.0,
+              1e-12);
+}
+
 TEST(SurfaceDistance, ParallelPlanesGiveTheirOffset) {
   // Samples on the upper square all lie above the lower square, so each exact distance is the
   // offset; float vertices limit the agreement to about 1e-7 m.

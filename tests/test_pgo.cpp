@@ -170,6 +170,13 @@ TEST_F(PgoTest, ChiSquareQuantilesMatchTables) {
   EXPECT_NEAR(chi_square_quantile(0.9, 2), -2 * std::log(0.1), 1e-9);  // closed form for dof 2
   EXPECT_NEAR(chi_square_quantile(0.99, 6), 16.8119, 1e-4);            // table values, 4 decimals
   EXPECT_NEAR(chi_square_quantile(0.95, 3), 7.8147, 1e-4);
+  // The default TLS threshold chi2inv(0.9999, 6): the value the project's earlier bisection on the
+  // incomplete gamma series gave (27.8563412360163), to 1e-9.
+  EXPECT_NEAR(chi_square_quantile(0.9999, 6), 27.8563412360163, 1e-9);
+  // Far in the tail the closed form for dof 2, -2 ln(1 - p), still holds to 1e-9 relative.
+  EXPECT_NEAR(chi_square_quantile(1 - 1e-6, 2) / (-2 * std::log(1e-6)), 1.0, 1e-9);
+  EXPECT_THROW(chi_square_quantile(1.0, 6), std::invalid_argument);
+  EXPECT_THROW(chi_square_quantile(0.5, 0), std::invalid_argument);
 }
 
 TEST_F(PgoTest, TlsWeightsAndInitialMuByHand) {
@@ -237,7 +244,8 @@ TEST_F(PgoTest, GncRejectsRandomOutliersAndKeepsTrueClosures) {
 TEST_F(PgoTest, GncKeepsEveryClosureOfAnOutlierFreeGraph) {
   const PoseGraph clean = helix_graph(100, 0.01, 0.02, 7);
   const PgoResult r = optimize_pose_graph(clean, {});
-  EXPECT_EQ(r.outliers, 0);  // noise at the information's level: the default chi2(0.9999) rejects none
+  // Noise at the information's level: the default chi2(0.9999) rejects none.
+  EXPECT_EQ(r.outliers, 0);
   PgoOptions plain;
   plain.robust = Robust::kNone;
   EXPECT_NEAR(r.cost, optimize_pose_graph(clean, plain).cost, 1e-9 * r.cost);

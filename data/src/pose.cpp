@@ -1,5 +1,6 @@
 #include "multimesh/data/pose.h"
 
+#include <Eigen/SVD>
 #include <cmath>
 
 namespace mm {
@@ -23,6 +24,13 @@ bool pose_from_tum(double tx, double ty, double tz, double qx, double qy, double
 double rotation_angle_between(const Pose& a, const Pose& b) {
   const Eigen::Matrix3d relative = a.linear().transpose() * b.linear();
   return Eigen::AngleAxisd(relative).angle();
+}
+
+Eigen::Matrix3d project_to_so3(const Eigen::Matrix3d& m) {
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  return svd.matrixU() * d * svd.matrixV().transpose();
 }
 
 Pose interpolate(const Pose& a, const Pose& b, double alpha) {

@@ -59,30 +59,6 @@ bool valid_face(const TriangleMesh& mesh, const Eigen::Vector3i& f) {
   return f[0] >= 0 && f[1] >= 0 && f[2] >= 0 && f[0] < n && f[1] < n && f[2] < n;
 }
 
-/// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
-Vec3 closest_point_on_triangle(const Vec3& p, const Triangle& t) {
-  const Vec3 ab = t.b - t.a, ac = t.c - t.a, ap = p - t.a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return t.a;
-  const Vec3 bp = p - t.b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return t.b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return t.a + ab * (d1 / (d1 - d3));
-  const Vec3 cp = p - t.c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return t.c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return t.a + ac * (d2 / (d2 - d6));
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    return t.b + (t.c - t.b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-  }
-  const double denom = va + vb + vc;
-  if (!(std::abs(denom) > 0)) return t.a;  // degenerate triangle: any vertex bounds the distance
-  return t.a + ab * (vb / denom) + ac * (vc / denom);
-}
-
 /// Cover points of every triangle in a k-d tree: the mesh's vertices (each once, standing for all
 /// its triangles) and, for triangles longer than h, the inner points of a barycentric grid.
 class TriangleLocator {
@@ -171,7 +147,7 @@ class TriangleLocator {
         if (std::binary_search(candidates.begin(), candidates.begin() + tried, candidates[c]))
           continue;
         const Triangle tri = triangle_of(mesh_, candidates[c]);
-        best = std::min(best, (closest_point_on_triangle(p, tri) - p).norm());
+        best = std::min(best, (closest_point_on_triangle(p, tri.a, tri.b, tri.c) - p).norm());
       }
       std::sort(candidates.begin(), candidates.end());
       candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
@@ -222,6 +198,34 @@ double quantile(std::vector<double> values, double q) {
 }
 
 }  // namespace
+
+Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                          const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  const Eigen::Vector3d ab = b - a, ac = c - a;
+  const Eigen::Vector3d ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  // Signed areas (scaled) of the sub-triangles opposite a, b and c: negative means p projects
+  // outside the face across that edge.
+  const double area_c = d1 * d4 - d3 * d2;  // opposite c: edge ab
+  if (area_c <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
+  const double area_b = d5 * d2 - d1 * d6;  // opposite b: edge ac
+  if (area_b <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
+  const double area_a = d3 * d6 - d5 * d4;  // opposite a: edge bc
+  if (area_a <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) {
+    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+  }
+  const double sum = area_a + area_b + area_c;
+  // A degenerate face that reached here has no interior: its vertex a bounds the distance.
+  if (!(std::abs(sum) > 0)) return a;
+  return a + ab * (area_b / sum) + ac * (area_c / sum);
+}
 
 std::vector<Vec3> sample_surface(const TriangleMesh& mesh, const SurfaceSampling& sampling) {
   const std::size_t n = mesh.triangles.size();

@@ -6,23 +6,16 @@
 #include <spdlog/spdlog.h>
 
 #include <Eigen/IterativeLinearSolvers>
-#include <Eigen/SVD>
 #include <Eigen/SparseCholesky>
 #include <deque>
 
 #include "chordal_relaxation.h"
 #include "graph_checks.h"
 #include "multimesh/data/error.h"
+#include "multimesh/data/pose.h"
 
 namespace mm::pgo {
 namespace {
-
-Eigen::Matrix3d project_to_so3(const Eigen::Matrix3d& m) {
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
-  return svd.matrixU() * d * svd.matrixV().transpose();
-}
 
 // Unknown numbering: anchors keep their input poses, the other vertices are numbered.
 struct Unknowns {

@@ -20,11 +20,11 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 #include <cmath>
 
 #include "graph_checks.h"
 #include "multimesh/data/error.h"
+#include "multimesh/data/pose.h"
 #include "pose_block.h"
 
 namespace mm::pgo {
@@ -34,13 +34,6 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
   Eigen::Matrix3d m;
   m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
   return m;
-}
-
-Eigen::Matrix3d nearest_rotation(const Eigen::Matrix3d& m) {
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
-  return svd.matrixU() * d * svd.matrixV().transpose();
 }
 
 // Exp of so(3) by Rodrigues' formula, with the series near zero.
@@ -65,7 +58,7 @@ PoseBlock pose_to_block(const Pose& pose) {
 
 Pose block_to_pose(const double* block) {
   Pose pose = Pose::Identity();
-  pose.linear() = nearest_rotation(Eigen::Map<const Eigen::Matrix3d>(block));
+  pose.linear() = project_to_so3(Eigen::Map<const Eigen::Matrix3d>(block));
   pose.translation() = Eigen::Map<const Eigen::Vector3d>(block + 9);
   return pose;
 }
@@ -94,7 +87,7 @@ void pose_block_plus_jacobian(const double* x, double* jacobian) {
 void pose_block_minus(const double* y, const double* x, double* delta) {
   const Eigen::Map<const Eigen::Matrix3d> Rx(x);
   const Eigen::Map<const Eigen::Matrix3d> Ry(y);
-  const Eigen::AngleAxisd relative(nearest_rotation(Ry * Rx.transpose()));
+  const Eigen::AngleAxisd relative(project_to_so3(Ry * Rx.transpose()));
   const Eigen::Vector3d omega = relative.angle() * relative.axis();
   vec3(delta) = omega;
   vec3(delta + 3) = Eigen::Map<const Eigen::Vector3d>(y + 9) -

@@ -1,41 +1,18 @@
 #include "multimesh/pgo/gnc.h"
 
 #include <algorithm>
+#include <boost/math/distributions/chi_squared.hpp>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 
 namespace mm::pgo {
-namespace {
-
-// Regularised lower incomplete gamma P(a, x) by its power series, which converges for every x;
-// the quantiles this project needs have x/2 below a few hundred.
-double lower_regularized_gamma(double a, double x) {
-  if (x <= 0) return 0;
-  double term = 1.0 / a;
-  double sum = term;
-  for (int n = 1; n < 100000; ++n) {
-    term *= x / (a + n);
-    sum += term;
-    if (term < sum * 1e-16) break;
-  }
-  return std::min(1.0, std::exp(-x + a * std::log(x) - std::lgamma(a)) * sum);
-}
-
-}  // namespace
 
 double chi_square_quantile(double probability, int dof) {
   if (!(probability > 0 && probability < 1) || dof < 1) {
     throw std::invalid_argument("chi_square_quantile: probability must be in (0, 1), dof >= 1");
   }
-  const double a = 0.5 * dof;
-  double lo = 0, hi = 1;
-  while (lower_regularized_gamma(a, 0.5 * hi) < probability) hi *= 2;
-  for (int i = 0; i < 200 && hi - lo > 1e-12 * hi; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (lower_regularized_gamma(a, 0.5 * mid) < probability ? lo : hi) = mid;
-  }
-  return 0.5 * (lo + hi);
+  return boost::math::quantile(boost::math::chi_squared_distribution<double>(dof), probability);
 }
 
 double tls_initial_mu(const std::vector<double>& squared_residuals, double threshold_sq) {

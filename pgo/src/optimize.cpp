@@ -6,7 +6,6 @@
 
 #include <spdlog/spdlog.h>
 
-#include <chrono>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -16,17 +15,12 @@
 #include "ceres_solver.h"
 #include "chordal_relaxation.h"
 #include "graph_checks.h"
+#include "multimesh/data/stopwatch.h"
 #include "multimesh/pgo/chordal_init.h"
 #include "multimesh/pgo/chordal_residual.h"
 
 namespace mm::pgo {
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 std::vector<Pose> as_vector(const std::map<Key, Pose>& poses) {
   std::vector<Pose> out;
@@ -160,10 +154,10 @@ std::vector<double> run_gnc(const PoseGraph& graph, const GraphIndex& index,
       problem.set_poses(relaxation->solve_iterative(w, anchors));
       return problem.edge_costs();
     };
-    const auto start = Clock::now();
+    const Stopwatch stopwatch;
     state.costs = relaxation_step(
         options.initialization_weights.empty() ? state.weights : options.initialization_weights);
-    result.initialization_seconds = seconds_since(start);
+    result.initialization_seconds = stopwatch.seconds();
     result.initial_cost = weighted_sum(state.costs, state.weights);
   } else {
     state.costs = full_cost_step(state.weights);
@@ -270,13 +264,13 @@ SolveReport tls_local_search(const PoseGraph& graph, const PgoOptions& options,
 }  // namespace
 
 PgoResult optimize_pose_graph(const PoseGraph& graph, const PgoOptions& options) {
-  const auto start = Clock::now();
+  const Stopwatch stopwatch;
   const GraphIndex index = index_and_check(graph);
   const std::vector<EdgeWeights> weights = all_edge_weights(graph);
   PgoResult result;
   result.graph = graph;
   if (graph.vertices.empty()) {
-    result.seconds = seconds_since(start);
+    result.seconds = stopwatch.seconds();
     return result;
   }
   const std::vector<int> component = connected_components(index, {}, &result.components);
@@ -297,7 +291,7 @@ PgoResult optimize_pose_graph(const PoseGraph& graph, const PgoOptions& options)
   // GNC with the chordal start solves its own first step on the relaxation (run_gnc).
   if (!(gnc && options.init == Init::kChordal)) {
     problem.set_poses(initial_poses(graph, options));
-    result.initialization_seconds = seconds_since(start);
+    result.initialization_seconds = stopwatch.seconds();
     const std::vector<double> costs = problem.edge_costs();
     result.initial_cost = weighted_sum(costs, std::vector<double>(costs.size(), 1.0));
   }
@@ -344,7 +338,7 @@ PgoResult optimize_pose_graph(const PoseGraph& graph, const PgoOptions& options)
   }
   for (std::size_t v = 0; v < index.keys.size(); ++v)
     result.graph.vertices[index.keys[v]] = best[v];
-  result.seconds = seconds_since(start);
+  result.seconds = stopwatch.seconds();
   return result;
 }
 

@@ -4,12 +4,12 @@
 
 #include <spdlog/spdlog.h>
 
-#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <set>
 
 #include "graph_checks.h"
+#include "multimesh/data/pose.h"
 #include "multimesh/pgo/gnc.h"
 
 namespace mm::pgo {
@@ -18,13 +18,6 @@ namespace {
 std::string robot_name(char robot) {
   if (robot >= 33 && robot < 127) return std::string(1, robot);
   return std::to_string(static_cast<int>(static_cast<unsigned char>(robot)));
-}
-
-Eigen::Matrix3d project_to_so3(const Eigen::Matrix3d& m) {
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
-  return svd.matrixU() * d * svd.matrixV().transpose();
 }
 
 struct Candidate {

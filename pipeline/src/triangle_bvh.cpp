@@ -6,35 +6,9 @@
 #include <stdexcept>
 #include <vector>
 
-namespace mm::pipeline {
+#include "multimesh/meshing/surface_distance.h"
 
-Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
-                                          const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
-  const Eigen::Vector3d ab = b - a, ac = c - a;
-  const Eigen::Vector3d ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  // Signed areas (scaled) of the sub-triangles opposite a, b and c: negative means p projects
-  // outside the face across that edge.
-  const double area_c = d1 * d4 - d3 * d2;  // opposite c: edge ab
-  if (area_c <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
-  const double area_b = d5 * d2 - d1 * d6;  // opposite b: edge ac
-  if (area_b <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
-  const double area_a = d3 * d6 - d5 * d4;  // opposite a: edge bc
-  if (area_a <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) {
-    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-  }
-  const double sum = area_a + area_b + area_c;
-  // A degenerate face that reached here has no interior: its vertex a bounds the distance.
-  if (!(std::abs(sum) > 0)) return a;
-  return a + ab * (area_b / sum) + ac * (area_c / sum);
-}
+namespace mm::pipeline {
 
 struct TriangleBvh::Impl {
   const TriangleMesh* mesh = nullptr;
@@ -59,7 +33,8 @@ bool visit_triangle(RTCPointQueryFunctionArguments* args) {
   auto* q = static_cast<Query*>(args->userPtr);
   const Eigen::Vector3i& f = q->mesh->triangles[(*q->faces)[args->primID]];
   const auto vertex = [&](int i) { return q->mesh->vertices[f[i]].cast<double>().eval(); };
-  const double d = (closest_point_on_triangle(q->p, vertex(0), vertex(1), vertex(2)) - q->p).norm();
+  const double d =
+      (meshing::closest_point_on_triangle(q->p, vertex(0), vertex(1), vertex(2)) - q->p).norm();
   if (!(d < q->best)) return false;
   q->best = d;
   q->found = true;

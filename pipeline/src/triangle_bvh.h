@@ -32,9 +32,4 @@ class TriangleBvh {
   std::unique_ptr<Impl> impl_;
 };
 
-/// The point of triangle (a, b, c) nearest to p, by the Voronoi regions of its vertices, edges and
-/// face (Ericson, Real-Time Collision Detection, section 5.1.5). Exposed for the tests.
-Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
-                                          const Eigen::Vector3d& b, const Eigen::Vector3d& c);
-
 }  // namespace mm::pipeline

@@ -3,7 +3,6 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -11,6 +10,7 @@
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
+#include "multimesh/data/stopwatch.h"
 #include "multimesh/render/ray_caster.h"
 #include "multimesh/synth/random.h"
 
@@ -142,7 +142,7 @@ void write_manifest(const fs::path& dir, const std::string& name, const PinholeC
 }
 
 SynthSummary generate_synthetic_dataset(const fs::path& out_dir, const SynthOptions& o) {
-  const auto start = std::chrono::steady_clock::now();
+  const Stopwatch stopwatch;
   if (o.robots < 1 || o.robots > 26) throw InputError("--robots must be between 1 and 26");
   if (o.frames < 2) throw InputError("--frames must be at least 2");
   if (!o.camera.valid()) throw InputError("invalid camera for the synthetic dataset");
@@ -249,7 +249,7 @@ SynthSummary generate_synthetic_dataset(const fs::path& out_dir, const SynthOpti
   write_manifest(out_dir,
                  "synthetic_" + std::to_string(o.robots) + "_robots_seed_" + std::to_string(o.seed),
                  o.camera, ids, true);
-  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary.seconds = stopwatch.seconds();
   return summary;
 }
 

@@ -25,6 +25,12 @@ struct SurfaceDistance {
   std::size_t samples = 0;
 };
 
+/// The point of triangle (a, b, c) nearest to p, by the Voronoi regions of its vertices, edges and
+/// face (Ericson, Real-Time Collision Detection, section 5.1.5). A degenerate triangle whose
+/// point falls in no vertex or edge region gives a.
+Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                          const Eigen::Vector3d& b, const Eigen::Vector3d& c);
+
 /// Points spread uniformly by area over the mesh's triangles, about one per spacing^2 (fewer,
 /// evenly, past max_samples): each triangle gets floor(e) points and one more with the remainder's
 /// probability, at barycentric coordinates drawn from a hash of (seed, triangle, point). The same

@@ -7,7 +7,8 @@
 
 namespace mm::pgo {
 
-/// Quantile of the chi-square distribution with `dof` degrees of freedom: P(X <= x) = probability.
+/// Quantile of the chi-square distribution with `dof` degrees of freedom: P(X <= x) = probability
+/// (Boost.Math). Throws std::invalid_argument unless 0 < probability < 1 and dof >= 1.
 double chi_square_quantile(double probability, int dof);
 
 /// GNC-TLS initial mu (GNC paper, remark 5): min over residuals with 2 r^2 > c^2 of
