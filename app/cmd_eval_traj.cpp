@@ -1,5 +1,6 @@
 // `multimesh eval-traj ESTIMATE GROUND_TRUTH [ESTIMATE GROUND_TRUTH ...]`: ATE and RPE of TUM
-// trajectories, per robot (one pair of files each) and overall in the shared frame.
+// trajectories, per robot (one pair of files each) and overall in the shared frame. Each estimate
+// pose is paired with the ground truth interpolated at its stamp (pgo::pair_with_ground_truth).
 
 #include <spdlog/spdlog.h>
 
@@ -23,6 +24,7 @@ struct EvalCommand {
 nlohmann::json errors_json(const pgo::TrajectoryErrors& e) {
   return {{"pairs", e.pairs},
           {"ate_rmse", e.ate_rmse},
+          {"ate_mean", e.ate_mean},
           {"ate_rmse_unaligned", e.ate_rmse_unaligned},
           {"ate_max", e.ate_max},
           {"rpe_translation_rmse", e.rpe_translation_rmse},
@@ -78,10 +80,6 @@ void add_eval_traj_command(CLI::App& app, int& exit_code) {
   cmd->add_option("FILES", c->files, "ESTIMATE GROUND_TRUTH [ESTIMATE GROUND_TRUTH ...]")
       ->required();
   cmd->add_option("--json", c->json, "Write the figures as JSON");
-  cmd->add_option("--max-dt", c->options.max_time_difference,
-                  "Largest timestamp difference when pairing poses (s)")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
   cmd->add_option("--rpe-delta", c->options.rpe_delta, "RPE over this many consecutive poses")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();

@@ -474,5 +474,73 @@ TEST_F(PgoTest, TrajectoryMetricsMatchHandComputedValues) {
   EXPECT_THROW(evaluate_trajectory(line_trajectory(2, 1.0, Pose::Identity()), gt), InputError);
 }
 
+TEST_F(PgoTest, TrajectoryMetricsInterpolateTheGroundTruthAtEachStamp) {
+  // Ground truth at (t, 0, 0) every 0.25 s from 0 to 3 s (gaps below the 0.5 s interpolation
+  // limit).
+  std::vector<StampedPose> truth;
+  for (int k = 0; k <= 12; ++k) {
+    truth.push_back(
+        {0.25 * k, make_pose(Eigen::Vector3d::Zero(), Eigen::Vector3d(0.25 * k, 0, 0))});
+  }
+  const Trajectory gt(truth);
+  // Estimate poses between the ground truth's stamps, and two outside its span (left out).
+  std::vector<StampedPose> poses;
+  for (double t : {-1.0, 0.3, 1.6, 2.9, 3.5}) {
+    poses.push_back({t, make_pose(Eigen::Vector3d::Zero(), Eigen::Vector3d(t, 0.1, 0))});
+  }
+  const PosePairs pairs = pair_with_ground_truth(Trajectory(poses), gt);
+  ASSERT_EQ(pairs.ground_truth.size(), 3u);
+  // 1.6 s lies between the entries at 1.5 and 1.75 s: interpolated, not the nearest entry.
+  EXPECT_NEAR((pairs.ground_truth[1].translation() - Eigen::Vector3d(1.6, 0, 0)).norm(), 0, 1e-12);
+  const TrajectoryErrors e = evaluate_trajectory(Trajectory(poses), gt);
+  EXPECT_EQ(e.pairs, 3);
+  // Every paired position is 0.1 m off in y: unaligned RMSE 0.1, and a shift aligns it away.
+  EXPECT_NEAR(e.ate_rmse_unaligned, 0.1, 1e-12);
+  EXPECT_NEAR(e.ate_rmse, 0, 1e-9);
+  EXPECT_NEAR(e.rpe_translation_rmse, 0, 1e-12);
+}
+
+TEST_F(PgoTest, TrajectoryMetricsOverallIsTheJointAlignmentOfAllPairs) {
+  // Two robots' estimates in one frame, each with its own error: the overall ATE is one alignment
+  // over both robots' pairs, the figure report.json gives as ate_after (the pipeline's
+  // evaluation calls pair_with_ground_truth, align_rigid and position_errors): equal to 1e-9 m.
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0, 0.05);
+  std::vector<Trajectory> estimates, truths;
+  std::vector<Eigen::Vector3d> all_est, all_gt;
+  for (int r = 0; r < 2; ++r) {
+    std::vector<StampedPose> gt;
+    for (int k = 0; k < 20; ++k) {
+      const Eigen::Vector3d p(std::cos(0.3 * k) + r, std::sin(0.3 * k), 0.05 * k);
+      gt.push_back({0.1 * k, make_pose(Eigen::Vector3d(0, 0, 0.3 * k), p)});
+    }
+    truths.emplace_back(gt);
+    // Estimates half-way between the ground truth's stamps, at the interpolated truth plus noise.
+    std::vector<StampedPose> est;
+    for (int k = 0; k < 20; ++k) {
+      const double t = 0.1 * k + 0.05;
+      Pose pose = truths.back().at(t).value_or(gt.back().pose);
+      pose.translation() += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+      est.push_back({t, pose});
+    }
+    estimates.emplace_back(est);
+    const PosePairs pairs = pair_with_ground_truth(estimates.back(), truths.back());
+    for (std::size_t k = 0; k < pairs.estimate.size(); ++k) {
+      all_est.push_back(pairs.estimate[k].translation());
+      all_gt.push_back(pairs.ground_truth[k].translation());
+    }
+  }
+  const MultiTrajectoryErrors e = evaluate_trajectories(estimates, truths);
+  ASSERT_EQ(e.per_robot.size(), 2u);
+  EXPECT_EQ(e.overall.pairs, 38);  // the last estimate of each robot is past its ground truth
+  const PositionErrors joint = position_errors(all_est, all_gt, align_rigid(all_est, all_gt));
+  EXPECT_NEAR(e.overall.ate_rmse, joint.rmse, 1e-9);
+  EXPECT_NEAR(e.overall.ate_mean, joint.mean, 1e-9);
+  EXPECT_NEAR(e.overall.ate_max, joint.max, 1e-9);
+  // The noise is 0.05 m per axis: the aligned RMSE is near sqrt(3) 0.05 = 0.087 m.
+  EXPECT_GT(e.overall.ate_rmse, 0.05);
+  EXPECT_LT(e.overall.ate_rmse, 0.12);
+}
+
 }  // namespace
 }  // namespace mm::pgo

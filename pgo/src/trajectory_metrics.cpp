@@ -2,37 +2,14 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cassert>
 #include <cmath>
+#include <optional>
 
 #include "multimesh/data/error.h"
 
 namespace mm::pgo {
 namespace {
-
-struct Pairs {
-  std::vector<Pose> estimate;
-  std::vector<Pose> ground_truth;
-};
-
-// Nearest ground-truth timestamp for each estimate pose, within the gap; each ground-truth pose
-// used at most once, in order.
-Pairs associate(const Trajectory& estimate, const Trajectory& ground_truth, double max_dt) {
-  Pairs pairs;
-  const auto& gt = ground_truth.poses();
-  std::size_t g = 0;
-  for (const StampedPose& e : estimate.poses()) {
-    while (g + 1 < gt.size() &&
-           std::abs(gt[g + 1].timestamp - e.timestamp) <= std::abs(gt[g].timestamp - e.timestamp)) {
-      ++g;
-    }
-    if (g < gt.size() && std::abs(gt[g].timestamp - e.timestamp) <= max_dt) {
-      pairs.estimate.push_back(e.pose);
-      pairs.ground_truth.push_back(gt[g].pose);
-      ++g;
-    }
-  }
-  return pairs;
-}
 
 struct RpeSums {
   double translation_sq = 0;
@@ -40,7 +17,7 @@ struct RpeSums {
   int count = 0;
 };
 
-void accumulate_rpe(const Pairs& p, int delta, RpeSums& sums) {
+void accumulate_rpe(const PosePairs& p, int delta, RpeSums& sums) {
   for (std::size_t k = 0; k + delta < p.estimate.size(); ++k) {
     const Pose motion_est = p.estimate[k].inverse() * p.estimate[k + delta];
     const Pose motion_gt = p.ground_truth[k].inverse() * p.ground_truth[k + delta];
@@ -52,10 +29,10 @@ void accumulate_rpe(const Pairs& p, int delta, RpeSums& sums) {
   }
 }
 
-TrajectoryErrors errors_of(const std::vector<Pairs>& groups, int delta) {
+TrajectoryErrors errors_of(const std::vector<PosePairs>& groups, int delta) {
   std::vector<Eigen::Vector3d> est, gt;
   RpeSums rpe;
-  for (const Pairs& p : groups) {
+  for (const PosePairs& p : groups) {
     for (std::size_t k = 0; k < p.estimate.size(); ++k) {
       est.push_back(p.estimate[k].translation());
       gt.push_back(p.ground_truth[k].translation());
@@ -64,20 +41,17 @@ TrajectoryErrors errors_of(const std::vector<Pairs>& groups, int delta) {
   }
   if (est.size() < 3) {
     throw InputError("trajectory metrics: only " + std::to_string(est.size()) +
-                     " poses of the estimate match ground-truth timestamps (at least 3 needed)");
+                     " poses of the estimate fall inside the ground truth's time span (at least 3 "
+                     "needed)");
   }
   TrajectoryErrors out;
   out.pairs = static_cast<int>(est.size());
   out.alignment = align_rigid(est, gt);
-  double sum = 0, sum_unaligned = 0;
-  for (std::size_t k = 0; k < est.size(); ++k) {
-    const double d = (out.alignment * est[k] - gt[k]).norm();
-    sum += d * d;
-    sum_unaligned += (est[k] - gt[k]).squaredNorm();
-    out.ate_max = std::max(out.ate_max, d);
-  }
-  out.ate_rmse = std::sqrt(sum / est.size());
-  out.ate_rmse_unaligned = std::sqrt(sum_unaligned / est.size());
+  const PositionErrors aligned = position_errors(est, gt, out.alignment);
+  out.ate_rmse = aligned.rmse;
+  out.ate_mean = aligned.mean;
+  out.ate_max = aligned.max;
+  out.ate_rmse_unaligned = position_errors(est, gt, Pose::Identity()).rmse;
   if (rpe.count > 0) {
     out.rpe_translation_rmse = std::sqrt(rpe.translation_sq / rpe.count);
     out.rpe_rotation_rmse_deg = std::sqrt(rpe.rotation_sq / rpe.count);
@@ -86,6 +60,36 @@ TrajectoryErrors errors_of(const std::vector<Pairs>& groups, int delta) {
 }
 
 }  // namespace
+
+PosePairs pair_with_ground_truth(const Trajectory& estimate, const Trajectory& ground_truth) {
+  PosePairs pairs;
+  for (const StampedPose& e : estimate.poses()) {
+    const std::optional<Pose> truth = ground_truth.at(e.timestamp);
+    if (!truth) continue;
+    pairs.estimate.push_back(e.pose);
+    pairs.ground_truth.push_back(*truth);
+  }
+  return pairs;
+}
+
+PositionErrors position_errors(const std::vector<Eigen::Vector3d>& estimate,
+                               const std::vector<Eigen::Vector3d>& truth,
+                               const Pose& T_truth_estimate) {
+  assert(estimate.size() == truth.size());
+  PositionErrors out;
+  out.pairs = estimate.size();
+  if (out.pairs == 0) return out;
+  double sum_sq = 0, sum = 0;
+  for (std::size_t k = 0; k < out.pairs; ++k) {
+    const double d = (T_truth_estimate * estimate[k] - truth[k]).norm();
+    sum_sq += d * d;
+    sum += d;
+    out.max = std::max(out.max, d);
+  }
+  out.rmse = std::sqrt(sum_sq / double(out.pairs));
+  out.mean = sum / double(out.pairs);
+  return out;
+}
 
 Pose align_rigid(const std::vector<Eigen::Vector3d>& source,
                  const std::vector<Eigen::Vector3d>& target) {
@@ -101,8 +105,7 @@ Pose align_rigid(const std::vector<Eigen::Vector3d>& source,
 
 TrajectoryErrors evaluate_trajectory(const Trajectory& estimate, const Trajectory& ground_truth,
                                      const TrajectoryMetricsOptions& options) {
-  return errors_of({associate(estimate, ground_truth, options.max_time_difference)},
-                   options.rpe_delta);
+  return errors_of({pair_with_ground_truth(estimate, ground_truth)}, options.rpe_delta);
 }
 
 MultiTrajectoryErrors evaluate_trajectories(const std::vector<Trajectory>& estimates,
@@ -113,9 +116,9 @@ MultiTrajectoryErrors evaluate_trajectories(const std::vector<Trajectory>& estim
                      std::to_string(ground_truths.size()) + " ground truths");
   }
   MultiTrajectoryErrors out;
-  std::vector<Pairs> groups;
+  std::vector<PosePairs> groups;
   for (std::size_t r = 0; r < estimates.size(); ++r) {
-    groups.push_back(associate(estimates[r], ground_truths[r], options.max_time_difference));
+    groups.push_back(pair_with_ground_truth(estimates[r], ground_truths[r]));
     out.per_robot.push_back(errors_of({groups.back()}, options.rpe_delta));
   }
   out.overall = errors_of(groups, options.rpe_delta);

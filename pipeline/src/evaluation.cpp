@@ -3,7 +3,6 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -19,53 +18,22 @@ void MatchedPositions::append(const MatchedPositions& other) {
 }
 
 MatchedPositions match_positions(const Trajectory& estimate, const Trajectory& truth) {
+  const pgo::PosePairs pairs = pgo::pair_with_ground_truth(estimate, truth);
   MatchedPositions m;
-  for (const StampedPose& p : estimate.poses()) {
-    const auto t = truth.at(p.timestamp);
-    if (!t) continue;
-    m.estimate.push_back(p.pose.translation());
-    m.truth.push_back(t->translation());
+  for (std::size_t k = 0; k < pairs.estimate.size(); ++k) {
+    m.estimate.push_back(pairs.estimate[k].translation());
+    m.truth.push_back(pairs.ground_truth[k].translation());
   }
   return m;
 }
 
 Pose align_rigid(const MatchedPositions& m) {
-  Pose T = Pose::Identity();
-  const std::size_t n = m.estimate.size();
-  if (n < 3) return T;
-  Eigen::Vector3d mean_e = Eigen::Vector3d::Zero(), mean_t = Eigen::Vector3d::Zero();
-  for (std::size_t i = 0; i < n; ++i) {
-    mean_e += m.estimate[i];
-    mean_t += m.truth[i];
-  }
-  mean_e /= double(n);
-  mean_t /= double(n);
-  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();  // sum (t - mean_t)(e - mean_e)^T
-  for (std::size_t i = 0; i < n; ++i) {
-    H += (m.truth[i] - mean_t) * (m.estimate[i] - mean_e).transpose();
-  }
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d S = Eigen::Matrix3d::Identity();
-  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) S(2, 2) = -1;
-  T.linear() = svd.matrixU() * S * svd.matrixV().transpose();
-  T.translation() = mean_t - T.linear() * mean_e;
-  return T;
+  if (m.estimate.size() < 3) return Pose::Identity();
+  return pgo::align_rigid(m.estimate, m.truth);
 }
 
 AteFigures ate(const MatchedPositions& m, const Pose& T) {
-  AteFigures f;
-  f.pairs = m.estimate.size();
-  if (f.pairs == 0) return f;
-  double sum_sq = 0, sum = 0;
-  for (std::size_t i = 0; i < f.pairs; ++i) {
-    const double e = (T * m.estimate[i] - m.truth[i]).norm();
-    sum_sq += e * e;
-    sum += e;
-    f.max = std::max(f.max, e);
-  }
-  f.rmse = std::sqrt(sum_sq / double(f.pairs));
-  f.mean = sum / double(f.pairs);
-  return f;
+  return pgo::position_errors(m.estimate, m.truth, T);
 }
 
 namespace {

@@ -1,6 +1,8 @@
 #pragma once
-// Trajectory error metrics (Sturm et al. 2012, the TUM RGB-D benchmark's ATE and RPE).
+// Trajectory error metrics (Sturm et al. 2012, the TUM RGB-D benchmark's ATE and RPE): the one
+// implementation behind `multimesh eval-traj` and the evaluation in `multimesh run`'s report.
 
+#include <cstddef>
 #include <vector>
 
 #include "multimesh/data/trajectory.h"
@@ -8,16 +10,44 @@
 namespace mm::pgo {
 
 struct TrajectoryMetricsOptions {
-  /// Estimate and ground-truth poses are paired by nearest timestamp within this gap (TUM's
-  /// associate.py default).
-  double max_time_difference = 0.02;
   /// RPE compares the motion over this many consecutive paired poses.
   int rpe_delta = 1;
 };
 
+/// Poses of an estimate and of its ground truth at the same stamps.
+struct PosePairs {
+  std::vector<Pose> estimate;
+  std::vector<Pose> ground_truth;
+};
+
+/// Every estimate pose beside the ground truth at its stamp, interpolated as dataset-format.md
+/// specifies for poses at depth stamps (Trajectory::at: linear in translation, slerp in
+/// rotation). Interpolation rather than TUM associate.py's nearest stamp within 20 ms: a nearest
+/// stamp up to 20 ms away counts the motion over that time (2 cm at 1 m/s) as trajectory error.
+/// Estimate poses where the ground truth has none (outside its span or inside a gap longer than
+/// Trajectory::kMaxInterpolationGap) are left out.
+PosePairs pair_with_ground_truth(const Trajectory& estimate, const Trajectory& ground_truth);
+
+/// Position errors |T p_estimate - p_truth| over paired positions.
+struct PositionErrors {
+  double rmse = 0;  ///< metres: sqrt(mean |T p_est - p_true|^2)
+  double mean = 0;
+  double max = 0;
+  std::size_t pairs = 0;
+};
+PositionErrors position_errors(const std::vector<Eigen::Vector3d>& estimate,
+                               const std::vector<Eigen::Vector3d>& truth,
+                               const Pose& T_truth_estimate);
+
+/// The rigid transform T minimising sum |T * source_k - target_k|^2 (Umeyama 1991 without scale,
+/// Eigen::umeyama; Horn's closed form, as the TUM benchmark's evaluate_ate.py).
+Pose align_rigid(const std::vector<Eigen::Vector3d>& source,
+                 const std::vector<Eigen::Vector3d>& target);
+
 struct TrajectoryErrors {
-  int pairs = 0;                      ///< associated poses
+  int pairs = 0;                      ///< paired poses
   double ate_rmse = 0;                ///< after the best SE(3) alignment (Horn / Umeyama)
+  double ate_mean = 0;                ///< mean aligned position error
   double ate_rmse_unaligned = 0;      ///< in the given frame, no alignment
   double ate_max = 0;                 ///< largest aligned position error
   double rpe_translation_rmse = 0;    ///< metres per rpe_delta poses
@@ -39,9 +69,5 @@ struct MultiTrajectoryErrors {
 MultiTrajectoryErrors evaluate_trajectories(const std::vector<Trajectory>& estimates,
                                             const std::vector<Trajectory>& ground_truths,
                                             const TrajectoryMetricsOptions& options = {});
-
-/// The rigid transform T minimising sum |T * source_k - target_k|^2 (Umeyama 1991 without scale).
-Pose align_rigid(const std::vector<Eigen::Vector3d>& source,
-                 const std::vector<Eigen::Vector3d>& target);
 
 }  // namespace mm::pgo

@@ -10,6 +10,7 @@
 #include "multimesh/data/mesh.h"
 #include "multimesh/data/pose.h"
 #include "multimesh/data/trajectory.h"
+#include "multimesh/pgo/trajectory_metrics.h"
 
 namespace mm::pipeline {
 
@@ -20,20 +21,17 @@ struct MatchedPositions {
   void append(const MatchedPositions& other);
 };
 
-/// Positions at every stamp of `estimate` where `truth` has a pose (interpolated).
+/// Positions at every stamp of `estimate` where `truth` has a pose: pgo::pair_with_ground_truth,
+/// the pairing `multimesh eval-traj` uses, so that the report and eval-traj agree on the same
+/// files.
 MatchedPositions match_positions(const Trajectory& estimate, const Trajectory& truth);
 
-/// The rigid motion (no scale) that best maps the estimate onto the truth in least squares (Horn /
-/// Umeyama, as the TUM benchmark's evaluate_ate.py). Identity for fewer than 3 pairs.
+/// The rigid motion (no scale) that best maps the estimate onto the truth in least squares:
+/// pgo::align_rigid (Umeyama). Identity for fewer than 3 pairs.
 Pose align_rigid(const MatchedPositions& positions);
 
-struct AteFigures {
-  double rmse = 0;  ///< metres: sqrt(mean |A p_est - p_true|^2)
-  double mean = 0;
-  double max = 0;
-  std::size_t pairs = 0;
-};
-/// Errors of the positions after `T_truth_estimate`.
+using AteFigures = pgo::PositionErrors;
+/// Errors of the positions after `T_truth_estimate` (pgo::position_errors).
 AteFigures ate(const MatchedPositions& positions, const Pose& T_truth_estimate);
 
 struct MeshFigures {
