@@ -420,6 +420,7 @@ TEST(LoopClosures, RoundTripAndBadLines) {
     EXPECT_EQ(back[i].stamp_i, closures[i].stamp_i);
     EXPECT_EQ(back[i].stamp_j, closures[i].stamp_j);
     EXPECT_NEAR((back[i].T_ci_cj.matrix() - closures[i].T_ci_cj.matrix()).norm(), 0.0, 1e-12);
+    EXPECT_EQ(back[i].line, i + 2);  // after the header comment
   }
   write_text(dir / "bad.txt",
              "# robot_i ...\na 1.0 b 2.0 0 0 0 0 0 0 1\na 1.0 b 2.0 0 0 0 0 0 0\n");
@@ -436,6 +437,50 @@ TEST(LoopClosures, RoundTripAndBadLines) {
   closures[0].robot_i = "has space";
   EXPECT_THROW(mm::write_loop_closures(dir / "out.txt", closures), mm::OutputError);
   EXPECT_FALSE(fs::exists(dir / "out.txt"));
+}
+
+TEST(LoopClosures, LineNumbersCountCommentsAndBlankLines) {
+  TempDir dir;
+  write_text(dir / "lc.txt",
+             "# header\n\na 1 b 2 0 0 0 0 0 0 1\n   # indented comment\n\t\n"
+             "a 3 b 4 0 0 0 0 0 0 1  # trailing comment\n");
+  const std::vector<mm::LoopClosure> back = mm::read_loop_closures(dir / "lc.txt");
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[0].line, 3u);
+  EXPECT_EQ(back[1].line, 6u);
+  EXPECT_EQ(back[1].stamp_j, 4.0);
+}
+
+TEST(ClosureTruth, RoundTripFlagsAndBadLines) {
+  TempDir dir;
+  std::vector<mm::ClosureTruth> truth(3);
+  truth[0].truth = {"a", 1.5, "b", 2.25, make_pose(0.1, 0.2, 0.3, Eigen::Vector3d(1, 0, 0), 0.4)};
+  truth[1].truth = {"b", 3.0, "b", 9.0, make_pose(-1, 0, 0, Eigen::Vector3d(0, 1, 0), -0.7)};
+  truth[1].inlier = false;
+  truth[2].truth = {"a", 4.0, "a", 5.0, mm::Pose::Identity()};
+  mm::write_closure_truth(dir / "t.txt", truth);
+  const std::vector<mm::ClosureTruth> back = mm::read_closure_truth_records(dir / "t.txt");
+  ASSERT_EQ(back.size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(back[i].truth.robot_j, truth[i].truth.robot_j);
+    EXPECT_EQ(back[i].truth.stamp_i, truth[i].truth.stamp_i);
+    EXPECT_EQ(back[i].inlier, truth[i].inlier);
+    EXPECT_NEAR((back[i].truth.T_ci_cj.matrix() - truth[i].truth.T_ci_cj.matrix()).norm(), 0.0,
+                1e-12);
+  }
+  EXPECT_EQ(mm::read_closure_truth(dir / "t.txt"), (std::vector<bool>{true, false, true}));
+  // The dataset's comment rules: blank lines, whole-line and trailing '#' comments are skipped.
+  write_text(dir / "c.txt", "\n  # note\na 1 b 2 0 0 0 0 0 0 1 0 # outlier\n\n");
+  EXPECT_EQ(mm::read_closure_truth(dir / "c.txt"), std::vector<bool>{false});
+  write_text(dir / "bad.txt", "# h\na 1 b 2 0 0 0 0 0 0 1 1\na 1 b 2 0 0 0 0 0 0 1 2\n");
+  std::string e = message_of<mm::InputError>([&] { mm::read_closure_truth(dir / "bad.txt"); });
+  EXPECT_HAS(e, "bad.txt:3:");
+  EXPECT_HAS(e, "inlier must be 1 or 0");
+  write_text(dir / "bad.txt", "a 1 b 2 0 0 0 0 0 0 1\n");
+  e = message_of<mm::InputError>([&] { mm::read_closure_truth(dir / "bad.txt"); });
+  EXPECT_HAS(e, "bad.txt:1:");
+  EXPECT_HAS(e, "expected 12 fields");
+  EXPECT_THROW(mm::read_closure_truth(dir / "missing.txt"), mm::InputError);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -146,7 +146,8 @@ TEST_F(SynthDataset, ReadsBackThroughTheDataLayer) {
 TEST_F(SynthDataset, LoopClosuresAgreeWithGroundTruth) {
   const DatasetManifest m = load_dataset(dir_);
   const std::vector<LoopClosure> measured = read_loop_closures(*m.loop_closures);
-  const std::vector<TruthClosure> truth = read_closures_truth(dir_ / "loop_closures_truth.txt");
+  const std::vector<ClosureTruth> truth =
+      read_closure_truth_records(dir_ / "loop_closures_truth.txt");
   ASSERT_EQ(measured.size(), truth.size());
   std::map<std::string, Trajectory> gt;
   for (const RobotRecording& r : m.robots) gt[r.id] = read_tum_trajectory(*r.groundtruth);
@@ -154,12 +155,13 @@ TEST_F(SynthDataset, LoopClosuresAgreeWithGroundTruth) {
   const ClosureOptions o = small_options().closures;
   for (std::size_t k = 0; k < measured.size(); ++k) {
     const LoopClosure& c = measured[k];
-    ASSERT_EQ(c.robot_i, truth[k].measured.robot_i);
-    ASSERT_DOUBLE_EQ(c.stamp_j, truth[k].measured.stamp_j);
+    ASSERT_EQ(c.robot_i, truth[k].truth.robot_i);
+    ASSERT_DOUBLE_EQ(c.stamp_j, truth[k].truth.stamp_j);
     const Pose Ti = *gt[c.robot_i].at(c.stamp_i), Tj = *gt[c.robot_j].at(c.stamp_j);
     const Pose T_true = Ti.inverse() * Tj;
-    // The truth file's pose is the ground-truth relative pose (1e-6: printed with 9 decimals).
-    EXPECT_LT((T_true.matrix() - truth[k].T_true.matrix()).norm(), 1e-6);
+    // The truth file's pose is the ground-truth relative pose (1e-6: the ground-truth trajectory
+    // files are printed with 9 decimals).
+    EXPECT_LT((T_true.matrix() - truth[k].truth.T_ci_cj.matrix()).norm(), 1e-6);
     const Pose error = T_true.inverse() * c.T_ci_cj;
     const double dt = error.translation().norm();
     const double dr = Eigen::AngleAxisd(error.linear()).angle();
@@ -315,7 +317,7 @@ TEST(Split, SingleRobotRecordingBecomesThreeRobots) {
   }
   EXPECT_EQ(frames, 150u);
   EXPECT_TRUE(fs::is_symlink(out / "robot_b" / "depth"));
-  const auto truth = read_closures_truth(out / "loop_closures_truth.txt");
+  const auto truth = read_closure_truth(out / "loop_closures_truth.txt");
   EXPECT_EQ(truth.size(), summary.inlier_closures + summary.outlier_closures);
   EXPECT_GT(summary.inlier_closures, 3u);
 }

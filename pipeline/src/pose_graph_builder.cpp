@@ -8,7 +8,6 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <fstream>
 #include <set>
 
 #include "multimesh/data/error.h"
@@ -43,20 +42,9 @@ std::map<std::string, char> robot_key_characters(const std::vector<std::string>&
 }
 
 std::vector<NumberedClosure> read_numbered_closures(const fs::path& file) {
-  const std::vector<LoopClosure> closures = read_loop_closures(file);
-  // The data reader's rule (line_reader.cpp): a line is a record unless it is blank or its first
-  // token starts with '#'. Number the records by the same rule.
-  std::ifstream in(file, std::ios::binary);
-  std::vector<std::size_t> record_lines;
-  std::string line;
-  for (std::size_t number = 1; std::getline(in, line); ++number) {
-    const std::size_t first = line.find_first_not_of(" \t\r\v\f");
-    if (first != std::string::npos && line[first] != '#') record_lines.push_back(number);
-  }
-  std::vector<NumberedClosure> numbered(closures.size());
-  for (std::size_t i = 0; i < closures.size(); ++i) {
-    numbered[i].closure = closures[i];
-    numbered[i].line = i < record_lines.size() ? record_lines[i] : 0;
+  std::vector<NumberedClosure> numbered;
+  for (const LoopClosure& closure : read_loop_closures(file)) {
+    numbered.push_back({closure, closure.line});
   }
   return numbered;
 }

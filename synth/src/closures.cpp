@@ -2,9 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <map>
-#include <sstream>
 
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
@@ -183,60 +181,17 @@ std::vector<TruthClosure> make_loop_closures(const std::vector<ViewSample>& view
   return out;
 }
 
-void write_closures_truth(const std::filesystem::path& file,
-                          const std::vector<TruthClosure>& closures) {
-  std::ostringstream s;
-  s << "# The truth about loop_closures.txt, line by line: the TRUE T_ci_cj and whether the\n"
-       "# measured pose is an inlier (1: true pose plus small noise) or an outlier (0: wrong).\n"
-       "# robot_i stamp_i robot_j stamp_j tx ty tz qx qy qz qw inlier\n";
-  s.setf(std::ios::fixed);
-  for (const TruthClosure& c : closures) {
-    const Eigen::Quaterniond q(c.T_true.linear());
-    const Eigen::Vector3d t = c.T_true.translation();
-    s.precision(6);
-    s << c.measured.robot_i << ' ' << c.measured.stamp_i << ' ' << c.measured.robot_j << ' '
-      << c.measured.stamp_j;
-    s.precision(9);
-    s << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q.x() << ' ' << q.y() << ' '
-      << q.z() << ' ' << q.w() << ' ' << (c.inlier ? 1 : 0) << '\n';
-  }
-  write_text_file_atomically(file, s.str());
-}
-
-std::vector<TruthClosure> read_closures_truth(const std::filesystem::path& file) {
-  std::ifstream in(file);
-  if (!in) throw InputError(file, "cannot open");
-  std::vector<TruthClosure> out;
-  std::string line;
-  for (std::size_t number = 1; std::getline(in, line); ++number) {
-    const auto hash = line.find('#');
-    if (hash != std::string::npos) line.erase(hash);
-    std::istringstream s(line);
-    TruthClosure c;
-    double t[3], q[4];
-    int inlier = 0;
-    if (!(s >> c.measured.robot_i)) continue;  // blank or comment line
-    if (!(s >> c.measured.stamp_i >> c.measured.robot_j >> c.measured.stamp_j >> t[0] >> t[1] >>
-          t[2] >> q[0] >> q[1] >> q[2] >> q[3] >> inlier) ||
-        (inlier != 0 && inlier != 1)) {
-      throw InputError(file, number,
-                       "expected 'robot_i stamp_i robot_j stamp_j tx ty tz qx qy qz qw inlier'");
-    }
-    if (!pose_from_tum(t[0], t[1], t[2], q[0], q[1], q[2], q[3], c.T_true)) {
-      throw InputError(file, number, "zero or non-finite quaternion");
-    }
-    c.measured.T_ci_cj = c.T_true;
-    c.inlier = inlier == 1;
-    out.push_back(c);
-  }
-  return out;
-}
-
 void write_closures(const std::filesystem::path& dir, const std::vector<TruthClosure>& closures) {
   std::vector<LoopClosure> measured;
   for (const TruthClosure& c : closures) measured.push_back(c.measured);
+  std::vector<ClosureTruth> truth;
+  for (const TruthClosure& c : closures) {
+    ClosureTruth record{c.measured, c.inlier};
+    record.truth.T_ci_cj = c.T_true;
+    truth.push_back(record);
+  }
   write_loop_closures(dir / "loop_closures.txt", measured);
-  write_closures_truth(dir / "loop_closures_truth.txt", closures);
+  write_closure_truth(dir / "loop_closures_truth.txt", truth);
 }
 
 }  // namespace mm::synth

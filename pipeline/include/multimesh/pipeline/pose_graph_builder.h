@@ -35,8 +35,8 @@ struct NumberedClosure {
   std::size_t line = 0;
 };
 
-/// Reads loop_closures.txt through the data layer and numbers each closure with its line (the
-/// data reader skips blank and comment lines; the same rule numbers them here).
+/// Reads loop_closures.txt through the data layer, each closure with the line the reader found it
+/// on.
 std::vector<NumberedClosure> read_numbered_closures(const std::filesystem::path& file);
 
 /// One node of a robot: a depth stamp and its odometry pose there.

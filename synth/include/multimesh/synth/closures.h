@@ -68,14 +68,8 @@ struct TruthClosure {
 std::vector<TruthClosure> make_loop_closures(const std::vector<ViewSample>& views,
                                              const ClosureOptions& options, std::uint64_t seed);
 
-/// `robot_i stamp_i robot_j stamp_j tx ty tz qx qy qz qw inlier` with the TRUE T_ci_cj and
-/// inlier = 1 or 0, in the same order as loop_closures.txt.
-void write_closures_truth(const std::filesystem::path& file,
-                          const std::vector<TruthClosure>& closures);
-/// Reads what write_closures_truth wrote (measured left as the true pose). InputError on bad lines.
-std::vector<TruthClosure> read_closures_truth(const std::filesystem::path& file);
-
-/// Writes both loop_closures.txt (through the data layer) and loop_closures_truth.txt into `dir`.
+/// Writes loop_closures.txt (the measured poses) and loop_closures_truth.txt (the true poses and
+/// the inlier flags, mm::write_closure_truth) into `dir`, in the same order.
 void write_closures(const std::filesystem::path& dir, const std::vector<TruthClosure>& closures);
 
 }  // namespace mm::synth
