@@ -4,6 +4,7 @@ add_library(mm_deform
   src/control_nodes.cpp
   src/visibility.cpp
   src/interpolation.cpp
+  src/deformation_energy.cpp
   src/deformation_graph.cpp
   src/merge.cpp
 )

@@ -19,7 +19,7 @@ mm_add_test(test_synth mm_synth mm_render mm_tsdf mm_meshing)
 mm_add_test(test_data mm_data)
 mm_add_test(test_tsdf mm_tsdf TBB::tbb)
 mm_add_test(test_meshing mm_meshing TBB::tbb)
-mm_add_test(test_deform mm_deform)
+mm_add_test(test_deform mm_deform Ceres::ceres)  # Ceres: the eq. 11 energy test
 mm_add_test(test_pgo mm_pgo mm_data)
 mm_add_test(test_registration mm_registration)
 mm_add_test(test_pipeline mm_pipeline mm_synth mm_meshing)

@@ -1,12 +1,15 @@
 // Tests of the deformation graph (seed eq. 11-13) and the merge of robot meshes, on meshes made
 // here: planar grids of triangles seen by a pinhole camera moving along them.
 
+#include <ceres/problem.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
 #include <vector>
 
+#include "../deform/src/deformation_energy.h"
+#include "../deform/src/interpolation.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/deform/deformation_graph.h"
@@ -219,6 +222,81 @@ TEST(InterpolationWeights, FewerThanKPlusOneNodesAreAllUsedAndNeverNaN) {
   const double equal[5] = {0.7, 0.7, 0.7, 0.7, 0.7};
   ASSERT_EQ(interpolation_weights(equal, 5, 4, w), 4);
   for (int j = 0; j < 4; ++j) EXPECT_DOUBLE_EQ(w[j], 0.25);
+}
+
+TEST(Interpolation, DeformPointBlendsTheFourNearestNodeTransforms) {
+  // Nodes on the x axis at 0, 1, 2, 3, 4 and 10; v = (0.5, 0, 0). Distances 0.5, 0.5, 1.5, 2.5 to
+  // the k = 4 nearest, dmax = 3.5 (the fifth). Eq. 13 by hand: (1 - d/3.5)^2 = 36/49, 36/49,
+  // 16/49, 4/49; normalised: 36/92, 36/92, 16/92, 4/92. Nodes 4 and 10 get no weight.
+  const std::vector<Eigen::Vector3d> g = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0},
+                                          {3, 0, 0}, {4, 0, 0}, {10, 0, 0}};
+  // Node j moves by (0, j, 0) (t_j = g_j + (0, j, 0)); node 0 also turns 90 degrees about z.
+  std::vector<Eigen::Vector3d> t;
+  for (std::size_t j = 0; j < g.size(); ++j) t.push_back(g[j] + Eigen::Vector3d(0, double(j), 0));
+  std::vector<Eigen::Quaterniond> q(g.size(), Eigen::Quaterniond::Identity());
+  q[0] = Eigen::Quaterniond(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ()));
+  const Eigen::Vector3d v(0.5, 0, 0);
+
+  // Eq. 12: node 0 gives R_0 (v - g_0) + t_0 = (0, 0.5, 0); node j > 0 gives v + (0, j, 0).
+  const double w[4] = {36 / 92.0, 36 / 92.0, 16 / 92.0, 4 / 92.0};
+  const Eigen::Vector3d expected =
+      w[0] * Eigen::Vector3d(0, 0.5, 0) + w[1] * Eigen::Vector3d(0.5, 1, 0) +
+      w[2] * Eigen::Vector3d(0.5, 2, 0) + w[3] * Eigen::Vector3d(0.5, 3, 0);
+  const Interpolator rotating(g, t, q, 4);
+  Eigen::Matrix3d blended;
+  EXPECT_NEAR((rotating.deform_point(v, &blended) - expected).norm(), 0.0, 1e-12);
+  // The blended rotation: w_0 R_0 + (1 - w_0) I.
+  const Eigen::Matrix3d expected_rotation =
+      w[0] * q[0].toRotationMatrix() + (1 - w[0]) * Eigen::Matrix3d::Identity();
+  EXPECT_NEAR((blended - expected_rotation).norm(), 0.0, 1e-12);
+
+  // Translation-only nodes (the seed's Kimera-Multi simplification, R_j = I): v + sum_j w_j (0,j,0)
+  // = (0.5, (36 + 32 + 12) / 92, 0).
+  const std::vector<Eigen::Quaterniond> identity(g.size(), Eigen::Quaterniond::Identity());
+  const Interpolator translating(g, t, identity, 4);
+  EXPECT_NEAR((translating.deform_point(v) - Eigen::Vector3d(0.5, 80 / 92.0, 0)).norm(), 0.0,
+              1e-12);
+}
+
+TEST(DeformationEnergy, Eq11CostByHand) {
+  // Two nodes g_0 = 0, g_1 = (1, 0, 0) joined by one edge, one keyframe at the identity (odometry
+  // and optimised) observing both. State: keyframe shifted by (0.1, 0, 0), node 1 at (1.2, 0, 0),
+  // node 0 in place and turned 90 degrees about z. Ceres' cost is half the sum of squares:
+  //   anchor:      2 * 0.1^2                                         = 0.02
+  //   rigidity:    0->1: R_0 (1,0,0) + t_0 - t_1 = (-1.2, 1, 0): 3 * 2.44; 1->0: (0.2,0,0): 3 *
+  //   0.04 observation: l=0: (0.1,0,0), l=1: (1,0,0) + (0.1,0,0) - (1.2,0,0): 5 * (0.01 + 0.01)
+  const std::vector<Eigen::Vector3d> g = {{0, 0, 0}, {1, 0, 0}};
+  const std::vector<std::pair<std::uint32_t, std::uint32_t>> edges = {{0, 1}};
+  Keyframe kf;
+  kf.T_odom_camera = Pose::Identity();
+  kf.T_world_camera_optimised = Pose::Identity();
+  const std::vector<Keyframe> keyframes = {kf};
+  const std::vector<std::vector<std::uint32_t>> observed = {{0, 1}};
+  DeformationOptions options;
+  options.anchor_weight = 2;
+  options.rigidity_weight = 3;
+  options.observation_weight = 5;
+  const auto cost_of = [&](bool node_rotations) {
+    options.node_rotations = node_rotations;
+    EnergyVariables x;
+    x.keyframe_rotations = {Eigen::Quaterniond::Identity()};
+    x.keyframe_translations = {Eigen::Vector3d(0.1, 0, 0)};
+    x.node_rotations = {Eigen::Quaterniond(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ())),
+                        Eigen::Quaterniond::Identity()};
+    x.node_translations = {Eigen::Vector3d::Zero(), Eigen::Vector3d(1.2, 0, 0)};
+    ceres::Problem problem;
+    add_deformation_energy({g, edges, keyframes, observed}, options, x, problem);
+    EXPECT_EQ(problem.NumResidualBlocks(), 5);  // 1 anchor, 2 directed edges, 2 observations
+    EXPECT_EQ(problem.IsParameterBlockConstant(x.node_rotations[0].coeffs().data()),
+              !node_rotations);
+    double cost = 0;
+    problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
+    return cost;
+  };
+  const double expected = 0.5 * (2 * 0.01 + 3 * (2.44 + 0.04) + 5 * (0.01 + 0.01));
+  EXPECT_NEAR(cost_of(true), expected, 1e-12);
+  // Held constant, the rotation still enters the cost at its value.
+  EXPECT_NEAR(cost_of(false), expected, 1e-12);
 }
 
 TEST_F(DeformTest, GraphWeightsSumToOneWithKNearestNodes) {

@@ -4,27 +4,23 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <limits>
 #include <numeric>
 #include <string>
 
 #include "control_nodes.h"
+#include "deformation_energy.h"
 #include "interpolation.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/progress.h"
-#include "residuals.h"
+#include "multimesh/data/stopwatch.h"
 #include "visibility.h"
 
 namespace mm::deform {
 namespace {
 
 constexpr int kMaxK = 32;
-
-double seconds_since(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
 
 template <typename F>
 auto run_with_threads(int num_threads, F&& f) {
@@ -111,7 +107,7 @@ DeformationGraph DeformationGraph::build(const TriangleMesh& mesh_in_odom_frame,
                                          const std::vector<Keyframe>& keyframes,
                                          const PinholeCamera& camera,
                                          const DeformationOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
+  const Stopwatch stopwatch;
   check_options(options);
   if (!camera.valid()) throw InputError("deformation graph: the camera intrinsics are not valid");
   check_keyframes(keyframes);
@@ -167,107 +163,87 @@ DeformationGraph DeformationGraph::build(const TriangleMesh& mesh_in_odom_frame,
   graph.stats_.num_nodes = n;
   graph.stats_.num_edges = graph.edges_.size();
   graph.stats_.num_keyframes = keyframes.size();
-  graph.stats_.build_seconds = seconds_since(start);
+  graph.stats_.build_seconds = stopwatch.seconds();
   return graph;
 }
 
-void DeformationGraph::optimize() {
-  const auto start = std::chrono::steady_clock::now();
-  const std::size_t n = node_positions_.size();
-  const std::size_t m = keyframes_.size();
-  if (n == 0) return;
+namespace {
 
-  // Parameter blocks: Eigen quaternion (x, y, z, w) and translation, for keyframes and nodes.
-  std::vector<Eigen::Quaterniond> kf_q(m);
-  std::vector<Eigen::Vector3d> kf_t(m);
-  for (std::size_t i = 0; i < m; ++i) {
-    kf_q[i] = Eigen::Quaterniond(keyframes_[i].T_world_camera_optimised.linear());
-    kf_t[i] = keyframes_[i].T_world_camera_optimised.translation();
+/// The start of the optimisation: keyframes at their optimised poses Xbar_i; every node where its
+/// observers put it (the mean of C_i g_l), turned by the mean of their corrections' rotations; a
+/// node nobody observes with its nearest keyframe's correction. At the optimum of a rigid
+/// correction this is already exact; otherwise it saves iterations.
+EnergyVariables initial_guess(const EnergyGraph& graph, bool node_rotations) {
+  const std::size_t n = graph.node_positions.size();
+  const std::size_t m = graph.keyframes.size();
+  EnergyVariables x;
+  for (const Keyframe& kf : graph.keyframes) {
+    x.keyframe_rotations.emplace_back(kf.T_world_camera_optimised.linear());
+    x.keyframe_translations.push_back(kf.T_world_camera_optimised.translation());
   }
-
-  // Start every node where its observers put it (the mean of C_i g_l), turned by the mean of their
-  // corrections' rotations; a node nobody observes starts with its nearest keyframe's correction.
-  // At the optimum of a rigid correction this is already exact; otherwise it saves iterations.
-  std::vector<Eigen::Vector3d> node_t(n, Eigen::Vector3d::Zero());
+  x.node_translations.assign(n, Eigen::Vector3d::Zero());
   std::vector<Eigen::Vector4d> q_sum(n, Eigen::Vector4d::Zero());
   std::vector<int> observers(n, 0);
   std::vector<Pose> corrections(m);
-  for (std::size_t i = 0; i < m; ++i) corrections[i] = correction(keyframes_[i]);
+  for (std::size_t i = 0; i < m; ++i) corrections[i] = correction(graph.keyframes[i]);
   for (std::size_t i = 0; i < m; ++i) {
     const Eigen::Quaterniond qc(corrections[i].linear());
-    for (std::uint32_t l : observed_[i]) {
-      node_t[l] += corrections[i] * node_positions_[l];
+    for (std::uint32_t l : graph.observed[i]) {
+      x.node_translations[l] += corrections[i] * graph.node_positions[l];
       // Quaternions are averaged on one hemisphere (q and -q are the same rotation).
       const Eigen::Vector4d c = qc.coeffs();
       q_sum[l] += (observers[l] > 0 && q_sum[l].dot(c) < 0) ? Eigen::Vector4d(-c) : c;
       ++observers[l];
     }
   }
-  std::vector<Eigen::Quaterniond> node_q(n);
+  x.node_rotations.resize(n);
   for (std::size_t l = 0; l < n; ++l) {
     if (observers[l] > 0) {
-      node_t[l] /= observers[l];
-      node_q[l] = Eigen::Quaterniond(Eigen::Vector4d(q_sum[l].normalized()));
+      x.node_translations[l] /= observers[l];
+      x.node_rotations[l] = Eigen::Quaterniond(Eigen::Vector4d(q_sum[l].normalized()));
     } else {
-      const Pose& c = corrections[nearest_keyframe(keyframes_, node_positions_[l])];
-      node_t[l] = c * node_positions_[l];
-      node_q[l] = Eigen::Quaterniond(c.linear());
+      const Pose& c = corrections[nearest_keyframe(graph.keyframes, graph.node_positions[l])];
+      x.node_translations[l] = c * graph.node_positions[l];
+      x.node_rotations[l] = Eigen::Quaterniond(c.linear());
     }
-    if (!options_.node_rotations) node_q[l] = Eigen::Quaterniond::Identity();
+    if (!node_rotations) x.node_rotations[l] = Eigen::Quaterniond::Identity();
   }
+  return x;
+}
 
-  ceres::Problem problem;
-  ceres::Manifold* quaternion_manifold = new ceres::EigenQuaternionManifold;  // owned by problem
-  const double sqrt_anchor = std::sqrt(options_.anchor_weight);
-  const double sqrt_rigidity = std::sqrt(options_.rigidity_weight);
-  const double sqrt_observation = std::sqrt(options_.observation_weight);
-
-  for (std::size_t i = 0; i < m; ++i) {
-    problem.AddResidualBlock(
-        AnchorResidual::create(keyframes_[i].T_world_camera_optimised, sqrt_anchor), nullptr,
-        kf_q[i].coeffs().data(), kf_t[i].data());
-    problem.SetManifold(kf_q[i].coeffs().data(), quaternion_manifold);
-  }
-  // The second term of eq. 11 sums over k and every l in N(k): each undirected edge both ways.
-  for (const auto& [a, b] : edges_) {
-    for (const auto& [k, l] : {std::pair{a, b}, std::pair{b, a}}) {
-      problem.AddResidualBlock(
-          RigidityResidual::create(node_positions_[l] - node_positions_[k], sqrt_rigidity), nullptr,
-          node_q[k].coeffs().data(), node_t[k].data(), node_t[l].data());
-    }
-  }
-  for (std::size_t l = 0; l < n; ++l) {
-    double* q = node_q[l].coeffs().data();
-    if (!problem.HasParameterBlock(q)) continue;
-    problem.SetManifold(q, quaternion_manifold);
-    if (!options_.node_rotations) problem.SetParameterBlockConstant(q);
-  }
-  for (std::size_t i = 0; i < m; ++i) {
-    const Pose odom_inverse = keyframes_[i].T_odom_camera.inverse();
-    for (std::uint32_t l : observed_[i]) {
-      problem.AddResidualBlock(
-          ObservationResidual::create(odom_inverse * node_positions_[l], sqrt_observation), nullptr,
-          kf_q[i].coeffs().data(), kf_t[i].data(), node_t[l].data());
-    }
-  }
-
+/// Levenberg-Marquardt with conjugate gradients on the normal equations, Jacobi-preconditioned. A
+/// sparse Cholesky factorisation fills in badly here: each keyframe's observations tie all the
+/// nodes it sees into one dense clique (measured on a 1M-vertex room at a 0.25 m grid, 2882
+/// nodes: 142 s with Eigen's sparse Cholesky, 23 s with CHOLMOD, 9 s with CGNR; at 0.5 m, 1.1 s
+/// against 0.3 s). Single-threaded and BLAS-free, so the same input gives the same bits on any
+/// thread count.
+ceres::Solver::Options solver_options(int max_iterations) {
   ceres::Solver::Options solver;
   solver.minimizer_type = ceres::TRUST_REGION;
   solver.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  // Conjugate gradients on the normal equations, Jacobi-preconditioned. A sparse Cholesky
-  // factorisation fills in badly here: each keyframe's observations tie all the nodes it sees
-  // into one dense clique (measured on a 1M-vertex room at a 0.25 m grid, 2882 nodes: 142 s with
-  // Eigen's sparse Cholesky, 23 s with CHOLMOD, 9 s with CGNR; at 0.5 m, 1.1 s against 0.3 s).
-  // Single-threaded and BLAS-free, so the same input gives the same bits on any thread count.
   solver.linear_solver_type = ceres::CGNR;
   solver.preconditioner_type = ceres::JACOBI;
   solver.num_threads = 1;
-  solver.max_num_iterations = options_.max_iterations;
+  solver.max_num_iterations = max_iterations;
   solver.function_tolerance = 1e-8;
   solver.gradient_tolerance = 1e-10;
   solver.parameter_tolerance = 1e-8;
   solver.logging_type = ceres::SILENT;
   solver.minimizer_progress_to_stdout = false;
+  return solver;
+}
+
+}  // namespace
+
+void DeformationGraph::optimize() {
+  const Stopwatch stopwatch;
+  if (node_positions_.empty()) return;
+  const EnergyGraph graph{node_positions_, edges_, keyframes_, observed_};
+  EnergyVariables x = initial_guess(graph, options_.node_rotations);
+  ceres::Problem problem;
+  add_deformation_energy(graph, options_, x, problem);
+
+  ceres::Solver::Options solver = solver_options(options_.max_iterations);
   Progress progress("deformation graph: optimisation", 0, "iterations");
   ProgressCallback callback(progress);
   solver.callbacks.push_back(&callback);
@@ -275,20 +251,21 @@ void DeformationGraph::optimize() {
   ceres::Solve(solver, &problem, &summary);
   progress.finish();
 
-  for (std::size_t i = 0; i < m; ++i) {
+  for (std::size_t i = 0; i < keyframes_.size(); ++i) {
     Pose X = Pose::Identity();
-    X.linear() = kf_q[i].normalized().toRotationMatrix();
-    X.translation() = kf_t[i];
+    X.linear() = x.keyframe_rotations[i].normalized().toRotationMatrix();
+    X.translation() = x.keyframe_translations[i];
     keyframe_poses_[i] = X;
   }
-  node_translations_ = node_t;
-  for (std::size_t l = 0; l < n; ++l) node_rotations_[l] = node_q[l].normalized();
-
+  node_translations_ = x.node_translations;
+  for (std::size_t l = 0; l < node_positions_.size(); ++l) {
+    node_rotations_[l] = x.node_rotations[l].normalized();
+  }
   stats_.iterations = static_cast<int>(summary.iterations.size());
   stats_.initial_cost = summary.initial_cost;
   stats_.final_cost = summary.final_cost;
   stats_.converged = summary.termination_type == ceres::CONVERGENCE;
-  stats_.optimize_seconds = seconds_since(start);
+  stats_.optimize_seconds = stopwatch.seconds();
 }
 
 TriangleMesh DeformationGraph::deform(const TriangleMesh& mesh_in_odom_frame) const {

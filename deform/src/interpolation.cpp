@@ -85,34 +85,40 @@ int Interpolator::weights(const Eigen::Vector3d& v, std::uint32_t* nodes, double
   return interpolation_weights(distances, found, k_, weights);
 }
 
+Eigen::Vector3d Interpolator::deform_point(const Eigen::Vector3d& v,
+                                           Eigen::Matrix3d* blended_rotation) const {
+  std::uint32_t nodes[64];
+  double w[64];
+  const int used = weights(v, nodes, w);
+  // A vertex keeps its offset from each node, turned by the node's rotation, so local shape
+  // survives the correction. Without rotations R_j = I (the seed's Kimera-Multi simplification).
+  Eigen::Vector3d moved = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d blended = Eigen::Matrix3d::Zero();
+  for (int j = 0; j < used; ++j) {
+    const std::uint32_t n = nodes[j];
+    if (has_rotations_) {
+      moved += w[j] * (R_[n] * (v - g_[n]) + t_[n]);
+      blended += w[j] * R_[n];
+    } else {
+      moved += w[j] * (v - g_[n] + t_[n]);
+    }
+  }
+  if (blended_rotation) *blended_rotation = has_rotations_ ? blended : Eigen::Matrix3d::Identity();
+  return moved;
+}
+
 void Interpolator::deform_in_place(TriangleMesh& mesh, std::size_t begin, std::size_t end) const {
   const bool turn_normals = has_rotations_ && mesh.normals.size() == mesh.vertices.size();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(begin, end, 1024),
                     [&](const tbb::blocked_range<std::size_t>& range) {
-                      std::uint32_t nodes[64];
-                      double w[64];
                       for (std::size_t i = range.begin(); i < range.end(); ++i) {
+                        Eigen::Matrix3d blended;
                         const Eigen::Vector3d v = mesh.vertices[i].cast<double>();
-                        const int used = weights(v, nodes, w);
-                        // Eq. 12: v~ = sum_j s_j(v) [R_j (v - g_j) + t_j]; a vertex keeps its
-                        // offset from each node, turned by the node's rotation, so local shape
-                        // survives the correction.
-                        Eigen::Vector3d moved = Eigen::Vector3d::Zero();
-                        Eigen::Matrix3d blended = Eigen::Matrix3d::Zero();
-                        for (int j = 0; j < used; ++j) {
-                          const std::uint32_t n = nodes[j];
-                          if (has_rotations_) {
-                            moved += w[j] * (R_[n] * (v - g_[n]) + t_[n]);
-                            blended += w[j] * R_[n];
-                          } else {
-                            moved += w[j] * (v - g_[n] + t_[n]);
-                          }
-                        }
-                        mesh.vertices[i] = moved.cast<float>();
-                        if (turn_normals) {
-                          const Eigen::Vector3d n = blended * mesh.normals[i].cast<double>();
-                          if (n.norm() > 0) mesh.normals[i] = n.normalized().cast<float>();
-                        }
+                        mesh.vertices[i] =
+                            deform_point(v, turn_normals ? &blended : nullptr).cast<float>();
+                        if (!turn_normals) continue;
+                        const Eigen::Vector3d n = blended * mesh.normals[i].cast<double>();
+                        if (n.norm() > 0) mesh.normals[i] = n.normalized().cast<float>();
                       }
                     });
 }

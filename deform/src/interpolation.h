@@ -25,6 +25,13 @@ class Interpolator {
   /// must hold k + 1 entries (the (k+1)-th nearest node is looked up for dmax).
   int weights(const Eigen::Vector3d& v, std::uint32_t* nodes, double* weights) const;
 
+  /// Eq. 12 at one point: v~ = sum_j s_j(v) [R_j (v - g_j) + t_j] over the k nearest nodes, with
+  /// the weights s_j(v) = (1 - |v - g_j| / dmax)^2 of eq. 13 normalised to sum 1 (dmax: the
+  /// (k+1)-th nearest node's distance). Where `blended_rotation` is given it receives
+  /// sum_j s_j(v) R_j, which turns the point's normal.
+  Eigen::Vector3d deform_point(const Eigen::Vector3d& v,
+                               Eigen::Matrix3d* blended_rotation = nullptr) const;
+
   /// Eq. 12 on vertices [begin, end) of `mesh` (in parallel, in the current TBB arena; each vertex
   /// on its own, so the result does not depend on the thread count). Normals, if the mesh has
   /// them, turn with the weighted sum of the node rotations, renormalised.

@@ -2,7 +2,7 @@
 // The three terms of eq. 11 as Ceres cost functors. Rotations are Eigen quaternions (x, y, z, w in
 // memory, EigenQuaternionManifold); translations are 3-vectors. A control node M_k = (R_k, t_k)
 // follows the seed's convention: t_k is the node's new position (t_k = g_k when undeformed).
-// Included only by deformation_graph.cpp, so Ceres stays out of the public headers.
+// Included only by deformation_energy.cpp, so Ceres stays out of the public headers.
 
 #include <ceres/autodiff_cost_function.h>
 #include <ceres/rotation.h>
