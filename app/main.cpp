@@ -27,7 +27,10 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version end here too, with 0. Any other parse error (unknown option, missing
+    // or invalid value) is bad input: 2, as for a bad file, after CLI11's message naming the
+    // option (its own codes, 105-114, would be undocumented ones).
+    return app.exit(e) == 0 ? 0 : 2;
   } catch (const mm::InputError& e) {
     spdlog::error("{}", e.what());
     return 2;

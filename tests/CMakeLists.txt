@@ -1,29 +1,56 @@
 # One test executable per module, run through CTest. Tests that read ../shared/data fail when it is
 # missing under CI=true and skip elsewhere (see shared_data.h).
+#
+# Every test is labelled with its module (`ctest -L pipeline`); tests that take more than about
+# 10 s in Release on 2 cores are also labelled `slow` (`ctest -LE slow` leaves them out, as the
+# sanitizer suite does).
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
 set(MM_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "The shared folder beside the clone")
 
+# mm_add_test(test_<module> LIBS <libraries...> [SLOW <gtest patterns...>])
 function(mm_add_test name)
+  cmake_parse_arguments(PARSE_ARGV 1 ARG "" "" "LIBS;SLOW")
+  string(REGEX REPLACE "^test_" "" module ${name})
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE MM_SHARED_DIR="${MM_SHARED_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+  if(ARG_SLOW)
+    list(JOIN ARG_SLOW ":" slow)
+    gtest_discover_tests(${name} TEST_FILTER "-${slow}" TEST_LIST ${name}_fast
+                         DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 LABELS "${module}")
+    gtest_discover_tests(${name} TEST_FILTER "${slow}" TEST_LIST ${name}_slow
+                         DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+    # Two labels cannot go through gtest_discover_tests' PROPERTIES (the list is flattened into
+    # separate arguments): they are set by a file CTest includes after the discovered list.
+    set(labels_file ${CMAKE_CURRENT_BINARY_DIR}/${name}_slow_labels.cmake)
+    file(WRITE ${labels_file} "if(${name}_slow)\n  set_tests_properties(\${${name}_slow} "
+                              "PROPERTIES LABELS \"${module};slow\")\nendif()\n")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${labels_file})
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 LABELS "${module}")
+  endif()
 endfunction()
 
 # One line per module.
-mm_add_test(test_render mm_render TBB::tbb)
-mm_add_test(test_synth mm_synth mm_render mm_tsdf mm_meshing)
-mm_add_test(test_data mm_data)
-mm_add_test(test_tsdf mm_tsdf TBB::tbb)
-mm_add_test(test_meshing mm_meshing TBB::tbb)
-mm_add_test(test_deform mm_deform)
-mm_add_test(test_pgo mm_pgo mm_data)
-mm_add_test(test_registration mm_registration)
-mm_add_test(test_pipeline mm_pipeline mm_synth mm_meshing)
-mm_add_test(test_pipeline_stages mm_pipeline mm_synth nlohmann_json::nlohmann_json)
+mm_add_test(test_render LIBS mm_render TBB::tbb)
+mm_add_test(test_synth LIBS mm_synth mm_render mm_tsdf mm_meshing)
+mm_add_test(test_data LIBS mm_data)
+mm_add_test(test_tsdf LIBS mm_tsdf TBB::tbb)
+mm_add_test(test_meshing LIBS mm_meshing TBB::tbb)
+mm_add_test(test_deform LIBS mm_deform)
+mm_add_test(test_pgo LIBS mm_pgo mm_data)
+mm_add_test(test_registration LIBS mm_registration)
+mm_add_test(test_pipeline LIBS mm_pipeline mm_synth mm_meshing nlohmann_json::nlohmann_json
+            SLOW "PipelineEndToEnd.*")
+mm_add_test(test_pipeline_stages LIBS mm_pipeline mm_synth nlohmann_json::nlohmann_json)
 target_compile_definitions(test_pipeline_stages PRIVATE MM_MULTIMESH_BIN="$<TARGET_FILE:multimesh>")
 add_dependencies(test_pipeline_stages multimesh)
-mm_add_test(test_config mm_pipeline)
+mm_add_test(test_config LIBS mm_pipeline)
+mm_add_test(test_closure_refinement LIBS mm_pipeline mm_synth)
+# The command line, through the built executable.
+mm_add_test(test_cli LIBS mm_pipeline mm_meshing mm_data nlohmann_json::nlohmann_json)
+target_compile_definitions(test_cli PRIVATE MM_MULTIMESH_EXE="$<TARGET_FILE:multimesh>")
+add_dependencies(test_cli multimesh)

@@ -5,24 +5,28 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <random>
 
+#include "changed_config.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/meshing/surface_distance.h"
-#include "multimesh/pipeline/closure_refinement.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/evaluation.h"
 #include "multimesh/pipeline/pipeline.h"
 #include "multimesh/pipeline/pose_graph_builder.h"
 #include "multimesh/pipeline/robot_stages.h"
 #include "multimesh/pipeline/trajectory_correction.h"
+#include "multimesh/synth/closures.h"
 #include "multimesh/synth/scene.h"
 #include "multimesh/synth/synthetic_dataset.h"
+#include "small_synthetic.h"
 #include "temp_dir.h"
 
 namespace fs = std::filesystem;
@@ -55,21 +59,32 @@ Trajectory line_trajectory(double t0, int n) {
 
 // --------------------------------------------------------------------------------- config
 
-TEST(PipelineConfig, DefaultsRoundTripThroughYaml) {
+TEST(PipelineConfig, EveryKeyRoundTripsThroughYaml) {
   const test::TempDir dir = temp_dir("config_roundtrip");
-  PipelineConfig config;
-  config.fusion.tsdf.voxel_size = 0.015;
-  config.pgo.robust = pgo::Robust::kNone;
-  config.reintegrate = true;
-  config.render.images_per_robot = 7;
-  write_text(dir / "c.yaml", config_to_yaml(config));
-  const PipelineConfig back = load_config(dir / "c.yaml");
+  const PipelineConfig changed = test::every_key_changed();
+  const std::string written = config_to_yaml(changed);
+  // Every key the config has is written, in config_keys' order, and none at its default (but
+  // output.ply, see every_key_changed; its own round trip is below).
+  const auto lines = test::config_lines(written);
+  const auto defaults = test::config_lines(config_to_yaml(PipelineConfig{}));
+  ASSERT_EQ(lines.size(), config_keys().size());
+  ASSERT_EQ(defaults.size(), lines.size());
+  std::size_t different = 0;
+  for (std::size_t k = 0; k < lines.size(); ++k) {
+    EXPECT_EQ(lines[k].first, config_keys()[k]);
+    if (lines[k].second.value != defaults[k].second.value) ++different;
+  }
+  EXPECT_EQ(different, lines.size() - 1);
+  // Read back: a key written but not read (or read under another name) would keep its default.
+  write_text(dir / "c.yaml", written);
+  EXPECT_EQ(config_to_yaml(load_config(dir / "c.yaml")), written);
   // Exact: numbers are written with the shortest text that reads back as the same double.
-  EXPECT_EQ(back.fusion.tsdf.voxel_size, 0.015);
-  EXPECT_EQ(back.pgo.robust, pgo::Robust::kNone);
-  EXPECT_TRUE(back.reintegrate);
-  EXPECT_EQ(back.render.images_per_robot, 7u);
-  EXPECT_EQ(config_to_yaml(back), config_to_yaml(config));
+  EXPECT_EQ(load_config(dir / "c.yaml").fusion.tsdf.voxel_size, changed.fusion.tsdf.voxel_size);
+
+  PipelineConfig obj_only;
+  obj_only.output.ply = false;
+  write_text(dir / "obj.yaml", config_to_yaml(obj_only));
+  EXPECT_FALSE(load_config(dir / "obj.yaml").output.ply);
 }
 
 TEST(PipelineConfig, PartialFileKeepsOtherDefaults) {
@@ -342,19 +357,7 @@ TEST(MeshFigures, CompletenessCountsReferenceWithinThreshold) {
 
 namespace {
 
-/// The small synthetic dataset of the end-to-end tests.
-synth::SynthOptions small_synthetic() {
-  synth::SynthOptions options;
-  options.robots = 2;
-  options.frames = 60;
-  options.seed = 7;
-  // Quarter VGA halved again: 160x120 keeps the test well under a minute in Release.
-  options.camera = PinholeCamera{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
-  options.keyframe_every = 3;
-  options.closures.min_frame_gap = 30;
-  options.closures.min_spacing = 4;
-  return options;
-}
+using test::small_synthetic;
 
 PipelineConfig small_config() {
   PipelineConfig config;
@@ -496,115 +499,6 @@ TEST(RobotStages, EachSubmapFollowsTheKeyframesThatSawIt) {
   EXPECT_GT(worst_off_the_true_wall(one.mesh, half, 2 * half), 0.03);
 }
 
-// ------------------------------------------------------------------- closure refinement
-
-/// A small synthetic dataset with inlier closures only, its pose graph and its true poses.
-struct ClosureFixture {
-  explicit ClosureFixture(const std::string& name) : dir("pipeline_" + name) {
-    Progress::set_enabled(false);
-    synth::SynthOptions options = small_synthetic();
-    options.closures.outlier_ratio = 0.0;
-    synth::generate_synthetic_dataset(dir / "data", options);
-    manifest = load_dataset(dir / "data");
-    closures = read_numbered_closures(*manifest.loop_closures);
-    for (const RobotRecording& robot : manifest.robots) {
-      const Trajectory odometry = read_tum_trajectory(*robot.odometry);
-      std::vector<double> keyframes;
-      for (std::size_t i = 0; i < odometry.size(); i += 10)
-        keyframes.push_back(odometry.poses()[i].timestamp);
-      inputs.push_back({robot.id, odometry, keyframes});
-      truth.emplace(robot.id, read_tum_trajectory(*robot.groundtruth));
-    }
-    rebuild();
-  }
-
-  void rebuild() {
-    built = build_pose_graph(inputs, closures, *manifest.loop_closures, PoseGraphNoise{});
-  }
-
-  /// Rms error of the graph's closure measurements against the true relative poses.
-  std::pair<double, double> closure_error_m_deg(const PoseGraph& graph) const {
-    double t2 = 0, r2 = 0;
-    for (std::size_t c = 0; c < built.edge_of_closure.size(); ++c) {
-      const LoopClosure& lc = closures[built.closure_of_edge[c]].closure;
-      const Pose T_true =
-          truth.at(lc.robot_i).at(lc.stamp_i)->inverse() * *truth.at(lc.robot_j).at(lc.stamp_j);
-      const Pose& measured = graph.edges[built.edge_of_closure[c]].measurement;
-      t2 += (measured.translation() - T_true.translation()).squaredNorm();
-      const double deg = rotation_angle_between(measured, T_true) * 180.0 / M_PI;
-      r2 += deg * deg;
-    }
-    const double n = double(built.edge_of_closure.size());
-    return {std::sqrt(t2 / n), std::sqrt(r2 / n)};
-  }
-
-  ClosureRefinementConfig config() const {
-    ClosureRefinementConfig c;
-    c.icp.prior_translation_sigma = PoseGraphNoise{}.loop_translation_sigma;
-    c.icp.prior_rotation_sigma = PoseGraphNoise{}.loop_rotation_sigma;
-    return c;
-  }
-
-  test::TempDir dir;
-  DatasetManifest manifest;
-  std::vector<NumberedClosure> closures;
-  std::vector<RobotOdometry> inputs;
-  std::map<std::string, Trajectory> truth;
-  BuiltPoseGraph built;
-};
-
-TEST(ClosureRefinement, RefinedClosuresAreNearerTheTruth) {
-  const ClosureFixture f("refine");
-  ASSERT_GT(f.built.edge_of_closure.size(), 5u);
-  PoseGraph graph = f.built.graph;
-  const std::vector<bool> inlier(graph.edges.size(), true);
-  const ClosureRefinementStats stats =
-      refine_loop_closures(graph, f.built, f.closures, inlier, f.manifest.robots, f.config());
-  EXPECT_TRUE(stats.applied);
-  EXPECT_GT(stats.refined, stats.attempted / 2);
-  const auto [t_before, r_before] = f.closure_error_m_deg(f.built.graph);
-  const auto [t_after, r_after] = f.closure_error_m_deg(graph);
-  // The synthetic closures are 3 mm and 0.2 degrees off per axis; ICP on the two frames' depth
-  // (Kinect-like noise) halves the rotation error at the 160 x 120 of this test (measured 0.33 ->
-  // 0.17 degrees, 4.1 -> 3.7 mm rms; on the full dataset's 320 x 240 a third: 0.34 -> 0.105
-  // degrees, 5.2 -> 3.5 mm, see ClosureRefinementConfig).
-  EXPECT_LT(r_after, 0.7 * r_before) << r_before << " -> " << r_after << " degrees";
-  EXPECT_LT(t_after, t_before) << t_before << " -> " << t_after << " m";
-}
-
-TEST(ClosureRefinement, RegistrationsThatDisagreeWithTheClosuresAreNotUsed) {
-  // Every closure 4 cm off along its camera's x, against a stated noise of 5 mm: a systematic
-  // disagreement between depth and poses such as 7-Scenes has (13 mm, 0.6 degrees). ICP
-  // pulls each closure back by centimetres, far more than the noise allows on average (mean chi2
-  // 9.4 at 3 cm), and the graph must be left as measured rather than mixed.
-  ClosureFixture f("refine_disagree");
-  Pose offset = Pose::Identity();
-  offset.translation() = Eigen::Vector3d(0.04, 0.0, 0.0);
-  for (NumberedClosure& c : f.closures) c.closure.T_ci_cj = c.closure.T_ci_cj * offset;
-  f.rebuild();
-  PoseGraph graph = f.built.graph;
-  const std::vector<bool> inlier(graph.edges.size(), true);
-  const ClosureRefinementConfig config = f.config();
-  const ClosureRefinementStats stats =
-      refine_loop_closures(graph, f.built, f.closures, inlier, f.manifest.robots, config);
-  EXPECT_FALSE(stats.applied);
-  EXPECT_GT(stats.mean_change_chi2, config.max_mean_change_chi2);
-  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
-    EXPECT_TRUE(graph.edges[e].measurement.isApprox(f.built.graph.edges[e].measurement, 0.0));
-  }
-}
-
-TEST(ClosureRefinement, OutliersAreNotRefined) {
-  const ClosureFixture f("refine_outliers");
-  PoseGraph graph = f.built.graph;
-  std::vector<bool> inlier(graph.edges.size(), true);
-  for (std::size_t e : f.built.edge_of_closure) inlier[e] = false;
-  const ClosureRefinementStats stats =
-      refine_loop_closures(graph, f.built, f.closures, inlier, f.manifest.robots, f.config());
-  EXPECT_EQ(stats.attempted, 0u);
-  EXPECT_EQ(stats.refined, 0u);
-}
-
 TEST(PipelineEndToEnd, ExactOdometryAndClosuresGiveTheTrueTrajectories) {
   // Odometry without drift and closures without noise or outliers are all consistent with the
   // ground truth, so the optimum is the truth up to one rigid motion: any error left is a bug of
@@ -630,23 +524,249 @@ TEST(PipelineEndToEnd, ExactOdometryAndClosuresGiveTheTrueTrajectories) {
   EXPECT_LT(*summary.ate_after_rmse, 1e-4);
 }
 
-TEST(PipelineEndToEnd, SmallSyntheticRunImprovesAte) {
+// What the end-to-end tests compute themselves from the written files, independently of the
+// pipeline's own evaluation (which they then check): alignments by Eigen::umeyama, distances by
+// meshing's surface distance.
+
+/// Positions of `estimate` and `truth` at the stamps both have.
+struct PositionPairs {
+  std::vector<Eigen::Vector3d> estimate, truth;
+};
+
+void add_pairs(PositionPairs& pairs, const Trajectory& estimate, const Trajectory& truth) {
+  for (const StampedPose& p : estimate.poses()) {
+    if (const auto t = truth.at(p.timestamp)) {
+      pairs.estimate.push_back(p.pose.translation());
+      pairs.truth.push_back(t->translation());
+    }
+  }
+}
+
+/// The rigid motion taking the estimate's positions onto the truth's (least squares, no scale).
+Pose rigid_alignment(const PositionPairs& pairs) {
+  Eigen::Matrix3Xd from(3, pairs.estimate.size()), to(3, pairs.truth.size());
+  for (std::size_t i = 0; i < pairs.estimate.size(); ++i) {
+    from.col(i) = pairs.estimate[i];
+    to.col(i) = pairs.truth[i];
+  }
+  return Pose(Eigen::umeyama(from, to, false));
+}
+
+/// Sum of squared position errors after `T`.
+double sum_squared_error(const PositionPairs& pairs, const Pose& T) {
+  double sum = 0;
+  for (std::size_t i = 0; i < pairs.estimate.size(); ++i) {
+    sum += (T * pairs.estimate[i] - pairs.truth[i]).squaredNorm();
+  }
+  return sum;
+}
+
+TriangleMesh moved(TriangleMesh mesh, const Pose& T) {
+  for (Eigen::Vector3f& v : mesh.vertices) v = (T * v.cast<double>()).cast<float>();
+  return mesh;
+}
+
+meshing::SurfaceSampling sampling_every(double spacing) {
+  meshing::SurfaceSampling sampling;
+  sampling.spacing = spacing;
+  return sampling;
+}
+
+/// One run's inputs and outputs, read back from the files.
+struct WrittenRun {
+  WrittenRun(const fs::path& data, const fs::path& out)
+      : manifest(load_dataset(data)),
+        report(nlohmann::json::parse(std::ifstream(out / "report.json"))),
+        truth_mesh(read_mesh(*manifest.ground_truth_mesh)),
+        merged(read_mesh(out / "merged.ply")) {
+    PositionPairs after;
+    double before_sum = 0;
+    std::size_t before_pairs = 0;
+    for (const RobotRecording& robot : manifest.robots) {
+      const Trajectory truth = read_tum_trajectory(*robot.groundtruth);
+      const Trajectory corrected = read_tum_trajectory(out / "trajectories" / (robot.id + ".txt"));
+      add_pairs(after, corrected, truth);
+      PositionPairs before;
+      add_pairs(before, read_tum_trajectory(*robot.odometry), truth);
+      odometry_alignment[robot.id] = rigid_alignment(before);
+      before_sum += sum_squared_error(before, odometry_alignment[robot.id]);
+      before_pairs += before.estimate.size();
+      odometry[robot.id] = read_mesh(out / "robots" / robot.id / "mesh_odometry.ply");
+      corrected_mesh[robot.id] = read_mesh(out / "robots" / robot.id / "mesh_corrected.ply");
+    }
+    world_alignment = rigid_alignment(after);
+    ate_after =
+        std::sqrt(sum_squared_error(after, world_alignment) / double(after.estimate.size()));
+    ate_before = std::sqrt(before_sum / double(before_pairs));
+  }
+
+  /// Mean distance from `mesh` (in the run's world frame) to the true mesh.
+  double accuracy(const TriangleMesh& mesh, const Pose& T, double spacing) const {
+    return meshing::surface_distance(moved(mesh, T), truth_mesh, sampling_every(spacing)).mean;
+  }
+
+  DatasetManifest manifest;
+  nlohmann::json report;
+  TriangleMesh truth_mesh, merged;
+  std::map<std::string, TriangleMesh> odometry, corrected_mesh;
+  std::map<std::string, Pose> odometry_alignment;  ///< each robot's odometry onto the truth
+  Pose world_alignment;                            ///< all optimised trajectories onto the truth
+  double ate_before = 0, ate_after = 0;
+};
+
+TEST(PipelineEndToEnd, SmallSyntheticRunCorrectsTheMapAndRejectsEveryOutlier) {
   Progress::set_enabled(false);
   const test::TempDir dir = temp_dir("e2e");
   synth::generate_synthetic_dataset(dir / "data", small_synthetic());
-  const RunSummary summary = run_pipeline(dir / "data", dir / "out", small_config());
+  PipelineConfig config = small_config();
+  config.evaluation.sample_spacing = 0.02;
+  const RunSummary summary = run_pipeline(dir / "data", dir / "out", config);
+  const WrittenRun run(dir / "data", dir / "out");
+  const nlohmann::json& report = run.report;
+
+  // ATE from the written trajectories, and the report's figures are those.
   ASSERT_TRUE(summary.ate_before_rmse && summary.ate_after_rmse);
-  // The criterion on the full dataset is 0.3x; a 2 s recording drifts little, so here the
-  // correction need only halve the error (measured ratio in docs/pipeline.md).
-  EXPECT_LT(*summary.ate_after_rmse, 0.5 * *summary.ate_before_rmse);
-  EXPECT_GT(summary.inliers, 0);
-  for (const char* f : {"merged.ply", "merged.obj", "pose_graph.g2o", "report.json", "config.yaml",
-                        "loop_closures_inliers.txt", "trajectories/a.txt", "trajectories/b.txt",
-                        "robots/a/mesh_odometry.ply", "robots/b/mesh_corrected.ply"}) {
-    EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  EXPECT_NEAR(report["evaluation"]["ate_after_rmse_m"].get<double>(), run.ate_after, 1e-6);
+  EXPECT_NEAR(report["evaluation"]["ate_before_rmse_m"].get<double>(), run.ate_before, 1e-6);
+  // Measured 0.0612 -> 0.0100 m (0.163x).
+  EXPECT_LT(run.ate_after, 0.2 * run.ate_before) << run.ate_before << " -> " << run.ate_after;
+  EXPECT_LT(run.ate_after, 0.012);
+
+  // Every outlier closure of the synthetic truth is rejected, and nearly every true one kept.
+  const std::vector<synth::TruthClosure> truth =
+      synth::read_closures_truth(dir / "data" / "loop_closures_truth.txt");
+  const std::vector<LoopClosure> kept =
+      read_loop_closures(dir / "out" / "loop_closures_inliers.txt");
+  const auto is_kept = [&](const LoopClosure& c) {
+    return std::any_of(kept.begin(), kept.end(), [&](const LoopClosure& k) {
+      return k.robot_i == c.robot_i && k.robot_j == c.robot_j &&
+             std::abs(k.stamp_i - c.stamp_i) < 1e-6 && std::abs(k.stamp_j - c.stamp_j) < 1e-6;
+    });
+  };
+  int outliers = 0, outliers_kept = 0, inliers = 0, inliers_kept = 0;
+  for (const synth::TruthClosure& c : truth) {
+    (c.inlier ? inliers : outliers)++;
+    if (is_kept(c.measured)) (c.inlier ? inliers_kept : outliers_kept)++;
+  }
+  ASSERT_GT(outliers, 0) << "the test needs outliers to reject";
+  EXPECT_EQ(outliers_kept, 0);
+  // Measured: all 14 true closures kept, all 6 outliers rejected.
+  EXPECT_EQ(inliers_kept, inliers);
+  const nlohmann::json& graph = report["pose_graph"];
+  EXPECT_EQ(graph["inliers"].get<int>(), int(kept.size()));
+  EXPECT_EQ(graph["inliers"].get<int>() + graph["outliers"].get<int>(),
+            graph["loop_closures_used"].get<int>());
+  EXPECT_EQ(graph["loop_closures_read"].get<int>(), int(truth.size()));
+  EXPECT_EQ(graph["closure_truth"]["outliers_kept"].get<int>(), outliers_kept);
+  EXPECT_EQ(graph["closure_truth"]["true_inliers_kept"].get<int>(), inliers_kept);
+
+  // Every robot is in the merged map, as its corrected mesh, vertex for vertex.
+  ASSERT_EQ(run.merged.robot_ids.size(), run.merged.num_vertices());
+  std::size_t first = 0;
+  for (std::size_t r = 0; r < run.manifest.robots.size(); ++r) {
+    const std::string& id = run.manifest.robots[r].id;
+    const TriangleMesh& mesh = run.corrected_mesh.at(id);
+    ASSERT_GT(mesh.num_vertices(), 1000u) << id;
+    ASSERT_LE(first + mesh.num_vertices(), run.merged.num_vertices()) << id;
+    for (std::size_t v = 0; v < mesh.num_vertices(); ++v) {
+      ASSERT_EQ(run.merged.robot_ids[first + v], r) << id << " vertex " << v;
+      ASSERT_EQ(run.merged.vertices[first + v], mesh.vertices[v]) << id << " vertex " << v;
+    }
+    first += mesh.num_vertices();
+    const nlohmann::json& written = report["robots"][r];
+    EXPECT_EQ(written["id"].get<std::string>(), id);
+    EXPECT_EQ(written["frames_fused"].get<std::size_t>(), small_synthetic().frames);
+    EXPECT_EQ(written["mesh_corrected_triangles"].get<std::size_t>(), mesh.num_triangles());
+    EXPECT_EQ(written["mesh_odometry_triangles"].get<std::size_t>(),
+              run.odometry.at(id).num_triangles());
+  }
+  EXPECT_EQ(first, run.merged.num_vertices());
+
+  // The merged map against the true mesh, placed by the trajectories' alignment.
+  const double spacing = config.evaluation.sample_spacing;
+  const double accuracy = run.accuracy(run.merged, run.world_alignment, spacing);
+  const double completeness = meshing::completeness(
+      run.truth_mesh, moved(run.merged, run.world_alignment), 0.05, sampling_every(spacing));
+  // Measured 7.39 mm mean at 3 cm voxels (the 1 cm ATE left); 0.588 of the whole room is seen by
+  // the two short paths.
+  EXPECT_LT(accuracy, 0.0085);
+  EXPECT_GT(completeness, 0.57);
+  // The report's figures are the same ones (its samples are of the mesh it aligned itself).
+  const nlohmann::json& after = report["evaluation"]["mesh_after"];
+  // Measured 7.397 against 7.394 mm, and the same completeness to 1e-6.
+  EXPECT_NEAR(after["accuracy_mean_m"].get<double>(), accuracy, 0.005 * accuracy);
+  EXPECT_NEAR(after["completeness"].get<double>(), completeness, 0.002);
+  EXPECT_EQ(after["triangles"].get<std::size_t>(), run.merged.num_triangles());
+
+  // Each robot's corrected mesh is closer to the truth than its odometry mesh, even with the
+  // odometry placed by its own best alignment (which favours it).
+  for (const RobotRecording& robot : run.manifest.robots) {
+    const double odometry =
+        run.accuracy(run.odometry.at(robot.id), run.odometry_alignment.at(robot.id), spacing);
+    const double corrected =
+        run.accuracy(run.corrected_mesh.at(robot.id), run.world_alignment, spacing);
+    // Measured 45.6 -> 7.3 mm (a) and 42.7 -> 7.5 mm (b).
+    EXPECT_LT(corrected, 0.2 * odometry) << robot.id << ": " << odometry << " -> " << corrected;
   }
   // The optimised trajectory reads back with one pose per depth frame.
   EXPECT_EQ(read_tum_trajectory(dir / "out" / "trajectories" / "a.txt").size(), 60u);
+}
+
+TEST(PipelineEndToEnd, RendersGroundTruthFusionAndReintegration) {
+  Progress::set_enabled(false);
+  const test::TempDir dir = temp_dir("e2e_full");
+  synth::generate_synthetic_dataset(dir / "data", small_synthetic());
+  PipelineConfig config = small_config();
+  config.render.enabled = true;
+  config.render.images_per_robot = 1;
+  config.render.overview_width = 160;
+  config.render.overview_height = 120;
+  config.evaluation.groundtruth_fusion = true;
+  config.evaluation.sample_spacing = 0.02;
+  config.reintegrate = true;
+  run_pipeline(dir / "data", dir / "out", config);
+  const WrittenRun run(dir / "data", dir / "out");
+  const nlohmann::json& evaluation = run.report["evaluation"];
+  const double spacing = config.evaluation.sample_spacing;
+
+  // Ground-truth fusion is in the true frame already; re-integration in the run's world frame.
+  const TriangleMesh truth_fused = read_mesh(dir / "out" / "merged_groundtruth_fusion.ply");
+  const TriangleMesh reintegrated = read_mesh(dir / "out" / "merged_reintegrated.ply");
+  const double truth_accuracy = run.accuracy(truth_fused, Pose::Identity(), spacing);
+  const double reintegrated_accuracy = run.accuracy(reintegrated, run.world_alignment, spacing);
+  const double merged_accuracy = run.accuracy(run.merged, run.world_alignment, spacing);
+  EXPECT_NEAR(evaluation["mesh_groundtruth_fusion"]["accuracy_mean_m"].get<double>(),
+              truth_accuracy, 0.005 * truth_accuracy);
+  EXPECT_NEAR(evaluation["mesh_reintegrated"]["accuracy_mean_m"].get<double>(),
+              reintegrated_accuracy, 0.005 * reintegrated_accuracy);
+  // Measured 1.79 mm (true poses), 7.11 mm (re-fused at the optimised poses, whose ATE is 1 cm)
+  // and 7.39 mm (deformed): deformation follows re-integration to 4 %.
+  EXPECT_LT(truth_accuracy, 0.0022);
+  EXPECT_LT(reintegrated_accuracy, 0.0085);
+  EXPECT_LT(merged_accuracy, 1.1 * reintegrated_accuracy);
+  // The deformed map covers what fusion at the true poses covers (measured 0.9999 within 5 cm).
+  const double covered = meshing::completeness(truth_fused, moved(run.merged, run.world_alignment),
+                                               0.05, sampling_every(spacing));
+  EXPECT_GT(covered, 0.99);
+
+  // Renders: the listed images exist, and the corrected map agrees with the recorded depth
+  // better than the odometry map did (measured within 3 cm: 0.686 -> 0.978 of the pixels).
+  const nlohmann::json& render = run.report["render"];
+  ASSERT_EQ(render["consistency_images"].size(), 2u);
+  for (const nlohmann::json& image : render["consistency_images"]) {
+    EXPECT_TRUE(fs::exists(dir / "out" / image.get<std::string>())) << image;
+  }
+  ASSERT_FALSE(render["overviews"].empty());
+  for (const nlohmann::json& image : render["overviews"]) {
+    const ColorImage overview = read_color_image(dir / "out" / image.get<std::string>());
+    // Side by side (before_..._vs_after_...) is two views wide.
+    const bool pair = image.get<std::string>().find("_vs_") != std::string::npos;
+    EXPECT_EQ(overview.width, pair ? 320 : 160) << image;
+  }
+  const double before = render["consistency_before"]["inlier_ratio_3cm"].get<double>();
+  const double after = render["consistency_after"]["inlier_ratio_3cm"].get<double>();
+  EXPECT_GT(after, 0.95);
+  EXPECT_GT(after, before + 0.2) << before << " -> " << after;
 }
 
 }  // namespace

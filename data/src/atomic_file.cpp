@@ -23,7 +23,11 @@ void write_file_atomically(const fs::path& file,
   if (!file.parent_path().empty()) {
     std::error_code ec;
     fs::create_directories(file.parent_path(), ec);
-    if (ec) throw OutputError(file.parent_path(), "cannot create folder: " + ec.message());
+    // The message names the file the user asked for, then the folder that failed.
+    if (ec) {
+      throw OutputError(
+          file, "cannot create its folder " + file.parent_path().string() + ": " + ec.message());
+    }
   }
   const fs::path tmp = temporary_name_beside(file);
   try {
