@@ -370,6 +370,19 @@ TEST(CliRunConfig, ListConfigPrintsTheDefaultsAsLoadableYaml) {
   EXPECT_EQ(pipeline::config_to_yaml(pipeline::load_config(dir / "listed.yaml")), r.out);
 }
 
+TEST(CliRunConfig, ListConfigShowsEveryKeyOfTheLoadedConfig) {
+  // --list-config after --config and --set lists the config the run would use: with every key
+  // changed in the file, every listed value is the file's, and --set still applies on top.
+  const test::TempDir dir("cli_list_changed");
+  pipeline::PipelineConfig changed = test::every_key_changed();
+  write_text(dir / "all.yaml", pipeline::config_to_yaml(changed));
+  const CommandResult r = multimesh(dir, {"run", "--config", (dir / "all.yaml").string(), "--set",
+                                          "deformation.k=7", "--list-config"});
+  ASSERT_EQ(r.exit_code, 0) << shown(r);
+  changed.deformation.k = 7;
+  EXPECT_EQ(r.out, pipeline::config_to_yaml(changed));
+}
+
 // ------------------------------------------------------------------------------ exit codes
 
 TEST(CliExitCodes, BadInputIsTwoAndNamesTheFileAndLine) {
