@@ -34,6 +34,8 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(nanoflann REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
+# PNG decoding (data/src/png_decoder.cpp): libdeflate inflates whole buffers about 3x faster than zlib.
+pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 
 add_subdirectory(data)
 add_subdirectory(tsdf)

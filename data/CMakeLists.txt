@@ -6,6 +6,7 @@ add_library(mm_data
   src/atomic_file.cpp
   src/progress.cpp
   src/image_io.cpp
+  src/png_decoder.cpp
   src/line_reader.cpp
   src/trajectory_io.cpp
   src/dataset.cpp
@@ -23,4 +24,5 @@ find_package(Threads REQUIRED)
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data
   PUBLIC Eigen3::Eigen
-  PRIVATE Threads::Threads yaml-cpp opencv_core opencv_imgcodecs opencv_imgproc assimp::assimp spdlog::spdlog)
+  PRIVATE Threads::Threads PkgConfig::LIBDEFLATE yaml-cpp opencv_core opencv_imgcodecs opencv_imgproc
+          assimp::assimp spdlog::spdlog)

@@ -9,7 +9,7 @@ packages=(
   libceres-dev libeigen3-dev
   libassimp-dev libembree-dev libosmesa6-dev libopencv-dev
   libnanoflann-dev libyaml-cpp-dev libcli11-dev libspdlog-dev
-  libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev
+  libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev libdeflate-dev
 )
 # Benchmark anchors only (Open3D, the reference we measure against); not needed to build or test.
 bench_packages=(python3-open3d python3-numpy)

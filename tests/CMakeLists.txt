@@ -16,7 +16,7 @@ endfunction()
 # One line per module.
 mm_add_test(test_render mm_render TBB::tbb)
 mm_add_test(test_synth mm_synth mm_render mm_tsdf mm_meshing)
-mm_add_test(test_data mm_data)
+mm_add_test(test_data mm_data opencv_core opencv_imgcodecs opencv_imgproc)
 mm_add_test(test_tsdf mm_tsdf TBB::tbb)
 mm_add_test(test_meshing mm_meshing TBB::tbb)
 mm_add_test(test_deform mm_deform)

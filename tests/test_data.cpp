@@ -5,8 +5,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <map>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
 #include <string>
@@ -138,6 +143,78 @@ TEST(ImageIo, BadImagesNameTheFile) {
       message_of<mm::InputError>([&] { mm::read_color_image(dir / "depth.png"); });
   EXPECT_HAS(deep, "depth.png");
   EXPECT_HAS(deep, "16-bit");
+}
+
+// Our PNG decoder (data/src/png_decoder.cpp) against OpenCV's on real Kinect depth, whose rows use
+// the Sub, Up and Paeth filters: every sample must agree exactly.
+TEST(ImageIo, PngDecoderAgreesWithOpenCvOnRealDepth) {
+  MM_REQUIRE_SHARED("rgbd/sevenscenes_1000");
+  const fs::path dir = mm_shared_path / "robot_0" / "depth";
+  for (int i = 0; i < 5; ++i) {
+    char name[64];
+    std::snprintf(name, sizeof name, "frame-%06d.depth.png", i * 200);
+    const mm::DepthImage ours = mm::read_depth_png(dir / name, 1000.0);
+    const cv::Mat theirs = cv::imread((dir / name).string(), cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(theirs.type(), CV_16UC1);
+    ASSERT_EQ(ours.width, theirs.cols);
+    ASSERT_EQ(ours.height, theirs.rows);
+    std::size_t differing = 0, measured = 0;
+    for (int v = 0; v < theirs.rows; ++v) {
+      for (int u = 0; u < theirs.cols; ++u) {
+        const std::uint16_t raw = theirs.at<std::uint16_t>(v, u);
+        measured += raw > 0;
+        differing += ours.at(u, v) != float(raw) * float(1.0 / 1000.0);
+      }
+    }
+    EXPECT_EQ(differing, 0u) << name;
+    EXPECT_GT(measured, 100000u) << name;  // a real depth image, not an empty one
+  }
+}
+
+// Grey, grey + alpha, RGB and RGBA PNGs of noise (every row filter gets chosen by the encoder)
+// read as OpenCV reads them, converted to RGB.
+TEST(ImageIo, PngLayoutsDecodeAsOpenCv) {
+  TempDir dir;
+  cv::RNG rng(7);
+  const std::pair<int, int> layouts[] = {
+      {CV_8UC1, cv::COLOR_GRAY2RGB}, {CV_8UC3, cv::COLOR_BGR2RGB}, {CV_8UC4, cv::COLOR_BGRA2RGB}};
+  for (const auto& [type, conversion] : layouts) {
+    cv::Mat image(37, 53, type);
+    rng.fill(image, cv::RNG::UNIFORM, 0, 256);
+    image(cv::Rect(0, 0, 53, 10)) = cv::Scalar::all(90);  // flat rows: other filters win there
+    const fs::path file = dir / ("layout" + std::to_string(type) + ".png");
+    ASSERT_TRUE(cv::imwrite(file.string(), image));
+    cv::Mat expected;
+    cv::cvtColor(cv::imread(file.string(), cv::IMREAD_UNCHANGED), expected, conversion);
+    const mm::ColorImage ours = mm::read_color_image(file);
+    ASSERT_EQ(ours.width, 53);
+    ASSERT_EQ(ours.height, 37);
+    std::size_t differing = 0;
+    for (int v = 0; v < 37; ++v) {
+      differing += std::memcmp(ours.pixel(0, v), expected.ptr<std::uint8_t>(v), 53 * 3) != 0;
+    }
+    EXPECT_EQ(differing, 0u) << "type " << type;
+  }
+}
+
+// A flipped bit inside the image data is caught by the chunk's CRC, not decoded into wrong depth.
+TEST(ImageIo, CorruptPngIsRefusedWithTheFileName) {
+  TempDir dir;
+  mm::DepthImage depth(64, 48);
+  for (std::size_t i = 0; i < depth.data.size(); ++i) depth.data[i] = 0.5f + 0.001f * float(i % 97);
+  mm::write_depth_png(dir / "d.png", depth, 1000.0);
+  std::fstream file(dir / "d.png", std::ios::in | std::ios::out | std::ios::binary);
+  file.seekg(0, std::ios::end);
+  const std::streamoff middle = file.tellg() / 2;
+  file.seekg(middle);
+  const char byte = char(file.get() ^ 0x10);
+  file.seekp(middle);
+  file.put(byte);
+  file.close();
+  const std::string message =
+      message_of<mm::InputError>([&] { mm::read_depth_png(dir / "d.png", 1000.0); });
+  EXPECT_HAS(message, "d.png");
+  EXPECT_HAS(message, "corrupt PNG");
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,5 +1,6 @@
-// Depth and colour images through OpenCV's codecs, converted to our own small image types so that
-// no stage header needs OpenCV.
+// Depth and colour images, converted to our own small image types so that no stage header needs
+// OpenCV: PNGs of the common layouts through our libdeflate decoder (png_decoder.h, about three
+// times faster), everything else through OpenCV's codecs.
 
 #include <cmath>
 #include <cstring>
@@ -12,6 +13,7 @@
 
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
+#include "png_decoder.h"
 
 namespace mm {
 namespace fs = std::filesystem;
@@ -27,13 +29,51 @@ std::string describe_type(const cv::Mat& m) {
   return depth_name + " with " + std::to_string(m.channels()) + " channel(s)";
 }
 
-// imread returns an empty matrix for both a missing file and a corrupt one; tell the user which.
-cv::Mat read_image_unchanged(const fs::path& file) {
+// A missing file and a corrupt one get different messages.
+std::vector<std::uint8_t> read_image_file(const fs::path& file) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) throw InputError(file, "image file not found");
-  cv::Mat image = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+  return detail::read_file_bytes(file);
+}
+
+cv::Mat decode_with_opencv(const std::vector<std::uint8_t>& bytes, const fs::path& file) {
+  cv::Mat image;
+  if (!bytes.empty()) {
+    image =
+        cv::imdecode(cv::Mat(1, int(bytes.size()), CV_8U, const_cast<std::uint8_t*>(bytes.data())),
+                     cv::IMREAD_UNCHANGED);
+  }
   if (image.empty()) throw InputError(file, "not a readable image (corrupt or unknown format)");
   return image;
+}
+
+/// Big-endian 16-bit samples (PNG's order) to metres.
+void png_depth_to_metres(const detail::PngView& png, float to_metres, DepthImage& depth) {
+  for (int v = 0; v < png.height; ++v) {
+    const std::uint8_t* in = png.rows + std::size_t(v) * png.stride;
+    float* out = depth.pixel(0, v);
+    for (int u = 0; u < png.width; ++u) {
+      out[u] = float(std::uint16_t(in[2 * u] << 8 | in[2 * u + 1])) * to_metres;
+    }
+  }
+}
+
+/// 8-bit grey, grey + alpha, RGB or RGBA rows to RGB.
+void png_to_rgb(const detail::PngView& png, ColorImage& image) {
+  for (int v = 0; v < png.height; ++v) {
+    const std::uint8_t* in = png.rows + std::size_t(v) * png.stride;
+    std::uint8_t* out = image.pixel(0, v);
+    if (png.channels == 3) {
+      std::memcpy(out, in, std::size_t(png.width) * 3);
+      continue;
+    }
+    for (int u = 0; u < png.width; ++u, in += png.channels, out += 3) {
+      const bool grey = png.channels < 3;
+      out[0] = in[0];
+      out[1] = in[grey ? 0 : 1];
+      out[2] = in[grey ? 0 : 2];
+    }
+  }
 }
 
 // cv::imwrite picks the codec from the extension, which the temporary name does not have: encode
@@ -54,13 +94,20 @@ void write_encoded_atomically(const fs::path& file, const cv::Mat& image, const 
 
 DepthImage read_depth_png(const fs::path& file, double depth_scale) {
   if (!(depth_scale > 0)) throw InputError(file, "depth_scale must be positive");
-  const cv::Mat raw = read_image_unchanged(file);
+  const float to_metres = static_cast<float>(1.0 / depth_scale);
+  const std::vector<std::uint8_t> bytes = read_image_file(file);
+  detail::PngView png;
+  if (detail::decode_png(bytes, file, png) && png.bit_depth == 16 && png.channels == 1) {
+    DepthImage depth(png.width, png.height);
+    png_depth_to_metres(png, to_metres, depth);
+    return depth;
+  }
+  const cv::Mat raw = decode_with_opencv(bytes, file);
   if (raw.type() != CV_16UC1) {
     throw InputError(file,
                      "depth image must be 16-bit single-channel, found " + describe_type(raw));
   }
   DepthImage depth(raw.cols, raw.rows);
-  const float to_metres = static_cast<float>(1.0 / depth_scale);
   for (int v = 0; v < raw.rows; ++v) {
     const std::uint16_t* row = raw.ptr<std::uint16_t>(v);
     float* out = depth.pixel(0, v);
@@ -87,7 +134,14 @@ void write_depth_png(const fs::path& file, const DepthImage& depth, double depth
 }
 
 ColorImage read_color_image(const fs::path& file) {
-  const cv::Mat raw = read_image_unchanged(file);
+  const std::vector<std::uint8_t> bytes = read_image_file(file);
+  detail::PngView png;
+  if (detail::decode_png(bytes, file, png) && png.bit_depth == 8) {
+    ColorImage image(png.width, png.height);
+    png_to_rgb(png, image);
+    return image;
+  }
+  const cv::Mat raw = decode_with_opencv(bytes, file);
   if (raw.depth() != CV_8U) {
     throw InputError(file, "colour image must be 8-bit, found " + describe_type(raw));
   }

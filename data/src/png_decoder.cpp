@@ -1,0 +1,182 @@
+// PNG decoding with libdeflate (png_decoder.h): the chunks are walked and checked (CRC-32), the
+// image data inflated in one call into a buffer of the exact size the header implies, and the
+// rows unfiltered in place (PNG specification, section 9: filter types 0-4).
+
+#include "png_decoder.h"
+
+#include <libdeflate.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <string>
+
+#include "multimesh/data/error.h"
+
+namespace mm::detail {
+namespace {
+
+constexpr std::uint8_t kSignature[8] = {137, 80, 78, 71, 13, 10, 26, 10};
+
+std::uint32_t big_endian_32(const std::uint8_t* p) {
+  return std::uint32_t(p[0]) << 24 | std::uint32_t(p[1]) << 16 | std::uint32_t(p[2]) << 8 | p[3];
+}
+
+struct DecompressorDeleter {
+  void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+};
+
+/// One per thread: libdeflate's decompressor is not shareable, and making one costs an allocation.
+libdeflate_decompressor& thread_decompressor() {
+  thread_local std::unique_ptr<libdeflate_decompressor, DecompressorDeleter> decompressor(
+      libdeflate_alloc_decompressor());
+  if (!decompressor) throw std::bad_alloc();
+  return *decompressor;
+}
+
+struct Header {
+  std::uint32_t width = 0, height = 0;
+  int bit_depth = 0, color_type = 0, interlace = 0;
+};
+
+int channels_of(int color_type) {
+  switch (color_type) {
+    case 0:
+      return 1;
+    case 2:
+      return 3;
+    case 4:
+      return 2;
+    case 6:
+      return 4;
+    default:
+      return 0;  // 3 (palette) is left to OpenCV
+  }
+}
+
+/// PNG's Paeth predictor: whichever of left, up and up-left is nearest to left + up - up-left.
+std::uint8_t paeth(int a, int b, int c) {
+  const int pa = std::abs(b - c), pb = std::abs(a - c), pc = std::abs(a + b - 2 * c);
+  if (pa <= pb && pa <= pc) return std::uint8_t(a);
+  return std::uint8_t(pb <= pc ? b : c);
+}
+
+/// Undoes one row's filter in place; `up` is the previous row, already unfiltered (zeros for the
+/// first row); `bpp` is the bytes per pixel (at least 1), the distance to the "left" byte.
+bool unfilter_row(std::uint8_t filter, std::uint8_t* row, const std::uint8_t* up, std::size_t n,
+                  std::size_t bpp) {
+  switch (filter) {
+    case 0:
+      return true;
+    case 1:
+      for (std::size_t i = bpp; i < n; ++i) row[i] = std::uint8_t(row[i] + row[i - bpp]);
+      return true;
+    case 2:
+      for (std::size_t i = 0; i < n; ++i) row[i] = std::uint8_t(row[i] + up[i]);
+      return true;
+    case 3:
+      for (std::size_t i = 0; i < bpp; ++i) row[i] = std::uint8_t(row[i] + (up[i] >> 1));
+      for (std::size_t i = bpp; i < n; ++i) {
+        row[i] = std::uint8_t(row[i] + ((int(row[i - bpp]) + int(up[i])) >> 1));
+      }
+      return true;
+    case 4:
+      for (std::size_t i = 0; i < bpp; ++i) row[i] = std::uint8_t(row[i] + up[i]);
+      for (std::size_t i = bpp; i < n; ++i) {
+        row[i] = std::uint8_t(row[i] + paeth(row[i - bpp], up[i], up[i - bpp]));
+      }
+      return true;
+    default:
+      return false;
+  }
+}
+
+/// Walks the chunks after the signature: the header into `header`, the image data appended to
+/// `data`. Returns false when the image is not one this decoder handles.
+bool read_chunks(const std::vector<std::uint8_t>& bytes, const std::filesystem::path& file,
+                 Header& header, std::vector<std::uint8_t>& data) {
+  std::size_t at = sizeof kSignature;
+  bool have_header = false;
+  for (;;) {
+    if (bytes.size() - at < 12) throw InputError(file, "corrupt PNG: truncated (no IEND chunk)");
+    const std::uint32_t length = big_endian_32(&bytes[at]);
+    if (length > bytes.size() - at - 12) throw InputError(file, "corrupt PNG: truncated chunk");
+    const std::uint8_t* type = &bytes[at + 4];
+    const std::uint8_t* body = type + 4;
+    if (libdeflate_crc32(0, type, length + 4) != big_endian_32(body + length)) {
+      throw InputError(file, "corrupt PNG: CRC mismatch in a " +
+                                 std::string(reinterpret_cast<const char*>(type), 4) + " chunk");
+    }
+    at += 12 + length;
+    if (!std::memcmp(type, "IHDR", 4) && length == 13) {
+      header.width = big_endian_32(body);
+      header.height = big_endian_32(body + 4);
+      header.bit_depth = body[8];
+      header.color_type = body[9];
+      header.interlace = body[12];
+      have_header = true;
+    } else if (!std::memcmp(type, "IDAT", 4)) {
+      data.insert(data.end(), body, body + length);
+    } else if (!std::memcmp(type, "IEND", 4)) {
+      return have_header;
+    }
+  }
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> read_file_bytes(const std::filesystem::path& file) {
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(file.c_str(), "rb"), &std::fclose);
+  if (!f) throw InputError(file, "cannot open the image file");
+  std::vector<std::uint8_t> bytes;
+  std::uint8_t buffer[1 << 16];
+  std::size_t got;
+  while ((got = std::fread(buffer, 1, sizeof buffer, f.get())) > 0) {
+    bytes.insert(bytes.end(), buffer, buffer + got);
+  }
+  if (std::ferror(f.get())) throw InputError(file, "cannot read the image file");
+  return bytes;
+}
+
+bool is_png(const std::vector<std::uint8_t>& bytes) {
+  return bytes.size() >= sizeof kSignature && !std::memcmp(bytes.data(), kSignature, 8);
+}
+
+bool decode_png(const std::vector<std::uint8_t>& bytes, const std::filesystem::path& file,
+                PngView& view) {
+  if (!is_png(bytes)) return false;
+  thread_local std::vector<std::uint8_t> data, pixels, zeros;
+  data.clear();
+  Header h;
+  if (!read_chunks(bytes, file, h, data)) return false;
+  const int channels = channels_of(h.color_type);
+  if (channels == 0 || h.interlace != 0 || (h.bit_depth != 8 && h.bit_depth != 16) ||
+      h.width == 0 || h.height == 0 || h.width > 65535 || h.height > 65535) {
+    return false;
+  }
+  const std::size_t bpp = std::size_t(channels) * std::size_t(h.bit_depth / 8);
+  const std::size_t row_bytes = bpp * h.width, stride = row_bytes + 1;
+  pixels.resize(stride * h.height);
+  std::size_t produced = 0;
+  const libdeflate_result result = libdeflate_zlib_decompress(
+      &thread_decompressor(), data.data(), data.size(), pixels.data(), pixels.size(), &produced);
+  if (result != LIBDEFLATE_SUCCESS || produced != pixels.size()) {
+    throw InputError(file, "corrupt PNG: the image data does not inflate to " +
+                               std::to_string(h.width) + " x " + std::to_string(h.height) +
+                               " pixels");
+  }
+  zeros.assign(row_bytes, 0);
+  for (std::uint32_t y = 0; y < h.height; ++y) {
+    std::uint8_t* row = &pixels[y * stride];
+    const std::uint8_t* up = y == 0 ? zeros.data() : row - stride + 1;
+    if (!unfilter_row(row[0], row + 1, up, row_bytes, bpp)) {
+      throw InputError(file, "corrupt PNG: unknown filter type " + std::to_string(row[0]) +
+                                 " in row " + std::to_string(y));
+    }
+  }
+  view = {int(h.width), int(h.height), channels, h.bit_depth, pixels.data() + 1, stride};
+  return true;
+}
+
+}  // namespace mm::detail
