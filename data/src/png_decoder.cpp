@@ -6,6 +6,7 @@
 
 #include <libdeflate.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -55,11 +56,13 @@ int channels_of(int color_type) {
   }
 }
 
-/// PNG's Paeth predictor: whichever of left, up and up-left is nearest to left + up - up-left.
+/// PNG's Paeth predictor: whichever of left, up and up-left is nearest to left + up - up-left
+/// (ties in that order). Written with selects rather than branches: the choice is data-dependent
+/// and unpredictable, and Paeth rows are most of a depth image.
 std::uint8_t paeth(int a, int b, int c) {
   const int pa = std::abs(b - c), pb = std::abs(a - c), pc = std::abs(a + b - 2 * c);
-  if (pa <= pb && pa <= pc) return std::uint8_t(a);
-  return std::uint8_t(pb <= pc ? b : c);
+  const int b_or_c = pb <= pc ? b : c;
+  return std::uint8_t(pa <= std::min(pb, pc) ? a : b_or_c);
 }
 
 /// Undoes one row's filter in place; `up` is the previous row, already unfiltered (zeros for the
@@ -130,12 +133,24 @@ std::vector<std::uint8_t> read_file_bytes(const std::filesystem::path& file) {
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(file.c_str(), "rb"), &std::fclose);
   if (!f) throw InputError(file, "cannot open the image file");
   std::vector<std::uint8_t> bytes;
-  std::uint8_t buffer[1 << 16];
-  std::size_t got;
-  while ((got = std::fread(buffer, 1, sizeof buffer, f.get())) > 0) {
-    bytes.insert(bytes.end(), buffer, buffer + got);
+  // One read of the whole file when its size is known (a regular file), else chunk by chunk.
+  if (std::fseek(f.get(), 0, SEEK_END) == 0) {
+    const long size = std::ftell(f.get());
+    if (size > 0) bytes.resize(std::size_t(size));
+    std::rewind(f.get());
+  }
+  // One byte more than the size asked for, so that the read that fills it ends at the end of file.
+  bytes.resize(bytes.size() + 1);
+  std::size_t filled = 0;
+  for (;;) {
+    const std::size_t asked = bytes.size() - filled;
+    const std::size_t got = std::fread(bytes.data() + filled, 1, asked, f.get());
+    filled += got;
+    if (got < asked) break;
+    bytes.resize(bytes.size() + (1 << 16));
   }
   if (std::ferror(f.get())) throw InputError(file, "cannot read the image file");
+  bytes.resize(filled);
   return bytes;
 }
 
