@@ -12,11 +12,17 @@ namespace mm::app {
 void add_synth_command(CLI::App& app, int& exit_code) {
   auto options = std::make_shared<synth::SynthOptions>();
   auto out_dir = std::make_shared<std::string>();
+  auto scene = std::make_shared<std::string>("room");
   CLI::App* cmd = app.add_subcommand(
       "synth",
       "Write a synthetic multi-robot RGB-D dataset (room, furniture, drifting odometry, "
       "loop closures with outliers, ground-truth mesh)");
   cmd->add_option("OUT_DIR", *out_dir, "Folder to write the dataset into")->required();
+  cmd->add_option("--scene", *scene,
+                  "room (furnished room), far (a hall seen from 3-8 m, thin structures) or close "
+                  "(a table top seen from 0.3-1 m)")
+      ->check(CLI::IsMember({"room", "far", "close"}))
+      ->capture_default_str();
   cmd->add_option("--robots", options->robots, "Number of robots")
       ->check(CLI::Range(1, 26))
       ->capture_default_str();
@@ -60,16 +66,21 @@ void add_synth_command(CLI::App& app, int& exit_code) {
   cmd->add_flag(
       "--no-depth-noise", [options](std::int64_t) { options->noise.enabled = false; },
       "Write noise-free depth");
-  cmd->callback([options, out_dir, &exit_code] {
+  cmd->callback([options, out_dir, scene, &exit_code] {
     synth::SynthOptions o = *options;
+    o.scene.kind = synth::parse_scene_kind(*scene);
+    const bool noise = o.noise.enabled;
+    o.noise = synth::scene_noise(o.scene.kind);
+    o.noise.enabled = noise;
     // Keep the default camera's field of view at any size: f = 262.5 at 320 px wide.
     const double scale = o.camera.width / 320.0;
     o.camera.fx = o.camera.fy = 262.5 * scale;
     o.camera.cx = 0.5 * (o.camera.width - 1);
     o.camera.cy = 0.5 * (o.camera.height - 1);
     const synth::SynthSummary s = synth::generate_synthetic_dataset(*out_dir, o);
-    spdlog::info("synth: wrote {} robots x {} frames ({}x{}) to {}; scene {} triangles", o.robots,
-                 o.frames, o.camera.width, o.camera.height, *out_dir, s.triangles);
+    spdlog::info("synth: wrote {} robots x {} frames ({}x{}) of the {} scene to {}; {} triangles",
+                 o.robots, o.frames, o.camera.width, o.camera.height, *scene, *out_dir,
+                 s.triangles);
     for (const synth::RobotSummary& r : s.robots) {
       spdlog::info(
           "synth: robot {}: path {:.2f} m, odometry drift {:.3f} m at the end, {:.3f} m max", r.id,

@@ -2,6 +2,7 @@
 # noise, drifting odometry, loop closures with outliers) and the `split` tool for real recordings.
 add_library(mm_synth
   src/scene.cpp
+  src/fusion_scenes.cpp
   src/drift.cpp
   src/closures.cpp
   src/synthetic_dataset.cpp

@@ -5,16 +5,13 @@
 #include <cmath>
 #include <vector>
 
+#include "fusion_scenes.h"
+#include "multimesh/data/error.h"
 #include "multimesh/synth/random.h"
+#include "scene_parts.h"
 
 namespace mm::synth {
 namespace {
-
-/// A rectangle of the scene with the texture to paint on it.
-struct Poster {
-  double u0, v0, u1, v1;  // in the face's (u, v) metres
-  Eigen::Vector3d rgb;
-};
 
 Rgb8 to_rgb8(const Eigen::Vector3d& c) {
   Rgb8 out;
@@ -29,12 +26,13 @@ double cell_brightness(std::uint64_t seed, std::uint64_t face, int i, int j) {
   return 0.7 + 0.6 * double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
-/// Adds the parallelogram origin + s * du + t * dv (s, t in [0, 1]) as a grid of flat cells, each
-/// with its own four vertices so colours change sharply at cell borders (edges for features).
-/// Counter-clockwise seen from the side du x dv points to.
+std::uint64_t next_face_id(std::uint64_t& counter) { return counter++; }
+
+}  // namespace
+
 void add_face(TriangleMesh& mesh, const Eigen::Vector3d& origin, const Eigen::Vector3d& du,
               const Eigen::Vector3d& dv, const Eigen::Vector3d& base, double cell_m,
-              std::uint64_t seed, std::uint64_t face, const std::vector<Poster>& posters = {}) {
+              std::uint64_t seed, std::uint64_t face, const std::vector<Poster>& posters) {
   const double lu = du.norm(), lv = dv.norm();
   const int nu = std::max(1, int(std::ceil(lu / cell_m)));
   const int nv = std::max(1, int(std::ceil(lv / cell_m)));
@@ -67,27 +65,20 @@ void add_face(TriangleMesh& mesh, const Eigen::Vector3d& origin, const Eigen::Ve
   }
 }
 
-std::uint64_t next_face_id(std::uint64_t& counter) { return counter++; }
-
-/// A vertical cylinder (pillar) seen from outside: `segments` flat facets, cells up its height.
-void add_pillar(TriangleMesh& mesh, const Eigen::Vector2d& centre, double radius, double height,
-                const Eigen::Vector3d& base, double cell_m, std::uint64_t seed,
-                std::uint64_t& face) {
-  const int segments = 24;
+void add_cylinder(TriangleMesh& mesh, const Eigen::Vector3d& base_centre, double radius,
+                  double height, int segments, const Eigen::Vector3d& base, double cell_m,
+                  std::uint64_t seed, std::uint64_t& face) {
   for (int k = 0; k < segments; ++k) {
     const double a0 = 2 * M_PI * k / segments, a1 = 2 * M_PI * (k + 1) / segments;
-    const Eigen::Vector3d p0(centre.x() + radius * std::cos(a0), centre.y() + radius * std::sin(a0),
-                             0);
-    const Eigen::Vector3d p1(centre.x() + radius * std::cos(a1), centre.y() + radius * std::sin(a1),
-                             0);
-    // Horizontal bands of alternating brightness make the pillar's rotation visible.
+    const Eigen::Vector3d p0 =
+        base_centre + radius * Eigen::Vector3d(std::cos(a0), std::sin(a0), 0);
+    const Eigen::Vector3d p1 =
+        base_centre + radius * Eigen::Vector3d(std::cos(a1), std::sin(a1), 0);
+    // Facets of alternating brightness make the cylinder's rotation visible.
     const Eigen::Vector3d rgb = (k % 2 == 0) ? base : 0.6 * base;
-    add_face(mesh, p0, p1 - p0, Eigen::Vector3d(0, 0, height), rgb, cell_m, seed,
-             next_face_id(face));
+    add_face(mesh, p0, p1 - p0, Eigen::Vector3d(0, 0, height), rgb, cell_m, seed, face++);
   }
 }
-
-}  // namespace
 
 void add_box(TriangleMesh& mesh, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
              const Eigen::Vector3d& base_rgb, double cell_m, std::uint64_t seed) {
@@ -184,9 +175,42 @@ TriangleMesh make_indoor_scene(const SceneOptions& o, std::uint64_t seed) {
   box({3.3 * sx, 0.5 + jitter(0.05), 0}, {3.8 * sx, 1.0, 0.45}, color(200, 170, 40));
   box({2.5 * sx + jitter(0.05), 2.4 * sy, 0.74}, {2.8 * sx, 2.7 * sy, 0.95}, color(40, 120, 190));
   // Pillars, between the robots' paths and the walls.
-  add_pillar(mesh, {0.85 * sx, 2.0 * sy}, 0.15, H, color(210, 210, 215), o.cell_m, seed, face);
-  add_pillar(mesh, {6.15 * sx, 3.5 * sy}, 0.15, H, color(120, 60, 140), o.cell_m, seed, face);
+  add_cylinder(mesh, {0.85 * sx, 2.0 * sy, 0}, 0.15, H, 24, color(210, 210, 215), o.cell_m, seed,
+               face);
+  add_cylinder(mesh, {6.15 * sx, 3.5 * sy, 0}, 0.15, H, 24, color(120, 60, 140), o.cell_m, seed,
+               face);
   return mesh;
+}
+
+TriangleMesh make_scene(const SceneOptions& options, std::uint64_t seed) {
+  switch (options.kind) {
+    case SceneKind::kFarHall:
+      return make_far_hall_scene(seed);
+    case SceneKind::kCloseTable:
+      return make_close_table_scene(seed);
+    case SceneKind::kRoom:
+      break;
+  }
+  return make_indoor_scene(options, seed);
+}
+
+const char* scene_kind_name(SceneKind kind) {
+  switch (kind) {
+    case SceneKind::kFarHall:
+      return "far";
+    case SceneKind::kCloseTable:
+      return "close";
+    case SceneKind::kRoom:
+      break;
+  }
+  return "room";
+}
+
+SceneKind parse_scene_kind(const std::string& name) {
+  for (SceneKind kind : {SceneKind::kRoom, SceneKind::kFarHall, SceneKind::kCloseTable}) {
+    if (name == scene_kind_name(kind)) return kind;
+  }
+  throw InputError("unknown scene '" + name + "' (expected room, far or close)");
 }
 
 }  // namespace mm::synth

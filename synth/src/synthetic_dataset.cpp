@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <sstream>
 
+#include "camera_path.h"
+#include "fusion_scenes.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
@@ -22,6 +24,19 @@ double kinect_depth_sigma(double z, double theta) {
   const double axial = 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4);
   const double grazing = 0.0001 / std::sqrt(z) * theta * theta / std::pow(M_PI / 2 - theta, 2);
   return axial + grazing;
+}
+
+DepthNoiseModel scene_noise(SceneKind kind) {
+  DepthNoiseModel model;
+  if (kind == SceneKind::kFarHall) {
+    // A Kinect v1's 11 cm at 8 m would bury 3 cm legs; a time-of-flight camera's error there is
+    // a few centimetres (the Azure Kinect's datasheet: at most 17 mm random error at its range).
+    model.max_range_m = 9.0;
+    model.sigma_scale = 0.25;
+  } else if (kind == SceneKind::kCloseTable) {
+    model.min_range_m = 0.25;  // short-range structured light (e.g. RealSense SR300: 0.2 m)
+  }
+  return model;
 }
 
 DepthImage add_depth_noise(const DepthImage& depth, const Image<float, 3>& normal,
@@ -44,7 +59,7 @@ DepthImage add_depth_noise(const DepthImage& depth, const Image<float, 3>& norma
       const Eigen::Vector3d n(normal.at(u, v, 0), normal.at(u, v, 1), normal.at(u, v, 2));
       const double theta = std::acos(std::clamp(std::abs(n.dot(ray)), 0.0, 1.0));
       if (theta > max_incidence) continue;
-      out.at(u, v) = float(z + gaussian * kinect_depth_sigma(z, theta));
+      out.at(u, v) = float(z + gaussian * model.sigma_scale * kinect_depth_sigma(z, theta));
     }
   }
   return out;
@@ -55,22 +70,6 @@ std::string robot_id(int index) { return std::string(1, char('a' + index)); }
 namespace {
 
 double round_stamp(double t) { return std::round(t * 1e6) / 1e6; }
-
-Pose camera_pose(const Eigen::Vector3d& position, double yaw, double pitch, double roll) {
-  // Optical frame: z forward, x right, y down; world z up.
-  const Eigen::Vector3d forward(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw),
-                                std::sin(pitch));
-  const Eigen::Vector3d right = forward.cross(Eigen::Vector3d::UnitZ()).normalized();
-  const Eigen::Vector3d down = forward.cross(right);
-  Eigen::Matrix3d R;
-  R.col(0) = right;
-  R.col(1) = down;
-  R.col(2) = forward;
-  Pose T = Pose::Identity();
-  T.linear() = R * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  T.translation() = position;
-  return T;
-}
 
 /// The head-lit colour (as the renderer shows maps) plus sensor noise of 2 grey levels.
 ColorImage shade_and_noise(const render::RenderedView& view, const PinholeCamera& camera,
@@ -99,6 +98,12 @@ void write_image_list(const fs::path& file, const std::string& what,
 
 Trajectory robot_trajectory(int robot, int robots, std::size_t frames, double frame_rate,
                             double first_stamp, const SceneOptions& scene) {
+  if (scene.kind == SceneKind::kFarHall) {
+    return far_hall_trajectory(robot, robots, frames, frame_rate, first_stamp);
+  }
+  if (scene.kind == SceneKind::kCloseTable) {
+    return close_table_trajectory(robot, robots, frames, frame_rate, first_stamp);
+  }
   const double sx = scene.length_m / 7.0, sy = scene.width_m / 5.5;
   const double phi = 2.0 * M_PI * robot / std::max(robots, 1);
   const Eigen::Vector2d centre(0.5 * scene.length_m + 0.5 * sx * std::cos(phi),
@@ -116,8 +121,8 @@ Trajectory robot_trajectory(int robot, int robots, std::size_t frames, double fr
     const double yaw = theta + 35 * deg * std::sin(3 * theta + phi);
     const double pitch = -14 * deg + 6 * deg * std::sin(2 * theta + 1 + phi);
     const double roll = 2 * deg * std::sin(5 * theta);
-    poses.push_back({round_stamp(first_stamp + double(i) / frame_rate),
-                     camera_pose(position, yaw, pitch, roll)});
+    poses.push_back(
+        {round_stamp(first_stamp + double(i) / frame_rate), look_pose(position, yaw, pitch, roll)});
   }
   return Trajectory(std::move(poses));
 }
@@ -153,7 +158,7 @@ SynthSummary generate_synthetic_dataset(const fs::path& out_dir, const SynthOpti
   fs::remove(out_dir / "dataset.yaml", ec);
 
   SynthSummary summary;
-  const TriangleMesh scene = make_indoor_scene(o.scene, o.seed);
+  const TriangleMesh scene = make_scene(o.scene, o.seed);
   summary.triangles = scene.num_triangles();
   const render::RayCaster caster(scene);
 

@@ -5,12 +5,27 @@
 // that images have corners and edges for feature matching. World frame: z up, floor at z = 0.
 
 #include <cstdint>
+#include <string>
 
 #include "multimesh/data/mesh.h"
 
 namespace mm::synth {
 
+/// Which scene: the furnished room, or one of the two made to test fusion away from the room's
+/// distances (bench/, scripts/bench_fusion.sh).
+enum class SceneKind {
+  kRoom,  ///< the furnished room (make_indoor_scene): surfaces 0.5-6 m from the cameras
+  /// A hall of 15 x 13 m seen from its middle, 3-8 m from the cameras: poles 6 cm thick, railings
+  /// of 3-4 cm bars, chairs and tables on legs of 3 cm, i.e. structures a few pixels wide.
+  kFarHall,
+  /// A table top 1.2 x 0.9 m with small objects (boxes, cans, a book, a pencil), 0.3-1 m from
+  /// the cameras circling above it.
+  kCloseTable,
+};
+
 struct SceneOptions {
+  SceneKind kind = SceneKind::kRoom;
+  /// The room's size (kRoom only; the other scenes have fixed sizes).
   double length_m = 7.0;  ///< room extent along x
   double width_m = 5.5;   ///< along y
   double wall_height_m = 2.5;
@@ -20,6 +35,14 @@ struct SceneOptions {
 /// Deterministic for a seed: the seed jitters furniture by a few centimetres and picks colours.
 /// Triangles wind counter-clockwise seen from the side the robots see (TriangleMesh's convention).
 TriangleMesh make_indoor_scene(const SceneOptions& options, std::uint64_t seed);
+
+/// The scene of `options.kind`, deterministic for a seed, wound as make_indoor_scene's.
+TriangleMesh make_scene(const SceneOptions& options, std::uint64_t seed);
+
+/// Name of a scene kind on the command line ("room", "far", "close") and back; parse throws
+/// InputError for another name.
+const char* scene_kind_name(SceneKind kind);
+SceneKind parse_scene_kind(const std::string& name);
 
 /// Axis-aligned box [lo, hi] seen from outside, cells of about `cell_m` with colour `base` varied
 /// per cell. Exposed for tests and benchmarks that need an analytic shape.

@@ -28,7 +28,12 @@ struct DepthNoiseModel {
   double max_range_m = 5.0;
   double max_incidence_deg = 80.0;
   double dropout = 0.005;
+  double sigma_scale = 1.0;  ///< multiplies kinect_depth_sigma (a sensor of another precision)
 };
+
+/// The sensor model a scene is recorded with: the Kinect's for the room, a longer range and a
+/// quarter of its noise for the far hall, a shorter minimum range for the close table.
+DepthNoiseModel scene_noise(SceneKind kind);
 
 /// Standard deviation of the depth noise at z-depth `z` and incidence `theta` (radians).
 double kinect_depth_sigma(double z, double theta);
@@ -56,7 +61,8 @@ struct SynthOptions {
 
 /// Camera poses T_world_camera of robot `robot` (0-based of `robots`): a smooth closed loop around
 /// the room that ends a little past its start (it revisits it) and crosses the others' paths,
-/// looking outwards at the walls and furniture with a swaying heading and pitch.
+/// looking outwards at the walls and furniture with a swaying heading and pitch. For the other
+/// scene kinds, their own loops (fusion_scenes.h).
 Trajectory robot_trajectory(int robot, int robots, std::size_t frames, double frame_rate,
                             double first_stamp, const SceneOptions& scene);
 
