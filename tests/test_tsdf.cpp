@@ -32,6 +32,10 @@ DepthImage frontal_plane(double distance) {
 /// The voxel on the optical axis at depth z (voxel size 2 cm).
 Eigen::Vector3i on_axis(double z) { return {0, 0, int(std::lround(z / 0.02))}; }
 
+/// DefaultGridOfAFixedSceneIsPinned's grid.
+constexpr std::size_t kPinnedActiveVoxels = 54420;
+constexpr std::uint64_t kPinnedGridHash = 9563885736794164436ull;
+
 TEST(Tsdf, FrontalPlaneGivesTruncatedDistance) {
   TsdfVolume volume;  // 2 cm voxels, 8 cm truncation, constant weight, band-only update
   const auto stats =
@@ -260,6 +264,28 @@ TEST(Tsdf, OneAndTwoThreadsGiveIdenticalGrids) {
   // The scalar kernel computes the same bits as the AVX2 one (where the CPU has AVX2; elsewhere
   // both runs use the scalar kernel and this holds trivially).
   EXPECT_EQ(fuse(2, false).content_hash(), two.content_hash());
+}
+
+// The grid that the default options fuse from a fixed analytic scene, pinned by its hash: any
+// change of the fusion's numbers (a reordered sum, another rounding, a changed default) shows here,
+// so that it is made on purpose. Update the value only with a measurement that says why.
+TEST(Tsdf, DefaultGridOfAFixedSceneIsPinned) {
+  const auto camera = mm::test::test_camera();
+  const Sphere sphere{{0.1, -0.05, 0.2}, 0.3};
+  const Box box{{-0.6, -0.5, -0.4}, {-0.2, 0.5, 0.1}};
+  const auto poses = mm::test::views_around({0, 0, 0}, 1.4);
+  mm::ColorImage color(camera.width, camera.height, 0);
+  for (int v = 0; v < camera.height; ++v) {
+    for (int u = 0; u < camera.width; ++u) {
+      for (int ch = 0; ch < 3; ++ch) color.at(u, v, ch) = std::uint8_t((5 * u + 11 * v + ch) % 256);
+    }
+  }
+  TsdfVolume volume;
+  for (const mm::Pose& pose : poses) {
+    volume.integrate(mm::test::render_depth(camera, pose, sphere, box), &color, camera, pose);
+  }
+  EXPECT_EQ(volume.active_voxels(), kPinnedActiveVoxels);
+  EXPECT_EQ(volume.content_hash(), kPinnedGridHash);
 }
 
 TEST(Tsdf, UnusableFramesAndBadArguments) {
