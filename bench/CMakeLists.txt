@@ -22,4 +22,5 @@ target_compile_definitions(bench_pgo PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR
 
 # Fusion: our TSDF + marching cubes against Open3D's ScalableTSDFVolume (scripts/bench_fusion.sh).
 add_executable(bench_fusion bench_fusion.cpp)
-target_link_libraries(bench_fusion PRIVATE mm_tsdf mm_meshing mm_data nlohmann_json::nlohmann_json)
+target_link_libraries(bench_fusion PRIVATE mm_tsdf mm_meshing mm_data TBB::tbb
+                                           nlohmann_json::nlohmann_json)

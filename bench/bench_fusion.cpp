@@ -1,12 +1,17 @@
-// Fusion benchmark, our side: streams one robot's frames from a dataset, times TSDF integration per
-// frame and marching cubes, writes the mesh and a JSON report; optionally measures the symmetric
-// mean surface distance to another mesh (Open3D's, from bench/open3d_fusion.py).
-// scripts/bench_fusion.sh runs both sides on the same frames and prints the ratios.
+// Fusion benchmark, our side: streams one robot's frames from a dataset, reading each frame in
+// line (so that reading and fusing are timed apart and never overlap), times TSDF integration per
+// frame, marching cubes, and the whole read + fuse + mesh; writes the mesh and a JSON report;
+// optionally measures our mesh and another one (Open3D's, from bench/open3d_fusion.py) against a
+// true surface, with the same sampling for both. scripts/bench_fusion.sh runs both sides on the
+// same frames and prints the ratios.
 //
-// usage: bench_fusion DATASET_DIR OUT_DIR [--compare MESH.ply] [--frames N] [--no-color]
-//                     [--no-behind-bound] [--min-behind VOXELS]
+// usage: bench_fusion DATASET_DIR OUT_DIR [--compare MESH.ply] [--truth MESH.ply] [--frames N]
+//                     [--voxel M] [--trunc M] [--max-depth M] [--threads N] [--no-color]
+//                     [--no-behind-bound] [--min-behind VOXELS] [--projective]
+//                     [--no-grazing-weight] [--carve]
 
 #include <sys/resource.h>
+#include <tbb/global_control.h>
 #include <time.h>
 
 #include <algorithm>
@@ -49,106 +54,179 @@ double seconds_since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-int run(int argc, char** argv) {
-  if (argc < 3) {
-    std::fprintf(stderr,
-                 "usage: %s DATASET_DIR OUT_DIR [--compare MESH.ply] [--frames N] [--no-color]"
-                 " [--no-behind-bound] [--min-behind VOXELS]\n",
-                 argv[0]);
-    return 2;
-  }
-  const std::filesystem::path dataset_dir = argv[1], out_dir = argv[2];
-  std::string compare;
+struct Arguments {
+  std::filesystem::path dataset_dir, out_dir;
+  std::string compare, truth;
   std::size_t max_frames = 0;
-  bool color = true;
-  mm::tsdf::TsdfOptions options;
+  int threads = 2;
+  mm::tsdf::TsdfOptions tsdf;
+};
+
+const char* const kUsage =
+    "usage: %s DATASET_DIR OUT_DIR [--compare MESH.ply] [--truth MESH.ply] [--frames N]"
+    " [--voxel M] [--trunc M] [--max-depth M] [--threads N] [--no-color] [--no-behind-bound]"
+    " [--min-behind VOXELS] [--projective] [--no-grazing-weight] [--carve]\n";
+
+/// The settings of the Open3D side unless told otherwise: 2 cm voxels, 8 cm truncation, depth
+/// (0, 4] m, colour; everything else at the library's defaults (those of `multimesh map`).
+bool parse(int argc, char** argv, Arguments& a) {
+  if (argc < 3) return false;
+  a.dataset_dir = argv[1];
+  a.out_dir = argv[2];
+  a.tsdf.min_depth = 0.0;
   for (int i = 3; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--compare") && i + 1 < argc) {
-      compare = argv[++i];
-    } else if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) {
-      max_frames = std::stoul(argv[++i]);
-    } else if (!std::strcmp(argv[i], "--no-color")) {
-      color = false;
-    } else if (!std::strcmp(argv[i], "--no-behind-bound")) {
-      options.bound_behind_band = false;
-    } else if (!std::strcmp(argv[i], "--min-behind") && i + 1 < argc) {
-      options.min_behind_band_voxels = std::stod(argv[++i]);
+    const std::string arg = argv[i];
+    const bool has_value = i + 1 < argc;
+    if (arg == "--compare" && has_value) {
+      a.compare = argv[++i];
+    } else if (arg == "--truth" && has_value) {
+      a.truth = argv[++i];
+    } else if (arg == "--frames" && has_value) {
+      a.max_frames = std::stoul(argv[++i]);
+    } else if (arg == "--voxel" && has_value) {
+      a.tsdf.voxel_size = std::stod(argv[++i]);
+    } else if (arg == "--trunc" && has_value) {
+      a.tsdf.truncation = std::stod(argv[++i]);
+    } else if (arg == "--max-depth" && has_value) {
+      a.tsdf.max_depth = std::stod(argv[++i]);
+    } else if (arg == "--threads" && has_value) {
+      a.threads = std::stoi(argv[++i]);
+    } else if (arg == "--no-color") {
+      a.tsdf.integrate_color = false;
+    } else if (arg == "--no-behind-bound") {
+      a.tsdf.bound_behind_band = false;
+    } else if (arg == "--min-behind" && has_value) {
+      a.tsdf.min_behind_band_voxels = std::stod(argv[++i]);
+    } else if (arg == "--projective") {
+      a.tsdf.distance = mm::tsdf::Distance::kProjective;
+    } else if (arg == "--no-grazing-weight") {
+      a.tsdf.grazing_weight = false;
+    } else if (arg == "--carve") {
+      a.tsdf.carve_free_space = true;
     } else {
       std::fprintf(stderr, "unknown argument %s\n", argv[i]);
-      return 2;
+      return false;
     }
   }
-  const mm::DatasetManifest dataset = mm::load_dataset(dataset_dir);
+  return true;
+}
+
+struct FusionTimes {
+  std::vector<double> integrate_ms;  ///< per frame
+  double integrate_cpu_seconds = 0;
+  double read_seconds = 0;
+  double mesh_seconds = 0, mesh_cpu_seconds = 0;
+  double end_to_end_seconds = 0;  ///< from the first read to the mesh
+  double end_to_end_cpu_seconds = 0;
+  std::size_t blocks_touched = 0;
+};
+
+mm::TriangleMesh fuse_and_mesh(mm::SequenceReader& reader, const mm::PinholeCamera& camera,
+                               mm::tsdf::TsdfVolume& volume, FusionTimes& times) {
+  const auto start = Clock::now();
+  const double cpu_at_start = process_cpu_seconds();
+  mm::Frame frame;
+  for (;;) {
+    const auto read_start = Clock::now();
+    if (!reader.next(frame)) break;
+    times.read_seconds += seconds_since(read_start);
+    const mm::ColorImage* rgb =
+        frame.color && frame.color->width == frame.depth.width ? &*frame.color : nullptr;
+    const auto integrate_start = Clock::now();
+    const double cpu_start = process_cpu_seconds();
+    times.blocks_touched +=
+        volume.integrate(frame.depth, rgb, camera, frame.T_world_camera).blocks_touched;
+    times.integrate_cpu_seconds += process_cpu_seconds() - cpu_start;
+    times.integrate_ms.push_back(1000.0 * seconds_since(integrate_start));
+  }
+  const auto mesh_start = Clock::now();
+  const double mesh_cpu_start = process_cpu_seconds();
+  mm::TriangleMesh mesh = mm::meshing::extract_mesh(volume);
+  times.mesh_seconds = seconds_since(mesh_start);
+  times.mesh_cpu_seconds = process_cpu_seconds() - mesh_cpu_start;
+  times.end_to_end_seconds = seconds_since(start);
+  times.end_to_end_cpu_seconds = process_cpu_seconds() - cpu_at_start;
+  return mesh;
+}
+
+nlohmann::json timing_report(const FusionTimes& t) {
+  std::vector<double> sorted = t.integrate_ms;
+  std::sort(sorted.begin(), sorted.end());
+  double total = 0;
+  for (double ms : sorted) total += ms;
+  const double frames = double(sorted.size());
+  return {{"frames", sorted.size()},
+          {"integrate_ms_per_frame", total / frames},
+          {"integrate_ms_median", sorted[sorted.size() / 2]},
+          {"integrate_ms_p90", sorted[sorted.size() * 9 / 10]},
+          {"integrate_cpu_ms_per_frame", 1000.0 * t.integrate_cpu_seconds / frames},
+          {"read_ms_per_frame", 1000.0 * t.read_seconds / frames},
+          {"mesh_seconds", t.mesh_seconds},
+          {"mesh_cpu_seconds", t.mesh_cpu_seconds},
+          {"end_to_end_seconds", t.end_to_end_seconds},
+          {"end_to_end_cpu_seconds", t.end_to_end_cpu_seconds},
+          {"blocks_per_frame", double(t.blocks_touched) / frames}};
+}
+
+/// Accuracy (mean distance of a mesh to the true surface) and completeness (share of the true
+/// surface within 2.5 voxels of the mesh), the same sampling for every mesh measured.
+void add_truth_figures(nlohmann::json& report, const std::string& prefix,
+                       const mm::TriangleMesh& mesh, const mm::TriangleMesh& truth,
+                       double voxel_size) {
+  mm::meshing::SurfaceSampling sampling;
+  sampling.spacing = std::min(0.005, voxel_size / 4);
+  const auto accuracy = mm::meshing::surface_distance(mesh, truth, sampling);
+  report[prefix + "accuracy_mean_mm"] = 1000.0 * accuracy.mean;
+  report[prefix + "accuracy_median_mm"] = 1000.0 * accuracy.median;
+  report[prefix + "completeness"] =
+      mm::meshing::completeness(truth, mesh, 2.5 * voxel_size, sampling);
+}
+
+int run(int argc, char** argv) {
+  Arguments args;
+  if (!parse(argc, argv, args)) {
+    std::fprintf(stderr, kUsage, argv[0]);
+    return 2;
+  }
+  // Pinned, as Open3D's side is (OMP_NUM_THREADS): the ratio compares equal thread counts.
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism,
+                              std::size_t(std::max(1, args.threads)));
+  const mm::DatasetManifest dataset = mm::load_dataset(args.dataset_dir);
   const mm::RobotRecording& robot = dataset.robots.front();
   if (!robot.groundtruth) throw mm::InputError(dataset.manifest_path, "robot has no groundtruth");
   mm::SequenceReader::Options read_options;
-  read_options.load_color = color;
-  read_options.max_frames = max_frames;
+  read_options.load_color = args.tsdf.integrate_color;
+  read_options.max_frames = args.max_frames;
   mm::SequenceReader reader(robot, mm::read_tum_trajectory(*robot.groundtruth), read_options);
+  const double baseline_rss = peak_rss_mb();
 
-  // The settings of the Open3D side: 2 cm voxels, 8 cm truncation, depth (0, 4] m, colour.
-  options.voxel_size = 0.02;
-  options.truncation = 0.08;
-  options.max_depth = 4.0;
-  options.min_depth = 0.0;
-  options.integrate_color = color;
-  mm::tsdf::TsdfVolume volume(options);
-
-  std::vector<double> frame_ms;
-  double integrate_cpu = 0;
-  std::size_t blocks_touched = 0;
-  mm::Frame frame;
-  while (reader.next(frame)) {
-    const mm::ColorImage* rgb =
-        frame.color && frame.color->width == frame.depth.width ? &*frame.color : nullptr;
-    const auto start = Clock::now();
-    const double cpu_start = process_cpu_seconds();
-    blocks_touched +=
-        volume.integrate(frame.depth, rgb, robot.camera, frame.T_world_camera).blocks_touched;
-    integrate_cpu += process_cpu_seconds() - cpu_start;
-    frame_ms.push_back(1000.0 * seconds_since(start));
+  mm::tsdf::TsdfVolume volume(args.tsdf);
+  FusionTimes times;
+  const mm::TriangleMesh mesh = fuse_and_mesh(reader, robot.camera, volume, times);
+  if (times.integrate_ms.empty()) throw mm::InputError(dataset.manifest_path, "no frame was used");
+  nlohmann::json report = timing_report(times);
+  report["threads"] = args.threads;
+  report["bound_behind_band"] = args.tsdf.bound_behind_band;
+  report["peak_rss_mb"] = peak_rss_mb();
+  report["baseline_rss_mb"] = baseline_rss;
+  report["rss_process"] = "bench_fusion (C++): one frame, the TSDF and the mesh";
+  report["tsdf_mb"] = double(volume.memory_bytes()) / (1024.0 * 1024.0);
+  report["active_voxels"] = volume.active_voxels();
+  report["grid_hash"] = std::to_string(volume.content_hash());
+  report["vertices"] = mesh.num_vertices();
+  report["triangles"] = mesh.num_triangles();
+  std::filesystem::create_directories(args.out_dir);
+  mm::write_mesh(args.out_dir / "ours.ply", mesh);
+  const mm::TriangleMesh truth =
+      args.truth.empty() ? mm::TriangleMesh{} : mm::read_mesh(args.truth);
+  if (!args.truth.empty()) add_truth_figures(report, "", mesh, truth, args.tsdf.voxel_size);
+  if (!args.compare.empty()) {
+    const mm::TriangleMesh other = mm::read_mesh(args.compare);
+    report["symmetric_mean_distance"] = mm::meshing::symmetric_mean_distance(mesh, other);
+    if (!args.truth.empty())
+      add_truth_figures(report, "other_", other, truth, args.tsdf.voxel_size);
   }
-  if (frame_ms.empty()) throw mm::InputError(dataset.manifest_path, "no frame could be used");
-  const auto mesh_start = Clock::now();
-  const double mesh_cpu_start = process_cpu_seconds();
-  const mm::TriangleMesh mesh = mm::meshing::extract_mesh(volume);
-  const double mesh_seconds = seconds_since(mesh_start);
-  const double mesh_cpu = process_cpu_seconds() - mesh_cpu_start;
-  const double peak = peak_rss_mb();
-
-  std::vector<double> sorted = frame_ms;
-  std::sort(sorted.begin(), sorted.end());
-  double total = 0;
-  for (double ms : frame_ms) total += ms;
-  nlohmann::json report = {
-      {"frames", frame_ms.size()},
-      {"integrate_ms_per_frame", total / double(frame_ms.size())},
-      {"integrate_ms_median", sorted[sorted.size() / 2]},
-      {"integrate_ms_p90", sorted[sorted.size() * 9 / 10]},
-      {"integrate_cpu_ms_per_frame", 1000.0 * integrate_cpu / double(frame_ms.size())},
-      {"mesh_seconds", mesh_seconds},
-      {"mesh_cpu_seconds", mesh_cpu},
-      {"peak_rss_mb", peak},
-      {"tsdf_mb", double(volume.memory_bytes()) / (1024.0 * 1024.0)},
-      {"active_voxels", volume.active_voxels()},
-      {"blocks_per_frame", double(blocks_touched) / double(frame_ms.size())},
-      {"vertices", mesh.num_vertices()},
-      {"triangles", mesh.num_triangles()}};
-  std::filesystem::create_directories(out_dir);
-  mm::write_mesh(out_dir / "ours.ply", mesh);
-  if (!compare.empty()) {
-    const mm::TriangleMesh other = mm::read_mesh(compare);
-    mm::meshing::SurfaceSampling sampling;
-    sampling.spacing = 0.005;
-    const auto there = mm::meshing::surface_distance(mesh, other, sampling);
-    const auto back = mm::meshing::surface_distance(other, mesh, sampling);
-    report["distance_to_other_mean"] = there.mean;
-    report["distance_from_other_mean"] = back.mean;
-    report["symmetric_mean_distance"] = 0.5 * (there.mean + back.mean);
-    report["distance_to_other_median"] = there.median;
-    report["distance_from_other_median"] = back.median;
-  }
-  mm::write_text_file_atomically(out_dir / "ours.json", report.dump(2) + "\n");
+  mm::write_text_file_atomically(args.out_dir / "ours.json", report.dump(2) + "\n");
   std::printf("%s\n", report.dump(2).c_str());
   return 0;
 }

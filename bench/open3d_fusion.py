@@ -1,10 +1,12 @@
 #!/usr/bin/python3
 """Fusion benchmark, the anchor's side: Open3D 0.16's legacy ScalableTSDFVolume (CPU) on the first
-robot of a dataset in our format, with the settings of bench_fusion.cpp (2 cm voxels, 8 cm
-truncation, depth (0, 4] m, colour). Times integrate() per frame and extract_triangle_mesh(),
-writes the mesh (for the surface-distance check) and a JSON report.
+robot of a dataset in our format, with the settings of bench_fusion.cpp (by default 2 cm voxels,
+8 cm truncation, depth (0, 4] m, colour). Reads each frame in line, as bench_fusion does; times
+integrate() per frame, extract_triangle_mesh(), and the whole read + integrate + mesh; writes the
+mesh (for the surface-distance checks) and a JSON report.
 
 usage: /usr/bin/python3 bench/open3d_fusion.py DATASET_DIR OUT_DIR [--frames N] [--no-color]
+           [--voxel M] [--trunc M] [--max-depth M]
 (Debian's python3-open3d; the pyenv python on PATH has no open3d.)
 """
 import bisect
@@ -41,6 +43,19 @@ def pose_matrix(values):
     return T
 
 
+def rss_mb():
+    """Resident set size of this process now, MB (the interpreter, numpy and Open3D loaded)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def option(args, name, default):
+    return float(args[args.index(name) + 1]) if name in args else default
+
+
 def main():
     args = sys.argv[1:]
     if len(args) < 2:
@@ -49,6 +64,9 @@ def main():
     dataset_dir, out_dir = args[0], args[1]
     max_frames = int(args[args.index("--frames") + 1]) if "--frames" in args else 0
     use_color = "--no-color" not in args
+    voxel = option(args, "--voxel", 0.02)
+    trunc = option(args, "--trunc", 0.08)
+    max_depth = option(args, "--max-depth", 4.0)
     manifest = yaml.safe_load(open(os.path.join(dataset_dir, "dataset.yaml")))
     cam = manifest["camera"]
     robot = manifest["robots"][0]
@@ -67,11 +85,13 @@ def main():
     intrinsic = o3d.camera.PinholeCameraIntrinsic(
         int(cam["width"]), int(cam["height"]), cam["fx"], cam["fy"], cam["cx"], cam["cy"])
     volume = o3d.pipelines.integration.ScalableTSDFVolume(
-        voxel_length=0.02, sdf_trunc=0.08,
+        voxel_length=voxel, sdf_trunc=trunc,
         color_type=(o3d.pipelines.integration.TSDFVolumeColorType.RGB8 if use_color
                     else o3d.pipelines.integration.TSDFVolumeColorType.NoColor))
     frame_ms = []
     integrate_cpu = 0.0  # process CPU time, all threads: the wall clock also measures other jobs
+    baseline_rss = rss_mb()
+    run_start, run_cpu_start = time.perf_counter(), time.process_time()
     for t, (depth_path,) in depth:
         if max_frames and len(frame_ms) >= max_frames:
             break
@@ -86,7 +106,7 @@ def main():
             color_image = o3d.geometry.Image(
                 np.zeros((int(cam["height"]), int(cam["width"]), 3), dtype=np.uint8))
         rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
-            color_image, depth_image, depth_scale=float(cam["depth_scale"]), depth_trunc=4.0,
+            color_image, depth_image, depth_scale=float(cam["depth_scale"]), depth_trunc=max_depth,
             convert_rgb_to_intensity=False)
         extrinsic = np.linalg.inv(pose_matrix(poses[p][1]))  # world -> camera
         start, cpu_start = time.perf_counter(), time.process_time()
@@ -99,6 +119,8 @@ def main():
     start, cpu_start = time.perf_counter(), time.process_time()
     mesh = volume.extract_triangle_mesh()
     mesh_seconds = time.perf_counter() - start
+    end_to_end_seconds = time.perf_counter() - run_start
+    end_to_end_cpu = time.process_time() - run_cpu_start
     mesh_cpu = time.process_time() - cpu_start
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     os.makedirs(out_dir, exist_ok=True)
@@ -112,7 +134,11 @@ def main():
         "integrate_cpu_ms_per_frame": 1000.0 * integrate_cpu / len(frame_ms),
         "mesh_seconds": mesh_seconds,
         "mesh_cpu_seconds": mesh_cpu,
+        "end_to_end_seconds": end_to_end_seconds,
+        "end_to_end_cpu_seconds": end_to_end_cpu,
         "peak_rss_mb": peak,
+        "baseline_rss_mb": baseline_rss,
+        "rss_process": "python3 (interpreter, numpy, Open3D): one frame, the TSDF and the mesh",
         "vertices": len(mesh.vertices),
         "triangles": len(mesh.triangles),
     }

@@ -1,100 +1,114 @@
 #!/usr/bin/env bash
-# Fusion benchmark: our TSDF integration + marching cubes (bench_fusion) against Open3D 0.16's
-# ScalableTSDFVolume (bench/open3d_fusion.py, Debian's python3-open3d, CPU) on the same frames and
-# settings: 2 cm voxels, 8 cm truncation, 4 m max depth, colour on. Prints both sides and the ratios,
-# and checks that the two meshes are within half a voxel (symmetric mean surface distance).
+# Fusion benchmark suite: on each of four scenes, our TSDF integration + marching cubes against
+# Open3D 0.16's ScalableTSDFVolume (bench/open3d_fusion.py, Debian's python3-open3d, CPU) on the
+# same frames and settings, side by side in one run:
+#   sevenscenes  real 7-Scenes frames (../shared/data/rgbd/sevenscenes_1000), 2 cm / 8 cm / 4 m
+#   synth        `multimesh synth` at its defaults (robot a), 2 cm / 8 cm / 4 m
+#   far          `multimesh synth --scene far` (a hall seen from 3-8 m, thin structures, 640x480),
+#                2 cm / 8 cm / 9 m
+#   close        `multimesh synth --scene close` (a table top seen from 0.3-1 m, 640x480),
+#                1 cm / 4 cm / 1.2 m
+# (voxel / truncation / maximum depth; minimum depth 0 on both sides, colour on).
 #
-# Both sides use two threads. Open3D runs twice, with OpenMP's default (spinning) wait and with
-# OMP_WAIT_POLICY=PASSIVE, and its faster run is the anchor: spinning is Open3D's best on an idle
-# machine (8.4 against 14.3 ms/frame here), passive waiting its best under load, where spinning
-# threads steal cores. Run it under `flock /work/team/bench.lock` on the shared machine.
+# Per scene: Open3D (2 OpenMP threads, once spinning and once passive, the faster is the anchor),
+# then ours (bench_fusion, TBB pinned to 2 threads) with bound_behind_band on and off, then
+# `multimesh map` end to end as a user runs it (2 cores), each after waiting for a quiet machine.
+# The synthetic datasets are generated here (OUT_DIR/data), never committed.
+# bench/fusion_suite_report.py prints the tables, ratios and verdicts. Run it under
+# `flock /work/team/bench.lock` on the shared machine.
 #
-# usage: scripts/bench_fusion.sh [BUILD_DIR] [DATASET_DIR] [OUT_DIR]
+# OPEN3D_WAIT_POLICIES=PASSIVE skips the spinning run (on a loaded machine it only measures the
+# contention).
+#
+# usage: [BENCH_MAX_WAIT=S] [SHARED_DIR=DIR] [OPEN3D_WAIT_POLICIES=...] scripts/bench_fusion.sh [BUILD_DIR] [OUT_DIR] [SCENE...]
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
-build="${1:-$here/build}"
-dataset="${2:-$here/../shared/data/rgbd/sevenscenes_1000}"
-out="${3:-$(mktemp -d /tmp/bench_fusion.XXXXXX)}"
+build="$(cd "${1:-$here/build}" && pwd)"
+out="${2:-$(mktemp -d /tmp/bench_fusion.XXXXXX)}"
+shift $(($# < 2 ? $# : 2))
+scenes=("$@")
+((${#scenes[@]})) || scenes=(sevenscenes synth far close)
 driver="$build/bench/bench_fusion"
-[[ -x "$driver" ]] || { echo "bench_fusion not built in $build (cmake --build $build --target bench_fusion)" >&2; exit 1; }
-[[ -f "$dataset/dataset.yaml" ]] || { echo "no dataset at $dataset" >&2; exit 1; }
-mkdir -p "$out"
+multimesh="$build/app/multimesh"
+for exe in "$driver" "$multimesh"; do
+  [[ -x "$exe" ]] || { echo "$exe not built (cmake --build $build --target bench_fusion multimesh)" >&2; exit 1; }
+done
+mkdir -p "$out/data"
 
-# Before each side, wait (at most 3 minutes) for the 1-minute load to fall below 1: a side's own
-# two threads leave it near 1.5 for a minute afterwards (Open3D's two runs take about a minute),
-# which says nothing about other jobs. A load that stays above 1 is other jobs: it is recorded
-# below and the report says NOT AN IDLE RUN.
+# Before each side, wait (at most BENCH_MAX_WAIT seconds, 180 by default) for the 1-minute load to
+# fall below 1: a side's own two threads leave it near 1.5 for a minute afterwards, which says
+# nothing about other jobs. The load before each side is recorded; the report flags sides that
+# started above 1.
+max_wait="${BENCH_MAX_WAIT:-180}"
 wait_for_quiet() {
   local waited=0
-  while awk "BEGIN { exit !($(cut -d' ' -f1 /proc/loadavg) >= 1.0) }" && ((waited < 180)); do
+  while awk "BEGIN { exit !($(cut -d' ' -f1 /proc/loadavg) >= 1.0) }" && ((waited < max_wait)); do
     sleep 5
     waited=$((waited + 5))
   done
-  echo "== waited ${waited} s for a 1-minute load below 1"
+  cut -d' ' -f1 /proc/loadavg
 }
 
-wait_for_quiet
-echo "== $(date -u '+%F %T UTC'), load: $(cut -d' ' -f1-3 /proc/loadavg)"
-load_open3d=$(cut -d' ' -f1 /proc/loadavg)
-for policy in ACTIVE PASSIVE; do
-  echo "== Open3D 0.16 ScalableTSDFVolume (CPU, 2 OpenMP threads, $policy wait) on $dataset"
-  mkdir -p "$out/open3d_$policy"
-  OMP_WAIT_POLICY=$policy OMP_NUM_THREADS=2 /usr/bin/python3 "$here/bench/open3d_fusion.py" \
-    "$dataset" "$out/open3d_$policy" > "$out/open3d_$policy/log"
-  echo "   integration $(sed -n 's/.*"integrate_ms_per_frame": \([0-9.]*\).*/\1/p' \
-    "$out/open3d_$policy/open3d.json") ms/frame"
-done
-best=$(/usr/bin/python3 -c 'import json,sys; print(min(sys.argv[1:], key=lambda d: json.load(open(d+"/open3d.json"))["integrate_ms_per_frame"]))' \
-  "$out/open3d_ACTIVE" "$out/open3d_PASSIVE")
-echo "== anchor: the faster Open3D run, $best"
-cp "$best/open3d.json" "$out/open3d.json"
-cp "$best/open3d.ply" "$out/open3d.ply"
-wait_for_quiet
-echo "== load: $(cut -d' ' -f1-3 /proc/loadavg)"
-load_ours=$(cut -d' ' -f1 /proc/loadavg)
-echo "== multimesh (TBB, 2 threads) on $dataset"
-"$driver" "$dataset" "$out" --compare "$out/open3d.ply" > "$out/ours.log"
-echo "== load: $(cut -d' ' -f1-3 /proc/loadavg)"
+dataset_of() {
+  case "$1" in
+    sevenscenes) echo "${SHARED_DIR:-$here/../shared}/data/rgbd/sevenscenes_1000" ;;
+    *) echo "$out/data/$1" ;;
+  esac
+}
 
-/usr/bin/python3 - "$out/ours.json" "$out/open3d.json" "$load_open3d" "$load_ours" <<'PY'
-import json, sys
-ours, o3d = (json.load(open(p)) for p in sys.argv[1:3])
-rows = [("frames", "frames", None),
-        ("integration, ms/frame (mean)", "integrate_ms_per_frame", "lower"),
-        ("integration, ms/frame (median)", "integrate_ms_median", "lower"),
-        ("integration, CPU ms/frame (all threads)", "integrate_cpu_ms_per_frame", "lower"),
-        ("marching cubes, s", "mesh_seconds", "lower"),
-        ("marching cubes, CPU s (all threads)", "mesh_cpu_seconds", "lower"),
-        ("peak memory (RSS), MB", "peak_rss_mb", "lower"),
-        ("mesh vertices", "vertices", None),
-        ("mesh triangles", "triangles", None)]
-import os
-load = os.getloadavg()[0]
-print(f"load average during the report: {load:.1f} on {os.cpu_count()} cores "
-      "(wall-clock ratios are only meaningful on an idle machine)")
-print(f"{'':42s}{'multimesh':>12s}{'Open3D':>12s}{'Open3D/ours':>14s}")
-for label, key, _ in rows:
-    a, b = ours[key], o3d[key]
-    ratio = b / a if a else float("nan")
-    print(f"{label:42s}{a:12.3f}{b:12.3f}{ratio:14.2f}" if isinstance(a, float) else
-          f"{label:42s}{a:12d}{b:12d}{ratio:14.2f}")
-d = ours["symmetric_mean_distance"]
-print(f"symmetric mean surface distance ours<->Open3D: {1000*d:.2f} mm "
-      f"(ours->O3D {1000*ours['distance_to_other_mean']:.2f} mm, "
-      f"O3D->ours {1000*ours['distance_from_other_mean']:.2f} mm; half a voxel = 10 mm)")
-speed = o3d["integrate_ms_per_frame"] / ours["integrate_ms_per_frame"]
-median_speed = o3d["integrate_ms_median"] / ours["integrate_ms_median"]
-print(f"integration speed-up: mean {speed:.2f}x, median {median_speed:.2f}x")
-mc = o3d["mesh_seconds"] / ours["mesh_seconds"]
-mem = ours["peak_rss_mb"] <= o3d["peak_rss_mb"]
-ok = speed >= 3 and mc >= 2 and mem and d <= 0.01
-print(f"targets: integration >= 3x ({speed:.2f}x), marching cubes >= 2x ({mc:.2f}x), "
-      f"peak memory no higher ({'yes' if mem else 'no'}), distance <= 10 mm ({1000*d:.2f} mm): "
-      f"{'MET' if ok else 'NOT MET'}")
-loads = [float(v) for v in sys.argv[3:5]]
-if max(loads) > 1.0:
-    # Either side may have shared the cores with other jobs: the ratio then measures the machine.
-    print(f"NOT AN IDLE RUN: 1-minute load {loads[0]:.2f} before Open3D, {loads[1]:.2f} before ours "
-          "(above 1 on 2 cores): the ratios and the verdict are no evidence for the targets")
-PY
+settings_of() {  # voxel truncation max_depth
+  case "$1" in
+    far) echo "0.02 0.08 9.0" ;;
+    close) echo "0.01 0.04 1.2" ;;
+    *) echo "0.02 0.08 4.0" ;;
+  esac
+}
+
+make_dataset() {
+  local scene=$1 dir
+  dir=$(dataset_of "$scene")
+  [[ -f "$dir/dataset.yaml" ]] && return 0
+  case "$scene" in
+    sevenscenes) echo "no dataset at $dir" >&2; exit 1 ;;
+    synth) "$multimesh" synth "$dir" --robots 1 ;;  # robot a of the 3-robot default, identical
+    far | close) "$multimesh" synth "$dir" --robots 1 --scene "$scene" --width 640 --height 480 ;;
+  esac > "$out/data/$scene.log" 2>&1
+}
+
+run_scene() {
+  local scene=$1 dataset dir voxel trunc depth truth=()
+  dataset=$(dataset_of "$scene")
+  dir="$out/$scene"
+  read -r voxel trunc depth <<< "$(settings_of "$scene")"
+  mkdir -p "$dir"
+  [[ -f "$dataset/gt_mesh.ply" ]] && truth=(--truth "$dataset/gt_mesh.ply")
+  local size=(--voxel "$voxel" --trunc "$trunc" --max-depth "$depth")
+  echo "== $scene: $dataset, voxel $voxel m, truncation $trunc m, depth (0, $depth] m"
+  echo "load_open3d $(wait_for_quiet)" > "$dir/loads"
+  for policy in ${OPEN3D_WAIT_POLICIES:-ACTIVE PASSIVE}; do
+    mkdir -p "$dir/open3d_$policy"
+    OMP_WAIT_POLICY=$policy OMP_NUM_THREADS=2 /usr/bin/python3 "$here/bench/open3d_fusion.py" \
+      "$dataset" "$dir/open3d_$policy" "${size[@]}" > "$dir/open3d_$policy/log"
+  done
+  for bound in on off; do
+    local flags=()
+    [[ $bound == off ]] && flags=(--no-behind-bound)
+    echo "load_ours_bound_$bound $(wait_for_quiet)" >> "$dir/loads"
+    "$driver" "$dataset" "$dir/ours_bound_$bound" "${size[@]}" --threads 2 "${flags[@]}" \
+      --compare "$(/usr/bin/python3 "$here/bench/fusion_suite_report.py" --anchor "$dir")" \
+      "${truth[@]}" > "$dir/ours_bound_$bound.log"
+  done
+  echo "load_map $(wait_for_quiet)" >> "$dir/loads"
+  # Every dataset here has one robot (the synthetic ones are made with --robots 1).
+  /usr/bin/time -f "%e %M %U %S" -o "$dir/map_time" "$multimesh" map "$dataset" -o "$dir/map" \
+    "${size[@]}" --min-depth 0 > "$dir/map.log" 2>&1
+  echo "load_end $(cut -d' ' -f1 /proc/loadavg)" >> "$dir/loads"
+}
+
+echo "== $(date -u '+%F %T UTC'), $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), commit $(git -C "$here" rev-parse --short HEAD)"
+for scene in "${scenes[@]}"; do
+  make_dataset "$scene"
+  run_scene "$scene"
+done
+/usr/bin/python3 "$here/bench/fusion_suite_report.py" "$out" "${scenes[@]}"
 echo "outputs in $out"
