@@ -65,10 +65,10 @@ def scene_report(out, scene):
     row("marching cubes, s", "mesh_seconds")
     row("read + integrate + mesh in line, s", "end_to_end_seconds")
     row("read + integrate + mesh in line, CPU s", "end_to_end_cpu_seconds")
-    print(f"| reading (PNG decode), ms/frame | {on['read_ms_per_frame']:.2f} "
+    print(f"| reading (decoding depth + colour), ms/frame | {on['read_ms_per_frame']:.2f} "
           f"| {off['read_ms_per_frame']:.2f} | | |")
     e2e_map = o3d["end_to_end_seconds"] / map_wall
-    print(f"| `multimesh map`, whole process, s (defaults: bound "
+    print(f"| `multimesh map`, whole process, s (library defaults: bound "
           f"{'on' if stats.get('bound_behind_band', True) else 'off'}) | {map_wall:.3f} | "
           f"| {o3d['end_to_end_seconds']:.3f} | {e2e_map:.2f}x |")
     if "end_to_end_cpu_seconds" in o3d:
