@@ -1,5 +1,5 @@
 #pragma once
-// Camera orientation from a heading, for the synthetic trajectories.
+// Camera orientation from a heading and frame time stamps, for the synthetic trajectories.
 
 #include <cmath>
 
@@ -24,5 +24,9 @@ inline Pose look_pose(const Eigen::Vector3d& position, double yaw, double pitch,
   T.translation() = position;
   return T;
 }
+
+/// A time stamp rounded to the microsecond, as the TUM files store it: the trajectory in memory
+/// then equals the one read back.
+inline double round_stamp(double t) { return std::round(t * 1e6) / 1e6; }
 
 }  // namespace mm::synth

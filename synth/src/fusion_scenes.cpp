@@ -165,8 +165,6 @@ double loop_parameter(std::size_t i, std::size_t frames) {
   return frames > 1 ? 1.05 * double(i) / double(frames - 1) : 0.0;
 }
 
-double round_stamp(double t) { return std::round(t * 1e6) / 1e6; }
-
 }  // namespace
 
 Trajectory far_hall_trajectory(int robot, int robots, std::size_t frames, double frame_rate,

@@ -69,8 +69,6 @@ std::string robot_id(int index) { return std::string(1, char('a' + index)); }
 
 namespace {
 
-double round_stamp(double t) { return std::round(t * 1e6) / 1e6; }
-
 /// The head-lit colour (as the renderer shows maps) plus sensor noise of 2 grey levels.
 ColorImage shade_and_noise(const render::RenderedView& view, const PinholeCamera& camera,
                            std::uint64_t seed) {
