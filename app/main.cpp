@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <cstdio>
 #include <exception>
 
@@ -14,7 +15,11 @@ int main(int argc, char** argv) {
   // Messages and errors go to stderr, beside the progress lines: stdout is for what a command
   // prints as its result (--list-config's YAML), so that it can be piped.
   spdlog::set_default_logger(spdlog::stderr_color_mt("multimesh"));
-  CLI::App app{"multimesh: fuses RGB-D recordings of several robots into one consistent coloured mesh"};
+  // Past a file size limit (`ulimit -f`) the kernel sends SIGXFSZ, which kills by default: ignored,
+  // the write fails with EFBIG instead and the writer reports it as an OutputError naming the file.
+  std::signal(SIGXFSZ, SIG_IGN);
+  CLI::App app{
+      "multimesh: fuses RGB-D recordings of several robots into one consistent coloured mesh"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "multimesh 0.1.0");
   int exit_code = 0;

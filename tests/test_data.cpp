@@ -2,6 +2,8 @@
 // atomic, and the shared real data reads as documented.
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -175,6 +177,24 @@ TEST(AtomicWrite, FailedRenameReportsItsOwnReason) {
   // Regression: the error code was reused by the clean-up and the message said "Success".
   EXPECT_EQ(message.find(std::error_code().message()), std::string::npos) << message;
   EXPECT_EQ(count_entries(dir.path()), 1u);  // only the folder: the temporary was removed
+}
+
+TEST(AtomicWrite, RemovesTemporariesOfKilledWritersOnly) {
+  TempDir dir;
+  // The id of a process that has surely ended: a child that exited and was reaped.
+  const pid_t child = fork();
+  if (child == 0) _exit(0);
+  ASSERT_GT(child, 0);
+  ASSERT_EQ(waitpid(child, nullptr, 0), child);
+  const std::string dead = ".a.txt.tmp." + std::to_string(child) + ".0";
+  const std::string live = ".a.txt.tmp." + std::to_string(getppid()) + ".0";  // still running
+  const std::string other_file = ".b.txt.tmp." + std::to_string(child) + ".0";
+  for (const std::string& name : {dead, live, other_file}) write_text(dir / name, "half");
+  mm::write_text_file_atomically(dir / "a.txt", "whole");
+  EXPECT_FALSE(fs::exists(dir / dead));
+  EXPECT_TRUE(fs::exists(dir / live));
+  EXPECT_TRUE(fs::exists(dir / other_file));  // left to the next write of b.txt
+  EXPECT_EQ(count_entries(dir.path()), 3u);   // a.txt, and the two temporaries that are not stale
 }
 
 // ---------------------------------------------------------------------------------------------
