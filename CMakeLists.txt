@@ -11,11 +11,41 @@ endif()
 
 option(MULTIMESH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MULTIMESH_BUILD_BENCH "Build the benchmarks in bench/" ON)
+option(MULTIMESH_FUZZ "Build only the readers' libFuzzer harnesses (clang; fuzz/)" OFF)
+option(MULTIMESH_TSAN "Build with ThreadSanitizer (make test-tsan)" OFF)
+
+# One sanitizer set per tree: ASan and TSan cannot share a process, and the fuzz tree has its own.
+if((MULTIMESH_SANITIZE AND MULTIMESH_TSAN) OR (MULTIMESH_FUZZ AND (MULTIMESH_SANITIZE OR MULTIMESH_TSAN)))
+  message(FATAL_ERROR "MULTIMESH_SANITIZE, MULTIMESH_TSAN and MULTIMESH_FUZZ exclude each other: "
+                      "build each in a tree of its own")
+endif()
 
 add_compile_options(-Wall -Wextra)
 if(MULTIMESH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(MULTIMESH_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+endif()
+
+# The fuzz tree: the data library (every reader) and the harnesses, nothing else.
+if(MULTIMESH_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "MULTIMESH_FUZZ needs clang (libFuzzer): CXX=clang++ cmake ...")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+  find_package(assimp REQUIRED)
+  find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
+  find_package(yaml-cpp REQUIRED)
+  find_package(spdlog REQUIRED)
+  add_subdirectory(data)
+  add_subdirectory(fuzz)
+  return()
 endif()
 
 # Order matters on Debian 12: Ceres before OpenVDB, or the TBB targets are defined twice.
@@ -49,6 +79,7 @@ add_subdirectory(app)
 include(CTest)
 if(BUILD_TESTING)
   add_subdirectory(tests)
+  add_subdirectory(fuzz)
 endif()
 if(MULTIMESH_BUILD_BENCH)
   add_subdirectory(bench)

@@ -1,10 +1,16 @@
 # multimesh: the commands a user or CI runs. Everything installs what is missing first.
 BUILD ?= build
 ASAN_BUILD ?= build-asan
+FUZZ_BUILD ?= build-fuzz
+TSAN_BUILD ?= build-tsan
+# The tests of the parts that run on several threads (TBB): fusion, meshing, deformation,
+# registration, rendering.
+TSAN_TESTS ?= test_tsdf test_meshing test_deform test_registration test_render
+FUZZ_SECONDS ?= 20
 JOBS ?= $(shell nproc)
 DATA ?= ../shared/data
 
-.PHONY: all deps build test test-asan demo bench format tidy clean
+.PHONY: all deps build test test-asan test-tsan test-faults fuzz fuzz-ci demo bench format tidy clean
 
 all: build
 
@@ -24,6 +30,30 @@ test-asan: deps
 	cmake --build $(ASAN_BUILD) -j $(JOBS)
 	ASAN_OPTIONS=detect_leaks=0 ctest --test-dir $(ASAN_BUILD) --output-on-failure -j $(JOBS) -LE slow
 
+# The multi-threaded parts' tests under ThreadSanitizer; tests/tsan.supp says what is suppressed
+# and why (third-party libraries only).
+test-tsan: deps
+	cmake -S . -B $(TSAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMULTIMESH_TSAN=ON -DMULTIMESH_BUILD_BENCH=OFF
+	cmake --build $(TSAN_BUILD) -j $(JOBS) --target $(TSAN_TESTS)
+	for t in $(TSAN_TESTS); do \
+	  TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
+	    $(TSAN_BUILD)/tests/$$t --gtest_brief=1 || exit 1; \
+	done
+
+# Runs killed at 20 moments, a full disk, an unwritable OUT (scripts/fault_test.sh).
+test-faults: build
+	bash scripts/fault_test.sh $(BUILD)
+
+# libFuzzer harnesses of every reader of outside data, in a clang tree of their own (fuzz/).
+fuzz: deps
+	bash scripts/install-deps.sh --fuzz
+	CC=clang CXX=clang++ cmake -S . -B $(FUZZ_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMULTIMESH_FUZZ=ON
+	cmake --build $(FUZZ_BUILD) -j $(JOBS) --target fuzz
+
+# What CI runs: the harnesses built, then each fuzzed for $(FUZZ_SECONDS) s.
+fuzz-ci: fuzz
+	bash scripts/fuzz.sh $(FUZZ_SECONDS) $(FUZZ_BUILD)
+
 demo: build
 	bash scripts/demo.sh $(BUILD)/app/multimesh
 
@@ -40,4 +70,4 @@ tidy: build
 	find app data tsdf meshing deform pgo registration render synth pipeline -name '*.cpp' | xargs clang-tidy -p $(BUILD) --quiet
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) $(TSAN_BUILD)

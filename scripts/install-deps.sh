@@ -10,12 +10,18 @@ packages=(
   libassimp-dev libembree-dev libosmesa6-dev libopencv-dev
   libnanoflann-dev libyaml-cpp-dev libcli11-dev libspdlog-dev
   libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev
+  python3 python3-yaml
 )
 # Benchmark anchors only (Open3D, the reference we measure against); not needed to build or test.
 bench_packages=(python3-open3d python3-numpy)
+# The readers' fuzzing (make fuzz): clang with libFuzzer and the sanitizer runtimes.
+fuzz_packages=(clang libclang-rt-14-dev)
 
 want=("${packages[@]}")
-if [[ "${1:-}" == "--bench" ]]; then want+=("${bench_packages[@]}"); fi
+case "${1:-}" in
+  --bench) want+=("${bench_packages[@]}") ;;
+  --fuzz) want+=("${fuzz_packages[@]}") ;;
+esac
 
 missing=()
 for p in "${want[@]}"; do
