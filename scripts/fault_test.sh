@@ -1,0 +1,141 @@
+#!/usr/bin/env bash
+# Faults a long mapping run must survive (docs/reliability.md):
+#  1. `multimesh run` and `multimesh map` SIGKILLed at FAULT_KILLS moments spread evenly over an
+#     uninterrupted run's measured time: after each kill every file in OUT is whole and valid
+#     (scripts/check_outputs.py) or absent; then a rerun into the same OUT succeeds, leaves no
+#     temporary behind and writes the same meshes as the uninterrupted run.
+#  2. A full disk (`ulimit -f`) and an unwritable OUT: exit code 3, a message naming the file, no
+#     partial file.
+# usage: scripts/fault_test.sh [BUILD_DIR]    FAULT_KILLS=20 FAULT_FRAMES=24 by default
+set -uo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+build="$(cd "${1:-$here/build}" && pwd)"
+mm="$build/app/multimesh"
+check="python3 $here/scripts/check_outputs.py"
+kills=${FAULT_KILLS:-20}
+frames=${FAULT_FRAMES:-24}
+work="$(mktemp -d)"
+trap 'chmod -R u+w "$work" 2>/dev/null; rm -rf "$work"' EXIT
+chmod 755 "$work"  # readable by the unprivileged user of the unwritable-OUT case
+failures=0
+
+fail() {
+  echo "FAIL: $*"
+  failures=$((failures + 1))
+}
+
+now_ms() { date +%s%3N; }
+
+"$mm" synth "$work/data" --robots 2 --frames "$frames" --width 160 --height 120 >"$work/synth.log" 2>&1 ||
+  { cat "$work/synth.log"; exit 1; }
+
+# The command line of `cmd` writing into OUT. 4 cm voxels and small overviews keep a run to seconds
+# while every writer (meshes, renders, trajectories, g2o, reports) still runs.
+command_of() {
+  local cmd=$1 out=$2
+  case $cmd in
+    run)
+      echo "$mm run $work/data -o $out --voxel 0.04 --truncation 0.12" \
+        "--set render.overview_width=256 --set render.overview_height=192" \
+        "--set evaluation.sample_spacing=0.04"
+      ;;
+    map) echo "$mm map $work/data -o $out --voxel 0.04 --trunc 0.12" ;;
+  esac
+}
+
+# The meshes of a finished run, for comparison with the uninterrupted one.
+meshes_of() { (cd "$1" && find . -name '*.ply' -o -name '*.obj' | sort); }
+
+kill_test() {
+  local cmd=$1 ref="$work/$1-ref" out="$work/$1-out"
+  local start end duration
+  start=$(now_ms)
+  $(command_of "$cmd" "$ref") >"$work/$cmd-ref.log" 2>&1 || { fail "$cmd: uninterrupted run failed"; return; }
+  end=$(now_ms)
+  duration=$((end - start))
+  $check "$ref" >"$work/$cmd-ref.check" || { cat "$work/$cmd-ref.check"; fail "$cmd: the uninterrupted run's outputs do not check"; }
+  echo "== $cmd: uninterrupted run ${duration} ms; $kills kills spread over it (load: $(cut -d' ' -f1-3 /proc/loadavg))"
+  printf '%5s %9s %7s  %s\n' kill "at ms" status "check"
+  local k
+  for ((k = 1; k <= kills; k++)); do
+    local at=$((duration * (2 * k - 1) / (2 * kills)))
+    $(command_of "$cmd" "$out") >"$work/$cmd-kill.log" 2>&1 &
+    local pid=$!
+    sleep "$(printf '%d.%03d' $((at / 1000)) $((at % 1000)))"
+    kill -KILL "$pid" 2>/dev/null
+    local status=0
+    { wait "$pid"; } 2>/dev/null || status=$?
+    local result
+    if result=$($check "$out" --allow-temporaries 2>&1); then
+      printf '%5d %9d %7d  %s\n' "$k" "$at" "$status" "${result##*$'\n'}"
+    else
+      printf '%5d %9d %7d  %s\n' "$k" "$at" "$status" "BROKEN"
+      echo "$result"
+      fail "$cmd: kill $k at $at ms left a broken file"
+    fi
+  done
+  $(command_of "$cmd" "$out") >"$work/$cmd-rerun.log" 2>&1 || { cat "$work/$cmd-rerun.log"; fail "$cmd: rerun after the kills failed"; }
+  $check "$out" || fail "$cmd: the rerun's outputs do not check (or a temporary was left)"
+  local mesh
+  for mesh in $(meshes_of "$ref"); do
+    cmp -s "$ref/$mesh" "$out/$mesh" || fail "$cmd: rerun's $mesh differs from the uninterrupted run's"
+  done
+}
+
+# Runs `cmd` into OUT expecting exit 3 and a message naming `expect_in_message`.
+expect_output_error() {
+  local what=$1 out=$2 expect_in_message=$3
+  shift 3
+  local status=0
+  "$@" >"$work/error.log" 2>&1 || status=$?
+  if [[ $status -ne 3 ]]; then
+    tail -5 "$work/error.log"
+    fail "$what: exit $status, expected 3"
+  elif ! grep -q -- "$expect_in_message" "$work/error.log"; then
+    tail -5 "$work/error.log"
+    fail "$what: the message does not name $expect_in_message"
+  else
+    echo "$what: exit 3: $(grep -m1 'cannot write' "$work/error.log" | cut -c1-160)"
+  fi
+  if [[ -d $out ]]; then $check "$out" >/dev/null || { $check "$out"; fail "$what: left a partial file"; }; fi
+}
+
+disk_and_permission_tests() {
+  local cmd
+  for cmd in run map; do
+    # 64 KiB per file: the small files fit, the first mesh does not. SIGXFSZ is ignored by
+    # multimesh, so the write fails with EFBIG instead of killing the process.
+    expect_output_error "$cmd, full disk (ulimit -f 64)" "$work/$cmd-full" "$work/$cmd-full/" \
+      bash -c "ulimit -f 64; exec $(command_of "$cmd" "$work/$cmd-full")"
+    mkdir -p "$work/$cmd-tmpfs"
+    if mount -t tmpfs -o size=256k tmpfs "$work/$cmd-tmpfs" 2>/dev/null; then
+      expect_output_error "$cmd, full 256 KiB tmpfs" "$work/$cmd-tmpfs" "$work/$cmd-tmpfs/" \
+        $(command_of "$cmd" "$work/$cmd-tmpfs")
+      umount "$work/$cmd-tmpfs"
+    else
+      echo "$cmd, full tmpfs: skipped (mounting is not allowed here)"
+    fi
+    touch "$work/a-file"
+    expect_output_error "$cmd, OUT below a file" "$work/a-file/out" "$work/a-file" \
+      $(command_of "$cmd" "$work/a-file/out")
+    mkdir -p "$work/$cmd-readonly"
+    chmod 555 "$work/$cmd-readonly"
+    if [[ $(id -u) -eq 0 ]]; then
+      # root writes anywhere: the unwritable folder is tried as the unprivileged user `nobody`.
+      expect_output_error "$cmd, read-only OUT" "$work/$cmd-readonly" "$work/$cmd-readonly" \
+        setpriv --reuid=65534 --regid=65534 --clear-groups $(command_of "$cmd" "$work/$cmd-readonly")
+    else
+      expect_output_error "$cmd, read-only OUT" "$work/$cmd-readonly" "$work/$cmd-readonly" \
+        $(command_of "$cmd" "$work/$cmd-readonly")
+    fi
+  done
+}
+
+kill_test run
+kill_test map
+disk_and_permission_tests
+if ((failures > 0)); then
+  echo "fault_test: $failures failure(s)"
+  exit 1
+fi
+echo "fault_test: all kills left whole files, reruns succeeded, full disk and unwritable OUT gave exit 3"
