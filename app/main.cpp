@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   mm::app::add_pgo_command(app, exit_code);
   mm::app::add_eval_traj_command(app, exit_code);
   mm::app::add_map_command(app, exit_code);
+  mm::app::add_odometry_command(app, exit_code);
   (void)exit_code;
 
   try {

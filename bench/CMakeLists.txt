@@ -23,3 +23,7 @@ target_compile_definitions(bench_pgo PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR
 # Fusion: our TSDF + marching cubes against Open3D's ScalableTSDFVolume (scripts/bench_fusion.sh).
 add_executable(bench_fusion bench_fusion.cpp)
 target_link_libraries(bench_fusion PRIVATE mm_tsdf mm_meshing mm_data nlohmann_json::nlohmann_json)
+
+# Odometry: ours against Open3D 0.16's hybrid RGB-D odometry, ATE and RPE (1 s) (scripts/bench_odometry.sh).
+add_executable(bench_odometry bench_odometry.cpp)
+target_link_libraries(bench_odometry PRIVATE mm_odometry mm_pgo mm_data nlohmann_json::nlohmann_json)

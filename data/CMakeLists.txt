@@ -18,9 +18,11 @@ add_library(mm_data
   src/obj_writer.cpp
   src/assimp_reader.cpp
   src/g2o_io.cpp
+  src/odometry_stats_io.cpp
 )
 find_package(Threads REQUIRED)
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data
   PUBLIC Eigen3::Eigen
-  PRIVATE Threads::Threads yaml-cpp opencv_core opencv_imgcodecs opencv_imgproc assimp::assimp spdlog::spdlog)
+  PRIVATE Threads::Threads yaml-cpp opencv_core opencv_imgcodecs opencv_imgproc assimp::assimp spdlog::spdlog
+          nlohmann_json::nlohmann_json)

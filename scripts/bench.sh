@@ -18,3 +18,6 @@ echo "### rendering: Embree packet ray caster beside a one-ray rtcIntersect1 loo
 echo
 echo "### deformation beside re-integration of the same frames at the same poses (synthetic default robot)"
 "$build/bench/bench_deform" --threads 2
+echo
+echo "### odometry: RGB-D odometry against Open3D 0.16's hybrid odometry (ATE, RPE 1 s, ms/frame)"
+bash "$here/scripts/bench_odometry.sh" "$build"

@@ -15,6 +15,7 @@
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
+#include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/pose.h"
 #include "multimesh/data/sequence.h"
 #include "multimesh/data/trajectory.h"
@@ -983,4 +984,69 @@ TEST(SharedData, EveryPoseGraphReads) {
   EXPECT_EQ(counts["sphere2500"], std::make_pair(std::size_t(2500), std::size_t(4949)));
   EXPECT_EQ(counts["torus3D"], std::make_pair(std::size_t(5000), std::size_t(9048)));
   EXPECT_EQ(counts["cubicle"], std::make_pair(std::size_t(5750), std::size_t(16869)));
+}
+
+// ---------------------------------------------------------------------------------------------
+// odometry_stats.json
+
+TEST(OdometryStats, RoundTripKeepsEveryField) {
+  TempDir dir;
+  mm::OdometryStats stats;
+  stats.dataset = "room";
+  mm::RobotOdometryStats robot;
+  robot.robot = "a";
+  robot.frames = 3;
+  robot.failures = 1;
+  robot.seconds = 0.25;
+  robot.segments = {{0, 1, 10.0, 10.033333, 2}, {2, 2, 10.066667, 10.066667, 1}};
+  mm::FrameTrackingQuality q;
+  q.frame_index = 2;
+  q.timestamp = 10.066667;
+  q.segment = 1;
+  q.keyframe = true;
+  q.failure = mm::TrackingFailure::kJump;
+  q.samples = 70000;
+  q.inliers = 1234;
+  q.inlier_fraction = 1234.0 / 70000.0;
+  q.geometric_rms_m = 0.0123;
+  q.photometric_rms = 0.045;
+  q.conditioning = 3.5e-3;
+  q.geometric_conditioning = 1e-9;
+  q.iterations = 17;
+  robot.frame_quality = {q};
+  stats.robots = {robot};
+  mm::write_odometry_stats(dir / "odometry_stats.json", stats);
+  const mm::OdometryStats back = mm::read_odometry_stats(dir / "odometry_stats.json");
+  ASSERT_EQ(back.robots.size(), 1u);
+  const mm::RobotOdometryStats& r = back.robots[0];
+  EXPECT_EQ(back.dataset, "room");
+  EXPECT_EQ(r.robot, "a");
+  EXPECT_EQ(r.failures, 1u);
+  ASSERT_EQ(r.segments.size(), 2u);
+  EXPECT_EQ(r.segments[1].first_frame, 2u);
+  EXPECT_NEAR(r.segments[0].last_stamp, 10.033333, 1e-9);
+  ASSERT_EQ(r.frame_quality.size(), 1u);
+  const mm::FrameTrackingQuality& b = r.frame_quality[0];
+  EXPECT_EQ(b.failure, mm::TrackingFailure::kJump);
+  EXPECT_TRUE(b.keyframe);
+  EXPECT_EQ(b.inliers, 1234u);
+  EXPECT_NEAR(b.geometric_rms_m, 0.0123, 1e-15);  // JSON keeps doubles exactly
+  EXPECT_NEAR(b.geometric_conditioning, 1e-9, 1e-24);
+  EXPECT_EQ(b.iterations, 17);
+}
+
+TEST(OdometryStats, BadFilesNameTheFileAndTheField) {
+  TempDir dir;
+  std::ofstream(dir / "broken.json") << "{\"version\": 1, \"dataset\": \"x\", \"robots\": "
+                                        "[{\"robot\": \"a\", \"frames\": 1}]}";
+  try {
+    mm::read_odometry_stats(dir / "broken.json");
+    FAIL() << "no error for a robot without its fields";
+  } catch (const mm::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("broken.json"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("failures"), std::string::npos);
+  }
+  std::ofstream(dir / "text.json") << "not json";
+  EXPECT_THROW(mm::read_odometry_stats(dir / "text.json"), mm::InputError);
+  EXPECT_THROW(mm::tracking_failure_from_name("lost", "frame 3"), mm::InputError);
 }

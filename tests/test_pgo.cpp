@@ -237,7 +237,8 @@ TEST_F(PgoTest, GncRejectsRandomOutliersAndKeepsTrueClosures) {
 TEST_F(PgoTest, GncKeepsEveryClosureOfAnOutlierFreeGraph) {
   const PoseGraph clean = helix_graph(100, 0.01, 0.02, 7);
   const PgoResult r = optimize_pose_graph(clean, {});
-  EXPECT_EQ(r.outliers, 0);  // noise at the information's level: the default chi2(0.9999) rejects none
+  EXPECT_EQ(r.outliers,
+            0);  // noise at the information's level: the default chi2(0.9999) rejects none
   PgoOptions plain;
   plain.robust = Robust::kNone;
   EXPECT_NEAR(r.cost, optimize_pose_graph(clean, plain).cost, 1e-9 * r.cost);
@@ -464,6 +465,25 @@ TEST_F(PgoTest, TrajectoryMetricsMatchHandComputedValues) {
   EXPECT_NEAR(longer.ate_rmse, std::sqrt(0.05 / 4), 1e-9);
   // Too few matching timestamps is a clear error, not a NaN.
   EXPECT_THROW(evaluate_trajectory(line_trajectory(2, 1.0, Pose::Identity()), gt), InputError);
+}
+
+TEST_F(PgoTest, RpeAtAFixedTimeDeltaPairsEachPoseWithTheOneThatLongAfter) {
+  // Stamps 0, 1, ..., 9 s; steps of 1.1 m against 1 m: over 3 s every motion is 0.3 m too long.
+  const Trajectory gt = line_trajectory(10, 1.0, Pose::Identity());
+  TrajectoryMetricsOptions three_seconds;
+  three_seconds.rpe_delta_seconds = 3.0;
+  const TrajectoryErrors longer =
+      evaluate_trajectory(line_trajectory(10, 1.1, Pose::Identity()), gt, three_seconds);
+  EXPECT_NEAR(longer.rpe_translation_rmse, 0.3, 1e-12);
+  // As TUM's evaluate_rpe --fixed_delta, no pair ends at the last pose: an error only there is
+  // not counted (it is with a delta of 3 poses: 1 pair of 7 is 1 m off, RMSE sqrt(1/7)).
+  Trajectory last_off = line_trajectory(10, 1.0, Pose::Identity());
+  last_off.poses().back().pose.translation().y() += 1.0;
+  EXPECT_NEAR(evaluate_trajectory(last_off, gt, three_seconds).rpe_translation_rmse, 0, 1e-12);
+  TrajectoryMetricsOptions three_poses;
+  three_poses.rpe_delta = 3;
+  EXPECT_NEAR(evaluate_trajectory(last_off, gt, three_poses).rpe_translation_rmse,
+              std::sqrt(1.0 / 7.0), 1e-12);
 }
 
 }  // namespace

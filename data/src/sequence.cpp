@@ -71,7 +71,12 @@ std::vector<std::optional<std::size_t>> associate(const std::vector<ImageEntry>&
 }
 
 SequenceReader::SequenceReader(const RobotRecording& robot, Trajectory poses, Options options)
-    : robot_(robot), poses_(std::move(poses)), options_(options) {
+    : SequenceReader(robot, options) {
+  poses_ = std::move(poses);
+}
+
+SequenceReader::SequenceReader(const RobotRecording& robot, Options options)
+    : robot_(robot), options_(options) {
   if (options_.every == 0) options_.every = 1;
   depth_ = read_image_list(robot_.sequence_dir / "depth.txt");
   const fs::path rgb_list = robot_.sequence_dir / "rgb.txt";
@@ -118,7 +123,8 @@ bool SequenceReader::next(Frame& frame) {
     cursor_ += options_.every;
     ++visited_;
     const ImageEntry& entry = depth_[index];
-    const std::optional<Pose> pose = poses_.at(entry.timestamp);
+    const std::optional<Pose> pose =
+        poses_ ? poses_->at(entry.timestamp) : std::optional<Pose>(Pose::Identity());
     if (!pose) {
       ++skipped_;
       skip_reasons_.push_back(

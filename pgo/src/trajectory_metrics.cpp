@@ -10,6 +10,7 @@ namespace mm::pgo {
 namespace {
 
 struct Pairs {
+  std::vector<double> stamps;  ///< of the estimate's poses
   std::vector<Pose> estimate;
   std::vector<Pose> ground_truth;
 };
@@ -26,6 +27,7 @@ Pairs associate(const Trajectory& estimate, const Trajectory& ground_truth, doub
       ++g;
     }
     if (g < gt.size() && std::abs(gt[g].timestamp - e.timestamp) <= max_dt) {
+      pairs.stamps.push_back(e.timestamp);
       pairs.estimate.push_back(e.pose);
       pairs.ground_truth.push_back(gt[g].pose);
       ++g;
@@ -40,19 +42,40 @@ struct RpeSums {
   int count = 0;
 };
 
-void accumulate_rpe(const Pairs& p, int delta, RpeSums& sums) {
-  for (std::size_t k = 0; k + delta < p.estimate.size(); ++k) {
-    const Pose motion_est = p.estimate[k].inverse() * p.estimate[k + delta];
-    const Pose motion_gt = p.ground_truth[k].inverse() * p.ground_truth[k + delta];
-    const Pose error = motion_gt.inverse() * motion_est;
-    sums.translation_sq += error.translation().squaredNorm();
-    const double angle = Eigen::AngleAxisd(error.linear()).angle() * 180 / M_PI;
-    sums.rotation_sq += angle * angle;
-    ++sums.count;
-  }
+void add_rpe_pair(const Pairs& p, std::size_t i, std::size_t j, RpeSums& sums) {
+  const Pose motion_est = p.estimate[i].inverse() * p.estimate[j];
+  const Pose motion_gt = p.ground_truth[i].inverse() * p.ground_truth[j];
+  const Pose error = motion_gt.inverse() * motion_est;
+  sums.translation_sq += error.translation().squaredNorm();
+  const double angle = Eigen::AngleAxisd(error.linear()).angle() * 180 / M_PI;
+  sums.rotation_sq += angle * angle;
+  ++sums.count;
 }
 
-TrajectoryErrors errors_of(const std::vector<Pairs>& groups, int delta) {
+// Index of the stamp nearest to t (the earlier one on a tie).
+std::size_t nearest_stamp(const std::vector<double>& stamps, double t) {
+  const auto after = std::lower_bound(stamps.begin(), stamps.end(), t);
+  if (after == stamps.begin()) return 0;
+  if (after == stamps.end()) return stamps.size() - 1;
+  const std::size_t j = std::size_t(after - stamps.begin());
+  return t - stamps[j - 1] <= stamps[j] - t ? j - 1 : j;
+}
+
+void accumulate_rpe(const Pairs& p, const TrajectoryMetricsOptions& options, RpeSums& sums) {
+  const std::size_t n = p.estimate.size();
+  if (options.rpe_delta_seconds > 0) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t j = nearest_stamp(p.stamps, p.stamps[i] + options.rpe_delta_seconds);
+      if (j + 1 != n) add_rpe_pair(p, i, j, sums);
+    }
+    return;
+  }
+  const std::size_t delta = std::size_t(options.rpe_delta);
+  for (std::size_t k = 0; k + delta < n; ++k) add_rpe_pair(p, k, k + delta, sums);
+}
+
+TrajectoryErrors errors_of(const std::vector<Pairs>& groups,
+                           const TrajectoryMetricsOptions& options) {
   std::vector<Eigen::Vector3d> est, gt;
   RpeSums rpe;
   for (const Pairs& p : groups) {
@@ -60,7 +83,7 @@ TrajectoryErrors errors_of(const std::vector<Pairs>& groups, int delta) {
       est.push_back(p.estimate[k].translation());
       gt.push_back(p.ground_truth[k].translation());
     }
-    accumulate_rpe(p, delta, rpe);
+    accumulate_rpe(p, options, rpe);
   }
   if (est.size() < 3) {
     throw InputError("trajectory metrics: only " + std::to_string(est.size()) +
@@ -101,8 +124,7 @@ Pose align_rigid(const std::vector<Eigen::Vector3d>& source,
 
 TrajectoryErrors evaluate_trajectory(const Trajectory& estimate, const Trajectory& ground_truth,
                                      const TrajectoryMetricsOptions& options) {
-  return errors_of({associate(estimate, ground_truth, options.max_time_difference)},
-                   options.rpe_delta);
+  return errors_of({associate(estimate, ground_truth, options.max_time_difference)}, options);
 }
 
 MultiTrajectoryErrors evaluate_trajectories(const std::vector<Trajectory>& estimates,
@@ -116,9 +138,9 @@ MultiTrajectoryErrors evaluate_trajectories(const std::vector<Trajectory>& estim
   std::vector<Pairs> groups;
   for (std::size_t r = 0; r < estimates.size(); ++r) {
     groups.push_back(associate(estimates[r], ground_truths[r], options.max_time_difference));
-    out.per_robot.push_back(errors_of({groups.back()}, options.rpe_delta));
+    out.per_robot.push_back(errors_of({groups.back()}, options));
   }
-  out.overall = errors_of(groups, options.rpe_delta);
+  out.overall = errors_of(groups, options);
   return out;
 }
 

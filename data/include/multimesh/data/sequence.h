@@ -43,6 +43,8 @@ class SequenceReader {
   };
 
   SequenceReader(const RobotRecording& robot, Trajectory poses, Options options);
+  /// Every frame, with no pose (identity): for the front end, which estimates the poses.
+  SequenceReader(const RobotRecording& robot, Options options);
 
   /// Next usable frame, or false at the end.
   bool next(Frame& frame);
@@ -58,7 +60,7 @@ class SequenceReader {
   void load_color(std::size_t index, Frame& frame);
 
   RobotRecording robot_;
-  Trajectory poses_;
+  std::optional<Trajectory> poses_;  ///< empty: frames are not posed
   Options options_;
   std::vector<ImageEntry> depth_;
   std::vector<ImageEntry> color_;

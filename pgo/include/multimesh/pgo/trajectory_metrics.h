@@ -13,6 +13,9 @@ struct TrajectoryMetricsOptions {
   double max_time_difference = 0.02;
   /// RPE compares the motion over this many consecutive paired poses.
   int rpe_delta = 1;
+  /// When positive, RPE pairs every pose instead with the one nearest in time `rpe_delta_seconds`
+  /// later (TUM evaluate_rpe --fixed_delta --delta_unit s; as there, not with the last pose).
+  double rpe_delta_seconds = 0;
 };
 
 struct TrajectoryErrors {

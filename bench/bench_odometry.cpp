@@ -1,0 +1,152 @@
+// Odometry benchmark, our side and the comparison: multimesh's RGB-D odometry (TBB, the machine's
+// threads; run it under taskset/2 cores) on one robot of a dataset, frames loaded first and only
+// tracking timed; then the ATE and RPE (1 s) of ours and, with --compare, of Open3D's trajectory
+// from the same frames (bench/open3d_odometry.py), both against the robot's ground truth with the
+// project's one metric implementation (pgo/trajectory_metrics.h), and the ratios.
+//
+// usage: bench_odometry DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric]
+//                       [--compare OPEN3D.txt --open3d-json OPEN3D.json]
+
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "multimesh/data/dataset.h"
+#include "multimesh/data/error.h"
+#include "multimesh/data/io.h"
+#include "multimesh/data/sequence.h"
+#include "multimesh/data/stopwatch.h"
+#include "multimesh/odometry/odometry.h"
+#include "multimesh/pgo/trajectory_metrics.h"
+
+namespace {
+
+using namespace mm;
+
+struct Arguments {
+  std::filesystem::path dataset, out;
+  std::string robot;
+  std::size_t frames = 0;
+  bool photometric = true;
+  std::string compare, open3d_json;
+};
+
+std::optional<Arguments> parse(int argc, char** argv) {
+  if (argc < 3) return std::nullopt;
+  Arguments a;
+  a.dataset = argv[1];
+  a.out = argv[2];
+  for (int i = 3; i < argc; ++i) {
+    const std::string flag = argv[i];
+    const bool has_value = i + 1 < argc;
+    if (flag == "--robot" && has_value) {
+      a.robot = argv[++i];
+    } else if (flag == "--frames" && has_value) {
+      a.frames = std::stoul(argv[++i]);
+    } else if (flag == "--compare" && has_value) {
+      a.compare = argv[++i];
+    } else if (flag == "--open3d-json" && has_value) {
+      a.open3d_json = argv[++i];
+    } else if (flag == "--no-photometric") {
+      a.photometric = false;
+    } else {
+      return std::nullopt;
+    }
+  }
+  return a;
+}
+
+pgo::TrajectoryErrors errors_against(const Trajectory& estimate, const Trajectory& truth) {
+  pgo::TrajectoryMetricsOptions options;
+  options.rpe_delta_seconds = 1.0;  // issue 11: TUM evaluate_rpe --fixed_delta, 1 s
+  return pgo::evaluate_trajectory(estimate, truth, options);
+}
+
+void print_row(const char* label, double ours, double anchor, bool have_anchor) {
+  if (have_anchor) {
+    std::printf("%-34s%12.3f%12.3f%12.2f\n", label, ours, anchor, anchor > 0 ? ours / anchor : 0);
+  } else {
+    std::printf("%-34s%12.3f\n", label, ours);
+  }
+}
+
+int run(const Arguments& a) {
+  const DatasetManifest manifest = load_dataset(a.dataset);
+  const RobotRecording& robot = a.robot.empty() ? manifest.robots.at(0) : manifest.robot(a.robot);
+  if (!robot.groundtruth) throw InputError(manifest.manifest_path, "robot has no ground truth");
+  SequenceReader::Options read_options;
+  read_options.max_frames = a.frames;
+  SequenceReader reader(robot, read_options);
+  std::vector<Frame> frames;
+  for (Frame f; reader.next(f);) frames.push_back(f);
+  odometry::OdometryOptions options;
+  options.photometric = a.photometric;
+  odometry::FrameTracker tracker(robot.camera, options);
+  const Stopwatch clock;
+  for (const Frame& f : frames) tracker.track(f);
+  const double ms_per_frame = 1000 * clock.seconds() / double(frames.size());
+  const odometry::OdometryResult result = tracker.result();
+  std::filesystem::create_directories(a.out);
+  write_tum_trajectory(a.out / "ours.txt", result.trajectory);
+  const Trajectory truth = read_tum_trajectory(*robot.groundtruth);
+  const pgo::TrajectoryErrors ours = errors_against(result.trajectory, truth);
+
+  const bool compare = !a.compare.empty();
+  pgo::TrajectoryErrors anchor;
+  double anchor_ms = 0;
+  if (compare) {
+    anchor = errors_against(read_tum_trajectory(a.compare), truth);
+    if (!a.open3d_json.empty()) {
+      anchor_ms = nlohmann::json::parse(std::ifstream(a.open3d_json))["ms_per_frame"];
+    }
+  }
+  std::printf("%zu frames of robot %s, %zu segments, %zu tracking failures (ours)\n", frames.size(),
+              robot.id.c_str(), result.stats.segments.size(), result.stats.failures);
+  std::printf("%-34s%12s%12s%12s\n", "", "multimesh", compare ? "Open3D" : "",
+              compare ? "ours/O3D" : "");
+  print_row("tracking, ms/frame", ms_per_frame, anchor_ms, compare);
+  print_row("ATE RMSE, cm", 100 * ours.ate_rmse, 100 * anchor.ate_rmse, compare);
+  print_row("RPE (1 s) translation RMSE, cm", 100 * ours.rpe_translation_rmse,
+            100 * anchor.rpe_translation_rmse, compare);
+  print_row("RPE (1 s) rotation RMSE, deg", ours.rpe_rotation_rmse_deg,
+            anchor.rpe_rotation_rmse_deg, compare);
+  std::printf("frames/s (ours): %.1f\n", 1000 / ms_per_frame);
+  const nlohmann::json report = {{"frames", frames.size()},
+                                 {"ms_per_frame", ms_per_frame},
+                                 {"segments", result.stats.segments.size()},
+                                 {"failures", result.stats.failures},
+                                 {"ate_rmse", ours.ate_rmse},
+                                 {"rpe_translation_rmse", ours.rpe_translation_rmse},
+                                 {"rpe_rotation_rmse_deg", ours.rpe_rotation_rmse_deg},
+                                 {"open3d_ate_rmse", anchor.ate_rmse},
+                                 {"open3d_rpe_translation_rmse", anchor.rpe_translation_rmse},
+                                 {"open3d_rpe_rotation_rmse_deg", anchor.rpe_rotation_rmse_deg},
+                                 {"open3d_ms_per_frame", anchor_ms}};
+  write_text_file_atomically(a.out / "ours.json", report.dump(1) + "\n");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::optional<Arguments> arguments = parse(argc, argv);
+  if (!arguments) {
+    std::fprintf(stderr,
+                 "usage: %s DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric] "
+                 "[--compare OPEN3D.txt --open3d-json OPEN3D.json]\n",
+                 argv[0]);
+    return 2;
+  }
+  try {
+    return run(*arguments);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_odometry: %s\n", e.what());
+    return 2;
+  }
+}

@@ -1,0 +1,120 @@
+#!/usr/bin/python3
+"""Odometry benchmark, the anchor's side: Open3D 0.16's RGB-D odometry
+(o3d.pipelines.odometry.compute_rgbd_odometry, RGBDOdometryJacobianFromHybridTerm, default
+OdometryOption), frame to frame and chained, on one robot of a dataset in our format. Frames are
+loaded first; only compute_rgbd_odometry is timed. A frame whose odometry fails keeps the previous
+pose (counted). Writes OUT_DIR/open3d.txt (TUM, first pose identity) and OUT_DIR/open3d.json.
+
+usage: /usr/bin/python3 bench/open3d_odometry.py DATASET_DIR OUT_DIR [--robot ID] [--frames N]
+(Debian's python3-open3d; the pyenv python on PATH has no open3d.) Pin its threads with
+OMP_NUM_THREADS=2.
+"""
+import bisect
+import json
+import os
+import sys
+import time
+
+import numpy as np
+import open3d as o3d
+import yaml
+
+# The depth our side also uses (OdometryOptions::max_depth); Open3D's default truncation is 3 m.
+MAX_DEPTH_M = 4.0
+
+
+def read_list(path):
+    entries = []
+    with open(path) as f:
+        for line in f:
+            line = line.strip()
+            if line and not line.startswith("#"):
+                stamp, name = line.split()[:2]
+                entries.append((float(stamp), name))
+    return entries
+
+
+def nearest(stamps, t):
+    i = bisect.bisect_left(stamps, t)
+    return min((j for j in (i - 1, i) if 0 <= j < len(stamps)), key=lambda j: abs(stamps[j] - t))
+
+
+def tum_line(stamp, T):
+    q = rotation_to_quaternion(T[:3, :3])
+    return "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n" % ((stamp,) + tuple(T[:3, 3]) + tuple(q))
+
+
+def rotation_to_quaternion(R):
+    """(qx, qy, qz, qw) of a rotation matrix (Shepperd's method)."""
+    w = np.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
+    x = np.sqrt(max(0.0, 1 + R[0, 0] - R[1, 1] - R[2, 2])) / 2
+    y = np.sqrt(max(0.0, 1 - R[0, 0] + R[1, 1] - R[2, 2])) / 2
+    z = np.sqrt(max(0.0, 1 - R[0, 0] - R[1, 1] + R[2, 2])) / 2
+    x = np.copysign(x, R[2, 1] - R[1, 2])
+    y = np.copysign(y, R[0, 2] - R[2, 0])
+    z = np.copysign(z, R[1, 0] - R[0, 1])
+    return (x, y, z, w)
+
+
+def load_frames(dataset_dir, robot_id, max_frames):
+    manifest = yaml.safe_load(open(os.path.join(dataset_dir, "dataset.yaml")))
+    robot = next((r for r in manifest["robots"] if robot_id is None or str(r["id"]) == robot_id),
+                 None)
+    if robot is None:
+        sys.exit("no robot %s in %s" % (robot_id, dataset_dir))
+    cam = robot.get("camera", manifest["camera"])
+    seq = os.path.join(dataset_dir, robot["sequence"])
+    depth = read_list(os.path.join(seq, "depth.txt"))
+    rgb = read_list(os.path.join(seq, "rgb.txt"))
+    rgb_stamps = [t for t, _ in rgb]
+    frames = []
+    for t, name in depth[: max_frames or None]:
+        c = nearest(rgb_stamps, t)
+        color = o3d.io.read_image(os.path.join(seq, rgb[c][1]))
+        d = o3d.io.read_image(os.path.join(seq, name))
+        frames.append((t, o3d.geometry.RGBDImage.create_from_color_and_depth(
+            color, d, depth_scale=float(cam["depth_scale"]), depth_trunc=MAX_DEPTH_M,
+            convert_rgb_to_intensity=True)))
+    intrinsic = o3d.camera.PinholeCameraIntrinsic(
+        int(cam["width"]), int(cam["height"]), cam["fx"], cam["fy"], cam["cx"], cam["cy"])
+    return frames, intrinsic
+
+
+def main():
+    args = sys.argv[1:]
+    if len(args) < 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    dataset_dir, out_dir = args[0], args[1]
+    robot_id = args[args.index("--robot") + 1] if "--robot" in args else None
+    max_frames = int(args[args.index("--frames") + 1]) if "--frames" in args else 0
+    frames, intrinsic = load_frames(dataset_dir, robot_id, max_frames)
+    option = o3d.pipelines.odometry.OdometryOption()
+    jacobian = o3d.pipelines.odometry.RGBDOdometryJacobianFromHybridTerm()
+    pose = np.eye(4)
+    lines = [tum_line(frames[0][0], pose)]
+    failures = 0
+    seconds = 0.0
+    for k in range(1, len(frames)):
+        start = time.perf_counter()
+        ok, T_prev_cur, _ = o3d.pipelines.odometry.compute_rgbd_odometry(
+            frames[k][1], frames[k - 1][1], intrinsic, np.eye(4), jacobian, option)
+        seconds += time.perf_counter() - start
+        if ok:
+            pose = pose @ T_prev_cur
+        else:
+            failures += 1
+        lines.append(tum_line(frames[k][0], pose))
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, "open3d.txt"), "w") as f:
+        f.writelines(lines)
+    report = {"frames": len(frames), "failures": failures,
+              "ms_per_frame": 1000 * seconds / max(1, len(frames) - 1)}
+    with open(os.path.join(out_dir, "open3d.json"), "w") as f:
+        json.dump(report, f, indent=1)
+    print(json.dumps(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

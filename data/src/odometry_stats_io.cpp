@@ -1,0 +1,165 @@
+// odometry_stats.json (docs/odometry.md): the per-frame tracking quality and the segments of each
+// robot's RGB-D odometry, as nlohmann-json writes and reads it.
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "multimesh/data/error.h"
+#include "multimesh/data/io.h"
+#include "multimesh/data/odometry_stats.h"
+
+namespace mm {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+constexpr int kFormatVersion = 1;
+
+struct FailureName {
+  TrackingFailure failure;
+  const char* name;
+};
+constexpr FailureName kFailureNames[] = {{TrackingFailure::kNone, "none"},
+                                         {TrackingFailure::kNoDepth, "no_depth"},
+                                         {TrackingFailure::kTooFewInliers, "too_few_inliers"},
+                                         {TrackingFailure::kLargeResidual, "large_residual"},
+                                         {TrackingFailure::kJump, "jump"}};
+
+json frame_json(const FrameTrackingQuality& q) {
+  return {{"frame", q.frame_index},
+          {"stamp", q.timestamp},
+          {"segment", q.segment},
+          {"keyframe", q.keyframe},
+          {"in_trajectory", q.in_trajectory},
+          {"failure", tracking_failure_name(q.failure)},
+          {"samples", q.samples},
+          {"inliers", q.inliers},
+          {"inlier_fraction", q.inlier_fraction},
+          {"geometric_rms_m", q.geometric_rms_m},
+          {"photometric_rms", q.photometric_rms},
+          {"conditioning", q.conditioning},
+          {"geometric_conditioning", q.geometric_conditioning},
+          {"iterations", q.iterations}};
+}
+
+json segment_json(const OdometrySegment& s) {
+  return {{"first_frame", s.first_frame},
+          {"last_frame", s.last_frame},
+          {"first_stamp", s.first_stamp},
+          {"last_stamp", s.last_stamp},
+          {"frames", s.frames}};
+}
+
+json robot_json(const RobotOdometryStats& r) {
+  json j = {{"robot", r.robot},     {"frames", r.frames},        {"failures", r.failures},
+            {"seconds", r.seconds}, {"segments", json::array()}, {"frame_quality", json::array()}};
+  for (const OdometrySegment& s : r.segments) j["segments"].push_back(segment_json(s));
+  for (const FrameTrackingQuality& q : r.frame_quality) j["frame_quality"].push_back(frame_json(q));
+  return j;
+}
+
+// Reads one field, naming where it is missing or of the wrong type.
+template <typename T>
+T field(const json& j, const char* key, const std::string& where) {
+  const auto it = j.find(key);
+  if (it == j.end()) throw InputError(where + ": missing field \"" + key + "\"");
+  try {
+    return it->get<T>();
+  } catch (const json::exception&) {
+    throw InputError(where + ": field \"" + key + "\" has the wrong type");
+  }
+}
+
+FrameTrackingQuality read_frame(const json& j, const std::string& where) {
+  FrameTrackingQuality q;
+  q.frame_index = field<std::size_t>(j, "frame", where);
+  const std::string at = where + ", frame " + std::to_string(q.frame_index);
+  q.timestamp = field<double>(j, "stamp", at);
+  q.segment = field<std::size_t>(j, "segment", at);
+  q.keyframe = field<bool>(j, "keyframe", at);
+  q.in_trajectory = field<bool>(j, "in_trajectory", at);
+  q.failure = tracking_failure_from_name(field<std::string>(j, "failure", at), at);
+  q.samples = field<std::size_t>(j, "samples", at);
+  q.inliers = field<std::size_t>(j, "inliers", at);
+  q.inlier_fraction = field<double>(j, "inlier_fraction", at);
+  q.geometric_rms_m = field<double>(j, "geometric_rms_m", at);
+  q.photometric_rms = field<double>(j, "photometric_rms", at);
+  q.conditioning = field<double>(j, "conditioning", at);
+  q.geometric_conditioning = field<double>(j, "geometric_conditioning", at);
+  q.iterations = field<int>(j, "iterations", at);
+  return q;
+}
+
+OdometrySegment read_segment(const json& j, const std::string& where) {
+  OdometrySegment s;
+  s.first_frame = field<std::size_t>(j, "first_frame", where);
+  s.last_frame = field<std::size_t>(j, "last_frame", where);
+  s.first_stamp = field<double>(j, "first_stamp", where);
+  s.last_stamp = field<double>(j, "last_stamp", where);
+  s.frames = field<std::size_t>(j, "frames", where);
+  return s;
+}
+
+RobotOdometryStats read_robot(const json& j, const std::string& where) {
+  RobotOdometryStats r;
+  r.robot = field<std::string>(j, "robot", where);
+  const std::string at = where + ", robot " + r.robot;
+  r.frames = field<std::size_t>(j, "frames", at);
+  r.failures = field<std::size_t>(j, "failures", at);
+  r.seconds = field<double>(j, "seconds", at);
+  for (const json& s : field<json>(j, "segments", at)) r.segments.push_back(read_segment(s, at));
+  for (const json& q : field<json>(j, "frame_quality", at)) {
+    r.frame_quality.push_back(read_frame(q, at));
+  }
+  return r;
+}
+
+}  // namespace
+
+const char* tracking_failure_name(TrackingFailure failure) {
+  for (const FailureName& f : kFailureNames) {
+    if (f.failure == failure) return f.name;
+  }
+  return "none";
+}
+
+TrackingFailure tracking_failure_from_name(const std::string& name, const std::string& context) {
+  for (const FailureName& f : kFailureNames) {
+    if (name == f.name) return f.failure;
+  }
+  throw InputError(context + ": unknown tracking failure \"" + name +
+                   "\" (none, no_depth, too_few_inliers, large_residual, jump)");
+}
+
+void write_odometry_stats(const fs::path& file, const OdometryStats& stats) {
+  json j = {{"format", "multimesh odometry_stats"},
+            {"version", kFormatVersion},
+            {"dataset", stats.dataset},
+            {"robots", json::array()}};
+  for (const RobotOdometryStats& r : stats.robots) j["robots"].push_back(robot_json(r));
+  write_text_file_atomically(file, j.dump(1) + "\n");
+}
+
+OdometryStats read_odometry_stats(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw InputError(file, "cannot open the odometry stats file");
+  json j;
+  try {
+    j = json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw InputError(file, std::string("not valid JSON: ") + e.what());
+  }
+  const std::string where = file.string();
+  if (field<int>(j, "version", where) != kFormatVersion) {
+    throw InputError(file, "odometry stats version " + std::to_string(j["version"].get<int>()) +
+                               ", this program reads version " + std::to_string(kFormatVersion));
+  }
+  OdometryStats stats;
+  stats.dataset = field<std::string>(j, "dataset", where);
+  for (const json& r : field<json>(j, "robots", where))
+    stats.robots.push_back(read_robot(r, where));
+  return stats;
+}
+
+}  // namespace mm

@@ -1,0 +1,101 @@
+#pragma once
+// RGB-D odometry of one robot (docs/odometry.md): each frame is aligned to the robot's current
+// keyframe by dense Gauss-Newton on a point-to-plane term (projective association, as
+// KinectFusion) and a photometric term (intensity differences, as DVO), coarse to fine over an
+// image pyramid, with Tukey weights at each term's own robust scale. Tracking failures (no depth,
+// too few inliers, a residual far above the segment's own, an impossible jump) are detected from
+// what the alignment measures; the trajectory then goes on in a new segment, with no odometry
+// edge across the break. Parallel over the TBB pool; the result does not depend on the thread
+// count.
+
+#include <cstddef>
+#include <memory>
+#include <vector>
+
+#include "multimesh/data/camera.h"
+#include "multimesh/data/dataset.h"
+#include "multimesh/data/frame.h"
+#include "multimesh/data/odometry_stats.h"
+#include "multimesh/data/trajectory.h"
+
+namespace mm::odometry {
+
+struct OdometryOptions {
+  /// Frames wider than this are averaged down 2x2 until they are not: the pyramid's finest level.
+  /// A 640 x 480 Kinect frame is tracked at 320 x 240, where 30 frames/s fit in 2 cores.
+  int max_width = 320;
+  /// Gauss-Newton steps per pyramid level, coarsest level first (each level halves the finer).
+  std::vector<int> iterations = {10, 8, 5};
+  /// A level stops when its update moves less than this (metres, and radians times 1 m).
+  double convergence = 1e-5;
+  double min_depth = 0.1;  ///< metres; other depths are not used
+  double max_depth = 4.0;
+  /// A frame point pairs with the keyframe pixel it projects to if they are closer than this and
+  /// their normals within max_normal_angle_deg (KinectFusion's association: 10 cm, 20-30 deg).
+  double max_pair_distance = 0.1;
+  double max_normal_angle_deg = 30.0;
+  /// Weights are Tukey's biweight at this many robust scales (1.4826 x the median absolute
+  /// residual) of each term's residuals: 95 % efficiency at Gaussian noise.
+  double tukey_scales = 4.685;
+  /// The photometric term (intensity from colour; ignored for frames with no colour or colour of
+  /// another size than depth). Each term is divided by its own robust variance, so a term whose
+  /// residuals are large (unregistered colour, changing exposure) weighs itself down.
+  bool photometric = true;
+  double photometric_weight = 1.0;  ///< an extra factor on the photometric term
+  /// A frame becomes the keyframe when fewer than this share of its points pair with the current
+  /// keyframe: the keyframe no longer sees most of what the camera sees.
+  double keyframe_min_overlap = 0.8;
+  /// ... or when the camera is this far from the keyframe (metres, degrees): projective pairing
+  /// and the keyframe's one view of each surface lose accuracy at wider baselines.
+  double keyframe_max_distance = 0.3;
+  double keyframe_max_angle_deg = 15.0;
+  /// Failure: a frame with fewer valid points than this share of its pixels cannot be tracked.
+  double min_valid_fraction = 0.05;
+  /// Failure: fewer than this share of the frame's points pair with the keyframe (a keyframe is
+  /// replaced at keyframe_min_overlap, so a fall this far is a lost track, not motion).
+  double min_inlier_fraction = 0.3;
+  /// Failure: the point-to-plane rms is above this many times the median of the segment's last
+  /// `residual_history` tracked frames (and above residual_floor_m, Kinect v1's depth step at 1 m).
+  double residual_factor = 4.0;
+  int residual_history = 30;
+  double residual_floor_m = 0.003;
+  /// Failure: faster than a hand-held or robot camera moves (m/s, deg/s); a wrong convergence
+  /// shows as such a jump.
+  double max_speed = 3.0;
+  double max_angular_speed_deg = 360.0;
+
+  /// Throws InputError naming the first option out of range.
+  void check() const;
+};
+
+/// A robot's odometry: the camera poses in the robot's own frame (first pose identity) of the
+/// frames in the trajectory, and each frame's tracking quality and the segments.
+struct OdometryResult {
+  Trajectory trajectory;
+  RobotOdometryStats stats;
+};
+
+/// Tracks frames one at a time (for a recording in memory, or a live camera).
+class FrameTracker {
+ public:
+  FrameTracker(const PinholeCamera& camera, const OdometryOptions& options);
+  ~FrameTracker();
+  FrameTracker(const FrameTracker&) = delete;
+  FrameTracker& operator=(const FrameTracker&) = delete;
+
+  /// Tracks the next frame (its pose field is ignored) and returns its quality. Throws
+  /// InputError naming the frame if its depth image is not of the camera's size.
+  FrameTrackingQuality track(const Frame& frame);
+  /// Everything tracked so far; segments and failure counts are complete.
+  OdometryResult result() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+/// Reads the robot's recording (depth and colour; its odometry and ground truth are not used)
+/// and tracks every frame, with progress on stderr. Throws InputError naming the file and frame.
+OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions& options);
+
+}  // namespace mm::odometry

@@ -1,0 +1,155 @@
+// Frame-to-keyframe tracking with segments: each frame is aligned to the current keyframe from a
+// constant-velocity guess; a frame the keyframe no longer covers well becomes the next keyframe;
+// a failed frame starts a new segment at the last trusted pose.
+
+#include <string>
+
+#include "alignment.h"
+#include "failure_detection.h"
+#include "multimesh/data/error.h"
+#include "multimesh/odometry/odometry.h"
+#include "rgbd_pyramid.h"
+
+namespace mm::odometry {
+namespace {
+
+// The frame interval assumed for the speed test when two stamps are equal or out of order.
+constexpr double kDefaultFrameInterval = 1.0 / 30.0;
+
+}  // namespace
+
+struct FrameTracker::State {
+  State(const PinholeCamera& c, const OdometryOptions& o)
+      : camera(c), options(o), history(o.residual_history) {}
+
+  void start_segment(const FrameTrackingQuality& q);
+  /// Opens a segment at this frame, the keyframe, at the last trusted pose (identity at first).
+  void restart_at(FrameTrackingQuality& q, RgbdPyramid&& pyramid);
+  void append(const FrameTrackingQuality& q, const Pose& pose);
+  bool keyframe_is_stale(const AlignmentResult& a, const Pose& T_world_camera) const;
+
+  PinholeCamera camera;
+  OdometryOptions options;
+  ResidualHistory history;
+  RgbdPyramid keyframe;
+  Pose T_world_keyframe = Pose::Identity();
+  Pose last_pose = Pose::Identity();
+  Pose velocity = Pose::Identity();  ///< last frame-to-frame motion, T_previous_current
+  double last_stamp = 0;
+  bool tracking = false;  ///< a segment is open and has a keyframe
+  OdometryResult result;
+};
+
+void FrameTracker::State::start_segment(const FrameTrackingQuality& q) {
+  OdometrySegment segment;
+  segment.first_frame = q.frame_index;
+  segment.first_stamp = q.timestamp;
+  result.stats.segments.push_back(segment);
+  velocity = Pose::Identity();
+  history.clear();
+  tracking = true;
+}
+
+void FrameTracker::State::restart_at(FrameTrackingQuality& q, RgbdPyramid&& pyramid) {
+  start_segment(q);
+  q.keyframe = true;
+  keyframe = std::move(pyramid);
+  T_world_keyframe = last_pose;
+  append(q, last_pose);
+}
+
+void FrameTracker::State::append(const FrameTrackingQuality& q, const Pose& pose) {
+  OdometrySegment& segment = result.stats.segments.back();
+  segment.last_frame = q.frame_index;
+  segment.last_stamp = q.timestamp;
+  ++segment.frames;
+  result.trajectory.poses().push_back({q.timestamp, pose});
+  last_pose = pose;
+  last_stamp = q.timestamp;
+}
+
+bool FrameTracker::State::keyframe_is_stale(const AlignmentResult& a,
+                                            const Pose& T_world_camera) const {
+  const double overlap = a.samples ? double(a.inliers) / double(a.samples) : 0.0;
+  const Pose from_keyframe = T_world_keyframe.inverse() * T_world_camera;
+  const double angle_deg = Eigen::AngleAxisd(from_keyframe.linear()).angle() * 180.0 / M_PI;
+  return overlap < options.keyframe_min_overlap ||
+         from_keyframe.translation().norm() > options.keyframe_max_distance ||
+         angle_deg > options.keyframe_max_angle_deg;
+}
+
+FrameTracker::FrameTracker(const PinholeCamera& camera, const OdometryOptions& options)
+    : state_(std::make_unique<State>(camera, options)) {
+  options.check();
+  if (!camera.valid()) throw InputError("odometry: the camera has no valid intrinsics");
+}
+
+FrameTracker::~FrameTracker() = default;
+
+namespace {
+
+void copy_alignment(const AlignmentResult& a, FrameTrackingQuality& q) {
+  q.samples = a.samples;
+  q.inliers = a.inliers;
+  q.inlier_fraction = a.samples ? double(a.inliers) / double(a.samples) : 0.0;
+  q.geometric_rms_m = a.geometric_rms_m;
+  q.photometric_rms = a.photometric_rms;
+  q.conditioning = a.conditioning;
+  q.geometric_conditioning = a.geometric_conditioning;
+  q.iterations = a.iterations;
+}
+
+}  // namespace
+
+FrameTrackingQuality FrameTracker::track(const Frame& frame) {
+  State& s = *state_;
+  if (frame.depth.width != s.camera.width || frame.depth.height != s.camera.height) {
+    throw InputError(frame.depth_path, "frame " + std::to_string(frame.index) +
+                                           ": depth image is not of the camera's size");
+  }
+  FrameTrackingQuality q;
+  q.frame_index = frame.index;
+  q.timestamp = frame.timestamp;
+  ++s.result.stats.frames;
+  RgbdPyramid pyramid = build_pyramid(frame, s.camera, s.options, int(s.options.iterations.size()));
+  const std::size_t pixels = pyramid.levels[0].points.size();
+  if (double(pyramid.valid_points) < s.options.min_valid_fraction * double(pixels)) {
+    // Nothing to track: the frame stays out and the next usable frame starts a new segment.
+    q.failure = TrackingFailure::kNoDepth;
+    q.in_trajectory = false;
+    q.segment = s.result.stats.segments.size();
+    s.tracking = false;
+  } else if (!s.tracking) {
+    s.restart_at(q, std::move(pyramid));
+  } else {
+    const Pose guess = s.T_world_keyframe.inverse() * s.last_pose * s.velocity;
+    const AlignmentResult a = align_frames(s.keyframe, pyramid, guess, s.options);
+    copy_alignment(a, q);
+    const Pose pose = s.T_world_keyframe * a.T_reference_current;
+    const Pose motion = s.last_pose.inverse() * pose;
+    const double dt =
+        frame.timestamp > s.last_stamp ? frame.timestamp - s.last_stamp : kDefaultFrameInterval;
+    q.failure = detect_failure(a, motion, dt, s.history, s.options);
+    if (q.failure != TrackingFailure::kNone) {
+      // Re-initialised here: the motion since the last frame is unknown, so no edge crosses.
+      s.restart_at(q, std::move(pyramid));
+    } else {
+      s.velocity = motion;
+      s.history.add(a.geometric_rms_m);
+      if (s.keyframe_is_stale(a, pose)) {
+        q.keyframe = true;
+        s.keyframe = std::move(pyramid);
+        s.T_world_keyframe = pose;
+      }
+      s.append(q, pose);
+    }
+  }
+  if (q.in_trajectory) q.segment = s.result.stats.segments.size() - 1;
+  if (q.failure != TrackingFailure::kNone) ++s.result.stats.failures;
+  s.result.stats.frame_quality.push_back(q);
+  return q;
+}
+
+OdometryResult FrameTracker::result() const { return state_->result; }
+
+}  // namespace mm::odometry
