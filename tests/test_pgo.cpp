@@ -540,6 +540,24 @@ TEST_F(PgoTest, TrajectoryMetricsOverallIsTheJointAlignmentOfAllPairs) {
   // The noise is 0.05 m per axis: the aligned RMSE is near sqrt(3) 0.05 = 0.087 m.
   EXPECT_GT(e.overall.ate_rmse, 0.05);
   EXPECT_LT(e.overall.ate_rmse, 0.12);
+
+TEST_F(PgoTest, RpeAtAFixedTimeDeltaPairsEachPoseWithTheOneThatLongAfter) {
+  // Stamps 0, 1, ..., 9 s; steps of 1.1 m against 1 m: over 3 s every motion is 0.3 m too long.
+  const Trajectory gt = line_trajectory(10, 1.0, Pose::Identity());
+  TrajectoryMetricsOptions three_seconds;
+  three_seconds.rpe_delta_seconds = 3.0;
+  const TrajectoryErrors longer =
+      evaluate_trajectory(line_trajectory(10, 1.1, Pose::Identity()), gt, three_seconds);
+  EXPECT_NEAR(longer.rpe_translation_rmse, 0.3, 1e-12);
+  // As TUM's evaluate_rpe --fixed_delta, no pair ends at the last pose: an error only there is
+  // not counted (it is with a delta of 3 poses: 1 pair of 7 is 1 m off, RMSE sqrt(1/7)).
+  Trajectory last_off = line_trajectory(10, 1.0, Pose::Identity());
+  last_off.poses().back().pose.translation().y() += 1.0;
+  EXPECT_NEAR(evaluate_trajectory(last_off, gt, three_seconds).rpe_translation_rmse, 0, 1e-12);
+  TrajectoryMetricsOptions three_poses;
+  three_poses.rpe_delta = 3;
+  EXPECT_NEAR(evaluate_trajectory(last_off, gt, three_poses).rpe_translation_rmse,
+              std::sqrt(1.0 / 7.0), 1e-12);
 }
 
 }  // namespace

@@ -12,10 +12,14 @@ namespace mm::pgo {
 struct TrajectoryMetricsOptions {
   /// RPE compares the motion over this many consecutive paired poses.
   int rpe_delta = 1;
+  /// When positive, RPE pairs every pose instead with the one nearest in time `rpe_delta_seconds`
+  /// later (TUM evaluate_rpe --fixed_delta --delta_unit s; as there, not with the last pose).
+  double rpe_delta_seconds = 0;
 };
 
 /// Poses of an estimate and of its ground truth at the same stamps.
 struct PosePairs {
+  std::vector<double> stamps;  ///< of the estimate's poses, increasing
   std::vector<Pose> estimate;
   std::vector<Pose> ground_truth;
 };
