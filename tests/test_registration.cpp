@@ -95,6 +95,27 @@ TEST(Icp, NoisyDepthStillGivesASubMillimetreRelativePose) {
   EXPECT_LT(angle_deg(r.T_target_source, views.truth()), 0.03);
 }
 
+TEST(Icp, TheInformationOfNoisyDepthGivesMillimetreStandardDeviations) {
+  // The registration's own covariance (the inverse information) must be of the size of what the
+  // pairs can tell: a few thousand pairs with 4-9 mm of noise, counted as 30 times fewer
+  // independent ones, hold each direction to a fraction of a millimetre and a few hundredths of
+  // a degree, not to microns (the mean residual unscaled) nor to centimetres.
+  const Corner scene;
+  const TwoViews views;
+  const DepthImage target = with_kinect_noise(scene.render(views.camera, views.T_world_target), 3);
+  const DepthImage source = with_kinect_noise(scene.render(views.camera, views.T_world_source), 4);
+  const IcpResult r =
+      refine_relative_pose({target, views.camera}, {source, views.camera}, views.truth());
+  const Eigen::Matrix<double, 6, 6> covariance = r.information.inverse();
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_GT(std::sqrt(covariance(k, k)), 1e-5) << "translation axis " << k;
+    EXPECT_LT(std::sqrt(covariance(k, k)), 3e-3) << "translation axis " << k;
+    EXPECT_GT(std::sqrt(covariance(3 + k, 3 + k)) * 180 / M_PI, 1e-4) << "rotation axis " << k;
+    EXPECT_LT(std::sqrt(covariance(3 + k, 3 + k)) * 180 / M_PI, 0.2) << "rotation axis " << k;
+  }
+  EXPECT_TRUE(r.information.isApprox(r.information.transpose(), 1e-9));
+}
+
 TEST(Icp, OnePlaneKeepsTheDirectionsItCannotSee) {
   // A wall seen head-on fixes the distance to it and the two tilts; sliding along it and turning
   // about its normal change nothing, and the damped step must leave them at their start.
@@ -113,6 +134,13 @@ TEST(Icp, OnePlaneKeepsTheDirectionsItCannotSee) {
   EXPECT_LT(std::abs(error.z()), 1e-5) << "the distance to the wall is observed";
   EXPECT_NEAR(error.x(), 0.01, 1e-5) << "sliding along the wall is not, and stays as started";
   EXPECT_LT(r.conditioning, 1e-6);
+  // The information says the same: the three directions the wall holds (towards it, the two
+  // tilts) carry it all, the three it does not (sliding in camera x and y, turning about the
+  // wall's normal) none, to rounding. Ordered (translation, rotation) in the source camera.
+  const Eigen::Matrix<double, 6, 6>& info = r.information;
+  for (int held : {2, 3, 4}) {
+    for (int free : {0, 1, 5}) EXPECT_LT(info(free, free), 1e-9 * info(held, held));
+  }
 }
 
 TEST(Icp, FramesThatSeeDifferentThingsHaveLittleOverlap) {

@@ -252,6 +252,25 @@ Eigen::Matrix<double, 6, 1> gauss_newton_step(const NormalEquations& eq, const P
   return A.ldlt().solve(-b);
 }
 
+/// The information of the pose measured by the pairs (see IcpResult::information). The normal
+/// equations are over the left update (omega, v) in the target frame; a right update (phi, rho)
+/// in the source frame is the same motion when omega = R phi and v = R rho + t x (R phi), so the
+/// information over (rho, phi) is A^T (J^T J / variance) A with that linear map A.
+Eigen::Matrix<double, 6, 6> measured_information(const NormalEquations& eq, const Pose& T,
+                                                 const IcpOptions& o) {
+  const double variance =
+      std::max(eq.squared_residuals / double(eq.pairs), 1e-12) * o.residual_correlation;
+  const Eigen::Matrix3d R = T.linear();
+  const Eigen::Vector3d t = T.translation();
+  Eigen::Matrix3d t_cross;
+  t_cross << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
+  Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
+  A.block<3, 3>(0, 3) = R;            // omega from phi
+  A.block<3, 3>(3, 0) = R;            // v from rho
+  A.block<3, 3>(3, 3) = t_cross * R;  // v from phi
+  return A.transpose() * (eq.JtJ / variance) * A;
+}
+
 /// The update of linearise's model: turn by omega, then move by v (both in the target frame).
 Pose exp_se3_left(const Eigen::Matrix<double, 6, 1>& xi) {
   Pose step = Pose::Identity();
@@ -304,6 +323,7 @@ IcpResult refine_relative_pose(const DepthView& target, const DepthView& source,
     result.rms = eq.pairs ? std::sqrt(eq.squared_residuals / double(eq.pairs)) : 0.0;
     if (eq.pairs < 6) break;  // fewer pairs than unknowns
     result.conditioning = conditioning(eq);
+    result.information = measured_information(eq, result.T_target_source, options);
     const Eigen::Matrix<double, 6, 1> xi =
         gauss_newton_step(eq, result.T_target_source, T_target_source, options);
     if (!xi.allFinite()) break;

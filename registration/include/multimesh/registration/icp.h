@@ -4,6 +4,7 @@
 // pose that is already close, such as a loop closure a front end measured: it is not a global
 // registration and does not look for a pose from scratch.
 
+#include <Eigen/Core>
 #include <cstddef>
 
 #include "multimesh/data/camera.h"
@@ -70,6 +71,14 @@ struct IcpResult {
   /// at most 1). 0.006 for the room corner with a box and a sphere of the tests; 0 to rounding for
   /// one plane, whose sliding directions keep their starting values.
   double conditioning = 0;
+  /// What the pairs measured of the pose: the Gauss-Newton Hessian of the last iteration's
+  /// Tukey-weighted point-to-plane residuals divided by their variance (mean square residual x
+  /// `residual_correlation`), so a closure is weighed by its own registration. Tangent at the
+  /// result, perturbed on the right (T exp(delta), delta in the source camera's frame), ordered
+  /// (translation in metres, rotation vector in radians) as a pose graph's edges are. A direction
+  /// the surfaces do not hold (sliding along one plane) has no information. Zero if fewer than six
+  /// pairs were found. The prior, if any, is not in it: it is what the start already knew.
+  Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
 /// A depth image (metres, 0 = no measurement) and the camera that took it.
