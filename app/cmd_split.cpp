@@ -36,6 +36,10 @@ void add_split_command(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   cmd->add_option("--scale-bias", options->drift.scale_bias, "Odometry: relative translation error")
       ->capture_default_str();
+  cmd->add_flag("--no-odometry{false}", options->with_odometry,
+                "Write no simulated odometry (a raw recording for `multimesh odometry`)");
+  cmd->add_flag("--no-closures{false}", options->with_closures,
+                "Write no loop closures (a raw recording for `multimesh loops`)");
   cmd->callback([options, source, out_dir, &exit_code] {
     const synth::SplitSummary s = synth::split_dataset(*source, *out_dir, *options);
     std::string frames;

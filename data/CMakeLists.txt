@@ -10,6 +10,7 @@ add_library(mm_data
   src/trajectory_io.cpp
   src/dataset.cpp
   src/loop_closure_io.cpp
+  src/closure_evidence_io.cpp
   src/sequence.cpp
   src/frame_prefetcher.cpp
   src/mesh_io.cpp

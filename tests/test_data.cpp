@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "multimesh/data/closure_evidence.h"
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
@@ -436,6 +437,41 @@ TEST(LoopClosures, RoundTripAndBadLines) {
   closures[0].robot_i = "has space";
   EXPECT_THROW(mm::write_loop_closures(dir / "out.txt", closures), mm::OutputError);
   EXPECT_FALSE(fs::exists(dir / "out.txt"));
+}
+
+TEST(ClosureEvidence, RoundTripAndBadLines) {
+  TempDir dir;
+  mm::ClosureEvidence e;
+  e.closure = {"a", 1000.366667, "b", 1004.1, mm::Pose::Identity()};
+  // A symmetric positive definite information with cross terms, of a closure's magnitudes.
+  Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Identity();
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) A(r, c) += 0.1 * (r + 1) * (c % 3) - 0.05 * c;
+  const Eigen::Matrix<double, 6, 6> M = 1e5 * A.transpose() * A;
+  e.information = M + M.transpose();  // symmetric to the last bit, as the file stores it
+  e.inliers = 57;
+  e.score = 0.213;
+  e.overlap = 0.83;
+  e.rms = 0.0041;
+  mm::write_closure_evidence(dir / "info.txt", {e, e});
+  const std::vector<mm::ClosureEvidence> back = mm::read_closure_evidence(dir / "info.txt");
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[1].closure.robot_i, "a");
+  EXPECT_EQ(back[1].closure.stamp_j, 1004.1);
+  EXPECT_EQ(back[1].inliers, 57u);
+  EXPECT_DOUBLE_EQ(back[1].score, 0.213);
+  EXPECT_DOUBLE_EQ(back[1].rms, 0.0041);
+  // %.17g: every entry read back to the last bit, the lower triangle mirrored from the upper.
+  EXPECT_EQ(back[1].information, e.information);
+  write_text(dir / "bad.txt", "a 1.0 b 2.0 5 0.1 0.5 0.01 1 2 3\n");
+  std::string m = message_of<mm::InputError>([&] { mm::read_closure_evidence(dir / "bad.txt"); });
+  EXPECT_HAS(m, "bad.txt:1:");
+  EXPECT_HAS(m, "expected 29 fields");
+  std::string line = "a 1.0 b 2.0 -5 0.1 0.5 0.01";
+  for (int k = 0; k < 21; ++k) line += " 1";
+  write_text(dir / "bad.txt", line + "\n");
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_closure_evidence(dir / "bad.txt"); }),
+             "inliers");
 }
 
 // ---------------------------------------------------------------------------------------------

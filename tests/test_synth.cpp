@@ -320,6 +320,32 @@ TEST(Split, SingleRobotRecordingBecomesThreeRobots) {
   EXPECT_GT(summary.inlier_closures, 3u);
 }
 
+TEST(Split, WithoutOdometryAndClosuresTheSplitIsARawRecording) {
+  Progress::set_enabled(false);
+  const test::TempDir source_folder = temp_dir("split_raw_source");
+  SynthOptions o = small_options();
+  o.robots = 1;
+  o.frames = 40;
+  generate_synthetic_dataset(source_folder.path(), o);
+  const test::TempDir out_folder = temp_dir("split_raw_out");
+  SplitOptions s;
+  s.robots = 2;
+  s.with_odometry = false;
+  s.with_closures = false;
+  const SplitSummary summary = split_dataset(source_folder.path(), out_folder.path(), s);
+  EXPECT_EQ(summary.inlier_closures + summary.outlier_closures, 0u);
+  const DatasetManifest m = load_dataset(out_folder.path());
+  ASSERT_EQ(m.robots.size(), 2u);
+  for (const RobotRecording& r : m.robots) {
+    EXPECT_FALSE(r.odometry.has_value()) << r.id;
+    EXPECT_FALSE(fs::exists(r.sequence_dir / "odometry.txt")) << r.id;
+    ASSERT_TRUE(r.groundtruth.has_value()) << r.id;
+    EXPECT_EQ(read_tum_trajectory(*r.groundtruth).size(), 20u) << r.id;
+  }
+  EXPECT_FALSE(m.loop_closures.has_value());
+  EXPECT_FALSE(fs::exists(out_folder / "loop_closures.txt"));
+}
+
 TEST(Split, SevenScenesReadsBack) {
   MM_REQUIRE_SHARED("rgbd/sevenscenes_1000");
   Progress::set_enabled(false);

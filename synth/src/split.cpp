@@ -98,7 +98,8 @@ SplitSummary split_dataset(const fs::path& source, const fs::path& out_dir, cons
   SplitSummary summary;
   std::vector<ViewSample> views;
   std::vector<std::string> ids;
-  Progress progress("split: reading keyframes", (n + o.keyframe_every - 1) / o.keyframe_every);
+  Progress progress("split: reading keyframes",
+                    o.with_closures ? (n + o.keyframe_every - 1) / o.keyframe_every : 0);
   for (int r = 0; r < o.robots; ++r) {
     const std::string id = robot_id(r);
     ids.push_back(id);
@@ -125,12 +126,14 @@ SplitSummary split_dataset(const fs::path& source, const fs::path& out_dir, cons
     for (std::size_t i = begin; i < end; ++i) segment.push_back({depth[i].timestamp, poses[i]});
     const Trajectory segment_gt(segment);
     write_tum_trajectory(dir / "groundtruth.txt", segment_gt);
-    write_tum_trajectory(dir / "odometry.txt",
-                         simulate_odometry(segment_gt, o.drift, derive_seed(o.seed, 1000 + r)));
-    write_tum_trajectory(dir / "T_world_odom.txt", Trajectory({segment.front()}));
+    if (o.with_odometry) {
+      write_tum_trajectory(dir / "odometry.txt",
+                           simulate_odometry(segment_gt, o.drift, derive_seed(o.seed, 1000 + r)));
+      write_tum_trajectory(dir / "T_world_odom.txt", Trajectory({segment.front()}));
+    }
     summary.frames_per_robot.push_back(end - begin);
 
-    for (std::size_t i = begin; i < end; i += o.keyframe_every) {
+    for (std::size_t i = begin; o.with_closures && i < end; i += o.keyframe_every) {
       const DepthImage d =
           read_depth_png(robot.sequence_dir / depth[i].relative_path, robot.camera.depth_scale);
       if (d.width != robot.camera.width || d.height != robot.camera.height) {
@@ -143,13 +146,15 @@ SplitSummary split_dataset(const fs::path& source, const fs::path& out_dir, cons
     }
   }
   progress.finish();
-  const std::vector<TruthClosure> closures =
-      make_loop_closures(views, o.closures, derive_seed(o.seed, 2000));
-  for (const TruthClosure& c : closures)
-    (c.inlier ? summary.inlier_closures : summary.outlier_closures)++;
-  write_closures(out_dir, closures);
+  if (o.with_closures) {
+    const std::vector<TruthClosure> closures =
+        make_loop_closures(views, o.closures, derive_seed(o.seed, 2000));
+    for (const TruthClosure& c : closures)
+      (c.inlier ? summary.inlier_closures : summary.outlier_closures)++;
+    write_closures(out_dir, closures);
+  }
   write_manifest(out_dir, manifest.name + "_split_" + std::to_string(o.robots), robot.camera, ids,
-                 false);
+                 ManifestParts{o.with_odometry, o.with_closures, false});
   return summary;
 }
 

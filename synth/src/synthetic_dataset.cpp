@@ -123,7 +123,7 @@ Trajectory robot_trajectory(int robot, int robots, std::size_t frames, double fr
 }
 
 void write_manifest(const fs::path& dir, const std::string& name, const PinholeCamera& c,
-                    const std::vector<std::string>& robot_ids, bool with_mesh) {
+                    const std::vector<std::string>& robot_ids, const ManifestParts& parts) {
   std::ostringstream s;
   s.precision(10);
   s << "# Written by multimesh; format: dataset-format.md\n"
@@ -133,11 +133,12 @@ void write_manifest(const fs::path& dir, const std::string& name, const PinholeC
     << "\n  fy: " << c.fy << "\n  cx: " << c.cx << "\n  cy: " << c.cy
     << "\n  depth_scale: " << c.depth_scale << "\nrobots:\n";
   for (const std::string& id : robot_ids) {
-    s << "  - id: \"" << id << "\"\n    sequence: robot_" << id << "\n    odometry: robot_" << id
-      << "/odometry.txt\n    groundtruth: robot_" << id << "/groundtruth.txt\n";
+    s << "  - id: \"" << id << "\"\n    sequence: robot_" << id << "\n";
+    if (parts.odometry) s << "    odometry: robot_" << id << "/odometry.txt\n";
+    s << "    groundtruth: robot_" << id << "/groundtruth.txt\n";
   }
-  s << "loop_closures: loop_closures.txt\n";
-  if (with_mesh) s << "ground_truth_mesh: gt_mesh.ply\n";
+  if (parts.loop_closures) s << "loop_closures: loop_closures.txt\n";
+  if (parts.ground_truth_mesh) s << "ground_truth_mesh: gt_mesh.ply\n";
   write_text_file_atomically(dir / "dataset.yaml", s.str());
 }
 
@@ -248,7 +249,7 @@ SynthSummary generate_synthetic_dataset(const fs::path& out_dir, const SynthOpti
   write_mesh(out_dir / "gt_mesh.ply", scene);
   write_manifest(out_dir,
                  "synthetic_" + std::to_string(o.robots) + "_robots_seed_" + std::to_string(o.seed),
-                 o.camera, ids, true);
+                 o.camera, ids, ManifestParts{true, true, true});
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }

@@ -21,6 +21,10 @@ struct SplitOptions {
   std::uint64_t seed = 1;
   std::size_t overlap_frames = 0;   ///< frames shared by consecutive segments
   std::size_t keyframe_every = 10;  ///< frames whose depth is read for loop-closure overlap tests
+  /// Off, the split is a raw recording (images and ground truth only) for a front end to run on:
+  /// no simulated odometry, no loop closures.
+  bool with_odometry = true;
+  bool with_closures = true;
   /// Hand-held RGB-D visual odometry, not wheel odometry: it drifts by a few percent of the path
   /// and a few degrees per metre (DVO-class odometry on the TUM RGB-D benchmark's hand-held
   /// sequences drifts by centimetres per second). A 7-Scenes segment of 1000 / 3 frames walks

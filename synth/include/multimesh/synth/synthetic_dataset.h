@@ -84,9 +84,16 @@ SynthSummary generate_synthetic_dataset(const std::filesystem::path& out_dir,
 /// Robot ids of the synthetic and split datasets: "a", "b", ... (GTSAM symbol characters).
 std::string robot_id(int index);
 
-/// Writes dataset.yaml for robots in folders robot_<id>/ with odometry.txt and groundtruth.txt.
+/// What a manifest names besides each robot's sequence and ground truth.
+struct ManifestParts {
+  bool odometry = true;            ///< robot_<id>/odometry.txt
+  bool loop_closures = true;       ///< loop_closures.txt
+  bool ground_truth_mesh = false;  ///< gt_mesh.ply
+};
+
+/// Writes dataset.yaml for robots in folders robot_<id>/ with groundtruth.txt (and the parts).
 void write_manifest(const std::filesystem::path& dir, const std::string& name,
                     const PinholeCamera& camera, const std::vector<std::string>& robot_ids,
-                    bool with_mesh);
+                    const ManifestParts& parts);
 
 }  // namespace mm::synth
