@@ -1,7 +1,7 @@
 #pragma once
 // Each command of the multimesh program adds itself to the CLI11 app through one function here;
-// main.cpp calls them all. A command parses its flags, calls the libraries and reports: its callback
-// stores the process exit code in `exit_code`. Errors are thrown and reported by main.
+// main.cpp calls them all. A command parses its flags, calls the libraries and reports: its
+// callback stores the process exit code in `exit_code`. Errors are thrown and reported by main.
 
 #include <CLI/CLI.hpp>
 
@@ -15,5 +15,6 @@ void add_render_command(CLI::App& app, int& exit_code);
 void add_pgo_command(CLI::App& app, int& exit_code);
 void add_eval_traj_command(CLI::App& app, int& exit_code);
 void add_map_command(CLI::App& app, int& exit_code);
+void add_loops_command(CLI::App& app, int& exit_code);
 
 }  // namespace mm::app

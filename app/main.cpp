@@ -10,7 +10,8 @@
 #include "multimesh/data/error.h"
 
 int main(int argc, char** argv) {
-  CLI::App app{"multimesh: fuses RGB-D recordings of several robots into one consistent coloured mesh"};
+  CLI::App app{
+      "multimesh: fuses RGB-D recordings of several robots into one consistent coloured mesh"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "multimesh 0.1.0");
   int exit_code = 0;
@@ -22,6 +23,7 @@ int main(int argc, char** argv) {
   mm::app::add_pgo_command(app, exit_code);
   mm::app::add_eval_traj_command(app, exit_code);
   mm::app::add_map_command(app, exit_code);
+  mm::app::add_loops_command(app, exit_code);
   (void)exit_code;
 
   try {

@@ -23,3 +23,9 @@ target_compile_definitions(bench_pgo PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR
 # Fusion: our TSDF + marching cubes against Open3D's ScalableTSDFVolume (scripts/bench_fusion.sh).
 add_executable(bench_fusion bench_fusion.cpp)
 target_link_libraries(bench_fusion PRIVATE mm_tsdf mm_meshing mm_data nlohmann_json::nlohmann_json)
+
+# Loop-closure detection: precision / recall against ground truth beside an ORB + PnP baseline.
+find_package(OpenCV REQUIRED COMPONENTS core features2d calib3d)
+add_executable(bench_loops bench_loops.cpp)
+target_link_libraries(bench_loops PRIVATE mm_loops mm_synth mm_data opencv_core opencv_features2d
+                      opencv_calib3d)

@@ -18,3 +18,6 @@ echo "### rendering: Embree packet ray caster beside a one-ray rtcIntersect1 loo
 echo
 echo "### deformation beside re-integration of the same frames at the same poses (synthetic default robot)"
 "$build/bench/bench_deform" --threads 2
+echo
+echo "### loop detection: precision and recall against ground truth beside ORB + PnP RANSAC"
+bash "$here/scripts/bench_loops.sh" "$build"

@@ -27,3 +27,4 @@ mm_add_test(test_pipeline_stages mm_pipeline mm_synth nlohmann_json::nlohmann_js
 target_compile_definitions(test_pipeline_stages PRIVATE MM_MULTIMESH_BIN="$<TARGET_FILE:multimesh>")
 add_dependencies(test_pipeline_stages multimesh)
 mm_add_test(test_config mm_pipeline)
+mm_add_test(test_loops mm_loops mm_render mm_synth TBB::tbb)
