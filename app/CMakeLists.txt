@@ -10,6 +10,7 @@ add_executable(multimesh
   cmd_map.cpp
   config_args.cpp
   cmd_odometry.cpp
+  cmd_loops.cpp
 )
 target_link_libraries(multimesh PRIVATE mm_synth mm_render)
 target_link_libraries(multimesh PRIVATE mm_pgo)
@@ -17,3 +18,4 @@ target_link_libraries(multimesh PRIVATE mm_tsdf mm_meshing)
 target_link_libraries(multimesh PRIVATE mm_data CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 target_link_libraries(multimesh PRIVATE mm_pipeline TBB::tbb)
 target_link_libraries(multimesh PRIVATE mm_odometry)
+target_link_libraries(multimesh PRIVATE mm_loops)

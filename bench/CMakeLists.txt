@@ -28,3 +28,9 @@ target_link_libraries(bench_fusion PRIVATE mm_tsdf mm_meshing mm_data TBB::tbb
 # Odometry: ours against Open3D 0.16's hybrid RGB-D odometry, ATE and RPE (1 s) (scripts/bench_odometry.sh).
 add_executable(bench_odometry bench_odometry.cpp)
 target_link_libraries(bench_odometry PRIVATE mm_odometry mm_pgo mm_data nlohmann_json::nlohmann_json)
+
+# Loop-closure detection: precision / recall against ground truth beside an ORB + PnP baseline.
+find_package(OpenCV REQUIRED COMPONENTS core features2d calib3d)
+add_executable(bench_loops bench_loops.cpp)
+target_link_libraries(bench_loops PRIVATE mm_loops mm_synth mm_data opencv_core opencv_features2d
+                      opencv_calib3d)

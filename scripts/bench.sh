@@ -21,3 +21,5 @@ echo "### deformation beside re-integration of the same frames at the same poses
 echo
 echo "### odometry: RGB-D odometry against Open3D 0.16's hybrid odometry (ATE, RPE 1 s, ms/frame)"
 bash "$here/scripts/bench_odometry.sh" "$build"
+echo "### loop detection: precision and recall against ground truth beside ORB + PnP RANSAC"
+bash "$here/scripts/bench_loops.sh" "$build"

@@ -57,3 +57,4 @@ mm_add_test(test_cli LIBS mm_pipeline mm_meshing mm_data nlohmann_json::nlohmann
 target_compile_definitions(test_cli PRIVATE MM_MULTIMESH_EXE="$<TARGET_FILE:multimesh>")
 add_dependencies(test_cli multimesh)
 mm_add_test(test_odometry LIBS mm_odometry mm_render mm_synth TBB::tbb)
+mm_add_test(test_loops LIBS mm_loops mm_render mm_synth TBB::tbb)
