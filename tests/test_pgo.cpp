@@ -540,6 +540,7 @@ TEST_F(PgoTest, TrajectoryMetricsOverallIsTheJointAlignmentOfAllPairs) {
   // The noise is 0.05 m per axis: the aligned RMSE is near sqrt(3) 0.05 = 0.087 m.
   EXPECT_GT(e.overall.ate_rmse, 0.05);
   EXPECT_LT(e.overall.ate_rmse, 0.12);
+}
 
 TEST_F(PgoTest, RpeAtAFixedTimeDeltaPairsEachPoseWithTheOneThatLongAfter) {
   // Stamps 0, 1, ..., 9 s; steps of 1.1 m against 1 m: over 3 s every motion is 0.3 m too long.
