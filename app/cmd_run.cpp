@@ -28,7 +28,9 @@ struct RunArgs {
        {"--every", "fusion.every", {}},
        {"--max-frames", "fusion.max_frames", {}},
        {"--node-grid", "deformation.node_grid", {}},
-       {"--threads", "threads", {}}},
+       {"--threads", "threads", {}},
+       {"--odometry", "frontend.odometry", {}},
+       {"--closures", "frontend.loop_closures", {}}},
       {{"--reintegrate", "reintegrate", "true",
         "Also re-fuse every robot with its optimised poses (reference for "
         "deformation)"},
@@ -57,8 +59,9 @@ void add_run_command(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<RunArgs>();
   CLI::App* cmd = app.add_subcommand(
       "run",
-      "The whole pipeline: fuse and mesh each robot in its odometry frame, robust pose-graph "
-      "optimisation over the loop closures, deform and merge the meshes, render and evaluate");
+      "The whole pipeline: odometry and loop closures from the images where the dataset has "
+      "none, fuse and mesh each robot in its odometry frame, robust pose-graph optimisation "
+      "over the loop closures, deform and merge the meshes, render and evaluate");
   cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder or its dataset.yaml");
   cmd->add_option("-o,--out", args->out, "Output folder");
   add_config_options(*cmd, args->config);

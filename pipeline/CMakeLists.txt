@@ -12,6 +12,7 @@ add_library(mm_pipeline
   src/robot_stages.cpp
   src/renders.cpp
   src/stage_load.cpp
+  src/stage_front_end.cpp
   src/stage_back_end.cpp
   src/stage_maps.cpp
   src/stage_render.cpp
@@ -22,5 +23,5 @@ add_library(mm_pipeline
 )
 target_include_directories(mm_pipeline PUBLIC include PRIVATE src)
 target_link_libraries(mm_pipeline
-  PUBLIC mm_data mm_tsdf mm_pgo mm_registration mm_deform Eigen3::Eigen
+  PUBLIC mm_data mm_tsdf mm_pgo mm_registration mm_deform mm_odometry mm_loops Eigen3::Eigen
   PRIVATE mm_meshing mm_render embree yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb)

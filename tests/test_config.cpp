@@ -28,6 +28,15 @@ namespace {
 /// key without a stated bad value fails AllKeysHaveABadValueHere.
 const std::map<std::string, std::string>& bad_values() {
   static const std::map<std::string, std::string> values = {
+      {"frontend.odometry", "ground_truth"},
+      {"frontend.loop_closures", "yes"},
+      {"frontend.tracking_max_width", "15"},
+      {"frontend.tracking_photometric", "2"},
+      {"frontend.keyframe_interval", "0"},
+      {"frontend.keyframe_features", "3"},
+      {"frontend.loop_candidates", "0"},
+      {"frontend.loop_min_inliers", "2"},
+      {"frontend.loop_min_time_gap", "-1"},
       {"fusion.voxel_size", "0"},
       {"fusion.truncation", "-1"},
       {"fusion.max_weight", "0"},

@@ -248,6 +248,35 @@ TEST_F(HandMadeGraph, NodesKeysAndClosureMapping) {
   EXPECT_NEAR(e0.information(3, 3), 1.0 / (0.015 * 0.015), 1e-9);
 }
 
+TEST_F(HandMadeGraph, NoOdometryEdgeAcrossASegmentStartAndMeasuredInformationIsKept) {
+  const fs::path file = dir_ / "loop_closures.txt";
+  std::vector<NumberedClosure> closures = read_numbered_closures(file);
+  // A detected closure carries the information its registration measured.
+  Eigen::Matrix<double, 6, 6> measured = Eigen::Matrix<double, 6, 6>::Identity() * 4.0e4;
+  measured(0, 1) = measured(1, 0) = 1.0e3;
+  closures[0].information = measured;
+  // Tracking failed at 101.5 of robot a: its keyframes 101 and 102 are in two segments.
+  a_.segment_starts = {101.5};
+  const BuiltPoseGraph built = build_pose_graph({a_, b_}, closures, file, PoseGraphNoise{});
+  ASSERT_EQ(built.nodes.at("a").size(), 5u);  // 100, 100.5, 101, 102, 102.9
+  EXPECT_EQ(built.segment_breaks, 1u);
+  EXPECT_EQ(built.odometry_edges, 3u + 3u);  // one of a's four is gone
+  for (const PoseGraphEdge& e : built.graph.edges) {
+    const bool across = e.from == make_key('a', 2) && e.to == make_key('a', 3);
+    EXPECT_FALSE(e.kind == EdgeKind::kOdometry && across);
+  }
+  // A start exactly at a node's stamp breaks the edge into that node, not the one after it.
+  a_.segment_starts = {102.0};
+  const BuiltPoseGraph at_node = build_pose_graph({a_, b_}, closures, file, PoseGraphNoise{});
+  EXPECT_EQ(at_node.segment_breaks, 1u);
+  EXPECT_EQ(at_node.graph.edges[2].to, make_key('a', 4));  // a2-a3 left out: a3-a4 follows a1-a2
+  const PoseGraphEdge& detected = built.graph.edges[built.edge_of_closure[0]];
+  EXPECT_EQ(detected.information, measured);
+  // The others keep the configured loop-closure noise.
+  EXPECT_EQ(built.graph.edges[built.edge_of_closure[1]].information,
+            loop_closure_information(PoseGraphNoise{}));
+}
+
 // ---------------------------------------------------------------------------- correction
 
 std::vector<NodeCorrection> nodes_with(const Trajectory& odom, const std::vector<double>& stamps,
@@ -633,8 +662,8 @@ TEST(PipelineEndToEnd, SmallSyntheticRunCorrectsTheMapAndRejectsEveryOutlier) {
   EXPECT_LT(run.ate_after, 0.012);
 
   // Every outlier closure of the synthetic truth is rejected, and nearly every true one kept.
-  const std::vector<synth::TruthClosure> truth =
-      synth::read_closures_truth(dir / "data" / "loop_closures_truth.txt");
+  const std::vector<ClosureTruth> truth =
+      read_closure_truth_records(dir / "data" / "loop_closures_truth.txt");
   const std::vector<LoopClosure> kept =
       read_loop_closures(dir / "out" / "loop_closures_inliers.txt");
   const auto is_kept = [&](const LoopClosure& c) {
@@ -644,9 +673,9 @@ TEST(PipelineEndToEnd, SmallSyntheticRunCorrectsTheMapAndRejectsEveryOutlier) {
     });
   };
   int outliers = 0, outliers_kept = 0, inliers = 0, inliers_kept = 0;
-  for (const synth::TruthClosure& c : truth) {
+  for (const ClosureTruth& c : truth) {
     (c.inlier ? inliers : outliers)++;
-    if (is_kept(c.measured)) (c.inlier ? inliers_kept : outliers_kept)++;
+    if (is_kept(c.truth)) (c.inlier ? inliers_kept : outliers_kept)++;
   }
   ASSERT_GT(outliers, 0) << "the test needs outliers to reject";
   EXPECT_EQ(outliers_kept, 0);

@@ -11,6 +11,7 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 
+#include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/data/sequence.h"
@@ -103,18 +104,21 @@ struct BackEndRun {
   std::vector<RobotCorrection> corrections;
 };
 
+BackEndRun run_to_correction(const RunInputs& inputs) {
+  BackEndRun r;
+  const PipelineConfig config = small_config();
+  for (const RobotInput& robot : inputs.robots) r.maps.push_back(map_robot(robot, config));
+  StageTimes times;
+  r.back_end = run_back_end(inputs, r.maps, config, times);
+  for (std::size_t i = 0; i < inputs.robots.size(); ++i) {
+    r.corrections.push_back(correct_robot(inputs.robots[i], r.maps[i], r.back_end, config));
+  }
+  return r;
+}
+
+/// The Stages suite's run, made once.
 const BackEndRun& back_end_run(const RunInputs& inputs) {
-  static const BackEndRun run = [&] {
-    BackEndRun r;
-    const PipelineConfig config = small_config();
-    for (const RobotInput& robot : inputs.robots) r.maps.push_back(map_robot(robot, config));
-    StageTimes times;
-    r.back_end = run_back_end(inputs, r.maps, config, times);
-    for (std::size_t i = 0; i < inputs.robots.size(); ++i) {
-      r.corrections.push_back(correct_robot(inputs.robots[i], r.maps[i], r.back_end, config));
-    }
-    return r;
-  }();
+  static const BackEndRun run = run_to_correction(inputs);
   return run;
 }
 
@@ -168,6 +172,127 @@ TEST_F(Stages, EvaluationOfTheTruthMovedRigidlyIsZeroAndFindsTheMotion) {
   EXPECT_TRUE((e.joint_alignment * M).isApprox(Pose::Identity(), 1e-9));
   EXPECT_GT(e.ate_before_rmse, 1e-3);
   EXPECT_EQ(e.after_per_robot.size(), 2u);
+}
+
+/// The same dataset read raw: odometry tracked and closures detected from its own images.
+FrontEndConfig raw_front_end() {
+  FrontEndConfig f;
+  f.odometry = OdometrySource::kRgbd;
+  f.loop_closures = ClosureSource::kDetect;
+  return f;
+}
+
+TEST_F(Stages, LoadLeavesOdometryToTheFrontEndAndNeverUsesTheTruth) {
+  const RunInputs raw = load_run_inputs(dir_->path() / "data", raw_front_end());
+  for (const RobotInput& r : raw.robots) {
+    EXPECT_TRUE(needs_tracking(r)) << r.recording.id;
+    EXPECT_TRUE(r.frames_odometry.empty());
+    EXPECT_TRUE(r.truth);  // read, for the evaluation
+  }
+  EXPECT_TRUE(raw.closures.empty());
+  EXPECT_TRUE(needs_detection(raw, raw_front_end()));
+  // "dataset" on a robot without odometry is an error naming it.
+  const fs::path yaml = dir_->path() / "no_odometry" / "dataset.yaml";
+  fs::create_directories(yaml.parent_path());
+  std::ifstream in(dir_->path() / "data" / "dataset.yaml");
+  std::ofstream out(yaml);
+  for (std::string line; std::getline(in, line);) {
+    if (line.find("odometry:") != std::string::npos) continue;
+    for (const std::string key : {"sequence: ", "groundtruth: ", "loop_closures: ", "mesh: "}) {
+      const std::size_t at = line.find(key);
+      if (at != std::string::npos) line.insert(at + key.size(), (dir_->path() / "data/").string());
+    }
+    out << line << "\n";
+  }
+  out.close();
+  FrontEndConfig dataset_only;
+  dataset_only.odometry = OdometrySource::kDataset;
+  try {
+    load_run_inputs(yaml, dataset_only);
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("robot 'a' has no odometry"), std::string::npos)
+        << e.what();
+  }
+  // auto tracks it instead.
+  EXPECT_TRUE(needs_tracking(load_run_inputs(yaml, FrontEndConfig{}).robots[0]));
+}
+
+/// Two robots of the synthetic room at its default pace (300 frames: 2.4 cm and 3.5 degrees a
+/// frame at 30 Hz; the stages' 60-frame set covers the same path at 5 times that, faster than a
+/// camera is carried) at 320 x 240, read raw.
+class FrontEnd : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    Progress::set_enabled(false);
+    dir_ = new test::TempDir("front_end");
+    synth::SynthOptions options;
+    options.robots = 2;
+    options.seed = 3;
+    synth::generate_synthetic_dataset(dir_->path() / "data", options);
+    inputs_ = new RunInputs(load_run_inputs(dir_->path() / "data", raw_front_end()));
+    for (RobotInput& r : inputs_->robots) track_robot(r, raw_front_end());
+    detect_closures(*inputs_, raw_front_end());
+  }
+  static void TearDownTestSuite() {
+    delete inputs_;
+    delete dir_;
+  }
+  static test::TempDir* dir_;
+  static RunInputs* inputs_;
+};
+test::TempDir* FrontEnd::dir_ = nullptr;
+RunInputs* FrontEnd::inputs_ = nullptr;
+
+TEST_F(FrontEnd, TracksEachRobotFromItsImages) {
+  for (const RobotInput& r : inputs_->robots) {
+    EXPECT_EQ(r.odometry_source, "rgbd");
+    EXPECT_EQ(r.frames_odometry.size(), 300u) << r.recording.id;
+    ASSERT_TRUE(r.tracking);
+    EXPECT_EQ(r.tracking->failures, 0u) << r.recording.id;
+    EXPECT_TRUE(r.segment_starts.empty());
+    // The odometry against the truth, each robot aligned alone, over its 10 s and about 7 m.
+    const MatchedPositions m = match_positions(r.frames_odometry, *r.truth);
+    const AteFigures a = ate(m, align_rigid(m));
+    EXPECT_LT(a.rmse, 0.05) << r.recording.id;  // metres
+  }
+}
+
+TEST_F(FrontEnd, DetectsOnlyTrueClosuresWithinAndBetweenRobots) {
+  const RunInputs& in = *inputs_;
+  ASSERT_TRUE(in.detection);
+  EXPECT_EQ(in.closures_source, "detect");
+  EXPECT_EQ(in.detected_closures.size(), in.closures.size());
+  const std::vector<bool> correct = judge_closures_by_truth(in);
+  std::size_t inter_robot = 0, right = 0;
+  for (std::size_t c = 0; c < in.closures.size(); ++c) {
+    right += correct[c];
+    EXPECT_TRUE(in.closures[c].information);
+    EXPECT_EQ(in.closures[c].line, 0u);
+    inter_robot += in.closures[c].closure.robot_i != in.closures[c].closure.robot_j;
+  }
+  EXPECT_GT(inter_robot, 10u);
+  // Within 5 cm and 3 degrees of the truth: at least 95 % (the detector's target).
+  EXPECT_GE(double(right), 0.95 * double(in.closures.size()))
+      << right << " of " << in.closures.size();
+}
+
+TEST_F(FrontEnd, BackEndOnDetectedClosuresKeepsNoFalseOne) {
+  const BackEndRun run = run_to_correction(*inputs_);
+  RunInputs judged = *inputs_;
+  judged.closure_truth = judge_closures_by_truth(judged);
+  const GraphRecord g = graph_record(judged, run.back_end);
+  ASSERT_TRUE(g.truth);
+  EXPECT_EQ(g.truth->outliers_kept, 0);
+  EXPECT_GT(g.inliers, 10);
+  std::printf("detected %zu closures, kept %d (true kept %d, outliers kept %d, true rejected %d)\n",
+              inputs_->closures.size(), g.inliers, g.truth->true_kept, g.truth->outliers_kept,
+              g.truth->true_rejected);
+  // Both robots in one frame from their own images alone, within the 1 cm.
+  const TrajectoryEvaluation e = evaluate_trajectories(*inputs_, run.corrections);
+  std::printf("ATE before (each robot alone) %.4f m, after (joint) %.4f m\n", e.ate_before_rmse,
+              e.ate_after.rmse);
+  EXPECT_LT(e.ate_after.rmse, 0.01);
 }
 
 TEST(Report, WritesAHandMadeRecordFieldByField) {

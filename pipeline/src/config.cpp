@@ -87,9 +87,36 @@ const Choices<pgo::Init> kInit = {{"chordal", pgo::Init::kChordal},
                                   {"vertices", pgo::Init::kVertices},
                                   {"odometry", pgo::Init::kOdometry}};
 
+const Choices<OdometrySource> kOdometrySources = {{"auto", OdometrySource::kAuto},
+                                                  {"dataset", OdometrySource::kDataset},
+                                                  {"rgbd", OdometrySource::kRgbd}};
+const Choices<ClosureSource> kClosureSources = {{"auto", ClosureSource::kAuto},
+                                                {"dataset", ClosureSource::kDataset},
+                                                {"detect", ClosureSource::kDetect},
+                                                {"both", ClosureSource::kBoth}};
+
 // The one list of keys. `help` is written as a comment beside each value of OUT/config.yaml.
 template <typename V>
 void visit_config(PipelineConfig& c, V& v) {
+  v.section("frontend", [&] {
+    auto& f = c.frontend;
+    v.choice("odometry", f.odometry, kOdometrySources, "auto | dataset | rgbd");
+    v.choice("loop_closures", f.loop_closures, kClosureSources, "auto | dataset | detect | both");
+    v.value("tracking_max_width", f.tracking.max_width, at_least(16),
+            "pixels; wider frames are averaged down for tracking");
+    v.value("tracking_photometric", f.tracking.photometric, Range{},
+            "add the intensity term to the point-to-plane one");
+    v.value("keyframe_interval", f.keyframes.interval_s, positive(),
+            "seconds between loop-detection keyframes");
+    v.value("keyframe_features", f.keyframes.max_features, at_least(16),
+            "ORB features detected per keyframe");
+    v.value("loop_candidates", f.detection.candidates_per_keyframe, at_least(1),
+            "place-recognition candidates verified per keyframe");
+    v.value("loop_min_inliers", f.detection.min_inliers, at_least(3),
+            "feature matches that must agree on a closure's motion");
+    v.value("loop_min_time_gap", f.detection.min_time_gap_s, non_negative(),
+            "seconds within which one robot's keyframes are not paired");
+  });
   v.section("fusion", [&] {
     auto& t = c.fusion.tsdf;
     v.value("voxel_size", t.voxel_size, positive(), "metres");
@@ -563,6 +590,10 @@ void check_config(const PipelineConfig& config, const std::string& source) {
     throw InputError(source +
                      ": output.ply and output.obj are both false: no mesh would be written");
   }
+  // The front end's libraries check their own options (the ones without a key too).
+  config.frontend.tracking.check();
+  config.frontend.keyframes.check();
+  config.frontend.detection.check();
 }
 
 }  // namespace mm::pipeline

@@ -99,7 +99,8 @@ void check_some_frame_fused(const RobotRecording& robot, const FusedMap& out) {
 }  // namespace
 
 FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
-                    const FusionConfig& config, const std::string& label) {
+                    const FusionConfig& config, const std::string& label,
+                    const std::vector<double>& segment_starts) {
   FusedMap out;
   SequenceReader::Options reader_options;
   reader_options.load_color = config.tsdf.integrate_color;
@@ -108,6 +109,7 @@ FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
   SequenceReader reader(robot, poses, reader_options);
   auto volume = std::make_unique<tsdf::TsdfVolume>(config.tsdf);
   double submap_first = 0, submap_path = 0;
+  auto next_segment = segment_starts.begin();
   Eigen::Vector3d last_position = Eigen::Vector3d::Zero();
   {
     Progress progress(label, reader.frames_to_visit());
@@ -119,7 +121,12 @@ FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
         submap_first = frame.timestamp;
       } else {
         submap_path += (position - last_position).norm();
-        if (config.submap_length > 0 && submap_path >= config.submap_length) {
+        bool new_segment = false;
+        while (next_segment != segment_starts.end() && *next_segment <= frame.timestamp) {
+          new_segment = true;
+          ++next_segment;
+        }
+        if (new_segment || (config.submap_length > 0 && submap_path >= config.submap_length)) {
           close_submap(*volume, config, submap_first, out.fused_stamps.back(), out);
           volume = std::make_unique<tsdf::TsdfVolume>(config.tsdf);
           submap_first = frame.timestamp;

@@ -1,7 +1,9 @@
 #include "outputs.h"
 
+#include "multimesh/data/closure_evidence.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
+#include "multimesh/data/odometry_stats.h"
 
 namespace mm::pipeline {
 namespace fs = std::filesystem;
@@ -20,6 +22,23 @@ void write_mesh_formats(const fs::path& stem, const TriangleMesh& mesh,
 
 void write_robot_mesh(const fs::path& stem, const TriangleMesh& mesh, const OutputConfig& config) {
   write_mesh(fs::path(stem.string() + (config.ply ? ".ply" : ".obj")), mesh);
+}
+
+void write_front_end_outputs(const fs::path& out, const RunInputs& inputs) {
+  OdometryStats stats;
+  stats.dataset = inputs.manifest.name;
+  for (const RobotInput& robot : inputs.robots) {
+    if (!robot.tracking) continue;
+    create_folder(out / "odometry");
+    write_tum_trajectory(out / "odometry" / (robot.recording.id + ".txt"), robot.odometry);
+    stats.robots.push_back(*robot.tracking);
+  }
+  if (!stats.robots.empty()) write_odometry_stats(out / "odometry" / "odometry_stats.json", stats);
+  if (!inputs.detection) return;
+  std::vector<LoopClosure> detected;
+  for (const ClosureEvidence& e : inputs.detected_closures) detected.push_back(e.closure);
+  write_loop_closures(out / "loop_closures_detected.txt", detected);
+  write_closure_evidence(out / "loop_closures_detected_info.txt", inputs.detected_closures);
 }
 
 void write_back_end_outputs(const fs::path& out, const RunInputs& inputs,

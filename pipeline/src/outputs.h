@@ -21,6 +21,12 @@ void write_mesh_formats(const std::filesystem::path& stem, const TriangleMesh& m
 void write_robot_mesh(const std::filesystem::path& stem, const TriangleMesh& mesh,
                       const OutputConfig& config);
 
+/// What the front end made: odometry/<id>.txt (TUM, the robot's own frame) and
+/// odometry/odometry_stats.json for tracked robots; loop_closures_detected.txt (dataset format)
+/// and loop_closures_detected_info.txt (each closure's information, docs/loops.md) if closures
+/// were detected.
+void write_front_end_outputs(const std::filesystem::path& out, const RunInputs& inputs);
+
 /// trajectories/<id>.txt (world frame, TUM), pose_graph.g2o and loop_closures_inliers.txt.
 void write_back_end_outputs(const std::filesystem::path& out, const RunInputs& inputs,
                             const BackEndResult& back_end,

@@ -34,6 +34,23 @@ auto timed(StageTimes& times, const std::string& stage, F&& body) {
   }
 }
 
+/// What the dataset lacks, from its images: each robot's odometry (robot by robot), then the
+/// loop closures (the robots meet), and the closures' truth where there is ground truth.
+void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::path& out,
+                   StageTimes& times) {
+  for (RobotInput& robot : inputs.robots) {
+    if (needs_tracking(robot))
+      timed(times, "odometry", [&] { track_robot(robot, config.frontend); });
+  }
+  if (needs_detection(inputs, config.frontend)) {
+    timed(times, "loop_detection", [&] { detect_closures(inputs, config.frontend); });
+  }
+  if (inputs.closure_truth.size() != inputs.closures.size() && inputs.all_robots_have_truth()) {
+    inputs.closure_truth = judge_closures_by_truth(inputs);
+  }
+  timed(times, "write", [&] { write_front_end_outputs(out, inputs); });
+}
+
 /// Per robot, its data alone: the odometry-frame map, written as robots/<id>/mesh_odometry.
 std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& config,
                                  const fs::path& out, StageTimes& times) {
@@ -166,7 +183,9 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   create_folder(out);
   write_text_file_atomically(out / "config.yaml", config_to_yaml(config));
 
-  const RunInputs inputs = timed(times, "load", [&] { return load_run_inputs(dataset_dir); });
+  RunInputs inputs =
+      timed(times, "load", [&] { return load_run_inputs(dataset_dir, config.frontend); });
+  run_front_end(inputs, config, out, times);
   const std::vector<RobotMap> maps = map_robots(inputs, config, out, times);
   const BackEndResult back_end = run_back_end(inputs, maps, config, times);
   const std::vector<RobotCorrection> corrections =

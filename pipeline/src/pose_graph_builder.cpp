@@ -44,7 +44,7 @@ std::map<std::string, char> robot_key_characters(const std::vector<std::string>&
 std::vector<NumberedClosure> read_numbered_closures(const fs::path& file) {
   std::vector<NumberedClosure> numbered;
   for (const LoopClosure& closure : read_loop_closures(file)) {
-    numbered.push_back({closure, closure.line});
+    numbered.push_back({closure, closure.line, std::nullopt});
   }
   return numbered;
 }
@@ -89,6 +89,13 @@ std::vector<GraphNode> merge_stamps(std::vector<StampRequest> requests, const Tr
     nodes.push_back(node);
   }
   return nodes;
+}
+
+/// Whether a segment of the odometry starts in (from, to]: the odometry between the two stamps
+/// is not a measured motion.
+bool segment_starts_between(const std::vector<double>& starts, double from, double to) {
+  const auto first_after = std::upper_bound(starts.begin(), starts.end(), from);
+  return first_after != starts.end() && *first_after <= to + kSameStampTolerance;
 }
 
 /// Index of the node at `stamp` (one exists: every closure stamp was made a node).
@@ -139,7 +146,10 @@ BuiltPoseGraph build_pose_graph(const std::vector<RobotOdometry>& robots,
   std::vector<bool> usable(closures.size(), false);
   for (std::size_t c = 0; c < closures.size(); ++c) {
     const LoopClosure& lc = closures[c].closure;
-    const std::string where = closures_file.string() + ":" + std::to_string(closures[c].line);
+    const std::string where =
+        closures[c].line > 0 ? closures_file.string() + ":" + std::to_string(closures[c].line)
+                             : "detected closure " + lc.robot_i + " " + std::to_string(lc.stamp_i) +
+                                   " - " + lc.robot_j + " " + std::to_string(lc.stamp_j);
     bool ok = true;
     const std::pair<const std::string*, double> ends[2] = {{&lc.robot_i, lc.stamp_i},
                                                            {&lc.robot_j, lc.stamp_j}};
@@ -190,6 +200,10 @@ BuiltPoseGraph build_pose_graph(const std::vector<RobotOdometry>& robots,
     for (std::size_t i = 0; i < nodes.size(); ++i) {
       built.graph.vertices[nodes[i].key] = nodes[i].T_odom_camera;
       if (i == 0) continue;
+      if (segment_starts_between(robot.segment_starts, nodes[i - 1].stamp, nodes[i].stamp)) {
+        ++built.segment_breaks;
+        continue;
+      }
       PoseGraphEdge edge;
       edge.from = nodes[i - 1].key;
       edge.to = nodes[i].key;
@@ -213,7 +227,7 @@ BuiltPoseGraph build_pose_graph(const std::vector<RobotOdometry>& robots,
     edge.from = nodes_i[node_at(nodes_i, lc.stamp_i)].key;
     edge.to = nodes_j[node_at(nodes_j, lc.stamp_j)].key;
     edge.measurement = lc.T_ci_cj;
-    edge.information = loop_closure_information(noise);
+    edge.information = closures[c].information.value_or(loop_closure_information(noise));
     edge.kind = EdgeKind::kLoopClosure;
     built.edge_of_closure.push_back(built.graph.edges.size());
     built.closure_of_edge.push_back(c);

@@ -23,6 +23,11 @@ RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
   r.id = id;
   r.key_character = back_end.built.key_characters.at(id);
   r.depth_frames_with_odometry = robot.frames_odometry.size();
+  r.odometry_source = robot.odometry_source;
+  if (robot.tracking) {
+    r.tracking_failures = robot.tracking->failures;
+    r.odometry_segments = robot.tracking->segments.size();
+  }
   r.frames = map.fused.frames;
   r.submaps = map.fused.submaps.size();
   r.keyframes = map.keyframe_stamps.size();
@@ -50,6 +55,10 @@ GraphRecord graph_record(const RunInputs& inputs, const BackEndResult& back_end)
   g.closures_read = inputs.closures.size();
   g.closures_used = back_end.built.closure_of_edge.size();
   g.closures_skipped = back_end.built.closures_skipped;
+  g.closures_source = inputs.closures_source;
+  for (const NumberedClosure& c : inputs.closures) g.closures_detected += c.line == 0 ? 1 : 0;
+  g.detection = inputs.detection;
+  g.segment_breaks = back_end.built.segment_breaks;
   g.inter_robot_closures = back_end.alignment.inter_robot_closures;
   g.inter_robot_consistent = back_end.alignment.inter_robot_consistent;
   g.inliers = p.inliers;
@@ -112,6 +121,9 @@ json robot_json(const RobotRecord& r) {
   return {{"id", r.id},
           {"key_character", std::string(1, r.key_character)},
           {"depth_frames_with_odometry", r.depth_frames_with_odometry},
+          {"odometry_source", r.odometry_source},
+          {"tracking_failures", r.tracking_failures},
+          {"odometry_segments", r.odometry_segments},
           {"frames_fused", r.frames.fused},
           {"frames_skipped", r.frames.skipped()},
           {"frames_skipped_by_reason",
@@ -152,6 +164,9 @@ json graph_json(const GraphRecord& g) {
               {"loop_closures_read", g.closures_read},
               {"loop_closures_used", g.closures_used},
               {"loop_closures_skipped", g.closures_skipped},
+              {"loop_closures_source", g.closures_source},
+              {"loop_closures_detected", g.closures_detected},
+              {"odometry_segment_breaks", g.segment_breaks},
               {"inter_robot_closures", g.inter_robot_closures},
               {"inter_robot_consistent_in_alignment", g.inter_robot_consistent},
               {"inliers", g.inliers},
@@ -163,6 +178,15 @@ json graph_json(const GraphRecord& g) {
               {"components", g.components},
               {"converged", g.converged}};
   if (g.refinement) out["closure_refinement"] = refinement_json(*g.refinement);
+  if (const auto& d = g.detection) {
+    out["loop_detection"] = {{"keyframes", d->keyframes},
+                             {"candidates", d->candidates},
+                             {"feature_verified", d->feature_verified},
+                             {"verified", d->verified},
+                             {"seconds_vocabulary", d->seconds_vocabulary},
+                             {"seconds_retrieval", d->seconds_retrieval},
+                             {"seconds_verification", d->seconds_verification}};
+  }
   if (g.truth) {
     const ClosureTruthCounts& t = *g.truth;
     out["closure_truth"] = {{"true_inliers_kept", t.true_kept},

@@ -12,8 +12,9 @@ BuiltPoseGraph build_graph(const RunInputs& inputs, const std::vector<RobotMap>&
                            const PoseGraphNoise& noise) {
   std::vector<RobotOdometry> robots;
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+    const RobotInput& robot = inputs.robots[r];
     robots.push_back(
-        {inputs.robots[r].recording.id, inputs.robots[r].odometry, maps[r].keyframe_stamps});
+        {robot.recording.id, robot.odometry, maps[r].keyframe_stamps, robot.segment_starts});
   }
   const std::filesystem::path closures_file =
       inputs.manifest.loop_closures.value_or("loop_closures.txt");

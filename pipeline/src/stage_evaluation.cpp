@@ -1,9 +1,35 @@
 // Stage "evaluation" (stages.h): trajectories and maps against the ground truth.
 
+#include <cmath>
+#include <map>
+
 #include "multimesh/data/progress.h"
 #include "multimesh/pipeline/stages.h"
 
 namespace mm::pipeline {
+
+std::vector<bool> judge_closures_by_truth(const RunInputs& inputs) {
+  // The bounds the loop detector is held to (docs/loops.md): a closure this close to the truth
+  // is a place recognised and registered, farther is a wrong one.
+  constexpr double kMaxTranslation = 0.05, kMaxRotationDeg = 3.0;
+  std::map<std::string, const Trajectory*> truth;
+  for (const RobotInput& r : inputs.robots) truth[r.recording.id] = &*r.truth;
+  std::vector<bool> correct;
+  for (const NumberedClosure& c : inputs.closures) {
+    const LoopClosure& lc = c.closure;
+    const auto ti = truth.count(lc.robot_i) ? truth[lc.robot_i]->at(lc.stamp_i) : std::nullopt;
+    const auto tj = truth.count(lc.robot_j) ? truth[lc.robot_j]->at(lc.stamp_j) : std::nullopt;
+    if (!ti || !tj) {  // not verifiable: not counted as correct
+      correct.push_back(false);
+      continue;
+    }
+    const Pose error = (ti->inverse() * *tj).inverse() * lc.T_ci_cj;
+    const double angle_deg = Eigen::AngleAxisd(error.linear()).angle() * 180.0 / M_PI;
+    correct.push_back(error.translation().norm() <= kMaxTranslation &&
+                      angle_deg <= kMaxRotationDeg);
+  }
+  return correct;
+}
 
 TrajectoryEvaluation evaluate_trajectories(const RunInputs& inputs,
                                            const std::vector<RobotCorrection>& corrections) {

@@ -3,8 +3,6 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <fstream>
-#include <sstream>
 
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
@@ -26,50 +24,56 @@ bool RunInputs::all_robots_have_truth() const {
 namespace {
 
 /// loop_closures_truth.txt of a synthetic dataset (beside loop_closures.txt): the inlier flag of
-/// each closure, in file order. Empty if the file is absent or does not match.
+/// each closure, in file order. Empty if the file is absent or holds another number of closures.
 std::vector<bool> read_closure_truth_flags(const fs::path& closures_file, std::size_t count) {
   const fs::path file = closures_file.parent_path() / "loop_closures_truth.txt";
-  std::ifstream in(file);
-  std::vector<bool> flags;
-  if (!in) return flags;
-  std::string line;
-  while (std::getline(in, line)) {
-    const std::size_t first = line.find_first_not_of(" \t\r");
-    if (first == std::string::npos || line[first] == '#') continue;
-    std::istringstream fields(line);
-    std::vector<std::string> tokens;
-    for (std::string t; fields >> t;) tokens.push_back(t);
-    if (tokens.size() != 12) return {};
-    flags.push_back(tokens.back() == "1");
-  }
-  if (flags.size() != count) return {};
-  return flags;
+  if (!fs::exists(file)) return {};
+  std::vector<bool> flags = read_closure_truth(file);
+  if (flags.size() == count) return flags;
+  spdlog::warn("{}: {} closures, but {} in {}; the closures' truth is not used", file.string(),
+               flags.size(), count, closures_file.string());
+  return {};
 }
 
-RobotInput load_robot(const RobotRecording& recording, const fs::path& manifest_path) {
+RobotInput load_robot(const RobotRecording& recording, const FrontEndConfig& frontend,
+                      const fs::path& manifest_path) {
   RobotInput robot;
   robot.recording = recording;
+  // Ground truth is read for the evaluation only: it is never a pose source.
   if (recording.groundtruth) robot.truth = read_tum_trajectory(*recording.groundtruth);
-  if (recording.odometry) {
-    robot.odometry = read_tum_trajectory(*recording.odometry);
-  } else if (robot.truth) {
-    spdlog::warn("robot {} has no odometry: its ground truth stands in for it", recording.id);
-    robot.odometry = *robot.truth;
-  } else {
-    throw InputError(manifest_path,
-                     "robot '" + recording.id + "' has neither odometry nor groundtruth");
+  const bool use_dataset = frontend.odometry == OdometrySource::kDataset ||
+                           (frontend.odometry == OdometrySource::kAuto && recording.odometry);
+  if (!use_dataset) return robot;  // the front end tracks it
+  if (!recording.odometry) {
+    throw InputError(manifest_path, "robot '" + recording.id +
+                                        "' has no odometry, and frontend.odometry is 'dataset' "
+                                        "(use auto or rgbd to track it from its images)");
   }
+  robot.odometry = read_tum_trajectory(*recording.odometry);
+  robot.odometry_source = "dataset";
   robot.frames_odometry = poses_at_depth_stamps(recording, robot.odometry);
   if (robot.frames_odometry.empty()) {
-    throw InputError(manifest_path,
+    throw InputError(*recording.odometry,
                      "robot '" + recording.id + "': no depth frame has an odometry pose");
   }
   return robot;
 }
 
+bool use_dataset_closures(const DatasetManifest& manifest, const FrontEndConfig& frontend) {
+  switch (frontend.loop_closures) {
+    case ClosureSource::kDetect:
+      return false;
+    case ClosureSource::kDataset:
+    case ClosureSource::kBoth:
+    case ClosureSource::kAuto:
+      return bool(manifest.loop_closures);
+  }
+  return false;
+}
+
 }  // namespace
 
-RunInputs load_run_inputs(const fs::path& dataset) {
+RunInputs load_run_inputs(const fs::path& dataset, const FrontEndConfig& frontend) {
   RunInputs inputs;
   inputs.manifest = load_dataset(dataset);
   const DatasetManifest& manifest = inputs.manifest;
@@ -77,9 +81,11 @@ RunInputs load_run_inputs(const fs::path& dataset) {
     throw InputError(manifest.manifest_path, "the dataset has no robots");
   }
   for (const RobotRecording& recording : manifest.robots) {
-    inputs.robots.push_back(load_robot(recording, manifest.manifest_path));
+    inputs.robots.push_back(load_robot(recording, frontend, manifest.manifest_path));
   }
-  if (manifest.loop_closures) {
+  inputs.closures_source = "none";
+  if (use_dataset_closures(manifest, frontend)) {
+    inputs.closures_source = "dataset";
     inputs.closures = read_numbered_closures(*manifest.loop_closures);
     inputs.closure_truth =
         read_closure_truth_flags(*manifest.loop_closures, inputs.closures.size());

@@ -12,12 +12,39 @@
 
 #include "multimesh/deform/deformation_graph.h"
 #include "multimesh/deform/keyframes.h"
+#include "multimesh/loops/detect.h"
+#include "multimesh/loops/keyframes.h"
+#include "multimesh/odometry/odometry.h"
 #include "multimesh/pgo/optimize.h"
 #include "multimesh/pgo/robust_init.h"
 #include "multimesh/registration/icp.h"
 #include "multimesh/tsdf/tsdf_volume.h"
 
 namespace mm::pipeline {
+
+/// Where each robot's odometry comes from.
+enum class OdometrySource {
+  kAuto,     ///< the dataset's where it has some, else RGB-D odometry from the images
+  kDataset,  ///< the dataset's; a robot without one is an error
+  kRgbd,     ///< always tracked from the images (the dataset's, if any, is not used)
+};
+/// Where the loop closures come from.
+enum class ClosureSource {
+  kAuto,     ///< the dataset's where it has a loop_closures file, else detected from the images
+  kDataset,  ///< the dataset's only; none if it has no file
+  kDetect,   ///< detected from the images only
+  kBoth,     ///< the dataset's and the detected ones
+};
+
+/// The front end of a run on raw recordings: RGB-D odometry (odometry/) and loop-closure
+/// detection (loops/). Ground truth is never a pose source.
+struct FrontEndConfig {
+  OdometrySource odometry = OdometrySource::kAuto;
+  ClosureSource loop_closures = ClosureSource::kAuto;
+  odometry::OdometryOptions tracking;
+  loops::KeyframeOptions keyframes;
+  loops::LoopOptions detection;
+};
 
 struct FusionConfig {
   tsdf::TsdfOptions tsdf;
@@ -115,6 +142,7 @@ struct EvaluationConfig {
 struct PipelineConfig {
   PipelineConfig();
 
+  FrontEndConfig frontend;
   FusionConfig fusion;
   deform::KeyframeSelection keyframes;
   PoseGraphNoise pose_graph;

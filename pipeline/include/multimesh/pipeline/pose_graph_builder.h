@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,12 +16,14 @@
 
 namespace mm::pipeline {
 
-/// What the graph builder needs of one robot: its odometry (T_odom_camera, any stamps) and the
-/// depth stamps chosen as keyframes.
+/// What the graph builder needs of one robot: its odometry (T_odom_camera, any stamps), the
+/// depth stamps chosen as keyframes, and the stamps where its odometry starts a new segment
+/// after a tracking failure (no odometry edge crosses one).
 struct RobotOdometry {
   std::string id;
   Trajectory odometry;
   std::vector<double> keyframe_stamps;
+  std::vector<double> segment_starts;
 };
 
 /// The GTSAM symbol character of each robot id, deterministic from the ids in manifest order: if
@@ -29,10 +32,13 @@ struct RobotOdometry {
 /// more than 52 robots with such ids.
 std::map<std::string, char> robot_key_characters(const std::vector<std::string>& robot_ids);
 
-/// A loop closure with the line of loop_closures.txt it came from (for messages).
+/// A loop closure with the line of loop_closures.txt it came from (for messages; 0 for a
+/// detected closure) and, for a detected one, the information its registration measured (else
+/// PoseGraphNoise's loop-closure noise stands for it).
 struct NumberedClosure {
   LoopClosure closure;
   std::size_t line = 0;
+  std::optional<Eigen::Matrix<double, 6, 6>> information;
 };
 
 /// Reads loop_closures.txt through the data layer, each closure with the line the reader found it
@@ -59,6 +65,7 @@ struct BuiltPoseGraph {
   std::vector<std::size_t> edge_of_closure;
   std::size_t closures_skipped = 0;  ///< unknown robot or no odometry pose at the stamp
   std::size_t odometry_edges = 0;
+  std::size_t segment_breaks = 0;  ///< consecutive nodes left unjoined: a segment starts between
 };
 
 /// Two stamps closer than this are one node (the trajectory writers keep 9 decimals; depth.txt

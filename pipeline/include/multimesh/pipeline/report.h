@@ -20,6 +20,8 @@ struct RobotRecord {
   std::string id;
   char key_character = 0;
   std::size_t depth_frames_with_odometry = 0;
+  std::string odometry_source;                               ///< "dataset" or "rgbd"
+  std::size_t tracking_failures = 0, odometry_segments = 1;  ///< of "rgbd" odometry
   FrameCounts frames;
   std::size_t submaps = 0;
   std::size_t keyframes = 0;
@@ -49,6 +51,10 @@ struct GraphRecord {
   std::size_t closures_read = 0;
   std::size_t closures_used = 0;
   std::size_t closures_skipped = 0;
+  std::string closures_source;  ///< "dataset", "detect", "both" or "none"
+  std::size_t closures_detected = 0;
+  std::optional<loops::LoopStats> detection;
+  std::size_t segment_breaks = 0;
   std::size_t inter_robot_closures = 0;
   std::size_t inter_robot_consistent = 0;
   int inliers = 0, outliers = 0;

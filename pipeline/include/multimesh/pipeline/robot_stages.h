@@ -59,11 +59,14 @@ struct FusedMap {
 /// `poses` (interpolated at its depth stamp) into TSDFs and meshes them with marching cubes. A new
 /// sub-map (a fresh TSDF) starts whenever the camera has travelled config.submap_length along
 /// `poses` since the current one began; each finished sub-map is meshed and its TSDF freed.
+/// A sub-map also starts at the first frame at or after each of `segment_starts` (the odometry
+/// starts again there after a tracking failure: the poses before and after are not related).
 /// Frames that cannot be used are skipped with a warning and counted (FrameCounts); a robot none
 /// of whose frames can be used throws InputError naming its depth.txt. `label` names the run in
 /// the progress line ("fusion a (odometry)").
 FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
-                    const FusionConfig& config, const std::string& label);
+                    const FusionConfig& config, const std::string& label,
+                    const std::vector<double>& segment_starts = {});
 
 /// The trajectory's poses at every depth stamp of the robot's depth.txt where it has one.
 Trajectory poses_at_depth_stamps(const RobotRecording& robot, const Trajectory& trajectory);

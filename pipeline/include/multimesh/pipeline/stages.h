@@ -3,6 +3,8 @@
 // run_pipeline (pipeline.h) calls them:
 //
 //   load_run_inputs        the manifest, each robot's trajectories, the loop closures
+//   track_robot, detect_closures   the front end where the dataset has no odometry or closures:
+//                          RGB-D odometry per robot, loop-closure detection across robots
 //   map_robot              per robot, its data alone: fusion + meshing in its odometry frame,
 //                          keyframes
 //   run_back_end           the robots meet: pose graph, robust placement (eq. 4-6), GNC-TLS
@@ -22,8 +24,10 @@
 #include <string>
 #include <vector>
 
+#include "multimesh/data/closure_evidence.h"
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/mesh.h"
+#include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/trajectory.h"
 #include "multimesh/pgo/optimize.h"
 #include "multimesh/pipeline/closure_refinement.h"
@@ -51,26 +55,54 @@ class StageTimes {
 
 struct RobotInput {
   RobotRecording recording;
-  Trajectory odometry;              ///< T_odom_camera, as read
+  /// T_odom_camera: the dataset's as read, or the front end's; empty until one is there.
+  Trajectory odometry;
   std::optional<Trajectory> truth;  ///< T_world_camera, as read: for evaluation only
   Trajectory frames_odometry;       ///< the odometry at every depth stamp that has a pose
+  /// "dataset" or "rgbd": where `odometry` came from.
+  std::string odometry_source;
+  /// Depth stamps where the odometry starts again after a tracking failure: no odometry edge
+  /// crosses them (empty for the dataset's odometry).
+  std::vector<double> segment_starts;
+  std::optional<RobotOdometryStats> tracking;  ///< the front end's, if it tracked the robot
 };
 
 struct RunInputs {
   DatasetManifest manifest;
   std::vector<RobotInput> robots;
+  /// The dataset's closures (with their file lines), then the detected ones (line 0, each with
+  /// the information its registration measured).
   std::vector<NumberedClosure> closures;
+  std::string closures_source;                     ///< "dataset", "detect", "both" or "none"
+  std::optional<loops::LoopStats> detection;       ///< if closures were detected
+  std::vector<ClosureEvidence> detected_closures;  ///< what the detector measured of each
   /// Per closure, whether it is a true one, from loop_closures_truth.txt beside the closures
   /// (synthetic datasets); empty when there is no such file.
   std::vector<bool> closure_truth;
   bool all_robots_have_truth() const;
 };
 
-/// Reads the manifest, each robot's trajectories and the loop closures. A robot without odometry
-/// uses its ground truth with a warning (until the front end tracks it). Throws InputError for a
-/// dataset without robots, a robot with neither trajectory, or one whose depth frames have no
-/// odometry pose.
-RunInputs load_run_inputs(const std::filesystem::path& dataset);
+/// Reads the manifest, each robot's trajectories and the loop closures (of config.frontend: the
+/// dataset's are not read where it says not to use them). A robot's odometry stays empty where
+/// the front end is to track it. Ground truth is read for evaluation only. Throws InputError for
+/// a dataset without robots, a robot without odometry under `frontend.odometry: dataset`, or one
+/// whose depth frames have no odometry pose.
+RunInputs load_run_inputs(const std::filesystem::path& dataset,
+                          const FrontEndConfig& frontend = {});
+
+// ---- front end: where the dataset has no odometry or no closures
+
+/// Whether the front end must track `robot` (its odometry is empty).
+bool needs_tracking(const RobotInput& robot);
+/// RGB-D odometry of one robot from its own images (odometry::track_sequence): fills odometry,
+/// frames_odometry, segment_starts and tracking. Throws InputError naming the robot if no frame
+/// could be tracked.
+void track_robot(RobotInput& robot, const FrontEndConfig& frontend);
+/// Whether config asks for closures detected from the images (given what the dataset has).
+bool needs_detection(const RunInputs& inputs, const FrontEndConfig& frontend);
+/// Loop closures detected across every robot's keyframes (loops/), appended to inputs.closures
+/// with their measured information; the robots' odometry spaces the keyframes.
+void detect_closures(RunInputs& inputs, const FrontEndConfig& frontend);
 
 // ---- per robot: its own data only
 
@@ -106,6 +138,13 @@ struct RobotCorrection {
 };
 RobotCorrection correct_robot(const RobotInput& robot, const RobotMap& map,
                               const BackEndResult& back_end, const PipelineConfig& config);
+
+// ---- evaluation
+
+/// Per closure of inputs.closures, whether it lies within 5 cm and 3 degrees of the relative pose
+/// of the robots' ground truths at its two stamps (for closures without loop_closures_truth.txt:
+/// detected ones, or a real dataset's). Needs every robot's ground truth.
+std::vector<bool> judge_closures_by_truth(const RunInputs& inputs);
 
 // ---- maps
 
