@@ -129,109 +129,135 @@ Eigen::Matrix<double, 6, 6> loop_closure_information(const PoseGraphNoise& noise
   return diagonal_information(noise.loop_translation_sigma, noise.loop_rotation_sigma);
 }
 
+namespace {
+
+using RobotsById = std::map<std::string, const RobotOdometry*>;
+
+/// Where a closure came from, for messages: file:line, or the frames of a detected one.
+std::string closure_origin(const NumberedClosure& c, const fs::path& closures_file) {
+  const LoopClosure& lc = c.closure;
+  if (c.line > 0) return closures_file.string() + ":" + std::to_string(c.line);
+  return "detected closure " + lc.robot_i + " " + std::to_string(lc.stamp_i) + " - " + lc.robot_j +
+         " " + std::to_string(lc.stamp_j);
+}
+
+/// Whether the graph can hold the closure: both robots known, an odometry pose at both stamps,
+/// two different frames. Warns naming the closure if not.
+bool closure_usable(const NumberedClosure& c, const RobotsById& robots,
+                    const fs::path& closures_file) {
+  const LoopClosure& lc = c.closure;
+  const std::pair<const std::string*, double> ends[2] = {{&lc.robot_i, lc.stamp_i},
+                                                         {&lc.robot_j, lc.stamp_j}};
+  for (const auto& [id, stamp] : ends) {
+    const auto robot = robots.find(*id);
+    if (robot == robots.end()) {
+      spdlog::warn("{}: loop closure names robot '{}', which is not in the dataset; skipped",
+                   closure_origin(c, closures_file), *id);
+      return false;
+    }
+    if (!robot->second->odometry.at(stamp)) {
+      spdlog::warn(
+          "{}: loop closure names robot '{}' at stamp {:.6f}, where its odometry has no pose; "
+          "skipped",
+          closure_origin(c, closures_file), *id, stamp);
+      return false;
+    }
+  }
+  if (lc.robot_i == lc.robot_j && std::abs(lc.stamp_i - lc.stamp_j) <= kSameStampTolerance) {
+    spdlog::warn("{}: loop closure joins a frame to itself; skipped",
+                 closure_origin(c, closures_file));
+    return false;
+  }
+  return true;
+}
+
+/// The robot's nodes (its keyframes and the closure frames in `requests`) and the odometry edges
+/// between consecutive ones, except across a segment start.
+void add_robot(const RobotOdometry& robot, std::vector<StampRequest> requests,
+               const PoseGraphNoise& noise, BuiltPoseGraph& built) {
+  for (double stamp : robot.keyframe_stamps) {
+    if (robot.odometry.at(stamp)) {
+      requests.push_back({stamp, true});
+    } else {
+      spdlog::warn("robot {}: keyframe at stamp {:.6f} has no odometry pose; dropped", robot.id,
+                   stamp);
+    }
+  }
+  if (requests.empty()) {
+    throw InputError("robot " + robot.id + ": no keyframe has an odometry pose");
+  }
+  std::vector<GraphNode> nodes =
+      merge_stamps(std::move(requests), robot.odometry, built.key_characters.at(robot.id));
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    built.graph.vertices[nodes[i].key] = nodes[i].T_odom_camera;
+    if (i == 0) continue;
+    if (segment_starts_between(robot.segment_starts, nodes[i - 1].stamp, nodes[i].stamp)) {
+      ++built.segment_breaks;
+      continue;
+    }
+    PoseGraphEdge edge;
+    edge.from = nodes[i - 1].key;
+    edge.to = nodes[i].key;
+    edge.measurement = nodes[i - 1].T_odom_camera.inverse() * nodes[i].T_odom_camera;
+    edge.information = odometry_information(
+        noise, path_length(robot.odometry, nodes[i - 1].stamp, nodes[i].stamp));
+    edge.kind = EdgeKind::kOdometry;
+    built.graph.edges.push_back(edge);
+    ++built.odometry_edges;
+  }
+  built.nodes[robot.id] = std::move(nodes);
+}
+
+/// The closure as an edge between the nodes at its stamps, weighed by its measured information
+/// where it has one.
+void add_closure(const NumberedClosure& c, std::size_t index, const PoseGraphNoise& noise,
+                 BuiltPoseGraph& built) {
+  const LoopClosure& lc = c.closure;
+  const auto& nodes_i = built.nodes.at(lc.robot_i);
+  const auto& nodes_j = built.nodes.at(lc.robot_j);
+  PoseGraphEdge edge;
+  edge.from = nodes_i[node_at(nodes_i, lc.stamp_i)].key;
+  edge.to = nodes_j[node_at(nodes_j, lc.stamp_j)].key;
+  edge.measurement = lc.T_ci_cj;
+  edge.information = c.information.value_or(loop_closure_information(noise));
+  edge.kind = EdgeKind::kLoopClosure;
+  built.edge_of_closure.push_back(built.graph.edges.size());
+  built.closure_of_edge.push_back(index);
+  built.graph.edges.push_back(edge);
+}
+
+}  // namespace
+
 BuiltPoseGraph build_pose_graph(const std::vector<RobotOdometry>& robots,
                                 const std::vector<NumberedClosure>& closures,
                                 const fs::path& closures_file, const PoseGraphNoise& noise) {
   BuiltPoseGraph built;
   std::vector<std::string> ids;
-  std::map<std::string, const RobotOdometry*> by_id;
+  RobotsById by_id;
   for (const RobotOdometry& r : robots) {
     ids.push_back(r.id);
     by_id[r.id] = &r;
   }
   built.key_characters = robot_key_characters(ids);
-
-  // Which closures can be used, and the stamps they add.
+  // Which closures can be used, and the stamps they add as nodes.
   std::map<std::string, std::vector<StampRequest>> requests;
   std::vector<bool> usable(closures.size(), false);
   for (std::size_t c = 0; c < closures.size(); ++c) {
-    const LoopClosure& lc = closures[c].closure;
-    const std::string where =
-        closures[c].line > 0 ? closures_file.string() + ":" + std::to_string(closures[c].line)
-                             : "detected closure " + lc.robot_i + " " + std::to_string(lc.stamp_i) +
-                                   " - " + lc.robot_j + " " + std::to_string(lc.stamp_j);
-    bool ok = true;
-    const std::pair<const std::string*, double> ends[2] = {{&lc.robot_i, lc.stamp_i},
-                                                           {&lc.robot_j, lc.stamp_j}};
-    for (const auto& [id_ptr, stamp] : ends) {
-      const std::string& id = *id_ptr;
-      if (!ok) break;
-      auto robot = by_id.find(id);
-      if (robot == by_id.end()) {
-        spdlog::warn("{}: loop closure names robot '{}', which is not in the dataset; skipped",
-                     where, id);
-        ok = false;
-      } else if (!robot->second->odometry.at(stamp)) {
-        spdlog::warn(
-            "{}: loop closure names robot '{}' at stamp {:.6f}, where its odometry has no "
-            "pose; skipped",
-            where, id, stamp);
-        ok = false;
-      }
-    }
-    if (ok && lc.robot_i == lc.robot_j &&
-        std::abs(lc.stamp_i - lc.stamp_j) <= kSameStampTolerance) {
-      spdlog::warn("{}: loop closure joins a frame to itself; skipped", where);
-      ok = false;
-    }
-    if (!ok) {
+    usable[c] = closure_usable(closures[c], by_id, closures_file);
+    if (!usable[c]) {
       ++built.closures_skipped;
       continue;
     }
-    usable[c] = true;
+    const LoopClosure& lc = closures[c].closure;
     requests[lc.robot_i].push_back({lc.stamp_i, false});
     requests[lc.robot_j].push_back({lc.stamp_j, false});
   }
-
-  // Nodes and odometry edges, robot by robot.
   for (const RobotOdometry& robot : robots) {
-    std::vector<StampRequest>& r = requests[robot.id];
-    for (double stamp : robot.keyframe_stamps) {
-      if (robot.odometry.at(stamp)) {
-        r.push_back({stamp, true});
-      } else {
-        spdlog::warn("robot {}: keyframe at stamp {:.6f} has no odometry pose; dropped", robot.id,
-                     stamp);
-      }
-    }
-    if (r.empty()) throw InputError("robot " + robot.id + ": no keyframe has an odometry pose");
-    std::vector<GraphNode> nodes =
-        merge_stamps(std::move(r), robot.odometry, built.key_characters.at(robot.id));
-    for (std::size_t i = 0; i < nodes.size(); ++i) {
-      built.graph.vertices[nodes[i].key] = nodes[i].T_odom_camera;
-      if (i == 0) continue;
-      if (segment_starts_between(robot.segment_starts, nodes[i - 1].stamp, nodes[i].stamp)) {
-        ++built.segment_breaks;
-        continue;
-      }
-      PoseGraphEdge edge;
-      edge.from = nodes[i - 1].key;
-      edge.to = nodes[i].key;
-      edge.measurement = nodes[i - 1].T_odom_camera.inverse() * nodes[i].T_odom_camera;
-      edge.information = odometry_information(
-          noise, path_length(robot.odometry, nodes[i - 1].stamp, nodes[i].stamp));
-      edge.kind = EdgeKind::kOdometry;
-      built.graph.edges.push_back(edge);
-      ++built.odometry_edges;
-    }
-    built.nodes[robot.id] = std::move(nodes);
+    add_robot(robot, std::move(requests[robot.id]), noise, built);
   }
-
-  // Loop-closure edges, in file order.
+  // Loop-closure edges, in input order.
   for (std::size_t c = 0; c < closures.size(); ++c) {
-    if (!usable[c]) continue;
-    const LoopClosure& lc = closures[c].closure;
-    const auto& nodes_i = built.nodes.at(lc.robot_i);
-    const auto& nodes_j = built.nodes.at(lc.robot_j);
-    PoseGraphEdge edge;
-    edge.from = nodes_i[node_at(nodes_i, lc.stamp_i)].key;
-    edge.to = nodes_j[node_at(nodes_j, lc.stamp_j)].key;
-    edge.measurement = lc.T_ci_cj;
-    edge.information = closures[c].information.value_or(loop_closure_information(noise));
-    edge.kind = EdgeKind::kLoopClosure;
-    built.edge_of_closure.push_back(built.graph.edges.size());
-    built.closure_of_edge.push_back(c);
-    built.graph.edges.push_back(edge);
+    if (usable[c]) add_closure(closures[c], c, noise, built);
   }
   return built;
 }
