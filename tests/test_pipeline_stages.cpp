@@ -316,8 +316,13 @@ TEST(Report, WritesAHandMadeRecordFieldByField) {
   t.before_per_robot["a"] = AteFigures{0.05, 0.04, 0.1, 10};
   t.after_per_robot["a"] = AteFigures{0.005, 0.004, 0.01, 10};
   record.trajectories = t;
-  record.seconds = {{"fusion", 1.5}, {"total", 4.0}};
+  record.seconds = {{"fusion", 1.5}, {"odometry", 2.0}, {"total", 4.0}};
+  record.robots[0].odometry_source = "rgbd";
+  record.graph.closures_source = "detect";
+  record.graph.closures_detected = 5;
   const json report = json::parse(report_json(record));
+  EXPECT_EQ(report["robots"][0]["odometry_source"], "rgbd");
+  EXPECT_EQ(report["pose_graph"]["loop_closures_source"], "detect");
   EXPECT_EQ(report["name"], "hand made");
   EXPECT_EQ(report["robots"][0]["frames_fused"], 10);
   EXPECT_EQ(report["robots"][0]["frames_skipped"], 3);
@@ -328,7 +333,11 @@ TEST(Report, WritesAHandMadeRecordFieldByField) {
   EXPECT_EQ(report["seconds"]["total"], 4.0);
   EXPECT_FALSE(report["evaluation"].contains("mesh_after"));
   const std::string line = summary_line(record);
-  EXPECT_NE(line.find("1 robots, 5 closures (4 kept, 1 rejected)"), std::string::npos) << line;
+  EXPECT_NE(line.find("1 robots, 5 closures (4 kept, 1 rejected) of 5 detected, odometry tracked "
+                      "for 1 robots"),
+            std::string::npos)
+      << line;
+  EXPECT_NE(line.find("slowest: odometry"), std::string::npos) << line;
   EXPECT_NE(line.find("ATE 0.050 -> 0.005 m"), std::string::npos) << line;
   EXPECT_NE(line.find("total 4.0"), std::string::npos) << line;
 }

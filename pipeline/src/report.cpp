@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <tuple>
 
 namespace mm::pipeline {
 using json = nlohmann::json;
@@ -282,6 +283,11 @@ std::string summary_line(const RunRecord& record) {
   line << "run: " << record.robots.size() << " robots, " << record.graph.closures_used
        << " closures (" << record.graph.inliers << " kept, " << record.graph.outliers
        << " rejected)";
+  if (record.graph.closures_detected > 0)
+    line << " of " << record.graph.closures_detected << " detected";
+  std::size_t tracked = 0;
+  for (const RobotRecord& r : record.robots) tracked += r.odometry_source == "rgbd";
+  if (tracked > 0) line << ", odometry tracked for " << tracked << " robots";
   if (record.trajectories) {
     line.precision(3);
     line << ", ATE " << record.trajectories->ate_before_rmse << " -> "
@@ -296,11 +302,21 @@ std::string summary_line(const RunRecord& record) {
          << record.meshes->after.completeness;
   }
   line.precision(1);
-  line << " | s: fusion " << sec("fusion") << ", meshing " << sec("meshing") << ", pgo "
-       << sec("pgo") << ", deformation " << sec("deformation");
+  line << " | s: ";
+  if (sec("odometry") > 0) line << "odometry " << sec("odometry") << ", ";
+  if (sec("loop_detection") > 0) line << "loop detection " << sec("loop_detection") << ", ";
+  line << "fusion " << sec("fusion") << ", meshing " << sec("meshing") << ", pgo " << sec("pgo")
+       << ", deformation " << sec("deformation");
   if (record.reintegrated) line << ", reintegration " << sec("reintegration");
   line << ", render " << sec("render") << ", evaluation "
        << sec("evaluation") + sec("groundtruth_fusion") << ", total " << sec("total");
+  // The stage a user would look at first to make a run faster.
+  std::string slowest;
+  double most = 0;
+  for (const auto& [stage, seconds] : record.seconds) {
+    if (stage != "total" && seconds > most) std::tie(slowest, most) = std::tie(stage, seconds);
+  }
+  if (!slowest.empty()) line << "; slowest: " << slowest;
   return line.str();
 }
 
