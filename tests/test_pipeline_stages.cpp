@@ -218,48 +218,22 @@ TEST_F(Stages, LoadLeavesOdometryToTheFrontEndAndNeverUsesTheTruth) {
   EXPECT_TRUE(needs_tracking(load_run_inputs(yaml, FrontEndConfig{}).robots[0]));
 }
 
-/// Two robots of the synthetic room at its default pace (300 frames: 2.4 cm and 3.5 degrees a
-/// frame at 30 Hz; the stages' 60-frame set covers the same path at 5 times that, faster than a
-/// camera is carried) at 320 x 240, read raw.
-class FrontEnd : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    Progress::set_enabled(false);
-    dir_ = new test::TempDir("front_end");
-    synth::SynthOptions options;
-    options.robots = 2;
-    options.seed = 3;
-    synth::generate_synthetic_dataset(dir_->path() / "data", options);
-    inputs_ = new RunInputs(load_run_inputs(dir_->path() / "data", raw_front_end()));
-    for (RobotInput& r : inputs_->robots) track_robot(r, raw_front_end());
-    detect_closures(*inputs_, raw_front_end());
-  }
-  static void TearDownTestSuite() {
-    delete inputs_;
-    delete dir_;
-  }
-  static test::TempDir* dir_;
-  static RunInputs* inputs_;
-};
-test::TempDir* FrontEnd::dir_ = nullptr;
-RunInputs* FrontEnd::inputs_ = nullptr;
-
-TEST_F(FrontEnd, TracksEachRobotFromItsImages) {
-  for (const RobotInput& r : inputs_->robots) {
+/// The tracked odometry of every robot against its truth.
+void expect_tracked(const RunInputs& in) {
+  for (const RobotInput& r : in.robots) {
     EXPECT_EQ(r.odometry_source, "rgbd");
     EXPECT_EQ(r.frames_odometry.size(), 300u) << r.recording.id;
     ASSERT_TRUE(r.tracking);
     EXPECT_EQ(r.tracking->failures, 0u) << r.recording.id;
     EXPECT_TRUE(r.segment_starts.empty());
-    // The odometry against the truth, each robot aligned alone, over its 10 s and about 7 m.
+    // Each robot aligned alone, over its 10 s and about 7 m: measured 4.2 mm.
     const MatchedPositions m = match_positions(r.frames_odometry, *r.truth);
-    const AteFigures a = ate(m, align_rigid(m));
-    EXPECT_LT(a.rmse, 0.05) << r.recording.id;  // metres
+    EXPECT_LT(ate(m, align_rigid(m)).rmse, 0.02) << r.recording.id;  // metres
   }
 }
 
-TEST_F(FrontEnd, DetectsOnlyTrueClosuresWithinAndBetweenRobots) {
-  const RunInputs& in = *inputs_;
+/// The detected closures against the truth: all within 5 cm and 3 degrees (measured 50 of 50).
+void expect_true_closures(const RunInputs& in) {
   ASSERT_TRUE(in.detection);
   EXPECT_EQ(in.closures_source, "detect");
   EXPECT_EQ(in.detected_closures.size(), in.closures.size());
@@ -272,26 +246,34 @@ TEST_F(FrontEnd, DetectsOnlyTrueClosuresWithinAndBetweenRobots) {
     inter_robot += in.closures[c].closure.robot_i != in.closures[c].closure.robot_j;
   }
   EXPECT_GT(inter_robot, 10u);
-  // Within 5 cm and 3 degrees of the truth: at least 95 % (the detector's target).
   EXPECT_GE(double(right), 0.95 * double(in.closures.size()))
       << right << " of " << in.closures.size();
 }
 
-TEST_F(FrontEnd, BackEndOnDetectedClosuresKeepsNoFalseOne) {
-  const BackEndRun run = run_to_correction(*inputs_);
-  RunInputs judged = *inputs_;
-  judged.closure_truth = judge_closures_by_truth(judged);
-  const GraphRecord g = graph_record(judged, run.back_end);
+// Two robots of the synthetic room at its default pace (300 frames: 2.4 cm and 3.5 degrees a
+// frame at 30 Hz; the stages' 60-frame set covers the same path at 5 times that, faster than a
+// camera is carried) at 320 x 240, read raw: odometry and closures from the images alone.
+TEST(FrontEnd, TracksDetectsAndPlacesTheRobotsFromTheirImagesAlone) {
+  Progress::set_enabled(false);
+  const test::TempDir dir("front_end");
+  synth::SynthOptions options;
+  options.robots = 2;
+  options.seed = 3;
+  synth::generate_synthetic_dataset(dir.path() / "data", options);
+  RunInputs in = load_run_inputs(dir.path() / "data", raw_front_end());
+  for (RobotInput& r : in.robots) track_robot(r, raw_front_end());
+  expect_tracked(in);
+  detect_closures(in, raw_front_end());
+  expect_true_closures(in);
+
+  in.closure_truth = judge_closures_by_truth(in);
+  const BackEndRun run = run_to_correction(in);
+  const GraphRecord g = graph_record(in, run.back_end);
   ASSERT_TRUE(g.truth);
   EXPECT_EQ(g.truth->outliers_kept, 0);
-  EXPECT_GT(g.inliers, 10);
-  std::printf("detected %zu closures, kept %d (true kept %d, outliers kept %d, true rejected %d)\n",
-              inputs_->closures.size(), g.inliers, g.truth->true_kept, g.truth->outliers_kept,
-              g.truth->true_rejected);
-  // Both robots in one frame from their own images alone, within the 1 cm.
-  const TrajectoryEvaluation e = evaluate_trajectories(*inputs_, run.corrections);
-  std::printf("ATE before (each robot alone) %.4f m, after (joint) %.4f m\n", e.ate_before_rmse,
-              e.ate_after.rmse);
+  EXPECT_GT(g.inliers, 10);  // measured 50 of 50 kept
+  // Both robots in one frame, within the 1 cm the front end is held to: measured 6.6 mm.
+  const TrajectoryEvaluation e = evaluate_trajectories(in, run.corrections);
   EXPECT_LT(e.ate_after.rmse, 0.01);
 }
 
