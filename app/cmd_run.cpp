@@ -6,6 +6,7 @@
 
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "commands.h"
 #include "config_args.h"
@@ -18,6 +19,7 @@ namespace {
 
 struct RunArgs {
   std::string dataset, out;
+  std::optional<std::string> format;
   ConfigArgs config{
       {},
       {},
@@ -37,8 +39,17 @@ struct RunArgs {
         "Skip fusing with true poses (the completeness reference)"}}};
 };
 
+/// --format as the two output keys it stands for, after the --set values (so that it wins).
+ConfigArgs with_format(ConfigArgs config, const std::optional<std::string>& format) {
+  if (!format) return config;
+  config.sets.push_back(std::string("output.ply=") + (*format != "obj" ? "true" : "false"));
+  config.sets.push_back(std::string("output.obj=") + (*format != "ply" ? "true" : "false"));
+  return config;
+}
+
 void run(const RunArgs& a) {
-  const pipeline::PipelineConfig config = build_config(a.config, pipeline::PipelineConfig{});
+  const pipeline::PipelineConfig config =
+      build_config(with_format(a.config, a.format), pipeline::PipelineConfig{});
   if (a.config.list) {
     std::cout << pipeline::config_to_yaml(config);
     return;
@@ -61,6 +72,9 @@ void add_run_command(CLI::App& app, int& exit_code) {
       "optimisation over the loop closures, deform and merge the meshes, render and evaluate");
   cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder or its dataset.yaml");
   cmd->add_option("-o,--out", args->out, "Output folder");
+  cmd->add_option("--format", args->format,
+                  "Merged map format: ply (default), obj or both (output.ply, output.obj)")
+      ->check(CLI::IsMember({"ply", "obj", "both"}));
   add_config_options(*cmd, args->config);
   cmd->callback([args, &exit_code] {
     run(*args);

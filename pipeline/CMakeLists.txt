@@ -14,6 +14,7 @@ add_library(mm_pipeline
   src/stage_load.cpp
   src/stage_back_end.cpp
   src/stage_maps.cpp
+  src/stage_merge.cpp
   src/stage_render.cpp
   src/stage_evaluation.cpp
   src/outputs.cpp

@@ -49,8 +49,8 @@ cat <<TXT
 Wrote:
   $OUT/dataset/                 synthetic dataset (dataset.yaml, robot_{a,b,c}/, gt_mesh.ply,
                                 loop_closures.txt, loop_closures_truth.txt)
-  $OUT/run/merged.ply, .obj     the corrected, merged map
-  $OUT/run/robots/<id>/         each robot's mesh in its odometry frame and corrected
+  $OUT/run/merged.ply           the corrected map, one surface per surface (--format obj|both
+                                for OBJ; output.robot_meshes=true for each robot's own meshes)
   $OUT/run/trajectories/<id>.txt  optimised trajectories (TUM), pose_graph.g2o, inlier closures
   $OUT/run/consistency/*.png    recorded colour | map seen from the pose, before above after
   $OUT/run/overviews/*.png      the map before and after, coloured by robot

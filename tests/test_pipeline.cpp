@@ -640,11 +640,12 @@ TEST(PipelineEndToEnd, SmallSyntheticRunImprovesAte) {
   // correction need only halve the error (measured ratio in docs/pipeline.md).
   EXPECT_LT(*summary.ate_after_rmse, 0.5 * *summary.ate_before_rmse);
   EXPECT_GT(summary.inliers, 0);
-  for (const char* f : {"merged.ply", "merged.obj", "pose_graph.g2o", "report.json", "config.yaml",
-                        "loop_closures_inliers.txt", "trajectories/a.txt", "trajectories/b.txt",
-                        "robots/a/mesh_odometry.ply", "robots/b/mesh_corrected.ply"}) {
+  for (const char* f : {"merged.ply", "pose_graph.g2o", "report.json", "config.yaml",
+                        "loop_closures_inliers.txt", "trajectories/a.txt", "trajectories/b.txt"}) {
     EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
   }
+  // OBJ and the per-robot meshes only when asked (output.obj, output.robot_meshes).
+  for (const char* f : {"merged.obj", "robots"}) EXPECT_FALSE(fs::exists(dir / "out" / f)) << f;
   // The optimised trajectory reads back with one pose per depth frame.
   EXPECT_EQ(read_tum_trajectory(dir / "out" / "trajectories" / "a.txt").size(), 60u);
 }

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "multimesh/data/io.h"
@@ -149,6 +150,99 @@ TEST_F(Stages, CorrectionMovesEveryFrameAndKeepsTheMeshTopology) {
   EXPECT_GT(moved / double(before.num_vertices()), 0.01);  // metres, mean over vertices
 }
 
+/// A flat wall z = `depth` over x in [x0, x1], y in [-0.5, 0.5], 1 cm grid, facing the origin
+/// (triangles wound counter-clockwise seen from -z), all of one colour.
+TriangleMesh wall(double x0, double x1, double depth, const Rgb8& color) {
+  TriangleMesh mesh;
+  const int nx = static_cast<int>(std::lround((x1 - x0) / 0.01)) + 1, ny = 101;
+  for (int j = 0; j < ny; ++j) {
+    for (int i = 0; i < nx; ++i) {
+      mesh.vertices.emplace_back(x0 + 0.01 * i, -0.5 + 0.01 * j, depth);
+      mesh.colors.push_back(color);
+    }
+  }
+  for (int j = 0; j + 1 < ny; ++j) {
+    for (int i = 0; i + 1 < nx; ++i) {
+      const int v = j * nx + i;
+      mesh.triangles.emplace_back(v, v + nx, v + 1);
+      mesh.triangles.emplace_back(v + 1, v + nx, v + nx + 1);
+    }
+  }
+  return mesh;
+}
+
+/// A robot whose one sub-map is `corrected`, seen from five poses 2 m in front of it.
+void add_wall_robot(const std::string& id, const TriangleMesh& corrected, double x_centre,
+                    RunInputs& inputs, std::vector<RobotMap>& maps,
+                    std::vector<RobotCorrection>& corrections) {
+  RobotInput robot;
+  robot.recording.id = id;
+  robot.recording.camera = PinholeCamera{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
+  inputs.robots.push_back(robot);
+  RobotMap map;
+  map.fused.mesh = corrected;
+  map.fused.submaps.push_back(
+      {0.0, 4.0, 0, corrected.num_vertices(), 0, corrected.num_triangles()});
+  maps.push_back(map);
+  RobotCorrection correction;
+  correction.deformed.mesh = corrected;
+  std::vector<StampedPose> poses;
+  for (int k = 0; k < 5; ++k) {
+    Pose pose = Pose::Identity();
+    pose.translation() = Eigen::Vector3d(x_centre + 0.05 * (k - 2), 0, 0);
+    poses.push_back({double(k), pose});
+  }
+  correction.frames_corrected = Trajectory(poses);
+  corrections.push_back(correction);
+}
+
+TEST(Merge, TwoOverlappingCopiesOfAWallBecomeOneSheetKeepingRobotAndColour) {
+  Progress::set_enabled(false);
+  // Robot a's wall at 2 m; robot b's overlaps it on x in [-0.2, 0.2] and was 2 cm off in its
+  // odometry frame, which the correction took to 1 cm: two sheets 1 cm apart before the merge.
+  RunInputs inputs;
+  std::vector<RobotMap> maps;
+  std::vector<RobotCorrection> corrections;
+  const Rgb8 red(220, 30, 30), blue(30, 30, 220);
+  add_wall_robot("a", wall(-0.8, 0.2, 2.00, red), -0.3, inputs, maps, corrections);
+  add_wall_robot("b", wall(-0.2, 0.8, 2.01, blue), 0.3, inputs, maps, corrections);
+  PipelineConfig config;  // 1 cm voxels, 4 cm truncation
+  config.merge.view_every = 1;
+  const TriangleMesh merged = merge_corrected_maps(inputs, maps, corrections, {0, 1}, config);
+  ASSERT_GT(merged.num_triangles(), 10000u);
+  ASSERT_EQ(merged.robot_ids.size(), merged.num_vertices());
+  ASSERT_EQ(merged.colors.size(), merged.num_vertices());
+
+  // One sheet: in every 3 cm column along the normal (z) of the overlap, the merged vertices span
+  // at most 4 mm in z (two sheets would span 1 cm), and they lie between the two copies.
+  std::map<std::pair<int, int>, std::pair<float, float>> z_range;
+  std::size_t in_overlap = 0;
+  for (std::size_t v = 0; v < merged.num_vertices(); ++v) {
+    const Eigen::Vector3f& p = merged.vertices[v];
+    if (std::abs(p.x()) > 0.15f || std::abs(p.y()) > 0.4f) continue;
+    ++in_overlap;
+    EXPECT_NEAR(p.z(), 2.005, 0.004) << "vertex " << v;
+    const std::pair<int, int> column(int(std::floor(p.x() / 0.03)), int(std::floor(p.y() / 0.03)));
+    auto [it, added] = z_range.try_emplace(column, p.z(), p.z());
+    it->second = {std::min(it->second.first, p.z()), std::max(it->second.second, p.z())};
+  }
+  ASSERT_GT(in_overlap, 1000u);
+  for (const auto& [column, range] : z_range) EXPECT_LT(range.second - range.first, 0.004f);
+
+  // Robot id and colour survive where only one robot saw the wall (|x| > 0.3 m).
+  std::size_t checked = 0;
+  for (std::size_t v = 0; v < merged.num_vertices(); ++v) {
+    const Eigen::Vector3f& p = merged.vertices[v];
+    if (std::abs(p.x()) < 0.3f || std::abs(p.y()) > 0.4f) continue;
+    const bool of_a = p.x() < 0;
+    EXPECT_EQ(merged.robot_ids[v], of_a ? 0 : 1);
+    const Rgb8 expected = of_a ? red : blue;
+    EXPECT_LE((merged.colors[v].cast<int>() - expected.cast<int>()).cwiseAbs().maxCoeff(), 8);
+    ++checked;
+  }
+  EXPECT_GT(checked, 1000u);
+}
+
 TEST_F(Stages, EvaluationOfTheTruthMovedRigidlyIsZeroAndFindsTheMotion) {
   // Corrections whose trajectories are the truth moved by one rigid motion M: the joint ATE is 0
   // and its alignment is M^-1; the odometry's ATE is that of the dataset's drift (not 0).
@@ -206,6 +300,7 @@ TEST(Report, WritesAHandMadeRecordFieldByField) {
   EXPECT_NE(line.find("1 robots, 5 closures (4 kept, 1 rejected)"), std::string::npos) << line;
   EXPECT_NE(line.find("ATE 0.050 -> 0.005 m"), std::string::npos) << line;
   EXPECT_NE(line.find("total 4.0"), std::string::npos) << line;
+  EXPECT_NE(line.find("slowest: fusion (1.5 s)"), std::string::npos) << line;
 }
 
 // ------------------------------------------------------------------------ the fusion loop

@@ -192,6 +192,12 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("visibility_downsample", d.visibility_downsample, at_least(1), "pixels per cell");
     v.value("max_iterations", d.max_iterations, at_least(1), "Levenberg-Marquardt");
   });
+  v.section("merge", [&] {
+    v.value("voxel_size", c.merge.voxel_size, non_negative(),
+            "metres; the merged map's voxels, 0 = fusion.voxel_size");
+    v.value("view_every", c.merge.view_every, at_least(1),
+            "one virtual view of each corrected sub-map per this many frames");
+  });
   v.section("render", [&] {
     auto& r = c.render;
     v.value("enabled", r.enabled, Range{}, "consistency images and overviews");
@@ -205,6 +211,8 @@ void visit_config(PipelineConfig& c, V& v) {
   v.section("output", [&] {
     v.value("ply", c.output.ply, Range{}, "write meshes as PLY");
     v.value("obj", c.output.obj, Range{}, "also write merged.obj");
+    v.value("robot_meshes", c.output.robot_meshes, Range{},
+            "also write robots/<id>/mesh_odometry and mesh_corrected");
   });
   v.section("evaluation", [&] {
     auto& e = c.evaluation;
@@ -212,6 +220,7 @@ void visit_config(PipelineConfig& c, V& v) {
             "fuse with true poses as the reference (needs ground truth)");
     v.value("completeness_threshold", e.completeness_threshold, positive(), "metres");
     v.value("sample_spacing", e.sample_spacing, positive(), "metres between surface samples");
+    v.value("samples", e.samples, at_least(1), "at most this many surface samples per map");
   });
   v.value("reintegrate", c.reintegrate, Range{}, "re-fuse with optimised poses (reference)");
   v.value("threads", c.threads, non_negative(), "0 = every core");

@@ -70,14 +70,11 @@ AteFigures ate(const MatchedPositions& m, const Pose& T) {
 
 namespace {
 
-/// More samples than this and the spacing is widened: a mean over millions of points is already
-/// exact to far below a millimetre, and memory stays bounded on large maps.
-constexpr std::size_t kMaxSamples = 4'000'000;
-
-std::vector<Eigen::Vector3d> samples_of(const TriangleMesh& mesh, double spacing) {
+std::vector<Eigen::Vector3d> samples_of(const TriangleMesh& mesh, double spacing,
+                                        std::size_t max_samples) {
   meshing::SurfaceSampling sampling;
   sampling.spacing = spacing;
-  sampling.max_samples = kMaxSamples;
+  sampling.max_samples = max_samples;
   return meshing::sample_surface(mesh, sampling);
 }
 
@@ -94,15 +91,20 @@ std::vector<double> distances(const TriangleBvh& bvh, const std::vector<Eigen::V
 }  // namespace
 
 struct ReferenceSurface::Impl {
-  Impl(const TriangleMesh& reference, double spacing)
-      : bvh(reference), samples(samples_of(reference, spacing)), spacing(spacing) {}
+  Impl(const TriangleMesh& reference, double spacing, std::size_t max_samples)
+      : bvh(reference),
+        samples(samples_of(reference, spacing, max_samples)),
+        spacing(spacing),
+        max_samples(max_samples) {}
   TriangleBvh bvh;
   std::vector<Eigen::Vector3d> samples;
   double spacing;
+  std::size_t max_samples;
 };
 
-ReferenceSurface::ReferenceSurface(const TriangleMesh& reference, double sample_spacing)
-    : impl_(std::make_unique<Impl>(reference, sample_spacing)) {}
+ReferenceSurface::ReferenceSurface(const TriangleMesh& reference, double sample_spacing,
+                                   std::size_t max_samples)
+    : impl_(std::make_unique<Impl>(reference, sample_spacing, max_samples)) {}
 
 ReferenceSurface::~ReferenceSurface() = default;
 
@@ -111,7 +113,8 @@ std::size_t ReferenceSurface::samples() const { return impl_->samples.size(); }
 MeshFigures ReferenceSurface::figures(const TriangleMesh& map, double threshold) const {
   MeshFigures f;
   f.map_triangles = map.num_triangles();
-  const std::vector<Eigen::Vector3d> map_samples = samples_of(map, impl_->spacing);
+  const std::vector<Eigen::Vector3d> map_samples =
+      samples_of(map, impl_->spacing, impl_->max_samples);
   if (map_samples.empty() || impl_->bvh.empty()) return f;
   std::vector<double> d =
       distances(impl_->bvh, map_samples, std::numeric_limits<double>::infinity());

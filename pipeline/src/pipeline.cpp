@@ -7,6 +7,7 @@
 #include <tbb/global_control.h>
 
 #include <memory>
+#include <numeric>
 
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
@@ -34,7 +35,8 @@ auto timed(StageTimes& times, const std::string& stage, F&& body) {
   }
 }
 
-/// Per robot, its data alone: the odometry-frame map, written as robots/<id>/mesh_odometry.
+/// Per robot, its data alone: the odometry-frame map, written as robots/<id>/mesh_odometry if
+/// config.output.robot_meshes.
 std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& config,
                                  const fs::path& out, StageTimes& times) {
   std::vector<RobotMap> maps;
@@ -42,6 +44,7 @@ std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& 
     maps.push_back(map_robot(robot, config));
     times.add("fusion", maps.back().fused.integrate_seconds + maps.back().fused.read_wait_seconds);
     times.add("meshing", maps.back().fused.mesh_seconds);
+    if (!config.output.robot_meshes) continue;
     timed(times, "write", [&] {
       create_folder(out / "robots" / robot.recording.id);
       write_robot_mesh(out / "robots" / robot.recording.id / "mesh_odometry",
@@ -51,7 +54,8 @@ std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& 
   return maps;
 }
 
-/// Per robot again: the optimised trajectory and the deformed mesh (robots/<id>/mesh_corrected).
+/// Per robot again: the optimised trajectory and the deformed mesh (robots/<id>/mesh_corrected if
+/// config.output.robot_meshes).
 std::vector<RobotCorrection> correct_robots(const RunInputs& inputs,
                                             const std::vector<RobotMap>& maps,
                                             const BackEndResult& back_end,
@@ -62,11 +66,12 @@ std::vector<RobotCorrection> correct_robots(const RunInputs& inputs,
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     corrections.push_back(correct_robot(inputs.robots[r], maps[r], back_end, config));
     times.add("deformation", corrections.back().deformed.seconds);
+    progress.advance();
+    if (!config.output.robot_meshes) continue;
     timed(times, "write", [&] {
       write_robot_mesh(out / "robots" / inputs.robots[r].recording.id / "mesh_corrected",
                        corrections.back().deformed.mesh, config.output);
     });
-    progress.advance();
   }
   progress.finish();
   return corrections;
@@ -172,9 +177,11 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   const std::vector<RobotCorrection> corrections =
       correct_robots(inputs, maps, back_end, config, out, times);
   timed(times, "write", [&] { write_back_end_outputs(out, inputs, back_end, corrections); });
-  std::vector<TriangleMesh> corrected_meshes;
-  for (const RobotCorrection& c : corrections) corrected_meshes.push_back(c.deformed.mesh);
-  const TriangleMesh merged = timed(times, "merge", [&] { return merge_meshes(corrected_meshes); });
+  std::vector<std::size_t> all_robots(inputs.robots.size());
+  std::iota(all_robots.begin(), all_robots.end(), std::size_t{0});
+  const TriangleMesh merged = timed(times, "merge", [&] {
+    return merge_corrected_maps(inputs, maps, corrections, all_robots, config);
+  });
   timed(times, "write", [&] { write_mesh_formats(out / "merged", merged, config.output); });
 
   std::vector<FusedMap> reintegrated_maps;

@@ -222,6 +222,19 @@ double seconds_of(const RunRecord& record, const std::string& stage) {
   return it == record.seconds.end() ? 0.0 : it->second;
 }
 
+/// The stage that took longest (not "total"); empty if none was timed.
+std::string slowest_stage(const RunRecord& record) {
+  std::string slowest;
+  double most = -1;
+  for (const auto& [stage, seconds] : record.seconds) {
+    if (stage != "total" && seconds > most) {
+      slowest = stage;
+      most = seconds;
+    }
+  }
+  return slowest;
+}
+
 }  // namespace
 
 std::string report_json(const RunRecord& record) {
@@ -237,6 +250,10 @@ std::string report_json(const RunRecord& record) {
   if (record.reintegrated && seconds_of(record, "reintegration") > 0) {
     evaluation["deformation_over_reintegration_seconds"] =
         seconds_of(record, "deformation") / seconds_of(record, "reintegration");
+    // The merged map's whole cost beside what it replaces: every depth frame fused again.
+    evaluation["deformation_and_merge_over_reintegration_seconds"] =
+        (seconds_of(record, "deformation") + seconds_of(record, "merge")) /
+        seconds_of(record, "reintegration");
   }
   const json report = {{"dataset", record.dataset},
                        {"name", record.name},
@@ -273,10 +290,13 @@ std::string summary_line(const RunRecord& record) {
   }
   line.precision(1);
   line << " | s: fusion " << sec("fusion") << ", meshing " << sec("meshing") << ", pgo "
-       << sec("pgo") << ", deformation " << sec("deformation");
+       << sec("pgo") << ", deformation " << sec("deformation") << ", merge " << sec("merge");
   if (record.reintegrated) line << ", reintegration " << sec("reintegration");
-  line << ", render " << sec("render") << ", evaluation "
+  line << ", write " << sec("write") << ", render " << sec("render") << ", evaluation "
        << sec("evaluation") + sec("groundtruth_fusion") << ", total " << sec("total");
+  if (const std::string slowest = slowest_stage(record); !slowest.empty()) {
+    line << "; slowest: " << slowest << " (" << sec(slowest.c_str()) << " s)";
+  }
   return line.str();
 }
 

@@ -30,15 +30,15 @@ std::vector<double> choose_keyframes(const Trajectory& odometry,
   return stamps;
 }
 
-namespace {
-
-/// Vertices [first_vertex, end_vertex) and their triangles of `mesh`, re-indexed from 0: what a
-/// deformation graph is built from (positions and connectivity only).
 TriangleMesh submap_mesh(const TriangleMesh& mesh, const Submap& s) {
   TriangleMesh piece;
   const auto v0 = static_cast<std::ptrdiff_t>(s.first_vertex);
   const auto v1 = static_cast<std::ptrdiff_t>(s.end_vertex);
   piece.vertices.assign(mesh.vertices.begin() + v0, mesh.vertices.begin() + v1);
+  if (mesh.has_colors()) piece.colors.assign(mesh.colors.begin() + v0, mesh.colors.begin() + v1);
+  if (mesh.has_normals()) {
+    piece.normals.assign(mesh.normals.begin() + v0, mesh.normals.begin() + v1);
+  }
   const Eigen::Vector3i offset = Eigen::Vector3i::Constant(static_cast<int>(s.first_vertex));
   piece.triangles.reserve(s.end_triangle - s.first_triangle);
   for (std::size_t t = s.first_triangle; t < s.end_triangle; ++t) {
@@ -46,6 +46,8 @@ TriangleMesh submap_mesh(const TriangleMesh& mesh, const Submap& s) {
   }
   return piece;
 }
+
+namespace {
 
 /// The keyframes inside [first, last]: the poses that saw the sub-map. If there is none (a sub-map
 /// shorter than the keyframe spacing), the keyframe nearest in time to its span.

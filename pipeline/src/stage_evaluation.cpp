@@ -57,7 +57,7 @@ TriangleMesh placed_by_first_true_pose(const RunInputs& inputs,
 MeshEvaluation evaluate_meshes(const RunInputs& inputs, const TriangleMesh& reference_mesh,
                                const MapsToEvaluate& maps, const Pose& joint_alignment,
                                const EvaluationConfig& config) {
-  const ReferenceSurface reference(reference_mesh, config.sample_spacing);
+  const ReferenceSurface reference(reference_mesh, config.sample_spacing, config.samples);
   const double threshold = config.completeness_threshold;
   MeshEvaluation e;
   Progress progress("evaluation: mesh metrics", 4, "maps");

@@ -99,9 +99,24 @@ struct RenderConfig {
   int overview_views = 2;  ///< orbit views, plus one top-down view
 };
 
+/// The merged map: every robot's corrected sub-maps fused into one TSDF (stage_merge.cpp).
+struct MergeConfig {
+  /// Voxel size of the merged map, metres; 0 = fusion.tsdf.voxel_size. Its truncation keeps
+  /// fusion's ratio of truncation to voxel size.
+  double voxel_size = 0;
+  /// Each corrected sub-map is rendered from one in `view_every` of its frames' optimised poses,
+  /// and those virtual views are fused.
+  std::size_t view_every = 5;
+};
 struct OutputConfig {
   bool ply = true;
-  bool obj = true;
+  /// OBJ beside PLY only when asked (`--format obj|both`): most viewers read PLY, and an OBJ is
+  /// three to four times its size.
+  bool obj = false;
+  /// Each robot's odometry-frame and corrected meshes (robots/<id>/): for inspecting one robot;
+  /// off by default, since at fusion's resolution with overlapping sub-maps they are several times
+  /// the merged map's size.
+  bool robot_meshes = false;
 };
 
 struct EvaluationConfig {
@@ -109,7 +124,11 @@ struct EvaluationConfig {
   /// that completeness and --reintegrate are compared against).
   bool groundtruth_fusion = true;
   double completeness_threshold = 0.05;  ///< metres
-  double sample_spacing = 0.01;          ///< metres between surface samples for the mesh metrics
+  double sample_spacing = 0.01;  ///< metres between surface samples for the mesh metrics ...
+  /// ... but at most this many samples per map (and on the reference), spread evenly by area: a
+  /// fixed count on room-sized maps, so that the metrics' cost does not grow with the map (at 1 cm
+  /// a room gave millions). The mean of 200,000 distances is exact to well under 1 % of itself.
+  std::size_t samples = 200'000;
 };
 
 struct PipelineConfig {
@@ -122,6 +141,7 @@ struct PipelineConfig {
   pgo::RobustInitOptions robust_init;
   pgo::PgoOptions pgo;
   deform::DeformationOptions deformation;
+  MergeConfig merge;
   RenderConfig render;
   OutputConfig output;
   EvaluationConfig evaluation;

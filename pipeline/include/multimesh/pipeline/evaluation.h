@@ -46,11 +46,13 @@ struct MeshFigures {
 /// The ground-truth surface prepared once for the figures of several maps: a bounding-volume
 /// hierarchy over its triangles (accuracy: the exact distance from each sample of a map to it) and
 /// its samples (completeness: whether each lies within the threshold of the map). Samples are
-/// meshing::sample_surface's at the given spacing (seed 1, at most 4 million).
+/// meshing::sample_surface's at the given spacing (seed 1), thinned evenly to at most
+/// `max_samples` on the reference and on each map.
 class ReferenceSurface {
  public:
   /// Keeps a reference to `reference`: it must outlive this object.
-  ReferenceSurface(const TriangleMesh& reference, double sample_spacing);
+  ReferenceSurface(const TriangleMesh& reference, double sample_spacing,
+                   std::size_t max_samples = 200'000);
   ~ReferenceSurface();
   ReferenceSurface(const ReferenceSurface&) = delete;
   ReferenceSurface& operator=(const ReferenceSurface&) = delete;

@@ -54,6 +54,10 @@ struct FusedMap {
   double mesh_seconds = 0;
 };
 
+/// Vertices [first_vertex, end_vertex) of `mesh` with their colours and normals (where it has them)
+/// and the sub-map's triangles, re-indexed from 0.
+TriangleMesh submap_mesh(const TriangleMesh& mesh, const Submap& submap);
+
 /// The one fusion loop of `map`, `run` and `--reintegrate`. Reads the robot's depth (and colour)
 /// frames (config.every, config.max_frames) on a prefetching thread, fuses each at its pose in
 /// `poses` (interpolated at its depth stamp) into TSDFs and meshes them with marching cubes. A new

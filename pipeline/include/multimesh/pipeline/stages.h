@@ -9,7 +9,7 @@
 //                          optimisation, closure refinement
 //   correct_robot          per robot again: every frame's optimised pose, the deformed mesh
 //                          (eq. 11-13)
-//   merge_meshes           the robots' meshes as one map
+//   merge_corrected_maps   the robots' corrected sub-maps fused into one map
 //   fuse_reference_map     optional references: fusion at optimised or true poses
 //   render_run             consistency images and overviews
 //   evaluate_trajectories, evaluate_meshes   figures against ground truth, where there is some
@@ -111,6 +111,16 @@ RobotCorrection correct_robot(const RobotInput& robot, const RobotMap& map,
 
 /// The meshes as one (deform::merge_robot_meshes): per-vertex robot ids, colours kept or by robot.
 TriangleMesh merge_meshes(const std::vector<TriangleMesh>& meshes, bool color_by_robot = false);
+/// The corrected sub-maps of the robots `robots` (indices into inputs.robots) as ONE mesh: each
+/// robot's deformed sub-maps rendered alone (depth and colour, render::RayCaster) from one in
+/// config.merge.view_every of their frames' optimised poses, those virtual views fused into one
+/// TSDF at config.merge.voxel_size and meshed once. Overlapping copies of a surface, a few
+/// centimetres apart after correction, become one sheet at their weighted mean. robot_ids[v] is
+/// the robot with the most corrected vertices near v.
+TriangleMesh merge_corrected_maps(const RunInputs& inputs, const std::vector<RobotMap>& maps,
+                                  const std::vector<RobotCorrection>& corrections,
+                                  const std::vector<std::size_t>& robots,
+                                  const PipelineConfig& config);
 /// Each robot's odometry-frame mesh at its robust placement: the map before correction.
 std::vector<TriangleMesh> meshes_before_correction(const std::vector<RobotMap>& maps,
                                                    const std::vector<RobotCorrection>& corrections);
