@@ -395,6 +395,9 @@ PipelineConfig small_config() {
   config.render.enabled = false;
   config.evaluation.groundtruth_fusion = false;
   config.evaluation.sample_spacing = 0.05;  // coarse mesh metrics: these tests check the ATE
+  // The 60-frame sets walk the room's loop 5 times faster than the default 300 frames: a virtual
+  // view of the merge per frame here is the default's spacing of one in 5.
+  config.merge.view_every = 1;
   return config;
 }
 
@@ -649,6 +652,7 @@ TEST(PipelineEndToEnd, SmallSyntheticRunCorrectsTheMapAndRejectsEveryOutlier) {
   synth::generate_synthetic_dataset(dir / "data", small_synthetic());
   PipelineConfig config = small_config();
   config.evaluation.sample_spacing = 0.02;
+  config.output.robot_meshes = true;  // read back below
   const RunSummary summary = run_pipeline(dir / "data", dir / "out", config);
   const WrittenRun run(dir / "data", dir / "out");
   const nlohmann::json& report = run.report;
@@ -689,19 +693,19 @@ TEST(PipelineEndToEnd, SmallSyntheticRunCorrectsTheMapAndRejectsEveryOutlier) {
   EXPECT_EQ(graph["closure_truth"]["outliers_kept"].get<int>(), outliers_kept);
   EXPECT_EQ(graph["closure_truth"]["true_inliers_kept"].get<int>(), inliers_kept);
 
-  // Every robot is in the merged map, as its corrected mesh, vertex for vertex.
+  // Every robot is in the merged map's robot ids (the robot that observed each surface most):
+  // both robots walk the whole room, so each holds a good share of it (measured a 0.49, b 0.51).
   ASSERT_EQ(run.merged.robot_ids.size(), run.merged.num_vertices());
-  std::size_t first = 0;
+  std::vector<std::size_t> per_robot(run.manifest.robots.size(), 0);
+  for (std::uint16_t id : run.merged.robot_ids) {
+    ASSERT_LT(id, per_robot.size());
+    ++per_robot[id];
+  }
   for (std::size_t r = 0; r < run.manifest.robots.size(); ++r) {
     const std::string& id = run.manifest.robots[r].id;
+    EXPECT_GT(double(per_robot[r]), 0.2 * double(run.merged.num_vertices())) << id;
     const TriangleMesh& mesh = run.corrected_mesh.at(id);
     ASSERT_GT(mesh.num_vertices(), 1000u) << id;
-    ASSERT_LE(first + mesh.num_vertices(), run.merged.num_vertices()) << id;
-    for (std::size_t v = 0; v < mesh.num_vertices(); ++v) {
-      ASSERT_EQ(run.merged.robot_ids[first + v], r) << id << " vertex " << v;
-      ASSERT_EQ(run.merged.vertices[first + v], mesh.vertices[v]) << id << " vertex " << v;
-    }
-    first += mesh.num_vertices();
     const nlohmann::json& written = report["robots"][r];
     EXPECT_EQ(written["id"].get<std::string>(), id);
     EXPECT_EQ(written["frames_fused"].get<std::size_t>(), small_synthetic().frames);
@@ -709,17 +713,18 @@ TEST(PipelineEndToEnd, SmallSyntheticRunCorrectsTheMapAndRejectsEveryOutlier) {
     EXPECT_EQ(written["mesh_odometry_triangles"].get<std::size_t>(),
               run.odometry.at(id).num_triangles());
   }
-  EXPECT_EQ(first, run.merged.num_vertices());
 
   // The merged map against the true mesh, placed by the trajectories' alignment.
   const double spacing = config.evaluation.sample_spacing;
   const double accuracy = run.accuracy(run.merged, run.world_alignment, spacing);
   const double completeness = meshing::completeness(
       run.truth_mesh, moved(run.merged, run.world_alignment), 0.05, sampling_every(spacing));
-  // Measured 7.39 mm mean at 3 cm voxels (the 1 cm ATE left); 0.588 of the whole room is seen by
-  // the two short paths.
+  std::printf("merged map: accuracy %.2f mm, completeness %.4f\n", 1000 * accuracy, completeness);
+  // Measured 6.61 mm mean at 3 cm voxels (the 1 cm ATE left; 7.39 when the merge concatenated the
+  // sub-maps); 0.570 of the whole room is seen by the two short paths and kept by the merge's
+  // views (0.588 concatenated).
   EXPECT_LT(accuracy, 0.0085);
-  EXPECT_GT(completeness, 0.57);
+  EXPECT_GT(completeness, 0.55);
   // The report's figures are the same ones (its samples are of the mesh it aligned itself).
   const nlohmann::json& after = report["evaluation"]["mesh_after"];
   // Measured 7.397 against 7.394 mm, and the same completeness to 1e-6.
@@ -737,6 +742,8 @@ TEST(PipelineEndToEnd, SmallSyntheticRunCorrectsTheMapAndRejectsEveryOutlier) {
     // Measured 45.6 -> 7.3 mm (a) and 42.7 -> 7.5 mm (b).
     EXPECT_LT(corrected, 0.2 * odometry) << robot.id << ": " << odometry << " -> " << corrected;
   }
+  // OBJ only when asked (output.obj); the per-robot meshes were asked for here.
+  EXPECT_FALSE(fs::exists(dir / "out" / "merged.obj"));
   // The optimised trajectory reads back with one pose per depth frame.
   EXPECT_EQ(read_tum_trajectory(dir / "out" / "trajectories" / "a.txt").size(), 60u);
 }
@@ -752,6 +759,7 @@ TEST(PipelineEndToEnd, RendersGroundTruthFusionAndReintegration) {
   config.render.overview_height = 120;
   config.evaluation.groundtruth_fusion = true;
   config.evaluation.sample_spacing = 0.02;
+  config.output.robot_meshes = true;  // read back below
   config.reintegrate = true;
   run_pipeline(dir / "data", dir / "out", config);
   const WrittenRun run(dir / "data", dir / "out");

@@ -4,7 +4,6 @@
 
 #include <nlohmann/json.hpp>
 #include <sstream>
-#include <tuple>
 
 namespace mm::pipeline {
 using json = nlohmann::json;
@@ -247,6 +246,19 @@ double seconds_of(const RunRecord& record, const std::string& stage) {
   return it == record.seconds.end() ? 0.0 : it->second;
 }
 
+/// The stage that took longest (not "total"); empty if none was timed.
+std::string slowest_stage(const RunRecord& record) {
+  std::string slowest;
+  double most = -1;
+  for (const auto& [stage, seconds] : record.seconds) {
+    if (stage != "total" && seconds > most) {
+      slowest = stage;
+      most = seconds;
+    }
+  }
+  return slowest;
+}
+
 }  // namespace
 
 std::string report_json(const RunRecord& record) {
@@ -262,6 +274,10 @@ std::string report_json(const RunRecord& record) {
   if (record.reintegrated && seconds_of(record, "reintegration") > 0) {
     evaluation["deformation_over_reintegration_seconds"] =
         seconds_of(record, "deformation") / seconds_of(record, "reintegration");
+    // The merged map's whole cost beside what it replaces: every depth frame fused again.
+    evaluation["deformation_and_merge_over_reintegration_seconds"] =
+        (seconds_of(record, "deformation") + seconds_of(record, "merge")) /
+        seconds_of(record, "reintegration");
   }
   const json report = {{"dataset", record.dataset},
                        {"name", record.name},
@@ -306,17 +322,13 @@ std::string summary_line(const RunRecord& record) {
   if (sec("odometry") > 0) line << "odometry " << sec("odometry") << ", ";
   if (sec("loop_detection") > 0) line << "loop detection " << sec("loop_detection") << ", ";
   line << "fusion " << sec("fusion") << ", meshing " << sec("meshing") << ", pgo " << sec("pgo")
-       << ", deformation " << sec("deformation");
+       << ", deformation " << sec("deformation") << ", merge " << sec("merge");
   if (record.reintegrated) line << ", reintegration " << sec("reintegration");
-  line << ", render " << sec("render") << ", evaluation "
+  line << ", write " << sec("write") << ", render " << sec("render") << ", evaluation "
        << sec("evaluation") + sec("groundtruth_fusion") << ", total " << sec("total");
-  // The stage a user would look at first to make a run faster.
-  std::string slowest;
-  double most = 0;
-  for (const auto& [stage, seconds] : record.seconds) {
-    if (stage != "total" && seconds > most) std::tie(slowest, most) = std::tie(stage, seconds);
+  if (const std::string slowest = slowest_stage(record); !slowest.empty()) {
+    line << "; slowest: " << slowest << " (" << sec(slowest.c_str()) << " s)";
   }
-  if (!slowest.empty()) line << "; slowest: " << slowest;
   return line.str();
 }
 
