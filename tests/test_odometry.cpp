@@ -93,6 +93,36 @@ TEST(Odometry, RecoversTheMotionThroughTheSyntheticRoomWithNoisyDepth) {
   }
 }
 
+double distance_from_so3(const Pose& T) {
+  return (T.linear().transpose() * T.linear() - Eigen::Matrix3d::Identity()).norm();
+}
+
+TEST(Odometry, PosesStayRigidOverManyChainedFrames) {
+  // Frame poses are chained products (keyframe pose x alignment, keyframe^-1 x last x velocity).
+  // Rounding that leaves a rotation off SO(3) grew 2.4 times a frame when Isometry3d's inverse
+  // (a transpose) was applied to it: 1e-16 at the start, 1e-3 by frame 30, a failure at every
+  // frame after 38 on 7-Scenes. Here two noisy views of one place, alternated for 120 frames.
+  const synth::SceneOptions scene;
+  const TriangleMesh mesh = synth::make_indoor_scene(scene, 1);
+  const Trajectory path = synth::robot_trajectory(0, 1, 300, 30.0, 1000.0, scene);
+  const Sequence still = render_sequence(mesh, {path.poses()[0].pose, path.poses()[0].pose}, true);
+  FrameTracker tracker(kCamera, {});
+  for (std::size_t k = 0; k < 120; ++k) {
+    Frame f = still.frames[k % 2];
+    f.index = k;
+    f.timestamp = 1000.0 + k / 30.0;
+    tracker.track(f);
+  }
+  const OdometryResult r = tracker.result();
+  EXPECT_EQ(r.stats.failures, 0u);
+  double worst = 0;
+  for (const StampedPose& p : r.trajectory.poses())
+    worst = std::max(worst, distance_from_so3(p.pose));
+  EXPECT_LT(worst, 1e-12);
+  // Two noisy views of one scene: the estimate stays at rest to well under a millimetre.
+  EXPECT_LT(r.trajectory.poses().back().pose.translation().norm(), 1e-3);
+}
+
 /// A 4 m x 3 m wall of 6 cm cells of random brightness at x = 0, seen from 1.2 m away (x = -1.2)
 /// by a camera that slides 1 cm a frame along it (y): the depth is one plane, which holds only the
 /// distance to the wall and two of the three turns.

@@ -7,6 +7,7 @@
 #include "alignment.h"
 #include "failure_detection.h"
 #include "multimesh/data/error.h"
+#include "multimesh/data/pose.h"
 #include "multimesh/odometry/odometry.h"
 #include "rgbd_pyramid.h"
 
@@ -15,6 +16,18 @@ namespace {
 
 // The frame interval assumed for the speed test when two stamps are equal or out of order.
 constexpr double kDefaultFrameInterval = 1.0 / 30.0;
+
+// A product of poses brought back onto SE(3). Eigen's Isometry3d inverts by transposing, which
+// is exact only for a rotation: rounding that leaves a rotation slightly off SO(3) is then added,
+// not cancelled, by every `A.inverse() * B`, and the guess (keyframe^-1 x last pose x velocity)
+// sums three such errors per frame, so they grow about 2.4 times a frame. Unprojected, the pose's
+// "rotation" scaled points by 0.1 % after 30 frames and by 5 % after 38 on 7-Scenes, and every
+// alignment failed from there on.
+Pose rigid(const Pose& T) {
+  Pose out = T;
+  out.linear() = project_to_so3(T.linear());
+  return out;
+}
 
 }  // namespace
 
@@ -122,11 +135,11 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
   } else if (!s.tracking) {
     s.restart_at(q, std::move(pyramid));
   } else {
-    const Pose guess = s.T_world_keyframe.inverse() * s.last_pose * s.velocity;
+    const Pose guess = rigid(s.T_world_keyframe.inverse() * s.last_pose * s.velocity);
     const AlignmentResult a = align_frames(s.keyframe, pyramid, guess, s.options);
     copy_alignment(a, q);
-    const Pose pose = s.T_world_keyframe * a.T_reference_current;
-    const Pose motion = s.last_pose.inverse() * pose;
+    const Pose pose = rigid(s.T_world_keyframe * a.T_reference_current);
+    const Pose motion = rigid(s.last_pose.inverse() * pose);
     const double dt =
         frame.timestamp > s.last_stamp ? frame.timestamp - s.last_stamp : kDefaultFrameInterval;
     q.failure = detect_failure(a, motion, dt, s.history, s.options);
