@@ -115,9 +115,8 @@ std::vector<Eigen::Vector3f> smoothed_points(const PyramidLevel& level, int r) {
 
 // Normal from the cross product of the horizontal and vertical central differences of the
 // smoothed points (KinectFusion), when all four neighbours lie on the centre's surface.
-void compute_normals(PyramidLevel& level) {
+void compute_normals(PyramidLevel& level, const std::vector<Eigen::Vector3f>& points) {
   const int w = level.camera.width, h = level.camera.height;
-  const std::vector<Eigen::Vector3f> points = smoothed_points(level, 2);
   level.normals.assign(std::size_t(w) * h, Eigen::Vector3f::Zero());
   for_rows(h, [&](int v) {
     if (v == 0 || v == h - 1) return;
@@ -189,7 +188,12 @@ RgbdPyramid build_pyramid(const Frame& frame, const PinholeCamera& camera,
   }
   for (PyramidLevel& level : pyramid.levels) {
     compute_points(level);
-    compute_normals(level);
+    // The smoothed points are the vertices too: Kinect v1 depth is quantised in disparity (steps
+    // of 1 cm at 2 m), and terraces fixed to the sensor pull raw point-to-plane pairs towards
+    // no motion (KinectFusion bilateral-filters its depth for the same reason).
+    std::vector<Eigen::Vector3f> smoothed = smoothed_points(level, 2);
+    compute_normals(level, smoothed);
+    level.points = std::move(smoothed);
     if (use_color) compute_gradients(level);
   }
   for (const Eigen::Vector3f& p : pyramid.levels[0].points) pyramid.valid_points += p.z() > 0;
