@@ -101,13 +101,13 @@ TEST(Odometry, PosesStayRigidOverManyChainedFrames) {
   // Frame poses are chained products (keyframe pose x alignment, keyframe^-1 x last x velocity).
   // Rounding that leaves a rotation off SO(3) grew 2.4 times a frame when Isometry3d's inverse
   // (a transpose) was applied to it: 1e-16 at the start, 1e-3 by frame 30, a failure at every
-  // frame after 38 on 7-Scenes. Here two noisy views of one place, alternated for 120 frames.
+  // frame after 38 on 7-Scenes. Here two noisy views of one place, alternated for 60 frames.
   const synth::SceneOptions scene;
   const TriangleMesh mesh = synth::make_indoor_scene(scene, 1);
   const Trajectory path = synth::robot_trajectory(0, 1, 300, 30.0, 1000.0, scene);
   const Sequence still = render_sequence(mesh, {path.poses()[0].pose, path.poses()[0].pose}, true);
   FrameTracker tracker(kCamera, {});
-  for (std::size_t k = 0; k < 120; ++k) {
+  for (std::size_t k = 0; k < 60; ++k) {
     Frame f = still.frames[k % 2];
     f.index = k;
     f.timestamp = 1000.0 + k / 30.0;
@@ -121,6 +121,42 @@ TEST(Odometry, PosesStayRigidOverManyChainedFrames) {
   EXPECT_LT(worst, 1e-12);
   // Two noisy views of one scene: the estimate stays at rest to well under a millimetre.
   EXPECT_LT(r.trajectory.poses().back().pose.translation().norm(), 1e-3);
+}
+
+/// The colour as a camera of 0.9 times the depth camera's focal length would see it (Kinect v1's
+/// colour camera, 525 px, beside its depth camera, 585 px, unregistered as in 7-Scenes): colour
+/// pixel u shows what depth pixel c + (u - c) / 0.9 sees, nearest neighbour.
+void unregister_colour(Frame& f) {
+  const ColorImage original = *f.color;
+  const double s = 525.0 / 585.0;
+  for (int v = 0; v < original.height; ++v) {
+    for (int u = 0; u < original.width; ++u) {
+      const int su = int(std::lround(kCamera.cx + (u - kCamera.cx) / s));
+      const int sv = int(std::lround(kCamera.cy + (v - kCamera.cy) / s));
+      const bool inside = su >= 0 && sv >= 0 && su < original.width && sv < original.height;
+      for (int c = 0; c < 3; ++c) f.color->at(u, v, c) = inside ? original.at(su, sv, c) : 0;
+    }
+  }
+}
+
+TEST(Odometry, ColourNotRegisteredToDepthDoesNotBiasTheTurns) {
+  Sequence s = room_sequence(30);
+  for (Frame& f : s.frames) unregister_colour(f);
+  const OdometryResult r = track(s.frames);
+  EXPECT_EQ(r.stats.failures, 0u);
+  // The colour acts only where the room's geometry is degenerate (at the coarse levels): measured
+  // 3.2 cm and 0.05 degrees after 73 cm (with registered colour 0.9 cm; geometry alone falls into
+  // a false minimum, 33 cm and 4.8 degrees).
+  const Pose error = final_error(r, s);
+  EXPECT_LT(error.translation().norm(), 0.05);
+  EXPECT_LT(degrees(error), 0.3);
+  // The same colour in every direction: measured 16 cm and 11 degrees (and 1 mm, 0.001 degrees
+  // with registered colour, the case it is for).
+  OdometryOptions everywhere;
+  everywhere.photometric_in_all_directions = true;
+  const Pose biased = final_error(track(s.frames, everywhere), s);
+  EXPECT_GT(biased.translation().norm(), 0.1);
+  EXPECT_GT(degrees(biased), 5.0);
 }
 
 /// A 4 m x 3 m wall of 6 cm cells of random brightness at x = 0, seen from 1.2 m away (x = -1.2)

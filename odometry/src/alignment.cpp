@@ -24,6 +24,7 @@ namespace mm::odometry {
 namespace {
 
 using Vector6f = Eigen::Matrix<float, 6, 1>;
+using Matrix6f = Eigen::Matrix<float, 6, 6>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 
@@ -34,23 +35,29 @@ constexpr double kMinPhotometricScale = 1e-3;
 // Rows per block of the parallel sums; blocks are summed in order, so the sums do not depend on
 // how TBB schedules them.
 constexpr int kRowsPerBlock = 8;
+// The robust scales are medians of at most about this many residuals (every k-th pixel's): the
+// median's relative standard error is then about 1 %, and a full sort of 60,000 per step cost a
+// tenth of the tracking time.
+constexpr std::size_t kScaleSamples = 8192;
 
 struct Sample {
-  Vector6f geometric_jacobian, photometric_jacobian;
+  Vector6f geometric_jacobian = Vector6f::Zero(), photometric_jacobian = Vector6f::Zero();
   float geometric_residual = 0, photometric_residual = 0;
+  float depth_noise = 1;  ///< the pair's depth noise relative to that at 1 m (residuals are / it)
   bool geometric = false, photometric = false;
 };
 
 struct NormalEquations {
   Matrix6d geometric_H = Matrix6d::Zero(), photometric_H = Matrix6d::Zero();
-  Vector6d b = Vector6d::Zero();
+  Vector6d geometric_b = Vector6d::Zero(), photometric_b = Vector6d::Zero();
   double geometric_sq = 0, photometric_sq = 0, depth_sum = 0;
   std::size_t inliers = 0, photometric_pairs = 0;
 
   void add(const NormalEquations& o) {
     geometric_H += o.geometric_H;
     photometric_H += o.photometric_H;
-    b += o.b;
+    geometric_b += o.geometric_b;
+    photometric_b += o.photometric_b;
     geometric_sq += o.geometric_sq;
     photometric_sq += o.photometric_sq;
     depth_sum += o.depth_sum;
@@ -59,12 +66,19 @@ struct NormalEquations {
   }
 };
 
-float bilinear(const Image<float>& image, float x, float y) {
-  const int u = int(x), v = int(y);
-  const float a = x - u, b = y - v;
-  return (1 - b) * ((1 - a) * image.at(u, v) + a * image.at(u + 1, v)) +
-         b * ((1 - a) * image.at(u, v + 1) + a * image.at(u + 1, v + 1));
-}
+// Bilinear interpolation at (x, y), the four weights computed once for all the images sampled
+// there (intensity and its two gradients).
+struct BilinearAt {
+  BilinearAt(int width, float x, float y)
+      : i(std::size_t(int(y)) * width + int(x)), w(width), a(x - int(x)), b(y - int(y)) {}
+  float of(const Image<float>& image) const {
+    const float* p = image.data.data() + i;
+    return (1 - b) * ((1 - a) * p[0] + a * p[1]) + b * ((1 - a) * p[w] + a * p[w + 1]);
+  }
+  std::size_t i;
+  int w;
+  float a, b;
+};
 
 // Written out: Eigen's vectorised cross product of two Vector3f loads 16 bytes of each 12-byte
 // vector (GCC warns, and AddressSanitizer may stop at it).
@@ -89,35 +103,55 @@ double robust_scale(std::vector<float>& abs_residuals, double floor) {
   return std::max(floor, 1.4826 * double(*mid));
 }
 
+/// The robust scales of the two terms' residuals; 0 = not measured yet.
+struct RobustScales {
+  double geometric = 0, photometric = 0;
+};
+
+// One Gauss-Newton pass per call, fused: each pixel is linearised and added to the normal
+// equations at once, weighted at the scales measured from the previous pass's residuals
+// (iteratively reweighted least squares with the scale one step behind), so that no per-pixel
+// Jacobians are stored and read back.
 class LevelAligner {
  public:
   LevelAligner(const PyramidLevel& reference, const PyramidLevel& current,
-               const OdometryOptions& options)
+               const OdometryOptions& options, RobustScales scales)
       : ref_(reference),
         cur_(current),
         o_(options),
-        photometric_(options.photometric && !reference.intensity.empty() &&
-                     !current.intensity.empty()),
+        has_colour_(!reference.intensity.empty() && !current.intensity.empty()),
+        photometric_(options.photometric && has_colour_),
         cos_max_angle_(std::cos(options.max_normal_angle_deg * M_PI / 180.0)),
-        samples_(current.points.size()) {}
+        scales_(scales),
+        geometric_abs_(current.points.size()),
+        photometric_abs_(current.points.size()) {}
 
-  void linearise(const Pose& T);
-  NormalEquations accumulate();
+  /// The normal equations at T. With no scales yet (the coarsest level's first pass), the
+  /// residuals at T are measured first.
+  NormalEquations linearise(const Pose& T);
+  RobustScales scales() const { return scales_; }
+  /// Whether the photometric term is linearised (it needs colour in both frames).
+  void set_photometric(bool on) { photometric_ = on && has_colour_; }
   std::size_t geometric_samples() const;
 
  private:
+  NormalEquations pass(const Pose& T, bool accumulate);
+  void add_block(const Eigen::Matrix3f& R, const Eigen::Vector3f& t, int block, bool accumulate,
+                 NormalEquations& eq);
   void linearise_pixel(const Eigen::Matrix3f& R, const Eigen::Vector3f& t, std::size_t i,
                        Sample& s) const;
-  void robust_scales();
+  void measure_scales();
 
   const PyramidLevel& ref_;
   const PyramidLevel& cur_;
   const OdometryOptions& o_;
-  const bool photometric_;
+  const bool has_colour_;
+  bool photometric_;
   const float cos_max_angle_;
-  std::vector<Sample> samples_;
+  RobustScales scales_;
+  // |residual| of each pixel at the last pass, -1 where the term has none.
+  std::vector<float> geometric_abs_, photometric_abs_;
   std::vector<float> scratch_;
-  double geometric_scale_ = kMinGeometricScale, photometric_scale_ = kMinPhotometricScale;
 };
 
 void LevelAligner::linearise_pixel(const Eigen::Matrix3f& R, const Eigen::Vector3f& t,
@@ -130,98 +164,117 @@ void LevelAligner::linearise_pixel(const Eigen::Matrix3f& R, const Eigen::Vector
   const PinholeCamera& c = ref_.camera;
   const float x = float(c.fx) * q.x() / q.z() + float(c.cx);
   const float y = float(c.fy) * q.y() / q.z() + float(c.cy);
-  const int u = int(std::lround(x)), v = int(std::lround(y));
-  if (u < 0 || v < 0 || u >= c.width || v >= c.height) return;
+  // Nearest pixel; x, y >= -0.5 here, so flooring x + 0.5 rounds (lround is a library call).
+  if (x < -0.5f || y < -0.5f) return;
+  const int u = int(x + 0.5f), v = int(y + 0.5f);
+  if (u >= c.width || v >= c.height) return;
   const std::size_t j = std::size_t(v) * c.width + u;
   const Eigen::Vector3f& target = ref_.points[j];
   if (target.z() <= 0 || std::abs(target.z() - q.z()) > o_.max_pair_distance) return;
   const Eigen::Vector3f& n = ref_.normals[j];
   const Eigen::Vector3f& n_cur = cur_.normals[i];
-  if (n_cur.z() != 0 && n.z() != 0 && (q - target).norm() < o_.max_pair_distance &&
+  if (n_cur.z() != 0 && n.z() != 0 &&
+      (q - target).squaredNorm() < o_.max_pair_distance * o_.max_pair_distance &&
       (R * n_cur).dot(n) > cos_max_angle_) {
+    // Structured-light depth noise grows as z^2 (disparity noise of a fixed fraction of a pixel):
+    // each residual is measured in units of its own noise, relative to that at 1 m.
+    const float noise =
+        o_.depth_noise_exponent == 2 ? q.z() * q.z() : std::pow(q.z(), o_.depth_noise_exponent);
     s.geometric = true;
-    s.geometric_residual = n.dot(q - target);
-    s.geometric_jacobian = jacobian_of(q, n);
+    s.depth_noise = noise;
+    s.geometric_residual = n.dot(q - target) / noise;
+    s.geometric_jacobian = jacobian_of(q, n) / noise;
   }
   if (!photometric_ || x < 0 || y < 0 || x >= c.width - 1 || y >= c.height - 1) return;
-  const float gu = bilinear(ref_.gradient_u, x, y), gv = bilinear(ref_.gradient_v, x, y);
+  const BilinearAt at(c.width, x, y);
+  const float gu = at.of(ref_.gradient_u), gv = at.of(ref_.gradient_v);
   const float iz = 1.0f / q.z();
   const Eigen::Vector3f g(gu * float(c.fx) * iz, gv * float(c.fy) * iz,
                           -(gu * float(c.fx) * q.x() + gv * float(c.fy) * q.y()) * iz * iz);
   s.photometric = true;
-  s.photometric_residual = bilinear(ref_.intensity, x, y) - cur_.intensity.data[i];
+  s.photometric_residual = at.of(ref_.intensity) - cur_.intensity.data[i];
   s.photometric_jacobian = jacobian_of(q, g);
 }
 
-void LevelAligner::linearise(const Pose& T) {
+NormalEquations LevelAligner::linearise(const Pose& T) {
+  if (scales_.geometric == 0) pass(T, false);
+  return pass(T, true);
+}
+
+NormalEquations LevelAligner::pass(const Pose& T, bool accumulate) {
   const Eigen::Matrix3f R = T.linear().cast<float>();
   const Eigen::Vector3f t = T.translation().cast<float>();
-  const int w = cur_.camera.width;
-  tbb::parallel_for(tbb::blocked_range<int>(0, cur_.camera.height),
-                    [&](const tbb::blocked_range<int>& rows) {
-                      for (int v = rows.begin(); v < rows.end(); ++v) {
-                        for (int u = 0; u < w; ++u) {
-                          const std::size_t i = std::size_t(v) * w + u;
-                          linearise_pixel(R, t, i, samples_[i]);
-                        }
-                      }
-                    });
-  robust_scales();
-}
-
-void LevelAligner::robust_scales() {
-  scratch_.clear();
-  for (const Sample& s : samples_) {
-    if (s.geometric) scratch_.push_back(std::abs(s.geometric_residual));
-  }
-  geometric_scale_ = robust_scale(scratch_, kMinGeometricScale);
-  scratch_.clear();
-  for (const Sample& s : samples_) {
-    if (s.photometric) scratch_.push_back(std::abs(s.photometric_residual));
-  }
-  photometric_scale_ = robust_scale(scratch_, kMinPhotometricScale);
-}
-
-NormalEquations LevelAligner::accumulate() {
-  const int w = cur_.camera.width, h = cur_.camera.height;
-  const int blocks = (h + kRowsPerBlock - 1) / kRowsPerBlock;
-  std::vector<NormalEquations> partial(blocks);
-  const double cg = o_.tukey_scales * geometric_scale_, cp = o_.tukey_scales * photometric_scale_;
-  const double inv_var_g = 1.0 / (geometric_scale_ * geometric_scale_);
-  const double inv_var_p = o_.photometric_weight / (photometric_scale_ * photometric_scale_);
+  const int blocks = (cur_.camera.height + kRowsPerBlock - 1) / kRowsPerBlock;
+  std::vector<NormalEquations> partial(accumulate ? blocks : 0);
   tbb::parallel_for(0, blocks, [&](int block) {
-    NormalEquations& eq = partial[block];
-    const int end = std::min(h, (block + 1) * kRowsPerBlock);
-    for (std::size_t i = std::size_t(block) * kRowsPerBlock * w; i < std::size_t(end) * w; ++i) {
-      const Sample& s = samples_[i];
-      if (s.geometric) {
-        const double wt = tukey(s.geometric_residual, cg) * inv_var_g;
-        if (wt > 0) {
-          const Vector6d J = s.geometric_jacobian.cast<double>();
-          eq.geometric_H.selfadjointView<Eigen::Upper>().rankUpdate(J, wt);
-          eq.b += wt * s.geometric_residual * J;
-          eq.geometric_sq += double(s.geometric_residual) * s.geometric_residual;
-          eq.depth_sum += cur_.points[i].z();
-          ++eq.inliers;
-        }
-      }
-      if (s.photometric) {
-        const double wt = tukey(s.photometric_residual, cp) * inv_var_p;
-        if (wt > 0) {
-          const Vector6d J = s.photometric_jacobian.cast<double>();
-          eq.photometric_H.selfadjointView<Eigen::Upper>().rankUpdate(J, wt);
-          eq.b += wt * s.photometric_residual * J;
-          eq.photometric_sq += double(s.photometric_residual) * s.photometric_residual;
-          ++eq.photometric_pairs;
-        }
-      }
-    }
+    NormalEquations unused;
+    add_block(R, t, block, accumulate, accumulate ? partial[block] : unused);
   });
   NormalEquations total;
   for (const NormalEquations& eq : partial) total.add(eq);
-  total.geometric_H = total.geometric_H.selfadjointView<Eigen::Upper>();
-  total.photometric_H = total.photometric_H.selfadjointView<Eigen::Upper>();
+  measure_scales();
   return total;
+}
+
+void LevelAligner::add_block(const Eigen::Matrix3f& R, const Eigen::Vector3f& t, int block,
+                             bool accumulate, NormalEquations& eq) {
+  const std::size_t w = cur_.camera.width;
+  const std::size_t end = std::min<std::size_t>(cur_.camera.height, (block + 1) * kRowsPerBlock);
+  const double cg = o_.tukey_scales * scales_.geometric;
+  const double cp = o_.tukey_scales * scales_.photometric;
+  const double inv_var_g = accumulate ? 1.0 / (scales_.geometric * scales_.geometric) : 0;
+  const double inv_var_p =
+      accumulate ? o_.photometric_weight / (scales_.photometric * scales_.photometric) : 0;
+  // A block's sums in float (a few thousand terms), the blocks' in double.
+  Matrix6f geometric_H = Matrix6f::Zero(), photometric_H = Matrix6f::Zero();
+  Vector6f geometric_b = Vector6f::Zero(), photometric_b = Vector6f::Zero();
+  Sample s;
+  for (std::size_t i = std::size_t(block) * kRowsPerBlock * w; i < end * w; ++i) {
+    linearise_pixel(R, t, i, s);
+    geometric_abs_[i] = s.geometric ? std::abs(s.geometric_residual) : -1.0f;
+    photometric_abs_[i] = s.photometric ? std::abs(s.photometric_residual) : -1.0f;
+    if (!accumulate) continue;
+    if (s.geometric) {
+      const float wt = float(tukey(s.geometric_residual, cg) * inv_var_g);
+      if (wt > 0) {
+        const Vector6f& J = s.geometric_jacobian;
+        geometric_H.noalias() += (wt * J) * J.transpose();
+        geometric_b += (wt * s.geometric_residual) * J;
+        const double metres = double(s.geometric_residual) * s.depth_noise;
+        eq.geometric_sq += metres * metres;
+        eq.depth_sum += cur_.points[i].z();
+        ++eq.inliers;
+      }
+    }
+    if (s.photometric) {
+      const float wt = float(tukey(s.photometric_residual, cp) * inv_var_p);
+      if (wt > 0) {
+        const Vector6f& J = s.photometric_jacobian;
+        photometric_H.noalias() += (wt * J) * J.transpose();
+        photometric_b += (wt * s.photometric_residual) * J;
+        eq.photometric_sq += double(s.photometric_residual) * s.photometric_residual;
+        ++eq.photometric_pairs;
+      }
+    }
+  }
+  eq.geometric_H += geometric_H.cast<double>();
+  eq.photometric_H += photometric_H.cast<double>();
+  eq.geometric_b += geometric_b.cast<double>();
+  eq.photometric_b += photometric_b.cast<double>();
+}
+
+void LevelAligner::measure_scales() {
+  const std::size_t stride = std::max<std::size_t>(1, geometric_abs_.size() / kScaleSamples);
+  scratch_.clear();
+  for (std::size_t i = 0; i < geometric_abs_.size(); i += stride) {
+    if (geometric_abs_[i] >= 0) scratch_.push_back(geometric_abs_[i]);
+  }
+  scales_.geometric = robust_scale(scratch_, kMinGeometricScale);
+  scratch_.clear();
+  for (std::size_t i = 0; i < photometric_abs_.size(); i += stride) {
+    if (photometric_abs_[i] >= 0) scratch_.push_back(photometric_abs_[i]);
+  }
+  scales_.photometric = robust_scale(scratch_, kMinPhotometricScale);
 }
 
 std::size_t LevelAligner::geometric_samples() const {
@@ -230,15 +283,51 @@ std::size_t LevelAligner::geometric_samples() const {
   return n;
 }
 
-// Smallest over largest eigenvalue, rotations scaled by the mean depth so that both blocks are in
-// metres (a turn of w moves a point at depth d by about w d).
-double conditioning(const Matrix6d& H, double mean_depth) {
+// Translations in metres, rotations times the mean depth: a turn of w moves a point at depth d by
+// about w d, so both blocks of the information are in metres.
+Vector6d metric_scale(double mean_depth) {
   Vector6d scale;
   scale << 1, 1, 1, 1 / mean_depth, 1 / mean_depth, 1 / mean_depth;
+  return scale;
+}
+
+double mean_depth_of(const NormalEquations& eq) {
+  return eq.inliers ? eq.depth_sum / double(eq.inliers) : 1.0;
+}
+
+// Smallest over largest eigenvalue of the information in metric_scale's units.
+double conditioning(const Matrix6d& H, double mean_depth) {
+  const Vector6d scale = metric_scale(mean_depth);
   const Matrix6d S = scale.asDiagonal() * H * scale.asDiagonal();
   const Eigen::SelfAdjointEigenSolver<Matrix6d> solver(S, Eigen::EigenvaluesOnly);
   const double largest = solver.eigenvalues()(5);
   return largest > 0 ? std::max(0.0, solver.eigenvalues()(0)) / largest : 0;
+}
+
+// Keeps the photometric term only in the motions the geometry leaves unobserved: the eigenvectors
+// of the point-to-plane information (in metric units) whose eigenvalue is below
+// `degenerate_conditioning` of the largest. Colour that is not registered to depth (raw Kinect
+// v1, 7-Scenes: another focal length and a 2.5 cm baseline) moves in the image by other amounts
+// than the depth pixels it is attached to; on 7-Scenes the photometric term shrank the estimated
+// turns to 0.89 of the truth (525 / 585, the two cameras' focal lengths). Where the geometry is
+// degenerate (a flat wall slid along) there is nothing for such a bias to fight, and only the
+// colour observes the motion. Returns whether any direction was degenerate.
+bool restrict_photometric(NormalEquations& eq, double degenerate_conditioning) {
+  const Vector6d scale = metric_scale(mean_depth_of(eq));
+  const Matrix6d S = scale.asDiagonal() * eq.geometric_H * scale.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> solver(S);
+  const double largest = solver.eigenvalues()(5);
+  Matrix6d projector = Matrix6d::Zero();  // onto the degenerate directions, metric units
+  for (int k = 0; k < 6; ++k) {
+    if (largest <= 0 || solver.eigenvalues()(k) < degenerate_conditioning * largest) {
+      projector += solver.eigenvectors().col(k) * solver.eigenvectors().col(k).transpose();
+    }
+  }
+  // Back to the step's own units: xi = diag(scale) xi_metric.
+  const Matrix6d M = scale.cwiseInverse().asDiagonal() * projector * scale.asDiagonal();
+  eq.photometric_H = M * eq.photometric_H * M.transpose();
+  eq.photometric_b = M * eq.photometric_b;
+  return !projector.isZero();
 }
 
 // Gauss-Newton step, lightly damped so that a direction no term observes (a flat wall without
@@ -248,9 +337,10 @@ Vector6d solve_step(const NormalEquations& eq, bool rotation_only) {
   const Matrix6d H = eq.geometric_H + eq.photometric_H;
   const double damping = 1e-6 * H.trace() / 6 + 1e-12;
   const Matrix6d damped = H + damping * Matrix6d::Identity();
-  if (!rotation_only) return -damped.ldlt().solve(eq.b);
+  const Vector6d b = eq.geometric_b + eq.photometric_b;
+  if (!rotation_only) return -damped.ldlt().solve(b);
   Vector6d xi = Vector6d::Zero();
-  xi.tail<3>() = -damped.bottomRightCorner<3, 3>().ldlt().solve(eq.b.tail<3>());
+  xi.tail<3>() = -damped.bottomRightCorner<3, 3>().ldlt().solve(b.tail<3>());
   return xi;
 }
 
@@ -268,7 +358,7 @@ void record_quality(const NormalEquations& eq, AlignmentResult& r) {
   r.geometric_rms_m = eq.inliers ? std::sqrt(eq.geometric_sq / eq.inliers) : 0;
   r.photometric_rms =
       eq.photometric_pairs ? std::sqrt(eq.photometric_sq / eq.photometric_pairs) : 0;
-  const double mean_depth = eq.inliers ? eq.depth_sum / eq.inliers : 1.0;
+  const double mean_depth = mean_depth_of(eq);
   r.conditioning = conditioning(eq.geometric_H + eq.photometric_H, mean_depth);
   r.geometric_conditioning = conditioning(eq.geometric_H, mean_depth);
 }
@@ -280,14 +370,19 @@ AlignmentResult align_frames(const RgbdPyramid& reference, const RgbdPyramid& cu
   AlignmentResult result;
   Pose T = guess;
   const int levels = int(std::min(reference.levels.size(), current.levels.size()));
+  RobustScales scales;  // each level starts from the coarser level's last scales
+  // Once the geometry is found to observe every motion, the colour is not even linearised.
+  bool photometric = options.photometric;
   for (int level = levels - 1; level >= 0; --level) {
-    LevelAligner aligner(reference.levels[level], current.levels[level], options);
+    LevelAligner aligner(reference.levels[level], current.levels[level], options, scales);
     const int steps = options.iterations[std::size_t(levels - 1 - level)];
-    NormalEquations eq;
     for (int k = 0; k < steps; ++k) {
-      aligner.linearise(T);
-      eq = aligner.accumulate();
+      aligner.set_photometric(photometric);
+      NormalEquations eq = aligner.linearise(T);
       if (eq.inliers + eq.photometric_pairs < 6) break;
+      if (photometric && !options.photometric_in_all_directions) {
+        photometric = restrict_photometric(eq, options.degenerate_conditioning);
+      }
       // The first half of the coarsest level's steps only turn the camera: from frame to frame
       // the image moves mostly by the camera's turn, and a full step from afar would explain the
       // turn of a distant wall by a sideways move (a false minimum that keeps both).
@@ -299,10 +394,15 @@ AlignmentResult align_frames(const RgbdPyramid& reference, const RgbdPyramid& cu
     }
     if (level == 0) {
       // The quality of the final pose, not of the one before the last step.
-      aligner.linearise(T);
-      record_quality(aligner.accumulate(), result);
+      aligner.set_photometric(photometric);
+      NormalEquations eq = aligner.linearise(T);
+      if (photometric && !options.photometric_in_all_directions) {
+        restrict_photometric(eq, options.degenerate_conditioning);
+      }
+      record_quality(eq, result);
       result.samples = aligner.geometric_samples();
     }
+    scales = aligner.scales();
   }
   result.T_reference_current = T;
   return result;

@@ -25,6 +25,10 @@ void OdometryOptions::check() const {
   require(max_pair_distance > 0, "max_pair_distance", "must be positive");
   require(max_normal_angle_deg > 0 && max_normal_angle_deg <= 90, "max_normal_angle_deg",
           "must be in (0, 90]");
+  require(depth_noise_exponent >= 0 && depth_noise_exponent <= 3, "depth_noise_exponent",
+          "must be in [0, 3]");
+  require(degenerate_conditioning >= 0 && degenerate_conditioning < 1, "degenerate_conditioning",
+          "must be in [0, 1)");
   require(tukey_scales > 0, "tukey_scales", "must be positive");
   require(photometric_weight >= 0, "photometric_weight", "must not be negative");
   require(keyframe_min_overlap > 0 && keyframe_min_overlap <= 1, "keyframe_min_overlap",

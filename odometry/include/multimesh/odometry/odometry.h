@@ -34,6 +34,11 @@ struct OdometryOptions {
   /// their normals within max_normal_angle_deg (KinectFusion's association: 10 cm, 20-30 deg).
   double max_pair_distance = 0.1;
   double max_normal_angle_deg = 30.0;
+  /// Depth noise grows as depth^this: 2 for structured light and stereo (Kinect v1, RealSense:
+  /// the disparity noise is a fixed fraction of a pixel, Khoshelham and Elberink 2012), about 1
+  /// for time of flight, 0 for noise independent of depth. Point-to-plane residuals are divided
+  /// by it, so a far pair weighs as much as its noise allows.
+  double depth_noise_exponent = 2.0;
   /// Weights are Tukey's biweight at this many robust scales (1.4826 x the median absolute
   /// residual) of each term's residuals: 95 % efficiency at Gaussian noise.
   double tukey_scales = 4.685;
@@ -42,6 +47,15 @@ struct OdometryOptions {
   /// residuals are large (unregistered colour, changing exposure) weighs itself down.
   bool photometric = true;
   double photometric_weight = 1.0;  ///< an extra factor on the photometric term
+  /// The photometric term acts only on the motions the point-to-plane term leaves unobserved:
+  /// the eigenvectors of its information (translations in m, turns times the mean depth) with an
+  /// eigenvalue below this share of the largest. Colour not registered to depth (raw Kinect v1,
+  /// 7-Scenes) biases the turns it measures; a flat wall slid along, the case colour is needed
+  /// for, has three eigenvalues below 1e-6 of the largest, and the 7-Scenes scenes none below
+  /// 1e-3 (measured; docs/odometry.md).
+  double degenerate_conditioning = 1e-4;
+  /// Use the photometric term in every direction: only for colour registered to depth.
+  bool photometric_in_all_directions = false;
   /// A frame becomes the keyframe when fewer than this share of its points pair with the current
   /// keyframe: the keyframe no longer sees most of what the camera sees.
   double keyframe_min_overlap = 0.8;
