@@ -22,11 +22,13 @@ struct OdometryCommand {
   std::vector<std::string> robots;
   odometry::OdometryOptions options;
   bool no_photometric = false;
+  bool unregistered_colour = false;
 };
 
 void run(const OdometryCommand& c) {
   odometry::OdometryOptions options = c.options;
   options.photometric = !c.no_photometric;
+  options.photometric_in_all_directions = !c.unregistered_colour;
   options.check();
   const Stopwatch clock;
   const DatasetManifest manifest = load_dataset(c.dataset);
@@ -73,6 +75,9 @@ void add_odometry_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--max-width", c->options.max_width, "Finest tracked width (pixels)")
       ->capture_default_str();
   cmd->add_flag("--no-photometric", c->no_photometric, "Point-to-plane term only");
+  cmd->add_flag("--unregistered-colour", c->unregistered_colour,
+                "Colour not registered to depth (raw Kinect v1, 7-Scenes): colour only where the "
+                "geometry leaves a motion unobserved");
   cmd->callback([c, &exit_code] {
     run(*c);
     exit_code = 0;

@@ -32,6 +32,7 @@ const std::map<std::string, std::string>& bad_values() {
       {"frontend.loop_closures", "yes"},
       {"frontend.tracking_max_width", "15"},
       {"frontend.tracking_photometric", "2"},
+      {"frontend.tracking_photometric_all_directions", "perhaps"},
       {"frontend.keyframe_interval", "0"},
       {"frontend.keyframe_features", "3"},
       {"frontend.loop_candidates", "0"},

@@ -142,7 +142,9 @@ void unregister_colour(Frame& f) {
 TEST(Odometry, ColourNotRegisteredToDepthDoesNotBiasTheTurns) {
   Sequence s = room_sequence(30);
   for (Frame& f : s.frames) unregister_colour(f);
-  const OdometryResult r = track(s.frames);
+  OdometryOptions unregistered;
+  unregistered.photometric_in_all_directions = false;
+  const OdometryResult r = track(s.frames, unregistered);
   EXPECT_EQ(r.stats.failures, 0u);
   // The colour acts only where the room's geometry is degenerate (at the coarse levels): measured
   // 3.2 cm and 0.05 degrees after 73 cm (with registered colour 0.9 cm; geometry alone falls into
@@ -150,11 +152,9 @@ TEST(Odometry, ColourNotRegisteredToDepthDoesNotBiasTheTurns) {
   const Pose error = final_error(r, s);
   EXPECT_LT(error.translation().norm(), 0.05);
   EXPECT_LT(degrees(error), 0.3);
-  // The same colour in every direction: measured 16 cm and 11 degrees (and 1 mm, 0.001 degrees
-  // with registered colour, the case it is for).
-  OdometryOptions everywhere;
-  everywhere.photometric_in_all_directions = true;
-  const Pose biased = final_error(track(s.frames, everywhere), s);
+  // The same colour in every direction (the default, for registered colour): measured 16 cm and
+  // 11 degrees (and 1 mm, 0.001 degrees with registered colour, the case it is for).
+  const Pose biased = final_error(track(s.frames), s);
   EXPECT_GT(biased.translation().norm(), 0.1);
   EXPECT_GT(degrees(biased), 5.0);
 }

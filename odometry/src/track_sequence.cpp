@@ -2,6 +2,9 @@
 
 #include <spdlog/spdlog.h>
 
+#include <exception>
+
+#include "multimesh/data/frame_prefetcher.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/data/sequence.h"
 #include "multimesh/data/stopwatch.h"
@@ -15,8 +18,14 @@ OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions
   SequenceReader reader(robot, SequenceReader::Options{});
   FrameTracker tracker(robot.camera, options);
   Progress progress("odometry " + robot.id, reader.frames_to_visit());
-  Frame frame;
-  while (reader.next(frame)) {
+  // The next frames' PNGs are decoded on a thread of their own while this one is tracked:
+  // decoding a 640 x 480 depth and colour pair costs about as much as tracking it.
+  FramePrefetcher prefetcher(reader);
+  for (;;) {
+    FramePrefetcher::Item item = prefetcher.next();
+    if (item.error) std::rethrow_exception(item.error);
+    if (!item.have) break;
+    const Frame& frame = item.frame;
     const FrameTrackingQuality q = tracker.track(frame);
     if (q.failure != TrackingFailure::kNone) {
       spdlog::warn("robot {}: frame {} ({:.6f}, {}): tracking failed ({}); segment {} starts {}",

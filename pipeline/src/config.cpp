@@ -106,6 +106,10 @@ void visit_config(PipelineConfig& c, V& v) {
             "pixels; wider frames are averaged down for tracking");
     v.value("tracking_photometric", f.tracking.photometric, Range{},
             "add the intensity term to the point-to-plane one");
+    v.value("tracking_photometric_all_directions", f.tracking.photometric_in_all_directions,
+            Range{},
+            "false for colour not registered to depth: colour only where geometry is "
+            "degenerate");
     v.value("keyframe_interval", f.keyframes.interval_s, positive(),
             "seconds between loop-detection keyframes");
     v.value("keyframe_features", f.keyframes.max_features, at_least(16),

@@ -54,8 +54,12 @@ struct OdometryOptions {
   /// for, has three eigenvalues below 1e-6 of the largest, and the 7-Scenes scenes none below
   /// 1e-3 (measured; docs/odometry.md).
   double degenerate_conditioning = 1e-4;
-  /// Use the photometric term in every direction: only for colour registered to depth.
-  bool photometric_in_all_directions = false;
+  /// Use the photometric term in every direction (the default): the dataset format gives colour
+  /// and depth one camera, that is colour registered to depth, and there colour holds the turns
+  /// too (synthetic room, robot a: ATE 1.9 mm against 12.6 mm with colour only in the degenerate
+  /// directions). false for colour that is not registered to depth (raw Kinect v1, 7-Scenes:
+  /// RPE 1 s 2.54 cm / 0.85 deg against 2.87 cm / 1.32 deg in every direction).
+  bool photometric_in_all_directions = true;
   /// A frame becomes the keyframe when fewer than this share of its points pair with the current
   /// keyframe: the keyframe no longer sees most of what the camera sees.
   double keyframe_min_overlap = 0.8;
