@@ -75,8 +75,8 @@ inline std::vector<std::string> other_values(const ConfigLine& line) {
   return values;
 }
 
-/// The defaults with every key set to another allowed value, except output.ply: both mesh
-/// formats off is refused (no mesh would be written), so obj is turned off and ply kept.
+/// The defaults with every key set to another allowed value, except output.ply: kept on, so that
+/// a mesh format stays on whatever output.obj becomes.
 inline pipeline::PipelineConfig every_key_changed() {
   pipeline::PipelineConfig config;
   const std::string defaults = pipeline::config_to_yaml(config);

@@ -83,6 +83,7 @@ TEST(PipelineConfig, EveryKeyRoundTripsThroughYaml) {
 
   PipelineConfig obj_only;
   obj_only.output.ply = false;
+  obj_only.output.obj = true;
   write_text(dir / "obj.yaml", config_to_yaml(obj_only));
   EXPECT_FALSE(load_config(dir / "obj.yaml").output.ply);
 }
