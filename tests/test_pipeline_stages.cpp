@@ -247,6 +247,25 @@ TEST(Merge, TwoOverlappingCopiesOfAWallBecomeOneSheetKeepingRobotAndColour) {
   EXPECT_GT(checked, 1000u);
 }
 
+TEST_F(Stages, ARobotThatMeetsNoOtherIsLeftOutOfTheMergedMapByName) {
+  // The same two robots with every inter-robot closure taken away: b never meets a.
+  RunInputs apart = *inputs_;
+  apart.closures.clear();
+  apart.closure_truth.clear();
+  for (const NumberedClosure& c : inputs_->closures) {
+    if (c.closure.robot_i == c.closure.robot_j) apart.closures.push_back(c);
+  }
+  ASSERT_FALSE(apart.closures.empty());
+  const BackEndRun run = run_to_correction(apart);
+  EXPECT_EQ(robots_placed_together(apart, run.back_end), (std::vector<std::size_t>{0}));
+  EXPECT_EQ(robots_placed_together(*inputs_, back_end_run(*inputs_).back_end),
+            (std::vector<std::size_t>{0, 1}));
+  const TriangleMesh merged =
+      merge_corrected_maps(apart, run.maps, run.corrections, {0}, small_config());
+  ASSERT_GT(merged.num_vertices(), 1000u);
+  for (std::uint16_t id : merged.robot_ids) ASSERT_EQ(id, 0);
+}
+
 TEST_F(Stages, EvaluationOfTheTruthMovedRigidlyIsZeroAndFindsTheMotion) {
   // Corrections whose trajectories are the truth moved by one rigid motion M: the joint ATE is 0
   // and its alignment is M^-1; the odometry's ATE is that of the dataset's drift (not 0).

@@ -6,8 +6,8 @@
 #include <spdlog/spdlog.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <memory>
-#include <numeric>
 
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
@@ -92,6 +92,22 @@ std::vector<RobotCorrection> correct_robots(const RunInputs& inputs,
   }
   progress.finish();
   return corrections;
+}
+
+/// The corrected map of each robot outside `placed`, on its own (robots/<id>/mesh_corrected),
+/// whether or not config.output.robot_meshes asks for the others'.
+void write_unplaced_robots(const RunInputs& inputs, const std::vector<RobotCorrection>& corrections,
+                           const std::vector<std::size_t>& placed, const PipelineConfig& config,
+                           const fs::path& out, StageTimes& times) {
+  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+    if (std::find(placed.begin(), placed.end(), r) != placed.end()) continue;
+    if (config.output.robot_meshes) continue;  // written with the others already
+    timed(times, "write", [&] {
+      const fs::path dir = out / "robots" / inputs.robots[r].recording.id;
+      create_folder(dir);
+      write_robot_mesh(dir / "mesh_corrected", corrections[r].deformed.mesh, config.output);
+    });
+  }
 }
 
 /// Each robot fused again at `poses_of(r)` into one TSDF; the merge of them.
@@ -196,10 +212,10 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   const std::vector<RobotCorrection> corrections =
       correct_robots(inputs, maps, back_end, config, out, times);
   timed(times, "write", [&] { write_back_end_outputs(out, inputs, back_end, corrections); });
-  std::vector<std::size_t> all_robots(inputs.robots.size());
-  std::iota(all_robots.begin(), all_robots.end(), std::size_t{0});
+  const std::vector<std::size_t> placed = robots_placed_together(inputs, back_end);
+  write_unplaced_robots(inputs, corrections, placed, config, out, times);
   const TriangleMesh merged = timed(times, "merge", [&] {
-    return merge_corrected_maps(inputs, maps, corrections, all_robots, config);
+    return merge_corrected_maps(inputs, maps, corrections, placed, config);
   });
   timed(times, "write", [&] { write_mesh_formats(out / "merged", merged, config.output); });
 
@@ -231,6 +247,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
     if (config.reintegrate) reference = reintegrated_maps[r];
     record.robots.push_back(
         robot_record(inputs.robots[r], maps[r], corrections[r], back_end, reference));
+    record.robots.back().in_merged_map = std::find(placed.begin(), placed.end(), r) != placed.end();
   }
   record.graph = graph_record(inputs, back_end);
   times.add("total", run_watch.seconds());

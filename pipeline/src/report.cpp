@@ -140,6 +140,7 @@ json robot_json(const RobotRecord& r) {
           {"mesh_odometry_triangles", r.mesh_odometry_triangles},
           {"mesh_corrected_triangles", r.mesh_corrected_triangles},
           {"initialised_by_alignment", r.initialised_by_alignment},
+          {"in_merged_map", r.in_merged_map},
           {"seconds", seconds},
           {"deformation", deformation_json(r.deformation)}};
 }

@@ -69,6 +69,24 @@ std::vector<LoopClosure> BackEndResult::inlier_closures(
   return kept;
 }
 
+std::vector<std::size_t> robots_placed_together(const RunInputs& inputs,
+                                                const BackEndResult& back_end) {
+  std::vector<std::size_t> placed;
+  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+    const std::string& id = inputs.robots[r].recording.id;
+    const auto it = back_end.alignment.initialised.find(id);
+    if (it != back_end.alignment.initialised.end() && it->second) {
+      placed.push_back(r);
+    } else {
+      spdlog::warn(
+          "robot {} shares no kept loop closure with the others' group: its map is written on "
+          "its own (robots/{}/mesh_corrected) in its own frame and left out of the merged map",
+          id, id);
+    }
+  }
+  return placed;
+}
+
 BackEndResult run_back_end(const RunInputs& inputs, const std::vector<RobotMap>& maps,
                            const PipelineConfig& config, StageTimes& times) {
   BackEndResult result;

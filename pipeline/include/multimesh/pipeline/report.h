@@ -31,6 +31,7 @@ struct RobotRecord {
   std::size_t mesh_odometry_triangles = 0;
   std::size_t mesh_corrected_triangles = 0;
   bool initialised_by_alignment = false;
+  bool in_merged_map = true;  ///< false: it met no other robot; its map is written on its own
   double integration_seconds = 0;
   double meshing_seconds = 0;
   double deformation_seconds = 0;

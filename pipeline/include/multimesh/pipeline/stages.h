@@ -129,6 +129,13 @@ struct BackEndResult {
 BackEndResult run_back_end(const RunInputs& inputs, const std::vector<RobotMap>& maps,
                            const PipelineConfig& config, StageTimes& times);
 
+/// Indices (into inputs.robots) of the robots the back end placed in one frame: those the robust
+/// placement's spanning tree reached from the leader (the leader too). The others never met the
+/// leader's group through a kept inter-robot closure: each is warned about by name, and its map
+/// stays in its own frame, never merged at a guessed place.
+std::vector<std::size_t> robots_placed_together(const RunInputs& inputs,
+                                                const BackEndResult& back_end);
+
 // ---- per robot again: onto the optimised trajectory
 
 struct RobotCorrection {
