@@ -12,11 +12,11 @@ start=$(date +%s)
 
 step() { printf '\n== %s\n' "$*"; }
 
-step "1/2 synthetic dataset: 3 robots x 300 frames, 320x240, seed 1, 30% outlier loop closures"
+step "1/3 synthetic dataset: 3 robots x 300 frames, 320x240, seed 1, 30% outlier loop closures"
 "$BIN" synth "$OUT/dataset" --robots 3 --frames 300 --seed 1 --outlier-ratio 0.3
 
 # 2 cm voxels keep the demo within its few minutes on 2 cores (the built-in default is 1 cm).
-step "2/2 multimesh run (2 cm voxels): every stage shows its progress"
+step "2/3 multimesh run (2 cm voxels): every stage shows its progress"
 "$BIN" run "$OUT/dataset" -o "$OUT/run" --voxel 0.02 --truncation 0.08
 
 step "summary (from $OUT/run/report.json)"
@@ -44,6 +44,12 @@ awk -v closures="$(figure loop_closures_used)" -v kept="$(figure inliers)" \
     printf "completeness against fusion with true poses: %.3f\n", comp
     printf "pipeline time: %.1f s\n", total
   }'
+step "3/3 the same recording run raw: odometry and loop closures from its own images"
+# What a user with only depth and colour images gets: RGB-D odometry per robot and loop closures
+# detected across robots; the dataset's odometry and closures are not used (ground truth never is).
+"$BIN" run "$OUT/dataset" -o "$OUT/run_raw" --voxel 0.02 --truncation 0.08 --odometry rgbd \
+  --closures detect --no-render
+
 cat <<TXT
 
 Wrote:
@@ -55,5 +61,7 @@ Wrote:
   $OUT/run/consistency/*.png    recorded colour | map seen from the pose, before above after
   $OUT/run/overviews/*.png      the map before and after, coloured by robot
   $OUT/run/report.json          every figure; config.yaml the effective configuration
+  $OUT/run_raw/                 the same from the images alone: odometry/<id>.txt,
+                                loop_closures_detected.txt, merged.ply, report.json
 Done in $(($(date +%s) - start)) s.
 TXT
