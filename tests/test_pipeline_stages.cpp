@@ -20,6 +20,7 @@
 #include "multimesh/pipeline/report.h"
 #include "multimesh/pipeline/stages.h"
 #include "multimesh/synth/synthetic_dataset.h"
+#include "small_synthetic.h"
 #include "temp_dir.h"
 
 namespace fs = std::filesystem;
@@ -28,18 +29,6 @@ using namespace mm::pipeline;
 using json = nlohmann::json;
 
 namespace {
-
-synth::SynthOptions two_robots() {
-  synth::SynthOptions options;
-  options.robots = 2;
-  options.frames = 60;
-  options.seed = 7;
-  options.camera = PinholeCamera{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
-  options.keyframe_every = 3;
-  options.closures.min_frame_gap = 30;
-  options.closures.min_spacing = 4;
-  return options;
-}
 
 PipelineConfig small_config() {
   PipelineConfig config;
@@ -57,7 +46,7 @@ class Stages : public ::testing::Test {
   static void SetUpTestSuite() {
     Progress::set_enabled(false);
     dir_ = new test::TempDir("stages");
-    summary_ = synth::generate_synthetic_dataset(dir_->path() / "data", two_robots());
+    summary_ = synth::generate_synthetic_dataset(dir_->path() / "data", test::small_synthetic());
     inputs_ = new RunInputs(load_run_inputs(dir_->path() / "data"));
   }
   static void TearDownTestSuite() {
@@ -442,7 +431,7 @@ TEST(Report, WritesAHandMadeRecordFieldByField) {
 /// A one-robot dataset with three bad frames: 10 (depth PNG is not a PNG), 20 (colour image of
 /// another size), 30 (no pose: the odometry has a gap there).
 fs::path dataset_with_bad_frames(const test::TempDir& dir) {
-  synth::SynthOptions options = two_robots();
+  synth::SynthOptions options = test::small_synthetic();
   options.robots = 1;
   options.frames = 40;
   synth::generate_synthetic_dataset(dir / "data", options);

@@ -2,7 +2,7 @@
 // Kimera-Multi's robust distributed initialisation (seed section 3.1 (1), equations 4-6): each pair
 // of robots estimates its relative frame by robust pose averaging of the candidates its
 // inter-robot loop closures give; a spanning tree rooted at the lowest robot id composes the pair
-// transforms, and every robot's poses move into the leader's frame.
+// transforms, and every robot's poses move into the root robot's frame.
 
 #include <map>
 #include <vector>
@@ -35,14 +35,14 @@ struct PairAlignment {
 
 struct RobustInitResult {
   char leader = 0;                          ///< the lowest robot id: its frame is the world
-  std::map<char, Pose> T_world_robot;       ///< robots placed in the leader's frame
-  std::vector<char> unaligned_robots;       ///< no usable chain to the leader: left in own frame
+  std::map<char, Pose> T_world_robot;       ///< robots placed in the root robot's frame
+  std::vector<char> unaligned_robots;       ///< no usable chain to the root robot: left in own frame
   std::vector<PairAlignment> pairs;         ///< every pair with inter-robot closures
   std::vector<std::pair<char, char>> tree;  ///< spanning-tree links (parent, child)
   /// Per edge of the input: 0 for an inter-robot closure the pair averaging rejected (or of an
   /// unusable pair), 1 otherwise. Usable as PgoOptions::initialization_weights.
   std::vector<double> edge_weights;
-  PoseGraph graph;  ///< the input with every aligned robot's vertices moved into the leader's frame
+  PoseGraph graph;  ///< the input with every aligned robot's vertices moved into the root robot's frame
 };
 
 /// Robust initialisation of a multi-robot graph whose robots' vertices are each in their own frame.
