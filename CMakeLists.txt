@@ -30,6 +30,17 @@ if(MULTIMESH_TSAN)
   add_link_options(-fsanitize=thread)
 endif()
 
+# What data/ (every reader, in both trees) needs.
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(assimp REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+# PNG decoding (data/src/png_decoder.cpp): libdeflate inflates whole buffers about 3x faster than zlib.
+pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET libdeflate)
+
 # The fuzz tree: the data library (every reader) and the harnesses, nothing else.
 if(MULTIMESH_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
@@ -38,35 +49,21 @@ if(MULTIMESH_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
                       -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
-  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-  find_package(assimp REQUIRED)
-  find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
-  find_package(yaml-cpp REQUIRED)
-  find_package(spdlog REQUIRED)
   add_subdirectory(data)
   add_subdirectory(fuzz)
   return()
 endif()
 
 # Order matters on Debian 12: Ceres before OpenVDB, or the TBB targets are defined twice.
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
 find_package(TBB REQUIRED)
 find_package(Boost 1.74 REQUIRED)  # header-only parts: Boost.Math
-find_package(assimp REQUIRED)
 find_package(embree 3 REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
-find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
-find_package(spdlog REQUIRED)
-find_package(nlohmann_json 3 REQUIRED)
 find_package(nanoflann REQUIRED)
-find_package(PkgConfig REQUIRED)
 pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
-# PNG decoding (data/src/png_decoder.cpp): libdeflate inflates whole buffers about 3x faster than zlib.
-pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 
 add_subdirectory(data)
 add_subdirectory(tsdf)

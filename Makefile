@@ -24,9 +24,14 @@ build: deps
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 
-# The same tests under AddressSanitizer and UndefinedBehaviorSanitizer (Debug-optimised build).
+# The same tests under AddressSanitizer and UndefinedBehaviorSanitizer, assertions on. -Og -g1
+# (line tables): instrumented OpenVDB and Ceres templates at -O2 -g took 27 min to build on 2
+# cores, about twice as long; reports still name file and line.
+ASAN_FLAGS ?= -Og -g1
 test-asan: deps
-	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMULTIMESH_SANITIZE=ON -DMULTIMESH_BUILD_BENCH=OFF
+	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" -DCMAKE_C_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
+	  -DMULTIMESH_SANITIZE=ON -DMULTIMESH_BUILD_BENCH=OFF
 	cmake --build $(ASAN_BUILD) -j $(JOBS)
 	ASAN_OPTIONS=detect_leaks=0 ctest --test-dir $(ASAN_BUILD) --output-on-failure -j $(JOBS) -LE slow
 
@@ -50,9 +55,9 @@ fuzz: deps
 	CC=clang CXX=clang++ cmake -S . -B $(FUZZ_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMULTIMESH_FUZZ=ON
 	cmake --build $(FUZZ_BUILD) -j $(JOBS) --target fuzz
 
-# What CI runs: the harnesses built, then each fuzzed for $(FUZZ_SECONDS) s.
+# What CI runs: the harnesses built, then each fuzzed for $(FUZZ_SECONDS) s, one per core.
 fuzz-ci: fuzz
-	bash scripts/fuzz.sh $(FUZZ_SECONDS) $(FUZZ_BUILD)
+	FUZZ_JOBS=$(JOBS) bash scripts/fuzz.sh $(FUZZ_SECONDS) $(FUZZ_BUILD)
 
 demo: build
 	bash scripts/demo.sh $(BUILD)/app/multimesh

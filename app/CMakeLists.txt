@@ -19,3 +19,6 @@ target_link_libraries(multimesh PRIVATE mm_data CLI11::CLI11 spdlog::spdlog nloh
 target_link_libraries(multimesh PRIVATE mm_pipeline TBB::tbb)
 target_link_libraries(multimesh PRIVATE mm_odometry)
 target_link_libraries(multimesh PRIVATE mm_loops)
+# One unity file: every command includes CLI11, JSON and spdlog, whose inline code one file per
+# command compiled eleven times (about 60 % of the program's build time).
+set_target_properties(multimesh PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)

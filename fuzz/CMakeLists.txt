@@ -15,11 +15,14 @@ target_link_libraries(mm_fuzz_input PUBLIC mm_data PRIVATE spdlog::spdlog)
 if(MULTIMESH_FUZZ)
   # The config reader alone: the whole pipeline library (OpenVDB, Ceres, Embree) is not needed to
   # fuzz a YAML reader, and its headers need only Eigen and our own headers.
-  add_library(mm_fuzz_config STATIC ${PROJECT_SOURCE_DIR}/pipeline/src/config.cpp)
+  add_library(mm_fuzz_config STATIC ${PROJECT_SOURCE_DIR}/pipeline/src/config.cpp
+                                    ${PROJECT_SOURCE_DIR}/odometry/src/options.cpp
+                                    ${PROJECT_SOURCE_DIR}/loops/src/options.cpp)
   target_include_directories(mm_fuzz_config PUBLIC
     ${PROJECT_SOURCE_DIR}/pipeline/include ${PROJECT_SOURCE_DIR}/tsdf/include
     ${PROJECT_SOURCE_DIR}/pgo/include ${PROJECT_SOURCE_DIR}/registration/include
-    ${PROJECT_SOURCE_DIR}/deform/include)
+    ${PROJECT_SOURCE_DIR}/deform/include ${PROJECT_SOURCE_DIR}/odometry/include
+    ${PROJECT_SOURCE_DIR}/loops/include)
   target_link_libraries(mm_fuzz_config PUBLIC mm_data PRIVATE yaml-cpp spdlog::spdlog)
   set(MM_FUZZ_CONFIG_LIBRARY mm_fuzz_config)
 else()

@@ -6,6 +6,7 @@ add_library(mm_loops
   src/vocabulary.cpp
   src/verification.cpp
   src/detect.cpp
+  src/options.cpp
 )
 target_include_directories(mm_loops PUBLIC include)
 target_link_libraries(mm_loops

@@ -26,3 +26,7 @@ target_include_directories(mm_pipeline PUBLIC include PRIVATE src)
 target_link_libraries(mm_pipeline
   PUBLIC mm_data mm_tsdf mm_pgo mm_registration mm_deform mm_odometry mm_loops Eigen3::Eigen
   PRIVATE mm_meshing mm_render embree yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb)
+# Compiled as a few unity files: its stages share the heavy headers (Eigen, JSON, spdlog) and
+# their template instances, which one file per stage compiled again and again (about 40 % of its
+# build time; it matters most in the sanitizer tree of CI).
+set_target_properties(mm_pipeline PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 7)

@@ -16,32 +16,6 @@
 
 namespace mm::loops {
 
-void LoopOptions::check() const {
-  auto require = [](bool ok, const char* what) {
-    if (!ok) throw InputError(std::string("loop detection option ") + what);
-  };
-  require(vocabulary_branching >= 2, "vocabulary_branching must be >= 2");
-  require(vocabulary_levels >= 1 && vocabulary_levels <= 4, "vocabulary_levels must be in [1, 4]");
-  require(vocabulary_training_descriptors >= 100, "vocabulary_training_descriptors must be >= 100");
-  require(candidates_per_keyframe >= 1, "candidates_per_keyframe must be >= 1");
-  require(min_time_gap_s >= 0, "min_time_gap_s must be >= 0");
-  require(max_descriptor_distance > 0 && max_descriptor_distance <= 256,
-          "max_descriptor_distance must be in (0, 256]");
-  require(ratio > 0 && ratio <= 1, "ratio must be in (0, 1]");
-  require(ransac_iterations >= 1, "ransac_iterations must be >= 1");
-  require(ransac_inlier_distance_m > 0, "ransac_inlier_distance_m must be > 0");
-  require(min_inliers >= 3, "min_inliers must be >= 3");
-  require(min_overlap >= 0 && min_overlap <= 1, "min_overlap must be in [0, 1]");
-  require(max_rms_m > 0, "max_rms_m must be > 0");
-  require(min_conditioning >= 0, "min_conditioning must be >= 0");
-  require(max_icp_correction_m > 0, "max_icp_correction_m must be > 0");
-  require(max_icp_correction_deg > 0, "max_icp_correction_deg must be > 0");
-  require(max_free_space_violation >= 0 && max_free_space_violation <= 1,
-          "max_free_space_violation must be in [0, 1]");
-  require(icp.max_iterations >= 1 && icp.final_gate > 0 && icp.initial_gate >= icp.final_gate,
-          "icp needs max_iterations >= 1 and initial_gate >= final_gate > 0");
-}
-
 namespace {
 
 struct Flattened {

@@ -14,18 +14,6 @@
 namespace mm::loops {
 namespace fs = std::filesystem;
 
-void KeyframeOptions::check() const {
-  auto require = [](bool ok, const char* what) {
-    if (!ok) throw InputError(std::string("keyframe option ") + what);
-  };
-  require(interval_s >= 0 && std::isfinite(interval_s), "interval_s must be >= 0");
-  require(min_translation_m >= 0, "min_translation_m must be >= 0");
-  require(min_rotation_deg >= 0, "min_rotation_deg must be >= 0");
-  require(max_features >= 10, "max_features must be >= 10");
-  require(min_depth_m > 0 && max_depth_m > min_depth_m,
-          "min_depth_m and max_depth_m must satisfy 0 < min_depth_m < max_depth_m");
-}
-
 namespace {
 
 /// True when the odometry says the camera moved enough since the last keyframe (or says nothing:
