@@ -44,6 +44,8 @@ nlohmann::json pose_json(const Pose& pose) {
 nlohmann::json init_json(const pgo::RobustInitResult& init) {
   nlohmann::json frames = nlohmann::json::object();
   for (const auto& [robot, T] : init.T_world_robot) frames[robot_label(robot)] = pose_json(T);
+  nlohmann::json roots = nlohmann::json::object();
+  for (const auto& [robot, root] : init.group_root) roots[robot_label(robot)] = robot_label(root);
   nlohmann::json unaligned = nlohmann::json::array();
   for (char robot : init.unaligned_robots) unaligned.push_back(robot_label(robot));
   nlohmann::json pairs = nlohmann::json::array();
@@ -53,8 +55,9 @@ nlohmann::json init_json(const pgo::RobustInitResult& init) {
                      {"inliers", p.inliers},
                      {"usable", p.usable}});
   }
-  return {{"leader", robot_label(init.leader)},
+  return {{"root", robot_label(init.root)},
           {"T_world_robot", frames},
+          {"group_root", roots},
           {"unaligned_robots", unaligned},
           {"pairs", pairs}};
 }
@@ -71,8 +74,9 @@ void run(PgoCommand& c) {
   nlohmann::json stats;
   if (robots.size() > 1 && c.robust_init) {
     const pgo::RobustInitResult init = pgo::robust_initialize(graph, c.init_options);
-    spdlog::info("pgo: robust initialisation placed {} of {} robots in robot {}'s frame",
-                 init.T_world_robot.size(), robots.size(), robot_label(init.leader));
+    spdlog::info(
+        "pgo: robust initialisation placed {} of {} robots (robot {}'s frame is the world)",
+        init.T_world_robot.size(), robots.size(), robot_label(init.root));
     graph = init.graph;
     c.options.initialization_weights = init.edge_weights;
     stats["initialization"] = init_json(init);

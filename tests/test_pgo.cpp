@@ -365,7 +365,6 @@ void check_robust_init(const std::filesystem::path& folder, double outlier_fract
     hi = hi.cwiseMax(pose.translation());
   }
   const double scene = (hi - lo).norm();
-  const char leader = reference.leader;
   std::map<std::pair<char, char>, int> clean_inliers;
   for (const PairAlignment& p : reference.pairs) clean_inliers[{p.robot_a, p.robot_b}] = p.inliers;
   std::string pairs;  // printed on failure: which closures each run kept
@@ -377,8 +376,10 @@ void check_robust_init(const std::filesystem::path& folder, double outlier_fract
   }
   for (const auto& [robot, T_ref] : reference.T_world_robot) {
     // Moving robot x by F_x changes its recovered frame to T_world_x F_x^-1, expressed in the
-    // leader's moved frame: F_leader T_world_x F_x^-1.
-    const Pose expected = frame[leader] * T_ref * frame[robot].inverse();
+    // moved frame of its group's root: F_root T_world_x F_x^-1.
+    const char root = reference.group_root.at(robot);
+    EXPECT_EQ(r.group_root.at(robot), root) << folder << " robot " << robot;
+    const Pose expected = frame[root] * T_ref * frame[robot].inverse();
     const Pose& got = r.T_world_robot.at(robot);
     EXPECT_LT(rotation_angle_between(got, expected) * 180 / M_PI, 1.0)
         << folder << " robot " << robot;
@@ -439,6 +440,47 @@ TEST_F(PgoTest, RobustInitReportsAnAllOutlierPairAndGoesOn) {
   // GNC rejects c's random closures too, all but at most one: c's frame is free (no usable link),
   // so any single one of them can be satisfied exactly.
   EXPECT_GE(optimised.outliers, 9);
+}
+
+TEST_F(PgoTest, RobustInitGivesTwoGroupsThatNeverMeetATreeEach) {
+  // a meets b and c meets d (their helices coincide), but no closure links the two pairs; c and d
+  // are moved together by one frame F, which the second group keeps (its root c's frame).
+  const Pose F = make_pose(Eigen::Vector3d(0.3, -0.2, 1.1), Eigen::Vector3d(4, -3, 2));
+  PoseGraph g;
+  for (char robot : {'a', 'b', 'c', 'd'}) {
+    PoseGraph one = helix_graph(60, 0.005, 0.01, robot, robot);
+    if (robot == 'c' || robot == 'd') {
+      for (auto& [key, pose] : one.vertices) pose = F * pose;
+    }
+    g.vertices.insert(one.vertices.begin(), one.vertices.end());
+    g.edges.insert(g.edges.end(), one.edges.begin(), one.edges.end());
+  }
+  for (const auto& [from, to] : {std::pair<char, char>{'a', 'b'}, {'c', 'd'}}) {
+    for (int k = 0; k < 10; ++k) {
+      PoseGraphEdge e;
+      e.from = make_key(from, 5 * k);
+      e.to = make_key(to, 5 * k);
+      e.information = isotropic_information(100, 1000);
+      g.edges.push_back(e);
+    }
+  }
+  const RobustInitResult r = robust_initialize(g);
+  EXPECT_TRUE(r.unaligned_robots.empty());
+  EXPECT_EQ(r.root, 'a');
+  EXPECT_EQ(r.group_root, (std::map<char, char>{{'a', 'a'}, {'b', 'a'}, {'c', 'c'}, {'d', 'c'}}));
+  // Each group in its root's frame: b and d each within the closures' noise of their root.
+  EXPECT_LT(r.T_world_robot.at('b').translation().norm(), 0.05);
+  EXPECT_LT(r.T_world_robot.at('d').translation().norm(), 0.05);
+  EXPECT_LT(rotation_angle_between(r.T_world_robot.at('d'), Pose::Identity()) * 180 / M_PI, 1.0);
+  PgoOptions options;
+  options.initialization_weights = r.edge_weights;
+  const PgoResult optimised = optimize_pose_graph(r.graph, options);
+  EXPECT_EQ(optimised.outliers, 0);
+  // The optimiser holds one vertex per component: c's group stays where its frame put it.
+  EXPECT_LT((optimised.graph.vertices.at(make_key('c', 0)).translation() -
+             r.graph.vertices.at(make_key('c', 0)).translation())
+                .norm(),
+            1e-6);
 }
 
 Trajectory line_trajectory(int n, double step, const Pose& frame) {

@@ -246,13 +246,91 @@ TEST_F(Stages, ARobotThatMeetsNoOtherIsLeftOutOfTheMergedMapByName) {
   }
   ASSERT_FALSE(apart.closures.empty());
   const BackEndRun run = run_to_correction(apart);
-  EXPECT_EQ(robots_placed_together(apart, run.back_end), (std::vector<std::size_t>{0}));
-  EXPECT_EQ(robots_placed_together(*inputs_, back_end_run(*inputs_).back_end),
-            (std::vector<std::size_t>{0, 1}));
-  const TriangleMesh merged =
-      merge_corrected_maps(apart, run.maps, run.corrections, {0}, small_config());
-  ASSERT_GT(merged.num_vertices(), 1000u);
-  for (std::uint16_t id : merged.robot_ids) ASSERT_EQ(id, 0);
+  using Groups = std::vector<std::vector<std::size_t>>;
+  EXPECT_EQ(map_groups(apart, run.back_end), (Groups{{0}}));
+  EXPECT_EQ(map_groups(*inputs_, back_end_run(*inputs_).back_end), (Groups{{0, 1}}));
+  MergedMaps merged;
+  merged.groups = {{0}};
+  merged.meshes = {merge_corrected_maps(apart, run.maps, run.corrections, {0}, small_config())};
+  ASSERT_GT(merged.meshes[0].num_vertices(), 1000u);
+  for (std::uint16_t id : merged.meshes[0].robot_ids) ASSERT_EQ(id, 0);
+
+  // b is judged in its own frame, never against a's: seen from its corrected poses its own map
+  // lies where its depth does (a's merged map from there would be off by the frame b never got),
+  // and its trajectory is aligned to the truth alone, a's jointly with the merged map's robots.
+  RenderConfig render;
+  render.images_per_robot = 1;
+  render.overview_width = 64;
+  render.overview_height = 48;
+  render.overview_views = 0;
+  const test::TempDir out("stages_apart");
+  const RenderResult rendered =
+      render_run(apart, run.maps, run.corrections, merged, render, out.path());
+  // Measured: median 4.4 mm (a) and 4.6 mm (b), 99.0 % and 97.8 % within 3 cm; ATE 13.1 and
+  // 15.4 mm.
+  for (const char* id : {"a", "b"}) {
+    const ResidualFigures& after = rendered.consistency.after.at(id);
+    ASSERT_GT(after.pixels, 10000u) << id;
+    EXPECT_LT(after.median_abs_residual_m, 0.01) << id;
+    EXPECT_GT(after.inlier_ratio_3cm, 0.9) << id;
+  }
+  const TrajectoryEvaluation e = evaluate_trajectories(apart, run.corrections, merged.groups);
+  EXPECT_LT(e.after_per_robot.at("b").rmse, 0.02);
+  EXPECT_LT(e.ate_after.rmse, 0.02);
+}
+
+/// `inputs` with two more robots, c and d: copies of a and b (the same recordings under new ids)
+/// whose closures join c to d only, so that {a, b} and {c, d} never meet.
+RunInputs with_a_second_group(const RunInputs& inputs) {
+  RunInputs doubled = inputs;
+  const std::map<std::string, std::string> copy_of = {{"a", "c"}, {"b", "d"}};
+  for (const RobotInput& robot : inputs.robots) {
+    doubled.robots.push_back(robot);
+    doubled.robots.back().recording.id = copy_of.at(robot.recording.id);
+    doubled.manifest.robots.push_back(doubled.robots.back().recording);
+  }
+  for (std::size_t c = 0; c < inputs.closures.size(); ++c) {
+    NumberedClosure copy = inputs.closures[c];
+    copy.closure.robot_i = copy_of.at(copy.closure.robot_i);
+    copy.closure.robot_j = copy_of.at(copy.closure.robot_j);
+    doubled.closures.push_back(copy);
+    if (!inputs.closure_truth.empty()) doubled.closure_truth.push_back(inputs.closure_truth[c]);
+  }
+  return doubled;
+}
+
+TEST_F(Stages, TwoGroupsThatNeverMeetGetAMergedMapEach) {
+  const RunInputs doubled = with_a_second_group(*inputs_);
+  const BackEndRun run = run_to_correction(doubled);
+  const std::vector<std::vector<std::size_t>> groups = map_groups(doubled, run.back_end);
+  ASSERT_EQ(groups, (std::vector<std::vector<std::size_t>>{{0, 1}, {2, 3}}));
+  EXPECT_EQ(merged_map_name(doubled, groups, 0), "merged");
+  EXPECT_EQ(merged_map_name(doubled, groups, 1), "merged_c");
+  EXPECT_EQ(run.back_end.alignment.group_root.at("d"), "c");
+  // c and d are a and b again, so each group's map, in its root's frame, is the first one's: the
+  // same vertex count within 0.1 % and the same bounding box within 1 mm (measured: 86746 vertices
+  // each, boxes equal to the float).
+  const PipelineConfig config = small_config();
+  const TriangleMesh first =
+      merge_corrected_maps(doubled, run.maps, run.corrections, groups[0], config);
+  const TriangleMesh second =
+      merge_corrected_maps(doubled, run.maps, run.corrections, groups[1], config);
+  ASSERT_GT(first.num_vertices(), 1000u);
+  EXPECT_NEAR(double(second.num_vertices()), double(first.num_vertices()),
+              0.001 * first.num_vertices());
+  const auto box = [](const TriangleMesh& m) {
+    Eigen::AlignedBox3f b;
+    for (const Eigen::Vector3f& v : m.vertices) b.extend(v);
+    return b;
+  };
+  EXPECT_LT((box(second).min() - box(first).min()).norm(), 0.001);
+  EXPECT_LT((box(second).max() - box(first).max()).norm(), 0.001);
+  for (std::uint16_t id : second.robot_ids) ASSERT_TRUE(id == 2 || id == 3);
+  // Each group is aligned to the truth on its own: c as close as a (measured 10.0 mm each; a
+  // joint alignment of both groups would put c metres off).
+  const TrajectoryEvaluation e = evaluate_trajectories(doubled, run.corrections, groups);
+  for (const char* id : {"a", "b", "c", "d"}) EXPECT_LT(e.after_per_robot.at(id).rmse, 0.02) << id;
+  EXPECT_NEAR(e.after_per_robot.at("c").rmse, e.after_per_robot.at("a").rmse, 0.0002);
 }
 
 TEST_F(Stages, EvaluationOfTheTruthMovedRigidlyIsZeroAndFindsTheMotion) {
@@ -269,7 +347,7 @@ TEST_F(Stages, EvaluationOfTheTruthMovedRigidlyIsZeroAndFindsTheMotion) {
     }
     corrections[r].frames_corrected = Trajectory(std::move(moved));
   }
-  const TrajectoryEvaluation e = evaluate_trajectories(*inputs_, corrections);
+  const TrajectoryEvaluation e = evaluate_trajectories(*inputs_, corrections, {{0, 1}});
   EXPECT_LT(e.ate_after.rmse, 1e-9);
   EXPECT_TRUE((e.joint_alignment * M).isApprox(Pose::Identity(), 1e-9));
   EXPECT_GT(e.ate_before_rmse, 1e-3);
@@ -375,7 +453,9 @@ TEST(FrontEnd, TracksDetectsAndPlacesTheRobotsFromTheirImagesAlone) {
   EXPECT_EQ(g.truth->outliers_kept, 0);
   EXPECT_GT(g.inliers, 10);  // measured 50 of 50 kept
   // Both robots in one frame, within the 1 cm the front end is held to: measured 6.6 mm.
-  const TrajectoryEvaluation e = evaluate_trajectories(in, run.corrections);
+  const std::vector<std::vector<std::size_t>> groups = map_groups(in, run.back_end);
+  ASSERT_EQ(groups, (std::vector<std::vector<std::size_t>>{{0, 1}}));
+  const TrajectoryEvaluation e = evaluate_trajectories(in, run.corrections, groups);
   EXPECT_LT(e.ate_after.rmse, 0.01);
 }
 

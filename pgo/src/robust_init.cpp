@@ -192,25 +192,50 @@ bool same_pose(const Pose& a, const Pose& b) {
   return (a.matrix() - b.matrix()).cwiseAbs().maxCoeff() < 1e-9;
 }
 
-}  // namespace
+/// Prim's spanning tree from `root` over the usable pairs: repeatedly attach the robot linked to
+/// the tree by the usable pair with the most inliers (ties: lower robot ids), composing
+/// T_root_b = T_root_a T_a_b. A root that reaches no other robot is placed only when it is the
+/// world's root (result.root).
+void grow_spanning_tree(char root, RobustInitResult& result) {
+  std::map<char, Pose> placed = {{root, Pose::Identity()}};
+  while (true) {
+    const PairAlignment* best = nullptr;
+    bool best_forward = true;
+    for (const PairAlignment& p : result.pairs) {
+      if (!p.usable) continue;
+      const bool has_a = placed.count(p.robot_a) > 0;
+      const bool has_b = placed.count(p.robot_b) > 0;
+      if (has_a == has_b) continue;
+      if (best == nullptr || p.inliers > best->inliers) {
+        best = &p;
+        best_forward = has_a;
+      }
+    }
+    if (best == nullptr) break;
+    if (best_forward) {
+      placed[best->robot_b] = placed[best->robot_a] * best->T_a_b;
+      result.tree.emplace_back(best->robot_a, best->robot_b);
+    } else {
+      placed[best->robot_a] = placed[best->robot_b] * best->T_a_b.inverse();
+      result.tree.emplace_back(best->robot_b, best->robot_a);
+    }
+  }
+  if (placed.size() == 1 && root != result.root) return;
+  for (const auto& [robot, T] : placed) {
+    result.T_world_robot[robot] = T;
+    result.group_root[robot] = root;
+  }
+}
 
-RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptions& options) {
-  index_and_check(graph);
-  RobustInitResult result;
-  result.graph = graph;
-  result.edge_weights.assign(graph.edges.size(), 1.0);
-  std::set<char> robots;
-  for (const auto& [key, pose] : graph.vertices) robots.insert(key_robot(key));
-  if (robots.empty()) return result;
-  result.leader = *robots.begin();
+using PairCandidates = std::map<std::pair<char, char>, std::vector<Candidate>>;
 
-  // Candidates of eq. 4 per robot pair (a < b): T_A_B = X_ai Z_ai_bj X_bj^-1, with the closure
-  // turned round when it was written from b to a; exact duplicates (one per file) counted once.
-  std::map<std::pair<char, char>, std::vector<Candidate>> candidates;
+/// Candidates of eq. 4 per robot pair (a < b): T_A_B = X_ai Z_ai_bj X_bj^-1, with the closure
+/// turned round when it was written from b to a; exact duplicates (one per file) counted once.
+PairCandidates pair_candidates(const PoseGraph& graph) {
+  PairCandidates candidates;
   for (std::size_t e = 0; e < graph.edges.size(); ++e) {
     const PoseGraphEdge& edge = graph.edges[e];
     if (!edge.is_inter_robot()) continue;
-    result.edge_weights[e] = 0;
     const bool forward = key_robot(edge.from) < key_robot(edge.to);
     const Key a_key = forward ? edge.from : edge.to;
     const Key b_key = forward ? edge.to : edge.from;
@@ -231,7 +256,13 @@ RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptio
       list.push_back({T, X_b.translation(), Y_a.translation(), {e}});
     }
   }
+  return candidates;
+}
 
+/// Eq. 5-6 for every pair: the GNC-TLS average of its candidates, usable with enough inliers;
+/// each candidate's closures weighted by its TLS weight (0 for an unusable pair).
+void average_pairs(const PoseGraph& graph, const PairCandidates& candidates,
+                   const RobustInitOptions& options, RobustInitResult& result) {
   const double scene = largest_robot_extent(graph);
   const double s_R = 2 * std::sqrt(2.0) * std::sin(0.5 * options.max_rotation_deg * M_PI / 180);
   const double s_t = options.max_translation_fraction * scene;
@@ -257,50 +288,66 @@ RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptio
     }
     result.pairs.push_back(alignment);
   }
+}
 
-  // Spanning tree from the leader (Prim): repeatedly attach the robot linked to the tree by the
-  // usable pair with the most inliers (ties: lower robot ids), composing T_world_b = T_world_a
-  // T_a_b.
-  result.T_world_robot[result.leader] = Pose::Identity();
-  while (true) {
-    const PairAlignment* best = nullptr;
-    bool best_forward = true;
-    for (const PairAlignment& p : result.pairs) {
-      if (!p.usable) continue;
-      const bool has_a = result.T_world_robot.count(p.robot_a) > 0;
-      const bool has_b = result.T_world_robot.count(p.robot_b) > 0;
-      if (has_a == has_b) continue;
-      if (best == nullptr || p.inliers > best->inliers) {
-        best = &p;
-        best_forward = has_a;
-      }
-    }
-    if (best == nullptr) break;
-    if (best_forward) {
-      result.T_world_robot[best->robot_b] = result.T_world_robot[best->robot_a] * best->T_a_b;
-      result.tree.emplace_back(best->robot_a, best->robot_b);
-    } else {
-      result.T_world_robot[best->robot_a] =
-          result.T_world_robot[best->robot_b] * best->T_a_b.inverse();
-      result.tree.emplace_back(best->robot_b, best->robot_a);
-    }
-  }
+/// Warnings that name the robots left alone and the groups that met none of the root's.
+void warn_about_groups(const std::set<char>& robots, const RobustInitResult& result) {
   for (char robot : robots) {
     if (result.T_world_robot.count(robot) > 0) continue;
-    result.unaligned_robots.push_back(robot);
     spdlog::warn(
-        "robust init: robot {} has no usable chain of inter-robot closures to the leader {}; it "
+        "robust init: robot {} has no usable pair of inter-robot closures with any robot; it "
         "stays in its own frame",
-        robot_name(robot), robot_name(result.leader));
+        robot_name(robot));
   }
-  // Inter-robot closures touching an unaligned robot cannot be trusted for initialisation either.
+  for (const auto& [robot, root] : result.group_root) {
+    if (robot == root && root != result.root) {
+      spdlog::warn(
+          "robust init: robot {} and the robots linked to it meet none of robot {}'s group; they "
+          "are placed in robot {}'s frame",
+          robot_name(root), robot_name(result.root), robot_name(root));
+    }
+  }
+}
+
+/// Inter-robot closures between groups, or touching an unaligned robot, cannot be trusted for
+/// initialisation either.
+void drop_closures_between_groups(const PoseGraph& graph, RobustInitResult& result) {
   for (std::size_t e = 0; e < graph.edges.size(); ++e) {
     const PoseGraphEdge& edge = graph.edges[e];
-    if (edge.is_inter_robot() && (result.T_world_robot.count(key_robot(edge.from)) == 0 ||
-                                  result.T_world_robot.count(key_robot(edge.to)) == 0)) {
+    if (!edge.is_inter_robot()) continue;
+    const auto from = result.group_root.find(key_robot(edge.from));
+    const auto to = result.group_root.find(key_robot(edge.to));
+    if (from == result.group_root.end() || to == result.group_root.end() ||
+        from->second != to->second) {
       result.edge_weights[e] = 0;
     }
   }
+}
+
+}  // namespace
+
+RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptions& options) {
+  index_and_check(graph);
+  RobustInitResult result;
+  result.graph = graph;
+  result.edge_weights.assign(graph.edges.size(), 1.0);
+  std::set<char> robots;
+  for (const auto& [key, pose] : graph.vertices) robots.insert(key_robot(key));
+  if (robots.empty()) return result;
+  result.root = *robots.begin();
+  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
+    if (graph.edges[e].is_inter_robot()) result.edge_weights[e] = 0;  // until a pair uses it
+  }
+  average_pairs(graph, pair_candidates(graph), options, result);
+  // One spanning tree per group, rooted at its lowest robot id: the root's group first.
+  for (char robot : robots) {
+    if (result.T_world_robot.count(robot) == 0) grow_spanning_tree(robot, result);
+  }
+  for (char robot : robots) {
+    if (result.T_world_robot.count(robot) == 0) result.unaligned_robots.push_back(robot);
+  }
+  warn_about_groups(robots, result);
+  drop_closures_between_groups(graph, result);
   for (auto& [key, pose] : result.graph.vertices) {
     const auto T = result.T_world_robot.find(key_robot(key));
     if (T != result.T_world_robot.end()) pose = T->second * pose;

@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <memory>
+#include <numeric>
+#include <optional>
 
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
@@ -94,13 +96,13 @@ std::vector<RobotCorrection> correct_robots(const RunInputs& inputs,
   return corrections;
 }
 
-/// The corrected map of each robot outside `placed`, on its own (robots/<id>/mesh_corrected),
-/// whether or not config.output.robot_meshes asks for the others'.
-void write_unplaced_robots(const RunInputs& inputs, const std::vector<RobotCorrection>& corrections,
-                           const std::vector<std::size_t>& placed, const PipelineConfig& config,
-                           const fs::path& out, StageTimes& times) {
+/// The corrected map of each robot in no group, on its own (robots/<id>/mesh_corrected), whether
+/// or not config.output.robot_meshes asks for the others'.
+void write_lone_robots(const RunInputs& inputs, const std::vector<RobotCorrection>& corrections,
+                       const MergedMaps& merged, const PipelineConfig& config, const fs::path& out,
+                       StageTimes& times) {
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
-    if (std::find(placed.begin(), placed.end(), r) != placed.end()) continue;
+    if (merged.group_of(r)) continue;
     if (config.output.robot_meshes) continue;  // written with the others already
     timed(times, "write", [&] {
       const fs::path dir = out / "robots" / inputs.robots[r].recording.id;
@@ -108,6 +110,26 @@ void write_unplaced_robots(const RunInputs& inputs, const std::vector<RobotCorre
       write_robot_mesh(dir / "mesh_corrected", corrections[r].deformed.mesh, config.output);
     });
   }
+}
+
+/// One merged map per group of robots that met (map_groups), written as merged_map_name's file.
+MergedMaps merge_groups(const RunInputs& inputs, const std::vector<RobotMap>& maps,
+                        const std::vector<RobotCorrection>& corrections,
+                        const BackEndResult& back_end, const PipelineConfig& config,
+                        const fs::path& out, StageTimes& times) {
+  MergedMaps merged;
+  merged.groups = map_groups(inputs, back_end);
+  write_lone_robots(inputs, corrections, merged, config, out, times);
+  for (std::size_t g = 0; g < merged.groups.size(); ++g) {
+    merged.meshes.push_back(timed(times, "merge", [&] {
+      return merge_corrected_maps(inputs, maps, corrections, merged.groups[g], config);
+    }));
+    timed(times, "write", [&] {
+      write_mesh_formats(out / merged_map_name(inputs, merged.groups, g), merged.meshes.back(),
+                         config.output);
+    });
+  }
+  return merged;
 }
 
 /// Each robot fused again at `poses_of(r)` into one TSDF; the merge of them.
@@ -123,9 +145,11 @@ std::vector<FusedMap> fuse_references(const RunInputs& inputs, const PipelineCon
   return maps;
 }
 
-TriangleMesh merged_meshes_of(const std::vector<FusedMap>& maps) {
+/// The meshes of maps[r] for r in `robots`, as one.
+TriangleMesh merged_meshes_of(const std::vector<FusedMap>& maps,
+                              const std::vector<std::size_t>& robots) {
   std::vector<TriangleMesh> meshes;
-  for (const FusedMap& m : maps) meshes.push_back(m.mesh);
+  for (std::size_t r : robots) meshes.push_back(maps[r].mesh);
   return merge_meshes(meshes);
 }
 
@@ -137,19 +161,22 @@ double fusion_seconds(const std::vector<FusedMap>& maps) {
 
 /// The optional ground-truth figures: trajectories, then meshes (with their reference fusion).
 void evaluate_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
-                  const std::vector<RobotCorrection>& corrections, const TriangleMesh& merged,
+                  const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
                   const std::optional<TriangleMesh>& reintegrated, const PipelineConfig& config,
                   const fs::path& out, StageTimes& times, RunRecord& record) {
   if (!inputs.all_robots_have_truth()) return;
-  record.trajectories =
-      timed(times, "evaluation", [&] { return evaluate_trajectories(inputs, corrections); });
+  record.trajectories = timed(times, "evaluation", [&] {
+    return evaluate_trajectories(inputs, corrections, merged.groups);
+  });
   if (!inputs.manifest.ground_truth_mesh) return;
   std::optional<TriangleMesh> truth_fusion;
   if (config.evaluation.groundtruth_fusion) {
     const std::vector<FusedMap> fused = fuse_references(
         inputs, config, [&](std::size_t r) { return *inputs.robots[r].truth; }, "ground truth");
     times.add("groundtruth_fusion", fusion_seconds(fused));
-    truth_fusion = merged_meshes_of(fused);
+    std::vector<std::size_t> every_robot(inputs.robots.size());
+    std::iota(every_robot.begin(), every_robot.end(), 0);
+    truth_fusion = merged_meshes_of(fused, every_robot);
     timed(times, "write",
           [&] { write_mesh(out / "merged_groundtruth_fusion.ply", *truth_fusion); });
   }
@@ -157,7 +184,7 @@ void evaluate_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
     const TriangleMesh reference = read_mesh(*inputs.manifest.ground_truth_mesh);
     MapsToEvaluate evaluated;
     for (const RobotMap& m : maps) evaluated.odometry_meshes.push_back(&m.fused.mesh);
-    evaluated.merged = &merged;
+    evaluated.merged = &merged.meshes.front();
     evaluated.truth_fusion = truth_fusion ? &*truth_fusion : nullptr;
     evaluated.reintegrated = reintegrated ? &*reintegrated : nullptr;
     return evaluate_meshes(inputs, reference, evaluated, record.trajectories->joint_alignment,
@@ -212,12 +239,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   const std::vector<RobotCorrection> corrections =
       correct_robots(inputs, maps, back_end, config, out, times);
   timed(times, "write", [&] { write_back_end_outputs(out, inputs, back_end, corrections); });
-  const std::vector<std::size_t> placed = robots_placed_together(inputs, back_end);
-  write_unplaced_robots(inputs, corrections, placed, config, out, times);
-  const TriangleMesh merged = timed(times, "merge", [&] {
-    return merge_corrected_maps(inputs, maps, corrections, placed, config);
-  });
-  timed(times, "write", [&] { write_mesh_formats(out / "merged", merged, config.output); });
+  const MergedMaps merged = merge_groups(inputs, maps, corrections, back_end, config, out, times);
 
   std::vector<FusedMap> reintegrated_maps;
   std::optional<TriangleMesh> reintegrated;
@@ -226,7 +248,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
         inputs, config, [&](std::size_t r) { return corrections[r].frames_corrected; },
         "optimised poses");
     times.add("reintegration", fusion_seconds(reintegrated_maps));
-    reintegrated = merged_meshes_of(reintegrated_maps);
+    reintegrated = merged_meshes_of(reintegrated_maps, merged.groups.front());
     timed(times, "write", [&] { write_mesh(out / "merged_reintegrated.ply", *reintegrated); });
   }
 
@@ -247,7 +269,8 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
     if (config.reintegrate) reference = reintegrated_maps[r];
     record.robots.push_back(
         robot_record(inputs.robots[r], maps[r], corrections[r], back_end, reference));
-    record.robots.back().in_merged_map = std::find(placed.begin(), placed.end(), r) != placed.end();
+    const std::optional<std::size_t> g = merged.group_of(r);
+    record.robots.back().merged_map = g ? merged_map_name(inputs, merged.groups, *g) : "";
   }
   record.graph = graph_record(inputs, back_end);
   times.add("total", run_watch.seconds());

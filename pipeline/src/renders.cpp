@@ -40,38 +40,38 @@ ColorImage side_by_side(const ColorImage& left, const ColorImage& right) {
 
 }  // namespace
 
-ConsistencyFigures render_consistency(const std::vector<RobotRecording>& robots,
-                                      const TriangleMesh& map_before,
+ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& groups,
                                       const std::map<std::string, Trajectory>& poses_before,
-                                      const TriangleMesh& map_after,
                                       const std::map<std::string, Trajectory>& poses_after,
                                       const RenderConfig& config, const fs::path& out) {
   ConsistencyFigures figures;
   std::error_code ec;
   fs::create_directories(out / "consistency", ec);
   if (ec) throw OutputError(out / "consistency", "cannot create the folder: " + ec.message());
-  const render::RayCaster before(map_before);
-  const render::RayCaster after(map_after);
   render::ConsistencyPassOptions options;
   options.every = config.stats_every;
   options.pictures = config.images_per_robot;
   std::vector<float> all_before, all_after;
-  for (const RobotRecording& robot : robots) {
-    const std::vector<render::ConsistencyView> views = {
-        {"before correction", &before, &poses_before.at(robot.id)},
-        {"after correction", &after, &poses_after.at(robot.id)}};
-    render::ConsistencyPassResult pass = render::consistency_pass(
-        robot, views, options, [&](const Frame& frame, const ColorImage& picture) {
-          char name[96];
-          std::snprintf(name, sizeof name, "consistency/%s_%06zu.png", robot.id.c_str(),
-                        frame.index);
-          write_color_png(out / name, picture);
-          figures.images.push_back(name);
-        });
-    all_before.insert(all_before.end(), pass.residuals[0].begin(), pass.residuals[0].end());
-    all_after.insert(all_after.end(), pass.residuals[1].begin(), pass.residuals[1].end());
-    figures.before[robot.id] = figures_of(std::move(pass.residuals[0]));
-    figures.after[robot.id] = figures_of(std::move(pass.residuals[1]));
+  for (const ConsistencyGroup& group : groups) {
+    const render::RayCaster before(*group.map_before);
+    const render::RayCaster after(*group.map_after);
+    for (const RobotRecording& robot : group.robots) {
+      const std::vector<render::ConsistencyView> views = {
+          {"before correction", &before, &poses_before.at(robot.id)},
+          {"after correction", &after, &poses_after.at(robot.id)}};
+      render::ConsistencyPassResult pass = render::consistency_pass(
+          robot, views, options, [&](const Frame& frame, const ColorImage& picture) {
+            char name[96];
+            std::snprintf(name, sizeof name, "consistency/%s_%06zu.png", robot.id.c_str(),
+                          frame.index);
+            write_color_png(out / name, picture);
+            figures.images.push_back(name);
+          });
+      all_before.insert(all_before.end(), pass.residuals[0].begin(), pass.residuals[0].end());
+      all_after.insert(all_after.end(), pass.residuals[1].begin(), pass.residuals[1].end());
+      figures.before[robot.id] = figures_of(std::move(pass.residuals[0]));
+      figures.after[robot.id] = figures_of(std::move(pass.residuals[1]));
+    }
   }
   figures.before_all = figures_of(std::move(all_before));
   figures.after_all = figures_of(std::move(all_after));

@@ -15,13 +15,20 @@
 
 namespace mm::pipeline {
 
-/// For every robot, every config.stats_every-th depth frame: the merged map before correction seen
-/// from the frame's pose before correction, and after from after; residual statistics pooled, and
-/// config.images_per_robot images (before above after) written to out/consistency/.
-ConsistencyFigures render_consistency(const std::vector<RobotRecording>& robots,
-                                      const TriangleMesh& map_before,
+/// Robots that share one map before and one after correction: the robots of the merged map, or a
+/// robot left out of it with its own maps (in its own frame).
+struct ConsistencyGroup {
+  std::vector<RobotRecording> robots;
+  const TriangleMesh* map_before = nullptr;
+  const TriangleMesh* map_after = nullptr;
+};
+
+/// For every robot of every group, every config.stats_every-th depth frame: its group's map before
+/// correction seen from the frame's pose before correction, and after from after; residual
+/// statistics pooled, and config.images_per_robot images (before above after) written to
+/// out/consistency/.
+ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& groups,
                                       const std::map<std::string, Trajectory>& poses_before,
-                                      const TriangleMesh& map_after,
                                       const std::map<std::string, Trajectory>& poses_after,
                                       const RenderConfig& config, const std::filesystem::path& out);
 

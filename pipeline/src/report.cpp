@@ -140,7 +140,8 @@ json robot_json(const RobotRecord& r) {
           {"mesh_odometry_triangles", r.mesh_odometry_triangles},
           {"mesh_corrected_triangles", r.mesh_corrected_triangles},
           {"initialised_by_alignment", r.initialised_by_alignment},
-          {"in_merged_map", r.in_merged_map},
+          {"in_merged_map", !r.merged_map.empty()},
+          {"merged_map", r.merged_map.empty() ? nlohmann::json() : nlohmann::json(r.merged_map)},
           {"seconds", seconds},
           {"deformation", deformation_json(r.deformation)}};
 }

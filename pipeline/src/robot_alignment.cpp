@@ -9,11 +9,14 @@ RobotAlignment align_robots(const BuiltPoseGraph& built, const pgo::RobustInitOp
   pgo::RobustInitResult init = pgo::robust_initialize(graph, options);
 
   RobotAlignment out;
+  std::map<char, std::string> id_of;
+  for (const auto& [id, character] : built.key_characters) id_of[character] = id;
   for (const auto& [id, character] : built.key_characters) {
     const auto placed = init.T_world_robot.find(character);
     const bool aligned = placed != init.T_world_robot.end();
     out.T_world_odom[id] = aligned ? placed->second : Pose::Identity();
     out.initialised[id] = aligned;
+    if (aligned) out.group_root[id] = id_of.at(init.group_root.at(character));
   }
   const auto aligned = [&](char robot) { return init.T_world_robot.count(robot) > 0; };
 

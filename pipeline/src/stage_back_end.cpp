@@ -57,6 +57,16 @@ void refine_closures(const RunInputs& inputs, const PipelineConfig& config, Back
   }
 }
 
+/// "a, b and c": the ids of `robots`, for a message.
+std::string robot_list(const RunInputs& inputs, const std::vector<std::size_t>& robots) {
+  std::string list;
+  for (std::size_t k = 0; k < robots.size(); ++k) {
+    if (k > 0) list += k + 1 == robots.size() ? " and " : ", ";
+    list += inputs.robots[robots[k]].recording.id;
+  }
+  return list;
+}
+
 }  // namespace
 
 std::vector<LoopClosure> BackEndResult::inlier_closures(
@@ -69,22 +79,37 @@ std::vector<LoopClosure> BackEndResult::inlier_closures(
   return kept;
 }
 
-std::vector<std::size_t> robots_placed_together(const RunInputs& inputs,
-                                                const BackEndResult& back_end) {
-  std::vector<std::size_t> placed;
+std::vector<std::vector<std::size_t>> map_groups(const RunInputs& inputs,
+                                                 const BackEndResult& back_end) {
+  const RobotAlignment& alignment = back_end.alignment;
+  std::map<char, std::vector<std::size_t>> by_root;  // ordered by the root's key character
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     const std::string& id = inputs.robots[r].recording.id;
-    const auto it = back_end.alignment.initialised.find(id);
-    if (it != back_end.alignment.initialised.end() && it->second) {
-      placed.push_back(r);
+    const auto root = alignment.group_root.find(id);
+    if (root != alignment.group_root.end()) {
+      by_root[back_end.built.key_characters.at(root->second)].push_back(r);
     } else {
       spdlog::warn(
-          "robot {} shares no kept loop closure with the others' group: its map is written on "
-          "its own (robots/{}/mesh_corrected) in its own frame and left out of the merged map",
+          "robot {} shares no kept loop closure with any other robot: its map is written on its "
+          "own (robots/{}/mesh_corrected) in its own frame and left out of every merged map",
           id, id);
     }
   }
-  return placed;
+  std::vector<std::vector<std::size_t>> groups;
+  for (auto& [root, robots] : by_root) groups.push_back(std::move(robots));
+  for (std::size_t g = 1; g < groups.size(); ++g) {
+    spdlog::warn(
+        "robots {} meet each other but none of the robots of merged.ply: they get a merged map of "
+        "their own ({}.ply), in robot {}'s frame",
+        robot_list(inputs, groups[g]), merged_map_name(inputs, groups, g),
+        inputs.robots[groups[g].front()].recording.id);
+  }
+  return groups;
+}
+
+std::string merged_map_name(const RunInputs& inputs,
+                            const std::vector<std::vector<std::size_t>>& groups, std::size_t g) {
+  return g == 0 ? "merged" : "merged_" + inputs.robots[groups[g].front()].recording.id;
 }
 
 BackEndResult run_back_end(const RunInputs& inputs, const std::vector<RobotMap>& maps,

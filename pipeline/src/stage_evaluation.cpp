@@ -32,9 +32,9 @@ std::vector<bool> judge_closures_by_truth(const RunInputs& inputs) {
 }
 
 TrajectoryEvaluation evaluate_trajectories(const RunInputs& inputs,
-                                           const std::vector<RobotCorrection>& corrections) {
+                                           const std::vector<RobotCorrection>& corrections,
+                                           const std::vector<std::vector<std::size_t>>& groups) {
   TrajectoryEvaluation e;
-  MatchedPositions all_after;
   std::vector<MatchedPositions> after_per_robot;
   double sum_sq_before = 0;
   std::size_t pairs_before = 0;
@@ -47,13 +47,22 @@ TrajectoryEvaluation evaluate_trajectories(const RunInputs& inputs,
     pairs_before += ate_before.pairs;
     e.before_per_robot[robot.recording.id] = ate_before;
     after_per_robot.push_back(match_positions(corrections[r].frames_corrected, *robot.truth));
-    all_after.append(after_per_robot.back());
+    // After, alone: a robot in no group is in a frame of its own (overwritten below otherwise).
+    e.after_per_robot[robot.recording.id] =
+        ate(after_per_robot.back(), align_rigid(after_per_robot.back()));
   }
-  // After: all robots in one world frame, so one alignment for all of them.
-  e.joint_alignment = align_rigid(all_after);
-  e.ate_after = ate(all_after, e.joint_alignment);
-  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
-    e.after_per_robot[inputs.robots[r].recording.id] = ate(after_per_robot[r], e.joint_alignment);
+  // After: the robots of a group in one frame, so one alignment for all of them.
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    MatchedPositions together;
+    for (std::size_t r : groups[g]) together.append(after_per_robot[r]);
+    const Pose alignment = align_rigid(together);
+    for (std::size_t r : groups[g]) {
+      e.after_per_robot[inputs.robots[r].recording.id] = ate(after_per_robot[r], alignment);
+    }
+    if (g == 0) {
+      e.joint_alignment = alignment;
+      e.ate_after = ate(together, alignment);
+    }
   }
   e.ate_before_rmse = pairs_before ? std::sqrt(sum_sq_before / double(pairs_before)) : 0;
   return e;

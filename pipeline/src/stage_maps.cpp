@@ -11,9 +11,8 @@ namespace mm::pipeline {
 RobotMap map_robot(const RobotInput& robot, const PipelineConfig& config) {
   const std::string& id = robot.recording.id;
   RobotMap map;
-  map.fused =
-      fuse_robot(robot.recording, robot.odometry, config.fusion, "fusion " + id + " (odometry)",
-                 robot.segment_starts);
+  map.fused = fuse_robot(robot.recording, robot.odometry, config.fusion,
+                         "fusion " + id + " (odometry)", robot.segment_starts);
   map.keyframe_stamps = choose_keyframes(robot.odometry, map.fused.fused_stamps, config.keyframes);
   spdlog::info(
       "robot {}: {} frames fused, {} skipped, {} sub-maps, {} keyframes, mesh {} triangles", id,

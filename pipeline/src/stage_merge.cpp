@@ -3,6 +3,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -150,6 +151,13 @@ TriangleMesh merge_corrected_maps(const RunInputs& inputs, const std::vector<Rob
   spdlog::info("merged map: {} triangles from {} robots at {} m voxels", merged.num_triangles(),
                robots.size(), options.voxel_size);
   return merged;
+}
+
+std::optional<std::size_t> MergedMaps::group_of(std::size_t r) const {
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    if (std::find(groups[g].begin(), groups[g].end(), r) != groups[g].end()) return g;
+  }
+  return std::nullopt;
 }
 
 }  // namespace mm::pipeline

@@ -9,10 +9,13 @@ namespace {
 
 /// The world frame is the first robot's odometry frame: its up is the cameras' mean up (-y of an
 /// optical frame), which holds for robots that look roughly level.
-Eigen::Vector3d mean_camera_up(const std::vector<RobotCorrection>& corrections) {
+Eigen::Vector3d mean_camera_up(const std::vector<RobotCorrection>& corrections,
+                               const std::vector<std::size_t>& robots) {
   Eigen::Vector3d up = Eigen::Vector3d::Zero();
-  for (const RobotCorrection& c : corrections) {
-    for (const StampedPose& p : c.frames_corrected.poses()) up -= p.pose.rotation().col(1);
+  for (std::size_t r : robots) {
+    for (const StampedPose& p : corrections[r].frames_corrected.poses()) {
+      up -= p.pose.rotation().col(1);
+    }
   }
   return up.norm() < 1e-9 ? Eigen::Vector3d::UnitZ() : up.normalized();
 }
@@ -30,30 +33,51 @@ TriangleMesh colored_by_robot(const TriangleMesh& mesh) {
 }  // namespace
 
 RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
-                        const std::vector<RobotCorrection>& corrections, const TriangleMesh& merged,
+                        const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
                         const RenderConfig& config, const std::filesystem::path& out) {
   const std::vector<TriangleMesh> before_meshes = meshes_before_correction(maps, corrections);
   std::map<std::string, Trajectory> poses_before, poses_after;
-  std::vector<RobotRecording> recordings;
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     const RobotInput& robot = inputs.robots[r];
-    std::vector<StampedPose> placed;
+    std::vector<StampedPose> posed;
     for (const StampedPose& p : robot.frames_odometry.poses()) {
-      placed.push_back({p.timestamp, corrections[r].T_world_odom * p.pose});
+      posed.push_back({p.timestamp, corrections[r].T_world_odom * p.pose});
     }
-    poses_before[robot.recording.id] = Trajectory(std::move(placed));
+    poses_before[robot.recording.id] = Trajectory(std::move(posed));
     poses_after[robot.recording.id] = corrections[r].frames_corrected;
-    recordings.push_back(robot.recording);
+  }
+  // Each group's robots see its merged map; a robot in no group sees only its own maps, in its
+  // own frame (seen from there another group's map would be misplaced by the frame it never got).
+  std::vector<TriangleMesh> group_before(merged.groups.size());
+  std::vector<ConsistencyGroup> groups;
+  for (std::size_t g = 0; g < merged.groups.size(); ++g) {
+    std::vector<TriangleMesh> robots_before;
+    ConsistencyGroup group;
+    for (std::size_t r : merged.groups[g]) {
+      robots_before.push_back(before_meshes[r]);
+      group.robots.push_back(inputs.robots[r].recording);
+    }
+    group_before[g] = merge_meshes(robots_before);
+    group.map_before = &group_before[g];
+    group.map_after = &merged.meshes[g];
+    groups.push_back(std::move(group));
+  }
+  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+    if (merged.group_of(r)) continue;
+    groups.push_back(
+        {{inputs.robots[r].recording}, &before_meshes[r], &corrections[r].deformed.mesh});
   }
   RenderResult result;
-  result.consistency = render_consistency(recordings, merge_meshes(before_meshes), poses_before,
-                                          merged, poses_after, config, out);
-  const TriangleMesh before_by_robot = merge_meshes(before_meshes, true);
-  const TriangleMesh after_by_robot = colored_by_robot(merged);
+  result.consistency = render_consistency(groups, poses_before, poses_after, config, out);
+  if (merged.groups.empty()) return result;
+  std::vector<TriangleMesh> first_before;
+  for (std::size_t r : merged.groups[0]) first_before.push_back(before_meshes[r]);
+  const TriangleMesh before_by_robot = merge_meshes(first_before, true);
+  const TriangleMesh after_by_robot = colored_by_robot(merged.meshes[0]);
   result.overviews = render_overviews({{"after_by_robot", &after_by_robot},
                                        {"before_by_robot", &before_by_robot},
-                                       {"after_color", &merged}},
-                                      mean_camera_up(corrections), config, out);
+                                       {"after_color", &merged.meshes[0]}},
+                                      mean_camera_up(corrections, merged.groups[0]), config, out);
   return result;
 }
 

@@ -2,8 +2,8 @@
 // Kimera-Multi's robust distributed initialisation (seed section 3.1 (1), equations 4-6): each pair
 // of robots estimates its relative frame by robust pose averaging of the candidates its
 // inter-robot loop closures give; a spanning tree rooted at the lowest robot id composes the pair
-// transforms, and every robot's poses move into the root robot's frame.
-
+// transforms, and every robot's poses move into the root robot's frame. Robots that the tree does
+// not reach form further groups, each with a tree of its own rooted at its lowest id.
 #include <map>
 #include <vector>
 
@@ -34,20 +34,25 @@ struct PairAlignment {
 };
 
 struct RobustInitResult {
-  char leader = 0;                          ///< the lowest robot id: its frame is the world
-  std::map<char, Pose> T_world_robot;       ///< robots placed in the root robot's frame
-  std::vector<char> unaligned_robots;       ///< no usable chain to the root robot: left in own frame
+  char root = 0;  ///< the lowest robot id: its frame is the world
+  /// Every robot placed by a spanning tree, in the frame of its tree's root (its group_root): the
+  /// world for the root's group. A robot that met no other is absent (unaligned_robots).
+  std::map<char, Pose> T_world_robot;
+  std::map<char, char> group_root;          ///< per robot of T_world_robot: its tree's root
+  std::vector<char> unaligned_robots;       ///< no usable pair with any robot: left in own frame
   std::vector<PairAlignment> pairs;         ///< every pair with inter-robot closures
   std::vector<std::pair<char, char>> tree;  ///< spanning-tree links (parent, child)
   /// Per edge of the input: 0 for an inter-robot closure the pair averaging rejected (or of an
   /// unusable pair), 1 otherwise. Usable as PgoOptions::initialization_weights.
   std::vector<double> edge_weights;
-  PoseGraph graph;  ///< the input with every aligned robot's vertices moved into the root robot's frame
+  PoseGraph
+      graph;  ///< the input with every aligned robot's vertices moved into the root robot's frame
 };
 
 /// Robust initialisation of a multi-robot graph whose robots' vertices are each in their own frame.
 /// A robot with no usable link is reported (warning and unaligned_robots) and left in its own
-/// frame; the run goes on. Throws InputError on edges to unknown vertices.
+/// frame; robots linked among themselves but not to the root's group are placed in their own
+/// group's frame (warning); the run goes on. Throws InputError on edges to unknown vertices.
 RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptions& options = {});
 
 }  // namespace mm::pgo

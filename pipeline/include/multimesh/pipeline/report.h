@@ -31,7 +31,9 @@ struct RobotRecord {
   std::size_t mesh_odometry_triangles = 0;
   std::size_t mesh_corrected_triangles = 0;
   bool initialised_by_alignment = false;
-  bool in_merged_map = true;  ///< false: it met no other robot; its map is written on its own
+  /// The merged map it is in ("merged", or "merged_<root>" for a group that met none of the
+  /// first); empty: it met no other robot, and its map is written on its own.
+  std::string merged_map = "merged";
   double integration_seconds = 0;
   double meshing_seconds = 0;
   double deformation_seconds = 0;

@@ -14,10 +14,13 @@
 namespace mm::pipeline {
 
 struct RobotAlignment {
-  /// T_world_odom per robot id; the leader (lowest key character) and any robot not reached are
-  /// the identity.
+  /// T_world_odom per robot id, in the frame of its group's root robot (the world for the group of
+  /// the lowest key character); a robot placed by no spanning tree is the identity.
   std::map<std::string, Pose> T_world_odom;
-  std::map<std::string, bool> initialised;  ///< reached by the spanning tree (the leader too)
+  std::map<std::string, bool> initialised;  ///< placed by a spanning tree (its root too)
+  /// Per placed robot: the id of its spanning tree's root. Robots of different groups never met
+  /// through a kept inter-robot closure, so their frames are unrelated.
+  std::map<std::string, std::string> group_root;
   /// Per edge of the graph, for the chordal start: 1 for odometry and for the consistent
   /// inter-robot closures of the pairs used, 0 for every other closure (an intra-robot closure may
   /// be an outlier too, and the odometry chain is the safe start within a robot).

@@ -11,7 +11,8 @@
 //                          optimisation, closure refinement
 //   correct_robot          per robot again: every frame's optimised pose, the deformed mesh
 //                          (eq. 11-13)
-//   merge_corrected_maps   the robots' corrected sub-maps fused into one map
+//   map_groups, merge_corrected_maps   the corrected sub-maps of each group of robots that
+//                          met fused into one map
 //   fuse_reference_map     optional references: fusion at optimised or true poses
 //   render_run             consistency images and overviews
 //   evaluate_trajectories, evaluate_meshes   figures against ground truth, where there is some
@@ -129,12 +130,18 @@ struct BackEndResult {
 BackEndResult run_back_end(const RunInputs& inputs, const std::vector<RobotMap>& maps,
                            const PipelineConfig& config, StageTimes& times);
 
-/// Indices (into inputs.robots) of the robots the back end placed in one frame: those the robust
-/// placement's spanning tree reached from the leader (the leader too). The others never met the
-/// leader's group through a kept inter-robot closure: each is warned about by name, and its map
-/// stays in its own frame, never merged at a guessed place.
-std::vector<std::size_t> robots_placed_together(const RunInputs& inputs,
-                                                const BackEndResult& back_end);
+/// The robots the back end placed together, one group per spanning tree of the robust placement
+/// (indices into inputs.robots, in input order): first the group of the world's root robot (the
+/// lowest key character), then the others by their root. Each group gets one merged map, in its
+/// root's frame. A robot placed by no tree met no other robot through a kept inter-robot closure:
+/// it is warned about by name and is in no group; its map stays in its own frame, never merged
+/// at a guessed place.
+std::vector<std::vector<std::size_t>> map_groups(const RunInputs& inputs,
+                                                 const BackEndResult& back_end);
+/// The merged map's file name (no extension) of groups[g]: "merged" for the first group,
+/// "merged_<root id>" for the others.
+std::string merged_map_name(const RunInputs& inputs,
+                            const std::vector<std::vector<std::size_t>>& groups, std::size_t g);
 
 // ---- per robot again: onto the optimised trajectory
 
@@ -167,6 +174,13 @@ TriangleMesh merge_corrected_maps(const RunInputs& inputs, const std::vector<Rob
                                   const std::vector<RobotCorrection>& corrections,
                                   const std::vector<std::size_t>& robots,
                                   const PipelineConfig& config);
+/// One merged map per group of map_groups, each in its group root's frame.
+struct MergedMaps {
+  std::vector<std::vector<std::size_t>> groups;  ///< map_groups: indices into inputs.robots
+  std::vector<TriangleMesh> meshes;              ///< merge_corrected_maps of each group
+  /// The group robot `r` is in; none for a robot that met no other.
+  std::optional<std::size_t> group_of(std::size_t r) const;
+};
 /// Each robot's odometry-frame mesh at its robust placement: the map before correction.
 std::vector<TriangleMesh> meshes_before_correction(const std::vector<RobotMap>& maps,
                                                    const std::vector<RobotCorrection>& corrections);
@@ -192,9 +206,11 @@ struct RenderResult {
   std::vector<std::string> overviews;  ///< relative to the output folder
 };
 /// Consistency images of the map before and after correction from each robot's poses, and
-/// overview pictures coloured by robot, into out/consistency/ and out/overviews/.
+/// overview pictures of the first merged map coloured by robot, into out/consistency/ and
+/// out/overviews/. The robots of a merged map see that map; a robot in none sees its own
+/// corrected map.
 RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
-                        const std::vector<RobotCorrection>& corrections, const TriangleMesh& merged,
+                        const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
                         const RenderConfig& config, const std::filesystem::path& out);
 
 // ---- evaluation
@@ -205,9 +221,12 @@ struct TrajectoryEvaluation {
   Pose joint_alignment = Pose::Identity();  ///< T_truth_world of that alignment
   std::map<std::string, AteFigures> before_per_robot, after_per_robot;
 };
-/// Needs every robot's ground truth.
+/// Needs every robot's ground truth. The robots of one group (map_groups) share one alignment to
+/// the truth: the first group's is joint_alignment, its ATE ate_after; a robot in no group is
+/// aligned alone.
 TrajectoryEvaluation evaluate_trajectories(const RunInputs& inputs,
-                                           const std::vector<RobotCorrection>& corrections);
+                                           const std::vector<RobotCorrection>& corrections,
+                                           const std::vector<std::vector<std::size_t>>& groups);
 
 /// The maps to compare with the ground-truth mesh; null = not made.
 struct MapsToEvaluate {
