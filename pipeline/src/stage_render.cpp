@@ -35,7 +35,7 @@ TriangleMesh colored_by_robot(const TriangleMesh& mesh) {
 RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
                         const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
                         const RenderConfig& config, const std::filesystem::path& out) {
-  const std::vector<TriangleMesh> before_meshes = meshes_before_correction(maps, corrections);
+  std::vector<TriangleMesh> before_meshes = meshes_before_correction(maps, corrections);
   std::map<std::string, Trajectory> poses_before, poses_after;
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     const RobotInput& robot = inputs.robots[r];
@@ -48,16 +48,20 @@ RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& ma
   }
   // Each group's robots see its merged map; a robot in no group sees only its own maps, in its
   // own frame (seen from there another group's map would be misplaced by the frame it never got).
+  // A robot's before mesh is in one group or on its own, so a group's meshes are moved, not
+  // copied; the first group's also make the before-overview, coloured by robot.
   std::vector<TriangleMesh> group_before(merged.groups.size());
+  TriangleMesh before_by_robot;
   std::vector<ConsistencyGroup> groups;
   for (std::size_t g = 0; g < merged.groups.size(); ++g) {
     std::vector<TriangleMesh> robots_before;
     ConsistencyGroup group;
     for (std::size_t r : merged.groups[g]) {
-      robots_before.push_back(before_meshes[r]);
+      robots_before.push_back(std::move(before_meshes[r]));
       group.robots.push_back(inputs.robots[r].recording);
     }
     group_before[g] = merge_meshes(robots_before);
+    if (g == 0) before_by_robot = merge_meshes(robots_before, true);
     group.map_before = &group_before[g];
     group.map_after = &merged.meshes[g];
     groups.push_back(std::move(group));
@@ -70,9 +74,6 @@ RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& ma
   RenderResult result;
   result.consistency = render_consistency(groups, poses_before, poses_after, config, out);
   if (merged.groups.empty()) return result;
-  std::vector<TriangleMesh> first_before;
-  for (std::size_t r : merged.groups[0]) first_before.push_back(before_meshes[r]);
-  const TriangleMesh before_by_robot = merge_meshes(first_before, true);
   const TriangleMesh after_by_robot = colored_by_robot(merged.meshes[0]);
   result.overviews = render_overviews({{"after_by_robot", &after_by_robot},
                                        {"before_by_robot", &before_by_robot},
