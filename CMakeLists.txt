@@ -64,6 +64,9 @@ find_package(embree 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nanoflann REQUIRED)
 pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
+# The stage cache's content hashes (pipeline/src/stage_cache.cpp): XXH3 reads a recording's
+# images at memory speed, where a hand-written hash would be slower by an order of magnitude.
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 
 add_subdirectory(data)
 add_subdirectory(tsdf)

@@ -20,6 +20,7 @@ namespace {
 struct RunArgs {
   std::string dataset, out;
   std::optional<std::string> format;
+  bool resume = false;
   ConfigArgs config{
       {},
       {},
@@ -59,7 +60,7 @@ void run(const RunArgs& a) {
   if (a.dataset.empty() || a.out.empty()) {
     throw InputError("run: DATASET_DIR and -o OUT are required");
   }
-  const pipeline::RunSummary summary = pipeline::run_pipeline(a.dataset, a.out, config);
+  const pipeline::RunSummary summary = pipeline::run_pipeline(a.dataset, a.out, config, a.resume);
   spdlog::info("{}", summary.line);
   spdlog::info("wrote {}/report.json", a.out);
 }
@@ -78,6 +79,10 @@ void add_run_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--format", args->format,
                   "Merged map format: ply (default), obj or both (output.ply, output.obj)")
       ->check(CLI::IsMember({"ply", "obj", "both"}));
+  cmd->add_flag("--resume", args->resume,
+                "Reuse each robot's odometry and fusions that an earlier run into OUT stored "
+                "(OUT/stages/) where its images, poses and settings are unchanged; the outputs "
+                "are those of a full run");
   add_config_options(*cmd, args->config);
   cmd->callback([args, &exit_code] {
     run(*args);

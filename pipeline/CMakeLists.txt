@@ -19,13 +19,15 @@ add_library(mm_pipeline
   src/stage_render.cpp
   src/stage_evaluation.cpp
   src/outputs.cpp
+  src/stage_cache.cpp
   src/report.cpp
   src/pipeline.cpp
 )
 target_include_directories(mm_pipeline PUBLIC include PRIVATE src)
 target_link_libraries(mm_pipeline
   PUBLIC mm_data mm_tsdf mm_pgo mm_registration mm_deform mm_odometry mm_loops Eigen3::Eigen
-  PRIVATE mm_meshing mm_render embree yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb)
+  PRIVATE mm_meshing mm_render embree yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json TBB::tbb
+    PkgConfig::XXHASH)
 # Compiled as a few unity files: its stages share the heavy headers (Eigen, JSON, spdlog) and
 # their template instances, which one file per stage compiled again and again (about 40 % of its
 # build time; it matters most in the sanitizer tree of CI).

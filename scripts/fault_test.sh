@@ -2,8 +2,9 @@
 # Faults a long mapping run must survive (docs/reliability.md):
 #  1. `multimesh run` and `multimesh map` SIGKILLed at FAULT_KILLS moments spread evenly over an
 #     uninterrupted run's measured time: after each kill every file in OUT is whole and valid
-#     (scripts/check_outputs.py) or absent; then a rerun into the same OUT succeeds, leaves no
-#     temporary behind and writes the same meshes as the uninterrupted run.
+#     (scripts/check_outputs.py) or absent; then a rerun into the same OUT (`run --resume`, which
+#     reuses the stages the killed runs stored) succeeds, leaves no temporary behind and writes the
+#     same files, byte for byte, as the uninterrupted run (the meshes, for `map`).
 #  2. A full disk (`ulimit -f`) and an unwritable OUT: exit code 3, a message naming the file, no
 #     partial file.
 # usage: scripts/fault_test.sh [BUILD_DIR]    FAULT_KILLS=20 FAULT_FRAMES=24 by default
@@ -45,6 +46,20 @@ command_of() {
 
 # The meshes of a finished run, for comparison with the uninterrupted one.
 meshes_of() { (cd "$1" && find . -name '*.ply' -o -name '*.obj' | sort); }
+# Every file of a finished run but report.json (its timings differ from run to run).
+files_of() { (cd "$1" && find . -type f ! -name report.json | sort); }
+
+# Starts `cmd` into OUT and SIGKILLs it as soon as its log shows `line` (or fails if it never does).
+kill_at_log_line() {
+  local cmd=$1 out=$2 line=$3 log="$work/$1-kill-at-line.log"
+  $(command_of "$cmd" "$out") >"$log" 2>&1 &
+  local pid=$!
+  while kill -0 "$pid" 2>/dev/null && ! grep -q "$line" "$log"; do sleep 0.01; done
+  kill -KILL "$pid" 2>/dev/null
+  { wait "$pid"; } 2>/dev/null
+  grep -q "$line" "$log" || fail "$cmd: its log never showed '$line'"
+  echo "== $cmd: killed when its log showed '$line'; $(find "$out/stages" -name '*.json' 2>/dev/null | wc -l) stored stage files"
+}
 
 kill_test() {
   local cmd=$1 ref="$work/$1-ref" out="$work/$1-out"
@@ -74,12 +89,27 @@ kill_test() {
       fail "$cmd: kill $k at $at ms left a broken file"
     fi
   done
-  $(command_of "$cmd" "$out") >"$work/$cmd-rerun.log" 2>&1 || { cat "$work/$cmd-rerun.log"; fail "$cmd: rerun after the kills failed"; }
+  local resume="" compared
+  if [[ $cmd == run ]]; then
+    resume="--resume"
+    kill_at_log_line "$cmd" "$out" "stage merge"  # every fusion stored, nothing merged yet
+  fi
+  start=$(now_ms)
+  $(command_of "$cmd" "$out") $resume >"$work/$cmd-rerun.log" 2>&1 || { cat "$work/$cmd-rerun.log"; fail "$cmd: rerun after the kills failed"; }
+  end=$(now_ms)
   $check "$out" || fail "$cmd: the rerun's outputs do not check (or a temporary was left)"
-  local mesh
-  for mesh in $(meshes_of "$ref"); do
-    cmp -s "$ref/$mesh" "$out/$mesh" || fail "$cmd: rerun's $mesh differs from the uninterrupted run's"
+  if [[ -n $resume ]]; then
+    echo "== $cmd $resume after the kills: $((end - start)) ms against ${duration} ms uninterrupted;" \
+      "$(grep -c ' reused from ' "$work/$cmd-rerun.log") stored stages reused"
+    compared=$(files_of "$ref")  # everything but the timings of report.json
+  else
+    compared=$(meshes_of "$ref")
+  fi
+  local file
+  for file in $compared; do
+    cmp -s "$ref/$file" "$out/$file" || fail "$cmd: rerun's $file differs from the uninterrupted run's"
   done
+  [[ $(files_of "$out") == $(files_of "$ref") ]] || fail "$cmd: the rerun wrote other files than the uninterrupted run"
 }
 
 # Runs `cmd` into OUT expecting exit 3 and a message naming `expect_in_message`.

@@ -50,6 +50,9 @@ mm_add_test(test_pipeline_stages LIBS mm_pipeline mm_synth nlohmann_json::nlohma
             SLOW "FrontEnd.*")
 target_compile_definitions(test_pipeline_stages PRIVATE MM_MULTIMESH_BIN="$<TARGET_FILE:multimesh>")
 add_dependencies(test_pipeline_stages multimesh)
+mm_add_test(test_stage_cache LIBS mm_pipeline mm_synth nlohmann_json::nlohmann_json
+            SLOW "StageCacheRun.*")
+target_include_directories(test_stage_cache PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/src)
 mm_add_test(test_config LIBS mm_pipeline)
 target_compile_definitions(test_config PRIVATE MM_MULTIMESH_BIN="$<TARGET_FILE:multimesh>")
 add_dependencies(test_config multimesh)

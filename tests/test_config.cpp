@@ -3,17 +3,16 @@
 // key and where the value came from, whether it came from a file, --set or a default.
 
 #include <gtest/gtest.h>
-
 #include <sys/wait.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <utility>
 #include <map>
 #include <set>
 #include <string>
+#include <utility>
 
 #include "multimesh/data/error.h"
 #include "multimesh/pipeline/config.h"
@@ -109,6 +108,7 @@ const std::map<std::string, std::string>& bad_values() {
       {"output.ply", "ply"},
       {"output.obj", "obj"},
       {"output.robot_meshes", "yes please"},
+      {"output.keep_stages", "always"},
       {"evaluation.groundtruth_fusion", "perhaps"},
       {"evaluation.completeness_threshold", "0"},
       {"evaluation.sample_spacing", "0"},
@@ -217,9 +217,8 @@ TEST(ConfigCheck, TheExecutableExitsWithCode2NamingTheKeyBeforeAnyWork) {
   std::size_t i = 0;
   for (const auto& [key, value] : bad_values()) {
     if (i++ % 6 != 0) continue;
-    const auto [code, text] = run_command("run /nonexistent/dataset -o " +
-                                              (dir / "out").string() + " --set '" + key + "=" +
-                                              value + "'",
+    const auto [code, text] = run_command("run /nonexistent/dataset -o " + (dir / "out").string() +
+                                              " --set '" + key + "=" + value + "'",
                                           dir);
     EXPECT_EQ(code, 2) << key << ": " << text;
     EXPECT_NE(text.find(key), std::string::npos) << text;

@@ -441,7 +441,7 @@ TEST(FrontEnd, TracksDetectsAndPlacesTheRobotsFromTheirImagesAlone) {
   options.seed = 3;
   synth::generate_synthetic_dataset(dir.path() / "data", options);
   RunInputs in = load_run_inputs(dir.path() / "data", raw_front_end());
-  for (RobotInput& r : in.robots) track_robot(r, raw_front_end());
+  for (RobotInput& r : in.robots) use_tracked_odometry(r, track_robot(r, raw_front_end()));
   expect_tracked(in);
   detect_closures(in, raw_front_end());
   expect_true_closures(in);

@@ -244,6 +244,8 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("obj", c.output.obj, Range{}, "also write merged.obj");
     v.value("robot_meshes", c.output.robot_meshes, Range{},
             "also write robots/<id>/mesh_odometry and mesh_corrected");
+    v.value("keep_stages", c.output.keep_stages, Range{},
+            "keep OUT/stages/ (what --resume reuses) after a run that succeeded");
   });
   v.section("evaluation", [&] {
     auto& e = c.evaluation;
@@ -496,6 +498,32 @@ class KeyLister : public KeyPathVisitor {
   std::vector<std::string> keys;
 };
 
+/// "key: value" lines of the keys that start with a prefix, in the one list's order.
+class PrefixedValues : public KeyPathVisitor {
+ public:
+  explicit PrefixedValues(std::string prefix) : prefix_(std::move(prefix)) {}
+  void value(const char* key, double v, const Range&, const char*) { add(key, format_number(v)); }
+  void value(const char* key, int v, const Range&, const char*) { add(key, std::to_string(v)); }
+  void value(const char* key, std::size_t v, const Range&, const char*) {
+    add(key, std::to_string(v));
+  }
+  void value(const char* key, bool v, const Range&, const char*) { add(key, v ? "true" : "false"); }
+  template <typename E>
+  void choice(const char* key, E v, const Choices<E>& choices, const char*) {
+    for (const auto& [name, value] : choices) {
+      if (value == v) add(key, name);
+    }
+  }
+  std::string text;
+
+ private:
+  void add(const char* key, const std::string& value) {
+    const std::string name = full_key(key);
+    if (name.compare(0, prefix_.size(), prefix_) == 0) text += name + ": " + value + "\n";
+  }
+  std::string prefix_;
+};
+
 /// Where a key's value came from, for messages.
 std::string origin(const std::map<std::string, std::string>& origins, const std::string& key) {
   const auto it = origins.find(key);
@@ -567,6 +595,13 @@ std::string config_to_yaml(const PipelineConfig& config) {
   visit_config(copy, writer);
   return "# multimesh run: the effective configuration (load it back with --config)\n" +
          writer.text();
+}
+
+std::string config_values_under(const PipelineConfig& config, const std::string& prefix) {
+  PrefixedValues values(prefix);
+  PipelineConfig copy = config;  // visit_config takes a mutable config; this only reads it
+  visit_config(copy, values);
+  return values.text;
 }
 
 std::vector<std::string> config_keys() {

@@ -17,11 +17,14 @@
 #include "multimesh/pipeline/report.h"
 #include "multimesh/pipeline/stages.h"
 #include "outputs.h"
+#include "stage_cache.h"
 
 namespace mm::pipeline {
 namespace fs = std::filesystem;
 
 namespace {
+
+const std::vector<double> kNoStarts;  ///< fusions that are one TSDF have no segment starts
 
 template <typename F>
 auto timed(StageTimes& times, const std::string& stage, F&& body) {
@@ -40,10 +43,16 @@ auto timed(StageTimes& times, const std::string& stage, F&& body) {
 /// What the dataset lacks, from its images: each robot's odometry (robot by robot), then the
 /// loop closures (the robots meet), and the closures' truth where there is ground truth.
 void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::path& out,
-                   StageTimes& times) {
+                   StageCache& cache, StageTimes& times) {
   for (RobotInput& robot : inputs.robots) {
-    if (needs_tracking(robot))
-      timed(times, "odometry", [&] { track_robot(robot, config.frontend); });
+    if (!needs_tracking(robot)) continue;
+    const std::string key = cache.odometry_key(robot.recording, config);
+    std::optional<odometry::OdometryResult> tracked = cache.load_odometry(robot.recording.id, key);
+    if (!tracked) {
+      tracked = timed(times, "odometry", [&] { return track_robot(robot, config.frontend); });
+      if (!tracked->trajectory.empty()) cache.store_odometry(robot.recording.id, key, *tracked);
+    }
+    use_tracked_odometry(robot, std::move(*tracked));
   }
   if (needs_detection(inputs, config.frontend)) {
     timed(times, "loop_detection", [&] { detect_closures(inputs, config.frontend); });
@@ -54,15 +63,39 @@ void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::pa
   timed(times, "write", [&] { write_front_end_outputs(out, inputs); });
 }
 
+/// `fuse()`'s map for fusion `stage` of a robot, or the one an earlier run stored under the same
+/// key (`--resume`). `times` gets the fusion's seconds only if it ran: under "fusion" and
+/// "meshing" for the odometry-frame map, under `stage` for the others.
+template <typename Fuse>
+FusedMap fused_or_stored(StageCache& cache, const RobotInput& robot, const std::string& stage,
+                         const Trajectory& poses, const PipelineConfig& config, StageTimes& times,
+                         Fuse&& fuse) {
+  const std::string& id = robot.recording.id;
+  const std::vector<double>& starts = stage == "fusion" ? robot.segment_starts : kNoStarts;
+  const std::string key = cache.fusion_key(robot.recording, stage, poses, starts, config);
+  if (std::optional<FusedMap> stored = cache.load_fused_map(id, stage, key)) {
+    return std::move(*stored);
+  }
+  FusedMap fused = fuse();
+  if (stage == "fusion") {
+    times.add("fusion", fused.integrate_seconds + fused.read_wait_seconds);
+    times.add("meshing", fused.mesh_seconds);
+  } else {
+    times.add(stage, fused.integrate_seconds + fused.read_wait_seconds + fused.mesh_seconds);
+  }
+  cache.store_fused_map(id, stage, key, fused);
+  return fused;
+}
+
 /// Per robot, its data alone: the odometry-frame map, written as robots/<id>/mesh_odometry if
 /// config.output.robot_meshes.
 std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& config,
-                                 const fs::path& out, StageTimes& times) {
+                                 const fs::path& out, StageCache& cache, StageTimes& times) {
   std::vector<RobotMap> maps;
   for (const RobotInput& robot : inputs.robots) {
-    maps.push_back(map_robot(robot, config));
-    times.add("fusion", maps.back().fused.integrate_seconds + maps.back().fused.read_wait_seconds);
-    times.add("meshing", maps.back().fused.mesh_seconds);
+    FusedMap fused = fused_or_stored(cache, robot, "fusion", robot.odometry, config, times,
+                                     [&] { return fuse_odometry_map(robot, config); });
+    maps.push_back(robot_map(robot, std::move(fused), config));
     if (!config.output.robot_meshes) continue;
     timed(times, "write", [&] {
       create_folder(out / "robots" / robot.recording.id);
@@ -132,15 +165,21 @@ MergedMaps merge_groups(const RunInputs& inputs, const std::vector<RobotMap>& ma
   return merged;
 }
 
-/// Each robot fused again at `poses_of(r)` into one TSDF; the merge of them.
+/// Each robot fused again at `poses_of(r)` into one TSDF, as fusion `stage` ("groundtruth_fusion"
+/// or "reintegration", also its entry in `times`).
 template <typename Poses>
 std::vector<FusedMap> fuse_references(const RunInputs& inputs, const PipelineConfig& config,
-                                      Poses&& poses_of, const std::string& what) {
+                                      Poses&& poses_of, const std::string& stage,
+                                      const std::string& what, StageCache& cache,
+                                      StageTimes& times) {
   std::vector<FusedMap> maps;
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
-    const std::string& id = inputs.robots[r].recording.id;
-    maps.push_back(fuse_reference_map(inputs.robots[r], poses_of(r), config,
-                                      "fusion " + id + " (" + what + ")"));
+    const RobotInput& robot = inputs.robots[r];
+    const Trajectory& poses = poses_of(r);
+    maps.push_back(fused_or_stored(cache, robot, stage, poses, config, times, [&] {
+      return fuse_reference_map(robot, poses, config,
+                                "fusion " + robot.recording.id + " (" + what + ")");
+    }));
   }
   return maps;
 }
@@ -153,17 +192,11 @@ TriangleMesh merged_meshes_of(const std::vector<FusedMap>& maps,
   return merge_meshes(meshes);
 }
 
-double fusion_seconds(const std::vector<FusedMap>& maps) {
-  double s = 0;
-  for (const FusedMap& m : maps) s += m.integrate_seconds + m.read_wait_seconds + m.mesh_seconds;
-  return s;
-}
-
 /// The optional ground-truth figures: trajectories, then meshes (with their reference fusion).
 void evaluate_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
                   const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
                   const std::optional<TriangleMesh>& reintegrated, const PipelineConfig& config,
-                  const fs::path& out, StageTimes& times, RunRecord& record) {
+                  const fs::path& out, StageCache& cache, StageTimes& times, RunRecord& record) {
   if (!inputs.all_robots_have_truth()) return;
   record.trajectories = timed(times, "evaluation", [&] {
     return evaluate_trajectories(inputs, corrections, merged.groups);
@@ -172,8 +205,8 @@ void evaluate_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
   std::optional<TriangleMesh> truth_fusion;
   if (config.evaluation.groundtruth_fusion) {
     const std::vector<FusedMap> fused = fuse_references(
-        inputs, config, [&](std::size_t r) { return *inputs.robots[r].truth; }, "ground truth");
-    times.add("groundtruth_fusion", fusion_seconds(fused));
+        inputs, config, [&](std::size_t r) -> const Trajectory& { return *inputs.robots[r].truth; },
+        "groundtruth_fusion", "ground truth", cache, times);
     std::vector<std::size_t> every_robot(inputs.robots.size());
     std::iota(every_robot.begin(), every_robot.end(), 0);
     truth_fusion = merged_meshes_of(fused, every_robot);
@@ -219,7 +252,7 @@ RunSummary summary_of(const RunRecord& record) {
 }  // namespace
 
 RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
-                        const PipelineConfig& config) {
+                        const PipelineConfig& config, bool resume) {
   const Stopwatch run_watch;
   check_config(config, "config");
   std::unique_ptr<tbb::global_control> threads;
@@ -233,8 +266,9 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
 
   RunInputs inputs =
       timed(times, "load", [&] { return load_run_inputs(dataset_dir, config.frontend); });
-  run_front_end(inputs, config, out, times);
-  const std::vector<RobotMap> maps = map_robots(inputs, config, out, times);
+  StageCache cache(out / "stages", resume);
+  run_front_end(inputs, config, out, cache, times);
+  const std::vector<RobotMap> maps = map_robots(inputs, config, out, cache, times);
   const BackEndResult back_end = run_back_end(inputs, maps, config, times);
   const std::vector<RobotCorrection> corrections =
       correct_robots(inputs, maps, back_end, config, out, times);
@@ -245,9 +279,9 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   std::optional<TriangleMesh> reintegrated;
   if (config.reintegrate) {
     reintegrated_maps = fuse_references(
-        inputs, config, [&](std::size_t r) { return corrections[r].frames_corrected; },
-        "optimised poses");
-    times.add("reintegration", fusion_seconds(reintegrated_maps));
+        inputs, config,
+        [&](std::size_t r) -> const Trajectory& { return corrections[r].frames_corrected; },
+        "reintegration", "optimised poses", cache, times);
     reintegrated = merged_meshes_of(reintegrated_maps, merged.groups.front());
     timed(times, "write", [&] { write_mesh(out / "merged_reintegrated.ply", *reintegrated); });
   }
@@ -258,7 +292,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
       return render_run(inputs, maps, corrections, merged, config.render, out);
     });
   }
-  evaluate_run(inputs, maps, corrections, merged, reintegrated, config, out, times, record);
+  evaluate_run(inputs, maps, corrections, merged, reintegrated, config, out, cache, times, record);
 
   record.dataset = inputs.manifest.manifest_path.string();
   record.name = inputs.manifest.name;
@@ -273,9 +307,12 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
     record.robots.back().merged_map = g ? merged_map_name(inputs, merged.groups, *g) : "";
   }
   record.graph = graph_record(inputs, back_end);
+  record.reused_stages = cache.reused();
+  times.add("stage_cache", cache.seconds());
   times.add("total", run_watch.seconds());
   record.seconds = times.all();
   write_text_file_atomically(out / "report.json", report_json(record));
+  if (!config.output.keep_stages) cache.remove();
   return summary_of(record);
 }
 

@@ -288,6 +288,7 @@ std::string report_json(const RunRecord& record) {
                        {"robots", robots},
                        {"pose_graph", graph_json(record.graph)},
                        {"seconds", record.seconds},
+                       {"reused_stages", record.reused_stages},
                        {"render", record.render ? render_json(*record.render) : json::object()},
                        {"evaluation", evaluation}};
   return report.dump(2) + "\n";
@@ -330,6 +331,9 @@ std::string summary_line(const RunRecord& record) {
        << sec("evaluation") + sec("groundtruth_fusion") << ", total " << sec("total");
   if (const std::string slowest = slowest_stage(record); !slowest.empty()) {
     line << "; slowest: " << slowest << " (" << sec(slowest.c_str()) << " s)";
+  }
+  if (!record.reused_stages.empty()) {
+    line << "; reused " << record.reused_stages.size() << " stored stages";
   }
   return line.str();
 }

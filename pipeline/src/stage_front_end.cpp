@@ -10,9 +10,12 @@ namespace mm::pipeline {
 
 bool needs_tracking(const RobotInput& robot) { return robot.odometry.empty(); }
 
-void track_robot(RobotInput& robot, const FrontEndConfig& frontend) {
+odometry::OdometryResult track_robot(const RobotInput& robot, const FrontEndConfig& frontend) {
+  return odometry::track_sequence(robot.recording, frontend.tracking);
+}
+
+void use_tracked_odometry(RobotInput& robot, odometry::OdometryResult result) {
   const RobotRecording& recording = robot.recording;
-  odometry::OdometryResult result = odometry::track_sequence(recording, frontend.tracking);
   if (result.trajectory.empty()) {
     throw InputError(recording.sequence_dir / "depth.txt",
                      "robot '" + recording.id +

@@ -9,10 +9,18 @@
 namespace mm::pipeline {
 
 RobotMap map_robot(const RobotInput& robot, const PipelineConfig& config) {
+  return robot_map(robot, fuse_odometry_map(robot, config), config);
+}
+
+FusedMap fuse_odometry_map(const RobotInput& robot, const PipelineConfig& config) {
+  return fuse_robot(robot.recording, robot.odometry, config.fusion,
+                    "fusion " + robot.recording.id + " (odometry)", robot.segment_starts);
+}
+
+RobotMap robot_map(const RobotInput& robot, FusedMap fused, const PipelineConfig& config) {
   const std::string& id = robot.recording.id;
   RobotMap map;
-  map.fused = fuse_robot(robot.recording, robot.odometry, config.fusion,
-                         "fusion " + id + " (odometry)", robot.segment_starts);
+  map.fused = std::move(fused);
   map.keyframe_stamps = choose_keyframes(robot.odometry, map.fused.fused_stamps, config.keyframes);
   spdlog::info(
       "robot {}: {} frames fused, {} skipped, {} sub-maps, {} keyframes, mesh {} triangles", id,

@@ -144,6 +144,11 @@ struct OutputConfig {
   /// off by default, since at fusion's resolution with overlapping sub-maps they are several times
   /// the merged map's size.
   bool robot_meshes = false;
+  /// Keep OUT/stages/ (each robot's odometry and fusions, as `run --resume` reuses them) after a
+  /// run that succeeded: for a later --resume with other back-end, merge or render settings. Off
+  /// by default: a killed run keeps them anyway, and at fusion's resolution they are about the
+  /// size of the robots' meshes.
+  bool keep_stages = false;
 };
 
 struct EvaluationConfig {
@@ -194,6 +199,11 @@ void set_config_value(PipelineConfig& config, const std::string& key, const std:
 
 /// The effective config as YAML that load_config() reads back to the same values.
 std::string config_to_yaml(const PipelineConfig& config);
+
+/// "key: value" lines of every dotted key that starts with `prefix` ("fusion.",
+/// "frontend.tracking_"), in config_keys() order: the settings one stage reads, for the keys under
+/// which `run --resume` finds that stage's stored result.
+std::string config_values_under(const PipelineConfig& config, const std::string& prefix);
 
 /// Every dotted key, in the order config_to_yaml writes them.
 std::vector<std::string> config_keys();

@@ -36,7 +36,11 @@ struct RunSummary {
 };
 
 /// Runs everything; throws InputError on bad input and OutputError when OUT cannot be written.
+/// Each robot's finished odometry and fusions are stored in OUT/stages/ as the run goes (removed
+/// at its end unless config.output.keep_stages). With `resume`, a stage stored there under the
+/// same key (a content hash of its inputs and settings) is reused instead of run again; the
+/// outputs are the same, byte for byte, as those of a run that did everything.
 RunSummary run_pipeline(const std::filesystem::path& dataset, const std::filesystem::path& out,
-                        const PipelineConfig& config);
+                        const PipelineConfig& config, bool resume = false);
 
 }  // namespace mm::pipeline

@@ -79,6 +79,8 @@ struct RunRecord {
   std::optional<TrajectoryEvaluation> trajectories;
   std::optional<MeshEvaluation> meshes;
   bool reintegrated = false;
+  /// "<stage> <robot>" of each stage `--resume` took from OUT/stages/ instead of running it.
+  std::vector<std::string> reused_stages;
   std::map<std::string, double> seconds;  ///< per stage, and "total"
 };
 

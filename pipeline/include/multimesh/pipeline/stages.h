@@ -95,10 +95,11 @@ RunInputs load_run_inputs(const std::filesystem::path& dataset,
 
 /// Whether the front end must track `robot` (its odometry is empty).
 bool needs_tracking(const RobotInput& robot);
-/// RGB-D odometry of one robot from its own images (odometry::track_sequence): fills odometry,
-/// frames_odometry, segment_starts and tracking. Throws InputError naming the robot if no frame
-/// could be tracked.
-void track_robot(RobotInput& robot, const FrontEndConfig& frontend);
+/// RGB-D odometry of one robot from its own images (odometry::track_sequence).
+odometry::OdometryResult track_robot(const RobotInput& robot, const FrontEndConfig& frontend);
+/// Makes `tracked` the robot's odometry: fills odometry, frames_odometry, segment_starts and
+/// tracking. Throws InputError naming the robot if no frame could be tracked.
+void use_tracked_odometry(RobotInput& robot, odometry::OdometryResult tracked);
 /// Whether config asks for closures detected from the images (given what the dataset has).
 bool needs_detection(const RunInputs& inputs, const FrontEndConfig& frontend);
 /// Loop closures detected across every robot's keyframes (loops/), appended to inputs.closures
@@ -111,7 +112,12 @@ struct RobotMap {
   FusedMap fused;  ///< in the odometry frame, sub-maps of config.fusion.submap_length
   std::vector<double> keyframe_stamps;
 };
+/// Fusion + meshing in the robot's odometry frame (fuse_robot), then its keyframes.
 RobotMap map_robot(const RobotInput& robot, const PipelineConfig& config);
+/// The fusion alone, and the map made of it (keyframes chosen on the odometry): map_robot in two
+/// steps, for a fusion stored by an earlier run (`run --resume`).
+FusedMap fuse_odometry_map(const RobotInput& robot, const PipelineConfig& config);
+RobotMap robot_map(const RobotInput& robot, FusedMap fused, const PipelineConfig& config);
 
 // ---- back end: the robots meet
 
