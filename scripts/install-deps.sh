@@ -13,7 +13,8 @@ packages=(
   python3 python3-yaml  # scripts/check_outputs.py (make test-faults)
 )
 # Benchmark anchors only (Open3D, the reference we measure against); not needed to build or test.
-bench_packages=(python3-open3d python3-numpy)
+# time: /usr/bin/time's peak memory for scripts/bench_long.sh.
+bench_packages=(python3-open3d python3-numpy time)
 # The readers' fuzzing (make fuzz): clang with libFuzzer and the sanitizer runtimes.
 fuzz_packages=(clang libclang-rt-14-dev)
 
