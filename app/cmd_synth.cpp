@@ -29,6 +29,11 @@ void add_synth_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--frames", options->frames, "Frames per robot")
       ->check(CLI::Range(2, 100000))
       ->capture_default_str();
+  cmd->add_option("--laps", options->scene.laps,
+                  "Turns of the room's loop over the frames (room only); 1.05 * frames / 300 keeps "
+                  "the default pace over a longer path")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_option("--seed", options->seed, "Random seed (same seed, same dataset)")
       ->capture_default_str();
   cmd->add_option("--outlier-ratio", options->closures.outlier_ratio,

@@ -7,7 +7,11 @@
 # first size it also measures `run --resume` after the run (its stored stages kept): the time a
 # resumed run saves. The datasets are made in OUT_DIR and removed after each run.
 #
-# usage: scripts/bench_long.sh [BUILD_DIR] [OUT_DIR] [ROBOTSxFRAMES ...]
+# `synth --frames N` walks one turn of the room over N frames (a longer recording of the same
+# path, slower); a size ending in p ("1x10000p") keeps the default pace of 300 frames a turn
+# instead (`--laps`), so that the path, its sub-maps and its drift grow with the frames.
+#
+# usage: scripts/bench_long.sh [BUILD_DIR] [OUT_DIR] [ROBOTSxFRAMES[p] ...]
 #        (default sizes: 1x1000 1x3000 1x10000 3x3000)
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -45,10 +49,15 @@ verdict=ok
 for size in "${sizes[@]}"; do
   robots=${size%x*}
   frames=${size#*x}
+  laps=()
+  if [[ $frames == *p ]]; then
+    frames=${frames%p}
+    laps=(--laps "$(python3 -c "print(1.05 * $frames / 300)")")
+  fi
   data="$out/data_$size"
   run="$out/run_$size"
   rm -rf "$data" "$run"
-  read -r synth_s _ < <(measure "$out/synth_$size.log" "$mm" synth "$data" --robots "$robots" --frames "$frames")
+  read -r synth_s _ < <(measure "$out/synth_$size.log" "$mm" synth "$data" --robots "$robots" --frames "$frames" "${laps[@]}")
   keep=()
   [[ -z $first_ms ]] && keep=(--set output.keep_stages=true)
   read -r seconds peak_kb < <(measure "$out/run_$size.log" "$mm" run "$data" -o "$run" "${keep[@]}")

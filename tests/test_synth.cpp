@@ -77,6 +77,32 @@ TEST(Drift, ZeroModelReproducesTheTrueMotionAndDefaultDrifts) {
   EXPECT_LT(drift, 0.6);
 }
 
+double path_length(const Trajectory& t) {
+  double length = 0;
+  for (std::size_t i = 1; i < t.size(); ++i) {
+    length += (t.poses()[i].pose.translation() - t.poses()[i - 1].pose.translation()).norm();
+  }
+  return length;
+}
+
+// Twice the laps over twice the frames: twice the path at the same pace, and the second turn
+// retraces the first (the loop is closed).
+TEST(Trajectory, MoreLapsOverMoreFramesKeepThePace) {
+  SceneOptions two_turns;
+  two_turns.laps = 2.0;
+  SceneOptions one_turn;
+  one_turn.laps = 1.0;
+  const Trajectory one = robot_trajectory(0, 3, 301, 30.0, 1000.0, one_turn);
+  const Trajectory two = robot_trajectory(0, 3, 601, 30.0, 1000.0, two_turns);
+  // Measured 2.0000 (the same chords, twice over).
+  EXPECT_NEAR(path_length(two) / path_length(one), 2.0, 1e-6);
+  for (std::size_t i = 0; i <= 300; i += 30) {
+    EXPECT_LT((two.poses()[i].pose.translation() - one.poses()[i].pose.translation()).norm(), 1e-9);
+    EXPECT_LT((two.poses()[i + 300].pose.translation() - one.poses()[i].pose.translation()).norm(),
+              1e-9);
+  }
+}
+
 SynthOptions small_options() {
   SynthOptions o;
   o.robots = 2;

@@ -110,8 +110,7 @@ Trajectory robot_trajectory(int robot, int robots, std::size_t frames, double fr
   const double deg = M_PI / 180.0;
   std::vector<StampedPose> poses;
   for (std::size_t i = 0; i < frames; ++i) {
-    // 5% past a full turn: the end of the loop sees again what the start saw.
-    const double s = frames > 1 ? 1.05 * double(i) / double(frames - 1) : 0.0;
+    const double s = frames > 1 ? scene.laps * double(i) / double(frames - 1) : 0.0;
     const double theta = phi + 2.0 * M_PI * s;
     const Eigen::Vector3d position(centre.x() + a * std::cos(theta),
                                    centre.y() + b * std::sin(theta),

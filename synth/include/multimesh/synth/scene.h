@@ -30,6 +30,12 @@ struct SceneOptions {
   double width_m = 5.5;   ///< along y
   double wall_height_m = 2.5;
   double cell_m = 0.06;  ///< texture cell size (and tessellation)
+  /// Turns of the room's loop each robot walks over its frames (kRoom only). 1.05 ends a little
+  /// past the start, so that the end sees again what the start saw. The pace is the path over the
+  /// frames: 300 frames a turn is the default's; a long recording of a robot going round and round
+  /// keeps that pace with laps = 1.05 * frames / 300 (its path, sub-maps and drift then grow with
+  /// its length, as a real long recording's do, where more frames of one turn would only slow it).
+  double laps = 1.05;
 };
 
 /// Deterministic for a seed: the seed jitters furniture by a few centimetres and picks colours.
