@@ -23,6 +23,8 @@
 #include <cmath>
 #include <limits>
 
+#include "avx2_clones.h"
+
 namespace mm::tsdf::detail {
 namespace {
 
@@ -102,9 +104,8 @@ void push_box(std::vector<LeafBox>& boxes, TileRowResult& result, const LeafBox&
 
 /// Per image column, the depth range and count of valid pixels over rows [v0, v1): one pass the
 /// compiler vectorises.
-__attribute__((target_clones("avx2", "default"))) void column_ranges(const SearchFrame& f, int v0,
-                                                                     int v1, float* z_min,
-                                                                     float* z_max, float* count) {
+MM_AVX2_CLONES void column_ranges(const SearchFrame& f, int v0, int v1, float* z_min, float* z_max,
+                                  float* count) {
   const int w = f.camera->width;
   const float lo = f.min_depth, hi = f.max_depth, none = std::numeric_limits<float>::max();
   for (int u = 0; u < w; ++u) {

@@ -10,6 +10,8 @@
 #include <cstring>
 #include <limits>
 
+#include "avx2_clones.h"
+
 namespace mm::tsdf::detail {
 namespace {
 
@@ -128,10 +130,10 @@ MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const 
 
 /// One row of planes, structure of arrays, and the row's edge flags (1: the visible surface ends
 /// at this pixel). `up` and `down` are rows of zeros at the image border.
-__attribute__((target_clones("avx2", "default"))) void planes_of_row(
-    const float* up, const float* row, const float* down, const float* xs, float y, float y_up,
-    float y_down, int width, const RowSettings& s, float* nx, float* ny, float* nz, float* offset,
-    float* edge) {
+MM_AVX2_CLONES void planes_of_row(const float* up, const float* row, const float* down,
+                                  const float* xs, float y, float y_up, float y_down, int width,
+                                  const RowSettings& s, float* nx, float* ny, float* nz,
+                                  float* offset, float* edge) {
   // Columns 0 and width - 1 have one horizontal neighbour (the other reads as depth 0).
   for (const int u : {0, width - 1}) {
     const Neighbours<float> nb{
@@ -160,9 +162,8 @@ __attribute__((target_clones("avx2", "default"))) void planes_of_row(
 }
 
 /// Packs a row into the per-pixel records the voxel kernel loads in one go.
-__attribute__((target_clones("avx2", "default"))) void pack_row(int width, const float* nx,
-                                                                const float* ny, const float* nz,
-                                                                const float* offset, float* plane) {
+MM_AVX2_CLONES void pack_row(int width, const float* nx, const float* ny, const float* nz,
+                             const float* offset, float* plane) {
   for (int u = 0; u < width; ++u) {
     plane[4 * u] = nx[u];
     plane[4 * u + 1] = ny[u];
@@ -176,10 +177,11 @@ __attribute__((target_clones("avx2", "default"))) void pack_row(int width, const
 /// flags of the image's outermost pixels (that row, and the first and last columns) are not
 /// counted: they see one side of their neighbourhood only, and the field of view, not the
 /// surface, stops there.
-__attribute__((target_clones("avx2", "default"))) void fold_row_into_columns(
-    int width, const float* __restrict row, const float* __restrict edge, bool border_row,
-    const RowSettings& s, float* __restrict col_edges, float* __restrict col_missing,
-    float* __restrict col_z_min) {
+MM_AVX2_CLONES void fold_row_into_columns(int width, const float* __restrict row,
+                                          const float* __restrict edge, bool border_row,
+                                          const RowSettings& s, float* __restrict col_edges,
+                                          float* __restrict col_missing,
+                                          float* __restrict col_z_min) {
   const float none = std::numeric_limits<float>::max();
   auto fold = [&](int u, bool border) {
     const float d = row[u];
