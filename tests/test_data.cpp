@@ -141,6 +141,21 @@ TEST(ImageIo, BadImagesNameTheFile) {
       message_of<mm::InputError>([&] { mm::read_color_image(dir / "garbage.png"); });
   EXPECT_HAS(corrupt, "garbage.png");
 
+  // 129 bytes with a broken PNG signature and "DICM" at offset 128 (found by fuzzing): OpenCV's
+  // DICOM codec asserted and aborted the process on them. Only PNG and JPEG reach a decoder now.
+  std::string dicom_like(128, '\0');
+  dicom_like[0] = '\x89';
+  dicom_like += "DICM";
+  write_text(dir / "dicom.png", dicom_like);
+  const std::string not_png =
+      message_of<mm::InputError>([&] { mm::read_color_image(dir / "dicom.png"); });
+  EXPECT_HAS(not_png, "dicom.png");
+  EXPECT_HAS(not_png, "not a PNG or JPEG image");
+  // A JPEG's signature where a depth PNG is expected.
+  write_text(dir / "depth.jpg", std::string("\xff\xd8\xff\xe0", 4) + "JFIF");
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_depth_png(dir / "depth.jpg", 1000.0); }),
+             "not a PNG image");
+
   // A 16-bit depth PNG where an 8-bit colour image is expected.
   mm::write_depth_png(dir / "depth.png", mm::DepthImage(2, 2, 1.0f), 1000.0);
   const std::string deep =

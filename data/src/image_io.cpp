@@ -2,9 +2,11 @@
 // OpenCV: PNGs of the common layouts through our libdeflate decoder (png_decoder.h, about three
 // times faster), everything else through OpenCV's codecs.
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <initializer_list>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -36,7 +38,35 @@ std::vector<std::uint8_t> read_image_file(const fs::path& file) {
   return detail::read_file_bytes(file);
 }
 
-cv::Mat decode_with_opencv(const std::vector<std::uint8_t>& bytes, const fs::path& file) {
+enum class ImageFormat { kPng, kJpeg };
+
+bool starts_with(const std::vector<std::uint8_t>& bytes,
+                 std::initializer_list<std::uint8_t> magic) {
+  return bytes.size() >= magic.size() && std::equal(magic.begin(), magic.end(), bytes.begin());
+}
+
+/// Throws InputError unless the bytes begin with the signature of one of `accepted` (the formats
+/// dataset-format.md allows). cv::imdecode tries every codec OpenCV was built with, and some of
+/// them abort the process on malformed input instead of failing (GDCM's DICOM reader asserted on
+/// a 129-byte file that fuzzing made, with "DICM" at offset 128): only ours reach it.
+void check_signature(const std::vector<std::uint8_t>& bytes, const fs::path& file,
+                     std::initializer_list<ImageFormat> accepted) {
+  std::string names;
+  for (ImageFormat format : accepted) {
+    if (format == ImageFormat::kPng &&
+        starts_with(bytes, {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'})) {
+      return;
+    }
+    if (format == ImageFormat::kJpeg && starts_with(bytes, {0xff, 0xd8, 0xff})) return;
+    names +=
+        std::string(names.empty() ? "" : " or ") + (format == ImageFormat::kPng ? "PNG" : "JPEG");
+  }
+  throw InputError(file, "not a " + names + " image (the file does not start with its signature)");
+}
+
+cv::Mat decode_with_opencv(const std::vector<std::uint8_t>& bytes, const fs::path& file,
+                           std::initializer_list<ImageFormat> accepted) {
+  check_signature(bytes, file, accepted);
   cv::Mat image;
   if (!bytes.empty()) {
     image =
@@ -102,7 +132,7 @@ DepthImage read_depth_png(const fs::path& file, double depth_scale) {
     png_depth_to_metres(png, to_metres, depth);
     return depth;
   }
-  const cv::Mat raw = decode_with_opencv(bytes, file);
+  const cv::Mat raw = decode_with_opencv(bytes, file, {ImageFormat::kPng});
   if (raw.type() != CV_16UC1) {
     throw InputError(file,
                      "depth image must be 16-bit single-channel, found " + describe_type(raw));
@@ -141,7 +171,7 @@ ColorImage read_color_image(const fs::path& file) {
     png_to_rgb(png, image);
     return image;
   }
-  const cv::Mat raw = decode_with_opencv(bytes, file);
+  const cv::Mat raw = decode_with_opencv(bytes, file, {ImageFormat::kPng, ImageFormat::kJpeg});
   if (raw.depth() != CV_8U) {
     throw InputError(file, "colour image must be 8-bit, found " + describe_type(raw));
   }
