@@ -17,8 +17,12 @@ Rgb8 robot_color(std::size_t robot_index) {
   return palette[robot_index % palette.size()];
 }
 
-TriangleMesh merge_robot_meshes(const std::vector<TriangleMesh>& meshes,
-                                const MergeOptions& options) {
+namespace {
+
+/// merge_robot_meshes; with kRelease each input is freed once it is copied, so that the inputs
+/// and the merged mesh are not all held at once.
+template <bool kRelease, typename Meshes>
+TriangleMesh concatenate(Meshes& meshes, const MergeOptions& options) {
   if (meshes.size() > std::numeric_limits<std::uint16_t>::max() + std::size_t{1}) {
     throw InputError("merge: " + std::to_string(meshes.size()) +
                      " meshes, but robot ids are 16-bit (at most 65536 robots)");
@@ -71,9 +75,21 @@ TriangleMesh merge_robot_meshes(const std::vector<TriangleMesh>& meshes,
     for (const Eigen::Vector3i& t : mesh.triangles) {
       merged.triangles.push_back(t + Eigen::Vector3i::Constant(offset));
     }
+    if constexpr (kRelease) meshes[r] = TriangleMesh();
   }
   if (merged.normals.size() != merged.vertices.size()) merged.normals.clear();
   return merged;
+}
+
+}  // namespace
+
+TriangleMesh merge_robot_meshes(const std::vector<TriangleMesh>& meshes,
+                                const MergeOptions& options) {
+  return concatenate<false>(meshes, options);
+}
+
+TriangleMesh merge_robot_meshes(std::vector<TriangleMesh>&& meshes, const MergeOptions& options) {
+  return concatenate<true>(meshes, options);
 }
 
 }  // namespace mm::deform

@@ -189,7 +189,7 @@ TriangleMesh merged_meshes_of(const std::vector<FusedMap>& maps,
                               const std::vector<std::size_t>& robots) {
   std::vector<TriangleMesh> meshes;
   for (std::size_t r : robots) meshes.push_back(maps[r].mesh);
-  return merge_meshes(meshes);
+  return merge_meshes(std::move(meshes));
 }
 
 /// The optional ground-truth figures: trajectories, then meshes (with their reference fusion).

@@ -84,7 +84,7 @@ TriangleMesh placed_by_first_true_pose(const RunInputs& inputs,
       }
     }
   }
-  return merge_meshes(placed);
+  return merge_meshes(std::move(placed));
 }
 
 }  // namespace

@@ -54,6 +54,12 @@ TriangleMesh merge_meshes(const std::vector<TriangleMesh>& meshes, bool color_by
   return deform::merge_robot_meshes(meshes, options);
 }
 
+TriangleMesh merge_meshes(std::vector<TriangleMesh>&& meshes, bool color_by_robot) {
+  deform::MergeOptions options;
+  options.color_by_robot = color_by_robot;
+  return deform::merge_robot_meshes(std::move(meshes), options);
+}
+
 std::vector<TriangleMesh> meshes_before_correction(
     const std::vector<RobotMap>& maps, const std::vector<RobotCorrection>& corrections) {
   std::vector<TriangleMesh> placed;

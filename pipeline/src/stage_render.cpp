@@ -20,14 +20,12 @@ Eigen::Vector3d mean_camera_up(const std::vector<RobotCorrection>& corrections,
   return up.norm() < 1e-9 ? Eigen::Vector3d::UnitZ() : up.normalized();
 }
 
-/// `mesh` with each vertex in its robot's colour (deform::robot_color of robot_ids).
-TriangleMesh colored_by_robot(const TriangleMesh& mesh) {
-  TriangleMesh out = mesh;
-  out.colors.resize(mesh.num_vertices());
+/// Each vertex of `mesh` in its robot's colour (deform::robot_color of robot_ids).
+void color_by_robot(TriangleMesh& mesh) {
+  mesh.colors.resize(mesh.num_vertices());
   for (std::size_t v = 0; v < mesh.num_vertices(); ++v) {
-    out.colors[v] = deform::robot_color(v < mesh.robot_ids.size() ? mesh.robot_ids[v] : 0);
+    mesh.colors[v] = deform::robot_color(v < mesh.robot_ids.size() ? mesh.robot_ids[v] : 0);
   }
-  return out;
 }
 
 }  // namespace
@@ -48,10 +46,9 @@ RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& ma
   }
   // Each group's robots see its merged map; a robot in no group sees only its own maps, in its
   // own frame (seen from there another group's map would be misplaced by the frame it never got).
-  // A robot's before mesh is in one group or on its own, so a group's meshes are moved, not
-  // copied; the first group's also make the before-overview, coloured by robot.
+  // A robot's before mesh is in one group or on its own, so a group's meshes are moved into its
+  // map and freed as they are merged: on long recordings each is gigabytes.
   std::vector<TriangleMesh> group_before(merged.groups.size());
-  TriangleMesh before_by_robot;
   std::vector<ConsistencyGroup> groups;
   for (std::size_t g = 0; g < merged.groups.size(); ++g) {
     std::vector<TriangleMesh> robots_before;
@@ -60,8 +57,7 @@ RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& ma
       robots_before.push_back(std::move(before_meshes[r]));
       group.robots.push_back(inputs.robots[r].recording);
     }
-    group_before[g] = merge_meshes(robots_before);
-    if (g == 0) before_by_robot = merge_meshes(robots_before, true);
+    group_before[g] = merge_meshes(std::move(robots_before));
     group.map_before = &group_before[g];
     group.map_after = &merged.meshes[g];
     groups.push_back(std::move(group));
@@ -74,7 +70,12 @@ RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& ma
   RenderResult result;
   result.consistency = render_consistency(groups, poses_before, poses_after, config, out);
   if (merged.groups.empty()) return result;
-  const TriangleMesh after_by_robot = colored_by_robot(merged.meshes[0]);
+  // The consistency images are done with the before maps: the first group's is recoloured by
+  // robot in place for its overview, not copied.
+  TriangleMesh after_by_robot = merged.meshes[0];
+  color_by_robot(after_by_robot);
+  TriangleMesh& before_by_robot = group_before[0];
+  color_by_robot(before_by_robot);
   result.overviews = render_overviews({{"after_by_robot", &after_by_robot},
                                        {"before_by_robot", &before_by_robot},
                                        {"after_color", &merged.meshes[0]}},

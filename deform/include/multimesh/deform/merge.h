@@ -25,5 +25,9 @@ Rgb8 robot_color(std::size_t robot_index);
 /// than 65536 meshes or a mesh's triangle indexes a missing vertex (naming the mesh).
 TriangleMesh merge_robot_meshes(const std::vector<TriangleMesh>& meshes,
                                 const MergeOptions& options = {});
+/// The same, freeing each of `meshes` as soon as it is copied: the robots' maps and their merge
+/// are not held twice (on long recordings each is gigabytes).
+TriangleMesh merge_robot_meshes(std::vector<TriangleMesh>&& meshes,
+                                const MergeOptions& options = {});
 
 }  // namespace mm::deform

@@ -170,6 +170,8 @@ std::vector<bool> judge_closures_by_truth(const RunInputs& inputs);
 
 /// The meshes as one (deform::merge_robot_meshes): per-vertex robot ids, colours kept or by robot.
 TriangleMesh merge_meshes(const std::vector<TriangleMesh>& meshes, bool color_by_robot = false);
+/// The same, freeing each input as it is merged (for meshes that are not needed afterwards).
+TriangleMesh merge_meshes(std::vector<TriangleMesh>&& meshes, bool color_by_robot = false);
 /// The corrected sub-maps of the robots `robots` (indices into inputs.robots) as ONE mesh: each
 /// robot's deformed sub-maps rendered alone (depth and colour, render::RayCaster) from one in
 /// config.merge.view_every of their frames' optimised poses, those virtual views fused into one
