@@ -19,6 +19,8 @@ work=${FUZZ_DIR:-$build/fuzz-runs}
 # limit avoids reporting slowness of the machine as a hang of the reader.
 timeout=${FUZZ_TIMEOUT:-1}
 rss_limit_mb=${FUZZ_RSS_LIMIT_MB:-2048}
+# Leaks inside third-party libraries that we cannot fix (each with its reason in the file).
+export LSAN_OPTIONS="suppressions=$PWD/fuzz/lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
 
 harnesses=()
 for binary in "$build"/fuzz/fuzz_*; do

@@ -997,6 +997,13 @@ TEST(MeshIo, BadMeshesNameTheFile) {
   const std::string e = message_of<mm::InputError>([&] { mm::read_mesh(dir / "badface.ply"); });
   EXPECT_HAS(e, "badface.ply:13:");
   EXPECT_HAS(e, "names vertex 3");
+  // A double position beyond a float's range (found by fuzzing) would become an infinite vertex.
+  write_text(dir / "huge.ply",
+             "ply\nformat ascii 1.0\nelement vertex 1\nproperty double x\nproperty double y\n"
+             "property double z\nend_header\n0 1e300 0\n");
+  const std::string huge = message_of<mm::InputError>([&] { mm::read_mesh(dir / "huge.ply"); });
+  EXPECT_HAS(huge, "huge.ply:8:");
+  EXPECT_HAS(huge, "vertex 0 is beyond the range of a float");
   write_text(dir / "header.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float8 x\n");
   EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_mesh(dir / "header.ply"); }),
              "header.ply:4:");

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -292,6 +293,10 @@ void read_vertices(ValueSource& source, const Element& element, const VertexLayo
       const double v = source.next(p.type, "a vertex");
       if (slot < 0) continue;
       if (!std::isfinite(v)) source.fail("vertex " + std::to_string(i) + " is not finite");
+      // Positions and normals are floats: a double beyond their range would become infinite.
+      if (slot < 6 && std::fabs(v) > double(std::numeric_limits<float>::max())) {
+        source.fail("vertex " + std::to_string(i) + " is beyond the range of a float");
+      }
       if (slot < 3) {
         mesh.vertices[i][slot] = float(v);
       } else if (slot < 6) {
