@@ -1004,6 +1004,14 @@ TEST(MeshIo, BadMeshesNameTheFile) {
   const std::string huge = message_of<mm::InputError>([&] { mm::read_mesh(dir / "huge.ply"); });
   EXPECT_HAS(huge, "huge.ply:8:");
   EXPECT_HAS(huge, "vertex 0 is beyond the range of a float");
+  // Two vertex elements (found by fuzzing): the second replaced the first's positions only.
+  write_text(dir / "twice.ply",
+             "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+             "property float z\nproperty float nx\nproperty float ny\nproperty float nz\n"
+             "element vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+             "end_header\n0 0 0 0 0 1\n1 0 0\n0 1 0\n");
+  EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_mesh(dir / "twice.ply"); }),
+             "more than one vertex element");
   write_text(dir / "header.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float8 x\n");
   EXPECT_HAS(message_of<mm::InputError>([&] { mm::read_mesh(dir / "header.ply"); }),
              "header.ply:4:");

@@ -370,6 +370,9 @@ TriangleMesh read_ply(const fs::path& file) {
   bool saw_vertices = false;
   for (const Element& element : header.elements) {
     if (element.name == "vertex") {
+      // A second vertex element would replace the first's positions and leave its other
+      // attributes behind (found by fuzzing): one mesh, one vertex element.
+      if (saw_vertices) throw InputError(file, "PLY file has more than one vertex element");
       read_vertices(source, element, vertex_layout(file, element), mesh);
       saw_vertices = true;
     } else if (element.name == "face") {
