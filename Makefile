@@ -35,13 +35,17 @@ test-asan: deps
 	cmake --build $(ASAN_BUILD) -j $(JOBS)
 	ASAN_OPTIONS=detect_leaks=0 ctest --test-dir $(ASAN_BUILD) --output-on-failure -j $(JOBS) -LE slow
 
-# The multi-threaded parts' tests under ThreadSanitizer; tests/tsan.supp says what is suppressed
-# and why (third-party libraries only).
+# The multi-threaded parts' tests under ThreadSanitizer, with a libtbb built with TSan too
+# (scripts/tsan_tbb.sh: Debian's is not instrumented); tests/tsan.supp says what is suppressed and
+# why (third-party libraries only).
 test-tsan: deps
-	cmake -S . -B $(TSAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMULTIMESH_TSAN=ON -DMULTIMESH_BUILD_BENCH=OFF
+	bash scripts/install-deps.sh --tsan
+	cmake -S . -B $(TSAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" -DCMAKE_C_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
+	  -DMULTIMESH_TSAN=ON -DMULTIMESH_BUILD_BENCH=OFF
 	cmake --build $(TSAN_BUILD) -j $(JOBS) --target $(TSAN_TESTS)
-	for t in $(TSAN_TESTS); do \
-	  TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
+	tbb=$$(bash scripts/tsan_tbb.sh $(TSAN_BUILD)/tbb) && for t in $(TSAN_TESTS); do \
+	  LD_LIBRARY_PATH=$$tbb TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
 	    $(TSAN_BUILD)/tests/$$t --gtest_brief=1 || exit 1; \
 	done
 

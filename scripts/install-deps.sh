@@ -17,11 +17,14 @@ packages=(
 bench_packages=(python3-open3d python3-numpy time)
 # The readers' fuzzing (make fuzz): clang with libFuzzer and the sanitizer runtimes.
 fuzz_packages=(clang libclang-rt-14-dev)
+# make test-tsan: dpkg-source unpacks Debian's oneTBB source, ninja builds it (scripts/tsan_tbb.sh).
+tsan_packages=(dpkg-dev ninja-build xz-utils)
 
 want=("${packages[@]}")
 case "${1:-}" in
   --bench) want+=("${bench_packages[@]}") ;;
   --fuzz) want+=("${fuzz_packages[@]}") ;;
+  --tsan) want+=("${tsan_packages[@]}") ;;
 esac
 
 missing=()
