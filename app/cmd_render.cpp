@@ -115,7 +115,7 @@ void run(const RenderArgs& args) {
                      "robot '" + robot.id + "': no frame has a pose in the chosen trajectory");
   }
   const render::DepthResidualStats overall =
-      render::residual_stats(std::move(pass.residuals.front()));
+pass.residuals.front().stats();
 
   // Overviews: a doll's-house orbit (back faces culled) and a top-down view with the trajectory.
   if (args.up.size() != 3) throw InputError("--up needs three numbers");

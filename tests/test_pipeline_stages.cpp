@@ -128,14 +128,22 @@ TEST_F(Stages, CorrectionMovesEveryFrameAndKeepsTheMeshTopology) {
   const BackEndRun& run = back_end_run(*inputs_);
   for (std::size_t r = 0; r < inputs_->robots.size(); ++r) {
     const RobotCorrection& c = run.corrections[r];
+    const FusedMap& fused = run.maps[r].fused;
     EXPECT_EQ(c.frames_corrected.size(), inputs_->robots[r].frames_odometry.size());
-    EXPECT_EQ(c.deformed.mesh.num_vertices(), run.maps[r].fused.mesh.num_vertices());
-    EXPECT_EQ(c.deformed.mesh.triangles, run.maps[r].fused.mesh.triangles);
+    const TriangleMesh deformed = deformed_mesh(fused, c.deformation);
+    EXPECT_EQ(deformed.num_vertices(), fused.mesh.num_vertices());
+    EXPECT_EQ(deformed.triangles, fused.mesh.triangles);
+    // Each sub-map moved alone is the same as its part of the whole mesh moved, to the bit.
+    ASSERT_EQ(c.deformation.graphs.size(), fused.submaps.size());
+    for (std::size_t k = 0; k < fused.submaps.size(); ++k) {
+      EXPECT_EQ(deformed_submap(fused, c.deformation, k).vertices,
+                submap_mesh(deformed, fused.submaps[k]).vertices);
+    }
   }
   // The deformation moved robot b's mesh (its frame differs from the world frame by the robust
   // placement and its drift): its vertices are not where they were in its odometry frame.
   const TriangleMesh& before = run.maps[1].fused.mesh;
-  const TriangleMesh& after = run.corrections[1].deformed.mesh;
+  const TriangleMesh after = deformed_mesh(run.maps[1].fused, run.corrections[1].deformation);
   double moved = 0;
   for (std::size_t v = 0; v < before.num_vertices(); ++v) {
     moved += (after.vertices[v] - before.vertices[v]).norm();
@@ -177,8 +185,7 @@ void add_wall_robot(const std::string& id, const TriangleMesh& corrected, double
   map.fused.submaps.push_back(
       {0.0, 4.0, 0, corrected.num_vertices(), 0, corrected.num_triangles()});
   maps.push_back(map);
-  RobotCorrection correction;
-  correction.deformed.mesh = corrected;
+  RobotCorrection correction;  // no deformation graphs: the sub-map stays as it is
   std::vector<StampedPose> poses;
   for (int k = 0; k < 5; ++k) {
     Pose pose = Pose::Identity();
@@ -252,6 +259,11 @@ TEST_F(Stages, ARobotThatMeetsNoOtherIsLeftOutOfTheMergedMapByName) {
   MergedMaps merged;
   merged.groups = {{0}};
   merged.meshes = {merge_corrected_maps(apart, run.maps, run.corrections, {0}, small_config())};
+  merged.lone[1] = merge_corrected_maps(apart, run.maps, run.corrections, {1}, small_config());
+  std::vector<TriangleMesh> uncorrected;
+  for (std::size_t r = 0; r < 2; ++r) {
+    uncorrected.push_back(uncorrected_map(apart.robots[r], run.maps[r], small_config()));
+  }
   ASSERT_GT(merged.meshes[0].num_vertices(), 1000u);
   for (std::uint16_t id : merged.meshes[0].robot_ids) ASSERT_EQ(id, 0);
 
@@ -265,7 +277,7 @@ TEST_F(Stages, ARobotThatMeetsNoOtherIsLeftOutOfTheMergedMapByName) {
   render.overview_views = 0;
   const test::TempDir out("stages_apart");
   const RenderResult rendered =
-      render_run(apart, run.maps, run.corrections, merged, render, out.path());
+      render_run(apart, uncorrected, run.corrections, merged, render, out.path());
   // Measured: median 4.4 mm (a) and 4.6 mm (b), 99.0 % and 97.8 % within 3 cm; ATE 13.1 and
   // 15.4 mm.
   for (const char* id : {"a", "b"}) {

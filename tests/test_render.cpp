@@ -233,6 +233,36 @@ TEST(Consistency, ResidualStatisticsOfKnownImages) {
   EXPECT_THROW(depth_residual(recorded, DepthImage(3, 2)), std::invalid_argument);
 }
 
+TEST(Consistency, PooledHistogramGivesTheMedianWithinHalfABinAndTheExactInlierRatio) {
+  // 200,001 residuals (an odd count: one middle element), log-uniform over 0.1 mm .. 3 m so that
+  // some fall past the histogram's 2 m, pooled in two parts.
+  std::vector<float> all;
+  ResidualHistogram first, second;
+  std::uint64_t state = 12345;
+  for (int i = 0; i < 200001; ++i) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    const double u = double(state >> 11) / double(1ull << 53);
+    const auto r = static_cast<float>(1e-4 * std::pow(3.0 / 1e-4, u));
+    all.push_back(r);
+    (i % 3 ? first : second).add(r);
+  }
+  ResidualHistogram pooled;
+  pooled.add(first);
+  pooled.add(second);
+  const DepthResidualStats exact = residual_stats(all);
+  const DepthResidualStats binned = pooled.stats();
+  EXPECT_EQ(binned.both_valid, all.size());
+  EXPECT_NEAR(binned.median_abs_residual_m, exact.median_abs_residual_m,
+              0.5 * ResidualHistogram::kBinWidthM + 1e-9);
+  EXPECT_DOUBLE_EQ(binned.inlier_ratio, exact.inlier_ratio);
+  // A median past the last bin is reported as its lower edge, 2 m.
+  ResidualHistogram far;
+  for (float r : {2.5f, 3.0f, 0.01f}) far.add(r);
+  EXPECT_DOUBLE_EQ(far.stats().median_abs_residual_m, ResidualHistogram::kMaxM);
+  EXPECT_DOUBLE_EQ(far.stats().inlier_ratio, 1.0 / 3.0);
+  EXPECT_EQ(ResidualHistogram().stats().both_valid, 0u);
+}
+
 TEST(Consistency, PictureHasThreePanelsAndTheScaleBarEnds) {
   ConsistencyPanels p;
   p.rendered_color = ColorImage(80, 60, 100);

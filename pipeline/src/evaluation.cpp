@@ -106,13 +106,12 @@ MeshFigures mesh_figures(const TriangleMesh& map, const TriangleMesh& reference,
   return ReferenceSurface(reference, sample_spacing).figures(map, threshold);
 }
 
-TriangleMesh transformed(const TriangleMesh& mesh, const Pose& T) {
-  TriangleMesh out = mesh;
+TriangleMesh transformed(TriangleMesh mesh, const Pose& T) {
   const Eigen::Matrix3f R = T.rotation().cast<float>();
   const Eigen::Vector3f t = T.translation().cast<float>();
-  for (auto& v : out.vertices) v = R * v + t;
-  for (auto& n : out.normals) n = R * n;
-  return out;
+  for (auto& v : mesh.vertices) v = R * v + t;
+  for (auto& n : mesh.normals) n = R * n;
+  return mesh;
 }
 
 }  // namespace mm::pipeline

@@ -106,8 +106,8 @@ std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& 
   return maps;
 }
 
-/// Per robot again: the optimised trajectory and the deformed mesh (robots/<id>/mesh_corrected if
-/// config.output.robot_meshes).
+/// Per robot again: the optimised trajectory and the deformation of its sub-maps (the deformed
+/// mesh written whole as robots/<id>/mesh_corrected if config.output.robot_meshes).
 std::vector<RobotCorrection> correct_robots(const RunInputs& inputs,
                                             const std::vector<RobotMap>& maps,
                                             const BackEndResult& back_end,
@@ -117,42 +117,29 @@ std::vector<RobotCorrection> correct_robots(const RunInputs& inputs,
   Progress progress("deformation", inputs.robots.size(), "robots");
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     corrections.push_back(correct_robot(inputs.robots[r], maps[r], back_end, config));
-    times.add("deformation", corrections.back().deformed.seconds);
+    times.add("deformation", corrections.back().deformation.seconds);
     progress.advance();
     if (!config.output.robot_meshes) continue;
+    const TriangleMesh deformed = timed(
+        times, "deformation", [&] { return deformed_mesh(maps[r].fused, corrections.back().deformation); });
     timed(times, "write", [&] {
-      write_robot_mesh(out / "robots" / inputs.robots[r].recording.id / "mesh_corrected",
-                       corrections.back().deformed.mesh, config.output);
+      write_robot_mesh(out / "robots" / inputs.robots[r].recording.id / "mesh_corrected", deformed,
+                       config.output);
     });
   }
   progress.finish();
   return corrections;
 }
 
-/// The corrected map of each robot in no group, on its own (robots/<id>/mesh_corrected), whether
-/// or not config.output.robot_meshes asks for the others'.
-void write_lone_robots(const RunInputs& inputs, const std::vector<RobotCorrection>& corrections,
-                       const MergedMaps& merged, const PipelineConfig& config, const fs::path& out,
-                       StageTimes& times) {
-  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
-    if (merged.group_of(r)) continue;
-    if (config.output.robot_meshes) continue;  // written with the others already
-    timed(times, "write", [&] {
-      const fs::path dir = out / "robots" / inputs.robots[r].recording.id;
-      create_folder(dir);
-      write_robot_mesh(dir / "mesh_corrected", corrections[r].deformed.mesh, config.output);
-    });
-  }
-}
-
-/// One merged map per group of robots that met (map_groups), written as merged_map_name's file.
+/// One merged map per group of robots that met (map_groups), written as merged_map_name's file,
+/// and the corrected map of each robot in no group, merged on its own and written in its own
+/// frame as robots/<id>/merged.
 MergedMaps merge_groups(const RunInputs& inputs, const std::vector<RobotMap>& maps,
                         const std::vector<RobotCorrection>& corrections,
                         const BackEndResult& back_end, const PipelineConfig& config,
                         const fs::path& out, StageTimes& times) {
   MergedMaps merged;
   merged.groups = map_groups(inputs, back_end);
-  write_lone_robots(inputs, corrections, merged, config, out, times);
   for (std::size_t g = 0; g < merged.groups.size(); ++g) {
     merged.meshes.push_back(timed(times, "merge", [&] {
       return merge_corrected_maps(inputs, maps, corrections, merged.groups[g], config);
@@ -162,7 +149,30 @@ MergedMaps merge_groups(const RunInputs& inputs, const std::vector<RobotMap>& ma
                          config.output);
     });
   }
+  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+    if (merged.group_of(r)) continue;
+    const TriangleMesh& lone = merged.lone[r] = timed(
+        times, "merge", [&] { return merge_corrected_maps(inputs, maps, corrections, {r}, config); });
+    timed(times, "write", [&] {
+      const fs::path dir = out / "robots" / inputs.robots[r].recording.id;
+      create_folder(dir);
+      write_mesh_formats(dir / "merged", lone, config.output);
+    });
+  }
   return merged;
+}
+
+/// Each robot's sub-maps fused as they lie in its odometry frame (uncorrected_map): the map before
+/// correction, for the renders and the evaluation.
+std::vector<TriangleMesh> uncorrected_maps(const RunInputs& inputs,
+                                           const std::vector<RobotMap>& maps,
+                                           const PipelineConfig& config, StageTimes& times) {
+  std::vector<TriangleMesh> uncorrected;
+  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+    uncorrected.push_back(timed(times, "uncorrected_map",
+                                [&] { return uncorrected_map(inputs.robots[r], maps[r], config); }));
+  }
+  return uncorrected;
 }
 
 /// Each robot fused again at `poses_of(r)` into one TSDF, as fusion `stage` ("groundtruth_fusion"
@@ -193,7 +203,7 @@ TriangleMesh merged_meshes_of(const std::vector<FusedMap>& maps,
 }
 
 /// The optional ground-truth figures: trajectories, then meshes (with their reference fusion).
-void evaluate_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
+void evaluate_run(const RunInputs& inputs, const std::vector<TriangleMesh>& uncorrected,
                   const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
                   const std::optional<TriangleMesh>& reintegrated, const PipelineConfig& config,
                   const fs::path& out, StageCache& cache, StageTimes& times, RunRecord& record) {
@@ -216,7 +226,7 @@ void evaluate_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
   record.meshes = timed(times, "evaluation", [&] {
     const TriangleMesh reference = read_mesh(*inputs.manifest.ground_truth_mesh);
     MapsToEvaluate evaluated;
-    for (const RobotMap& m : maps) evaluated.odometry_meshes.push_back(&m.fused.mesh);
+    for (const TriangleMesh& m : uncorrected) evaluated.odometry_meshes.push_back(&m);
     evaluated.merged = &merged.meshes.front();
     evaluated.truth_fusion = truth_fusion ? &*truth_fusion : nullptr;
     evaluated.reintegrated = reintegrated ? &*reintegrated : nullptr;
@@ -268,7 +278,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
       timed(times, "load", [&] { return load_run_inputs(dataset_dir, config.frontend); });
   StageCache cache(out / "stages", resume);
   run_front_end(inputs, config, out, cache, times);
-  const std::vector<RobotMap> maps = map_robots(inputs, config, out, cache, times);
+  std::vector<RobotMap> maps = map_robots(inputs, config, out, cache, times);
   const BackEndResult back_end = run_back_end(inputs, maps, config, times);
   const std::vector<RobotCorrection> corrections =
       correct_robots(inputs, maps, back_end, config, out, times);
@@ -287,12 +297,21 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   }
 
   RunRecord record;
+  const bool evaluates_meshes =
+      inputs.all_robots_have_truth() && inputs.manifest.ground_truth_mesh.has_value();
+  std::vector<TriangleMesh> uncorrected;
+  if (config.render.enabled || evaluates_meshes) {
+    uncorrected = uncorrected_maps(inputs, maps, config, times);
+  }
+  // Every map made of the sub-maps is made: on a long path their meshes are the largest thing held.
+  for (RobotMap& map : maps) map.fused.mesh = TriangleMesh();
+  evaluate_run(inputs, uncorrected, corrections, merged, reintegrated, config, out, cache, times,
+               record);
   if (config.render.enabled) {
     record.render = timed(times, "render", [&] {
-      return render_run(inputs, maps, corrections, merged, config.render, out);
+      return render_run(inputs, std::move(uncorrected), corrections, merged, config.render, out);
     });
   }
-  evaluate_run(inputs, maps, corrections, merged, reintegrated, config, out, cache, times, record);
 
   record.dataset = inputs.manifest.manifest_path.string();
   record.name = inputs.manifest.name;

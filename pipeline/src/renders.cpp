@@ -17,11 +17,10 @@ namespace mm::pipeline {
 namespace fs = std::filesystem;
 namespace {
 
-ResidualFigures figures_of(std::vector<float> residuals) {
+ResidualFigures figures_of(const render::ResidualHistogram& residuals) {
+  const render::DepthResidualStats s = residuals.stats();
   ResidualFigures f;
-  f.pixels = residuals.size();
-  if (residuals.empty()) return f;
-  const render::DepthResidualStats s = render::residual_stats(std::move(residuals));
+  f.pixels = s.both_valid;
   f.median_abs_residual_m = s.median_abs_residual_m;
   f.inlier_ratio_3cm = s.inlier_ratio;
   return f;
@@ -51,7 +50,7 @@ ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& group
   render::ConsistencyPassOptions options;
   options.every = config.stats_every;
   options.pictures = config.images_per_robot;
-  std::vector<float> all_before, all_after;
+  render::ResidualHistogram all_before, all_after;
   for (const ConsistencyGroup& group : groups) {
     const render::RayCaster before(*group.map_before);
     const render::RayCaster after(*group.map_after);
@@ -67,14 +66,14 @@ ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& group
             write_color_png(out / name, picture);
             figures.images.push_back(name);
           });
-      all_before.insert(all_before.end(), pass.residuals[0].begin(), pass.residuals[0].end());
-      all_after.insert(all_after.end(), pass.residuals[1].begin(), pass.residuals[1].end());
-      figures.before[robot.id] = figures_of(std::move(pass.residuals[0]));
-      figures.after[robot.id] = figures_of(std::move(pass.residuals[1]));
+      all_before.add(pass.residuals[0]);
+      all_after.add(pass.residuals[1]);
+      figures.before[robot.id] = figures_of(pass.residuals[0]);
+      figures.after[robot.id] = figures_of(pass.residuals[1]);
     }
   }
-  figures.before_all = figures_of(std::move(all_before));
-  figures.after_all = figures_of(std::move(all_after));
+  figures.before_all = figures_of(all_before);
+  figures.after_all = figures_of(all_after);
   return figures;
 }
 

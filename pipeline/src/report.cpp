@@ -34,16 +34,17 @@ RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
   r.graph_nodes = back_end.built.nodes.at(id).size();
   r.tsdf_active_voxels = map.fused.active_voxels;
   r.tsdf_memory_bytes = map.fused.memory_bytes;
-  r.mesh_odometry_triangles = map.fused.mesh.num_triangles();
-  r.mesh_corrected_triangles = correction.deformed.mesh.num_triangles();
+  // From the sub-maps: the mesh itself is released once the maps made of it are done.
+  r.mesh_odometry_triangles = map.fused.submaps.empty() ? 0 : map.fused.submaps.back().end_triangle;
+  r.mesh_corrected_triangles = r.mesh_odometry_triangles;  // deformation keeps the triangles
   r.initialised_by_alignment = back_end.alignment.initialised.at(id);
   r.integration_seconds = map.fused.integrate_seconds;
   r.meshing_seconds = map.fused.mesh_seconds;
-  r.deformation_seconds = correction.deformed.seconds;
+  r.deformation_seconds = correction.deformation.seconds;
   if (reintegrated) {
     r.reintegration_seconds = reintegrated->integrate_seconds + reintegrated->mesh_seconds;
   }
-  r.deformation = correction.deformed.stats;
+  r.deformation = correction.deformation.stats;
   return r;
 }
 

@@ -83,19 +83,55 @@ void add_stats(const deform::DeformationStats& s, deform::DeformationStats& tota
 
 }  // namespace
 
-DeformedMap deform_robot(const FusedMap& fused, const std::vector<deform::Keyframe>& keyframes,
-                         const PinholeCamera& camera, const deform::DeformationOptions& options) {
-  DeformedMap out;
+SubmapDeformation deform_submaps(const FusedMap& fused,
+                                 const std::vector<deform::Keyframe>& keyframes,
+                                 const PinholeCamera& camera,
+                                 const deform::DeformationOptions& options) {
+  SubmapDeformation out;
   const Stopwatch watch;
-  out.mesh = fused.mesh;
   for (const Submap& s : fused.submaps) {
-    if (s.end_vertex == s.first_vertex) continue;
+    if (s.end_vertex == s.first_vertex) {
+      out.graphs.emplace_back();
+      continue;
+    }
     deform::DeformationGraph graph = deform::DeformationGraph::build(
         submap_mesh(fused.mesh, s), keyframes_of(keyframes, s), camera, options);
     graph.optimize();
-    graph.deform_in_place(out.mesh, s.first_vertex, s.end_vertex);
     add_stats(graph.stats(), out.stats);
+    out.graphs.emplace_back(std::move(graph));
   }
+  out.seconds = watch.seconds();
+  return out;
+}
+
+TriangleMesh deformed_submap(const FusedMap& fused, const SubmapDeformation& deformation,
+                             std::size_t k) {
+  TriangleMesh piece = submap_mesh(fused.mesh, fused.submaps.at(k));
+  if (!deformation.graphs.empty() && deformation.graphs.at(k)) {
+    deformation.graphs[k]->deform_in_place(piece, 0, piece.num_vertices());
+  }
+  return piece;
+}
+
+TriangleMesh deformed_mesh(const FusedMap& fused, const SubmapDeformation& deformation) {
+  TriangleMesh out = fused.mesh;
+  if (deformation.graphs.empty()) return out;
+  for (std::size_t k = 0; k < fused.submaps.size(); ++k) {
+    const Submap& s = fused.submaps[k];
+    if (deformation.graphs.at(k)) {
+      deformation.graphs[k]->deform_in_place(out, s.first_vertex, s.end_vertex);
+    }
+  }
+  return out;
+}
+
+DeformedMap deform_robot(const FusedMap& fused, const std::vector<deform::Keyframe>& keyframes,
+                         const PinholeCamera& camera, const deform::DeformationOptions& options) {
+  const Stopwatch watch;
+  const SubmapDeformation deformation = deform_submaps(fused, keyframes, camera, options);
+  DeformedMap out;
+  out.mesh = deformed_mesh(fused, deformation);
+  out.stats = deformation.stats;
   out.seconds = watch.seconds();
   return out;
 }

@@ -91,7 +91,7 @@ std::vector<std::vector<std::size_t>> map_groups(const RunInputs& inputs,
     } else {
       spdlog::warn(
           "robot {} shares no kept loop closure with any other robot: its map is written on its "
-          "own (robots/{}/mesh_corrected) in its own frame and left out of every merged map",
+          "own (robots/{}/merged) in its own frame and left out of every merged map",
           id, id);
     }
   }

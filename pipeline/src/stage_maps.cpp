@@ -44,7 +44,7 @@ RobotCorrection correct_robot(const RobotInput& robot, const RobotMap& map,
   out.frames_corrected = TrajectoryCorrection(std::move(nodes)).correct(robot.frames_odometry);
   deform::DeformationOptions deformation = config.deformation;
   deformation.num_threads = config.threads;
-  out.deformed = deform_robot(map.fused, keyframes, robot.recording.camera, deformation);
+  out.deformation = deform_submaps(map.fused, keyframes, robot.recording.camera, deformation);
   return out;
 }
 
@@ -61,10 +61,10 @@ TriangleMesh merge_meshes(std::vector<TriangleMesh>&& meshes, bool color_by_robo
 }
 
 std::vector<TriangleMesh> meshes_before_correction(
-    const std::vector<RobotMap>& maps, const std::vector<RobotCorrection>& corrections) {
+    std::vector<TriangleMesh> uncorrected, const std::vector<RobotCorrection>& corrections) {
   std::vector<TriangleMesh> placed;
-  for (std::size_t r = 0; r < maps.size(); ++r) {
-    placed.push_back(transformed(maps[r].fused.mesh, corrections[r].T_world_odom));
+  for (std::size_t r = 0; r < uncorrected.size(); ++r) {
+    placed.push_back(transformed(std::move(uncorrected[r]), corrections[r].T_world_odom));
   }
   return placed;
 }

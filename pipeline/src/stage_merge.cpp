@@ -41,36 +41,25 @@ std::vector<Pose> submap_views(const Trajectory& corrected, const Submap& submap
   return views;
 }
 
-std::size_t count_views(const std::vector<RobotMap>& maps,
-                        const std::vector<RobotCorrection>& corrections,
-                        const std::vector<std::size_t>& robots, std::size_t every) {
+/// One robot's sub-maps, each rendered alone from its views, to be fused into one TSDF: as they
+/// lie in the odometry frame (seen from the odometry poses), or moved by the correction (seen
+/// from the optimised ones).
+struct RobotSubmaps {
+  const RobotRecording* recording = nullptr;
+  const FusedMap* fused = nullptr;
+  const Trajectory* poses = nullptr;                 ///< where each sub-map is seen from
+  const SubmapDeformation* deformation = nullptr;    ///< null: the sub-maps as fused
+  std::size_t robot = 0;                             ///< index into inputs.robots
+};
+
+std::size_t count_views(const std::vector<RobotSubmaps>& robots, std::size_t every) {
   std::size_t views = 0;
-  for (std::size_t r : robots) {
-    for (const Submap& s : maps[r].fused.submaps) {
-      if (s.end_vertex > s.first_vertex) {
-        views += submap_views(corrections[r].frames_corrected, s, every).size();
-      }
+  for (const RobotSubmaps& r : robots) {
+    for (const Submap& s : r.fused->submaps) {
+      if (s.end_vertex > s.first_vertex) views += submap_views(*r.poses, s, every).size();
     }
   }
   return views;
-}
-
-/// Renders each of the robot's deformed sub-maps alone (so that no other sub-map hides it) from
-/// its views, and fuses depth and colour into `volume`.
-void fuse_robot_submaps(const RobotRecording& recording, const RobotMap& map,
-                        const RobotCorrection& correction, std::size_t every,
-                        tsdf::TsdfVolume& volume, Progress& progress) {
-  const TriangleMesh& deformed = correction.deformed.mesh;
-  for (const Submap& s : map.fused.submaps) {
-    if (s.end_vertex == s.first_vertex) continue;
-    const render::RayCaster caster(submap_mesh(deformed, s));
-    for (const Pose& pose : submap_views(correction.frames_corrected, s, every)) {
-      const render::RenderedView view = caster.render(recording.camera, pose);
-      volume.integrate(view.depth, deformed.has_colors() ? &view.color : nullptr, recording.camera,
-                       pose);
-      progress.advance();
-    }
-  }
 }
 
 /// Integer cell of a point on a grid of side `cell`, packed into one key (21 bits an axis, which
@@ -84,42 +73,84 @@ std::uint64_t cell_key(const Eigen::Vector3f& p, double cell, const Eigen::Vecto
   return key;
 }
 
-/// Per vertex of `merged`, the robot (index into `robots`) with the most corrected vertices in
-/// its cell, or in the 27 cells around it if its own holds none; ties go to the lower index. A
-/// vertex count stands for how much of the surface each robot observed there: every robot's mesh
-/// comes from the same voxel size.
-std::vector<std::uint16_t> majority_robot_ids(const TriangleMesh& merged,
-                                              const std::vector<const TriangleMesh*>& robots,
-                                              double cell) {
-  const std::size_t n = robots.size();
-  std::unordered_map<std::uint64_t, std::size_t> cells;  // cell -> offset into counts
-  std::vector<std::uint32_t> counts;
-  for (std::size_t r = 0; r < n; ++r) {
-    for (const Eigen::Vector3f& v : robots[r]->vertices) {
-      const auto [it, added] = cells.try_emplace(cell_key(v, cell, {0, 0, 0}), counts.size());
-      if (added) counts.resize(counts.size() + n, 0);
-      ++counts[it->second + r];
+/// Per cell of a grid, how many vertices of each robot's corrected sub-maps lie in it: a vertex
+/// count stands for how much of the surface each robot observed there (every robot's mesh comes
+/// from the same voxel size). Counted sub-map by sub-map, so that no robot's mesh is held whole.
+class RobotVotes {
+ public:
+  RobotVotes(std::size_t robots, double cell) : robots_(robots), cell_(cell) {}
+
+  void add(std::size_t robot, const std::vector<Eigen::Vector3f>& vertices) {
+    for (const Eigen::Vector3f& v : vertices) {
+      const auto [it, added] = cells_.try_emplace(cell_key(v, cell_, {0, 0, 0}), counts_.size());
+      if (added) counts_.resize(counts_.size() + robots_, 0);
+      ++counts_[it->second + robot];
     }
   }
-  std::vector<std::uint16_t> ids(merged.num_vertices(), 0);
-  std::vector<std::uint32_t> votes(n);
-  for (std::size_t v = 0; v < merged.num_vertices(); ++v) {
-    std::fill(votes.begin(), votes.end(), 0);
-    const auto add = [&](const Eigen::Vector3i& offset) {
-      const auto it = cells.find(cell_key(merged.vertices[v], cell, offset));
-      if (it == cells.end()) return false;
-      for (std::size_t r = 0; r < n; ++r) votes[r] += counts[it->second + r];
-      return true;
-    };
-    if (!add({0, 0, 0})) {
-      for (int x = -1; x <= 1; ++x)
-        for (int y = -1; y <= 1; ++y)
-          for (int z = -1; z <= 1; ++z) add({x, y, z});
+
+  /// Per vertex of `merged`, the robot with the most votes in its cell, or in the 27 cells around
+  /// it if its own holds none; ties go to the lower index.
+  std::vector<std::uint16_t> majority(const TriangleMesh& merged) const {
+    std::vector<std::uint16_t> ids(merged.num_vertices(), 0);
+    std::vector<std::uint32_t> votes(robots_);
+    for (std::size_t v = 0; v < merged.num_vertices(); ++v) {
+      std::fill(votes.begin(), votes.end(), 0);
+      const auto add = [&](const Eigen::Vector3i& offset) {
+        const auto it = cells_.find(cell_key(merged.vertices[v], cell_, offset));
+        if (it == cells_.end()) return false;
+        for (std::size_t r = 0; r < robots_; ++r) votes[r] += counts_[it->second + r];
+        return true;
+      };
+      if (!add({0, 0, 0})) {
+        for (int x = -1; x <= 1; ++x)
+          for (int y = -1; y <= 1; ++y)
+            for (int z = -1; z <= 1; ++z) add({x, y, z});
+      }
+      ids[v] =
+          static_cast<std::uint16_t>(std::max_element(votes.begin(), votes.end()) - votes.begin());
     }
-    ids[v] =
-        static_cast<std::uint16_t>(std::max_element(votes.begin(), votes.end()) - votes.begin());
+    return ids;
   }
-  return ids;
+
+ private:
+  std::size_t robots_;
+  double cell_;
+  std::unordered_map<std::uint64_t, std::size_t> cells_;  // cell -> offset into counts_
+  std::vector<std::uint32_t> counts_;
+};
+
+/// Renders each sub-map of `robots` alone (so that no other sub-map hides it) from one in `every`
+/// of its views, fuses depth and colour into one TSDF of `options` and meshes it once. Each
+/// sub-map's mesh is made (and moved) only while it is rendered. With `votes`, every sub-map's
+/// vertices are counted for their robot as well.
+TriangleMesh fuse_submaps(const std::vector<RobotSubmaps>& robots, const tsdf::TsdfOptions& options,
+                          const PipelineConfig& config, const std::string& label,
+                          RobotVotes* votes) {
+  tsdf::TsdfVolume volume(options);
+  const std::size_t every = config.merge.view_every;
+  Progress progress(label, count_views(robots, every), "views");
+  for (const RobotSubmaps& r : robots) {
+    const FusedMap& fused = *r.fused;
+    for (std::size_t k = 0; k < fused.submaps.size(); ++k) {
+      const Submap& s = fused.submaps[k];
+      if (s.end_vertex == s.first_vertex) continue;
+      const TriangleMesh piece = r.deformation ? deformed_submap(fused, *r.deformation, k)
+                                               : submap_mesh(fused.mesh, s);
+      if (votes) votes->add(r.robot, piece.vertices);
+      const render::RayCaster caster(piece);
+      for (const Pose& pose : submap_views(*r.poses, s, every)) {
+        const render::RenderedView view = caster.render(r.recording->camera, pose);
+        volume.integrate(view.depth, piece.has_colors() ? &view.color : nullptr,
+                         r.recording->camera, pose);
+        progress.advance();
+      }
+    }
+  }
+  progress.finish();
+  meshing::MeshingOptions meshing_options;
+  meshing_options.min_weight = static_cast<float>(config.fusion.min_weight);
+  meshing_options.colors = options.integrate_color;
+  return meshing::extract_mesh(volume, meshing_options);
 }
 
 }  // namespace
@@ -129,28 +160,30 @@ TriangleMesh merge_corrected_maps(const RunInputs& inputs, const std::vector<Rob
                                   const std::vector<std::size_t>& robots,
                                   const PipelineConfig& config) {
   const tsdf::TsdfOptions options = merged_tsdf_options(config);
-  tsdf::TsdfVolume volume(options);
-  const std::size_t every = config.merge.view_every;
-  {
-    Progress progress("merge", count_views(maps, corrections, robots, every), "views");
-    for (std::size_t r : robots) {
-      fuse_robot_submaps(inputs.robots[r].recording, maps[r], corrections[r], every, volume,
-                         progress);
-    }
-    progress.finish();
+  std::vector<RobotSubmaps> submaps;
+  for (std::size_t r : robots) {
+    submaps.push_back({&inputs.robots[r].recording, &maps[r].fused,
+                       &corrections[r].frames_corrected, &corrections[r].deformation, r});
   }
-  meshing::MeshingOptions meshing_options;
-  meshing_options.min_weight = static_cast<float>(config.fusion.min_weight);
-  meshing_options.colors = options.integrate_color;
-  TriangleMesh merged = meshing::extract_mesh(volume, meshing_options);
-  // Robots outside `robots` vote with nothing: their ids stay the indices of inputs.robots.
-  const TriangleMesh none;
-  std::vector<const TriangleMesh*> robot_meshes(inputs.robots.size(), &none);
-  for (std::size_t r : robots) robot_meshes[r] = &corrections[r].deformed.mesh;
-  merged.robot_ids = majority_robot_ids(merged, robot_meshes, options.voxel_size);
+  // Robots outside `robots` vote with nothing: the ids stay the indices of inputs.robots.
+  RobotVotes votes(inputs.robots.size(), options.voxel_size);
+  TriangleMesh merged = fuse_submaps(submaps, options, config, "merge", &votes);
+  merged.robot_ids = votes.majority(merged);
   spdlog::info("merged map: {} triangles from {} robots at {} m voxels", merged.num_triangles(),
                robots.size(), options.voxel_size);
   return merged;
+}
+
+TriangleMesh uncorrected_map(const RobotInput& robot, const RobotMap& map,
+                             const PipelineConfig& config) {
+  const std::vector<RobotSubmaps> submaps = {
+      {&robot.recording, &map.fused, &robot.frames_odometry, nullptr, 0}};
+  TriangleMesh uncorrected = fuse_submaps(submaps, merged_tsdf_options(config), config,
+                                          "map " + robot.recording.id + " before correction",
+                                          nullptr);
+  spdlog::info("robot {}: map before correction {} triangles", robot.recording.id,
+               uncorrected.num_triangles());
+  return uncorrected;
 }
 
 std::optional<std::size_t> MergedMaps::group_of(std::size_t r) const {

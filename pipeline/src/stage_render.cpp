@@ -1,5 +1,7 @@
 // Stage "render" (stages.h): consistency images and overviews of the map before and after.
 
+#include <cstdint>
+
 #include "multimesh/deform/merge.h"
 #include "multimesh/pipeline/stages.h"
 #include "renders.h"
@@ -30,10 +32,10 @@ void color_by_robot(TriangleMesh& mesh) {
 
 }  // namespace
 
-RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
+RenderResult render_run(const RunInputs& inputs, std::vector<TriangleMesh> uncorrected,
                         const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
                         const RenderConfig& config, const std::filesystem::path& out) {
-  std::vector<TriangleMesh> before_meshes = meshes_before_correction(maps, corrections);
+  std::vector<TriangleMesh> before_meshes = meshes_before_correction(std::move(uncorrected), corrections);
   std::map<std::string, Trajectory> poses_before, poses_after;
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     const RobotInput& robot = inputs.robots[r];
@@ -47,7 +49,7 @@ RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& ma
   // Each group's robots see its merged map; a robot in no group sees only its own maps, in its
   // own frame (seen from there another group's map would be misplaced by the frame it never got).
   // A robot's before mesh is in one group or on its own, so a group's meshes are moved into its
-  // map and freed as they are merged: on long recordings each is gigabytes.
+  // map and freed as they are merged.
   std::vector<TriangleMesh> group_before(merged.groups.size());
   std::vector<ConsistencyGroup> groups;
   for (std::size_t g = 0; g < merged.groups.size(); ++g) {
@@ -58,6 +60,10 @@ RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& ma
       group.robots.push_back(inputs.robots[r].recording);
     }
     group_before[g] = merge_meshes(std::move(robots_before));
+    // merge_meshes numbers the robots by their place in the group; the after map by robot index.
+    for (std::uint16_t& id : group_before[g].robot_ids) {
+      id = static_cast<std::uint16_t>(merged.groups[g][id]);
+    }
     group.map_before = &group_before[g];
     group.map_after = &merged.meshes[g];
     groups.push_back(std::move(group));
@@ -65,7 +71,7 @@ RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& ma
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     if (merged.group_of(r)) continue;
     groups.push_back(
-        {{inputs.robots[r].recording}, &before_meshes[r], &corrections[r].deformed.mesh});
+        {{inputs.robots[r].recording}, &before_meshes[r], &merged.lone.at(r)});
   }
   RenderResult result;
   result.consistency = render_consistency(groups, poses_before, poses_after, config, out);

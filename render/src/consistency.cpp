@@ -3,6 +3,7 @@
 #include "multimesh/render/consistency.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdio>
 #include <opencv2/imgproc.hpp>
@@ -50,6 +51,45 @@ DepthResidualStats residual_stats(std::vector<float> abs_residuals, double inlie
   const auto inliers = std::count_if(abs_residuals.begin(), abs_residuals.end(),
                                      [&](float r) { return r <= inlier_threshold_m; });
   s.inlier_ratio = double(inliers) / double(abs_residuals.size());
+  return s;
+}
+
+ResidualHistogram::ResidualHistogram(double inlier_threshold_m)
+    : inlier_threshold_m_(inlier_threshold_m),
+      bins_(static_cast<std::size_t>(std::lround(kMaxM / kBinWidthM)) + 1, 0) {}
+
+void ResidualHistogram::add(float abs_residual) {
+  const double r = std::abs(double(abs_residual));
+  const auto bin = static_cast<std::size_t>(std::min(r / kBinWidthM, double(bins_.size() - 1)));
+  ++bins_[bin];
+  ++count_;
+  if (r <= inlier_threshold_m_) ++inliers_;
+}
+
+void ResidualHistogram::add(const DepthResidual& residual) {
+  for (std::size_t i = 0; i < residual.residual.data.size(); ++i) {
+    if (residual.valid.data[i]) add(residual.residual.data[i]);
+  }
+}
+
+void ResidualHistogram::add(const ResidualHistogram& other) {
+  assert(other.inlier_threshold_m_ == inlier_threshold_m_);
+  for (std::size_t b = 0; b < bins_.size(); ++b) bins_[b] += other.bins_[b];
+  count_ += other.count_;
+  inliers_ += other.inliers_;
+}
+
+DepthResidualStats ResidualHistogram::stats() const {
+  DepthResidualStats s;
+  s.inlier_threshold_m = inlier_threshold_m_;
+  s.both_valid = count_;
+  if (count_ == 0) return s;
+  // The bin of the residual of rank count_ / 2 (0-based), as residual_stats' middle element.
+  const std::size_t rank = count_ / 2;
+  std::size_t below = 0, bin = 0;
+  while (below + bins_[bin] <= rank) below += bins_[bin++];
+  s.median_abs_residual_m = bin + 1 == bins_.size() ? kMaxM : (double(bin) + 0.5) * kBinWidthM;
+  s.inlier_ratio = double(inliers_) / double(count_);
   return s;
 }
 

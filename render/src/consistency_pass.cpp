@@ -36,13 +36,12 @@ std::string caption_of(const RobotRecording& robot, const Frame& frame, const st
 /// The frame compared with one view's map; its residuals join `pooled`.
 DepthResidualStats compare(const RobotRecording& robot, const Frame& frame,
                            const ConsistencyView& view, const Pose& pose, double scale_m,
-                           std::vector<float>& pooled, ColorImage* picture) {
+                           ResidualHistogram& pooled, ColorImage* picture) {
   const RenderedView rendered = view.map->render(robot.camera, pose);
   ConsistencyPanels panels;
   panels.residual = depth_residual(frame.depth, rendered.depth);
-  std::vector<float> residuals = abs_residuals(panels.residual);
-  pooled.insert(pooled.end(), residuals.begin(), residuals.end());
-  const DepthResidualStats stats = residual_stats(std::move(residuals));
+  pooled.add(panels.residual);
+  const DepthResidualStats stats = residual_stats(abs_residuals(panels.residual));
   if (picture) {
     panels.recorded_color = frame.color;
     panels.rendered_color = shaded_color(rendered, robot.camera);

@@ -67,7 +67,7 @@ class ReferenceSurface {
 MeshFigures mesh_figures(const TriangleMesh& map, const TriangleMesh& reference, double threshold,
                          double sample_spacing);
 
-/// `mesh` with every vertex (and normal) moved by `T`.
-TriangleMesh transformed(const TriangleMesh& mesh, const Pose& T);
+/// `mesh` with every vertex (and normal) moved by `T` (in place for a mesh moved in).
+TriangleMesh transformed(TriangleMesh mesh, const Pose& T);
 
 }  // namespace mm::pipeline

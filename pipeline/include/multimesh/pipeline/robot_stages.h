@@ -4,6 +4,7 @@
 // chosen trajectory's frame, keyframe choice, and deformation onto the optimised trajectory.
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -80,17 +81,37 @@ std::vector<double> choose_keyframes(const Trajectory& odometry,
                                      const std::vector<double>& fused_stamps,
                                      const deform::KeyframeSelection& selection);
 
+/// A robot's sub-maps moved onto its optimised keyframe poses (seed eq. 11-13): one optimised
+/// deformation graph per sub-map, each following the keyframes of its own time span (the nearest
+/// one in time if it holds none), so that two copies of a place seen before and after a drifting
+/// loop, which sit apart in the odometry frame, each follow the poses that saw them. The graphs
+/// are kept rather than the moved mesh: a sub-map is moved where its mesh is needed
+/// (deformed_submap), so that a long recording's mesh is not held twice.
+struct SubmapDeformation {
+  /// Per sub-map of the FusedMap it was made for, its graph (none for an empty sub-map). No graphs
+  /// at all: the sub-maps stay as fused.
+  std::vector<std::optional<deform::DeformationGraph>> graphs;
+  /// Summed over the sub-maps (iterations: the most of any; converged: all did).
+  deform::DeformationStats stats;
+  double seconds = 0;  ///< build + optimise
+};
+SubmapDeformation deform_submaps(const FusedMap& fused,
+                                 const std::vector<deform::Keyframe>& keyframes,
+                                 const PinholeCamera& camera,
+                                 const deform::DeformationOptions& options);
+/// Sub-map `k`'s mesh (submap_mesh) moved by its graph.
+TriangleMesh deformed_submap(const FusedMap& fused, const SubmapDeformation& deformation,
+                             std::size_t k);
+/// Every sub-map moved: fused.mesh's vertices, triangles and colours in the same order.
+TriangleMesh deformed_mesh(const FusedMap& fused, const SubmapDeformation& deformation);
+
 struct DeformedMap {
   TriangleMesh mesh;
   deform::DeformationStats stats;
   double seconds = 0;  ///< build + optimise + deform
 };
-/// Moves the robot's odometry-frame mesh onto the optimised keyframe poses (seed eq. 11-13), one
-/// deformation graph per sub-map: each sub-map follows the keyframes of its own time span (the
-/// nearest one in time if it holds none), so that two copies of a place seen before and after a
-/// drifting loop, which sit apart in the odometry frame, each follow the poses that saw them.
-/// The result has the same vertices, triangles and colours in the same order; the stats are
-/// summed over the sub-maps (iterations: the most of any; converged: all did).
+/// deform_submaps, then deformed_mesh: the robot's whole mesh moved (for a mesh that is written or
+/// measured whole).
 DeformedMap deform_robot(const FusedMap& fused, const std::vector<deform::Keyframe>& keyframes,
                          const PinholeCamera& camera, const deform::DeformationOptions& options);
 

@@ -9,10 +9,11 @@
 //                          keyframes
 //   run_back_end           the robots meet: pose graph, robust placement (eq. 4-6), GNC-TLS
 //                          optimisation, closure refinement
-//   correct_robot          per robot again: every frame's optimised pose, the deformed mesh
-//                          (eq. 11-13)
+//   correct_robot          per robot again: every frame's optimised pose, the deformation of
+//                          its sub-maps (eq. 11-13)
 //   map_groups, merge_corrected_maps   the corrected sub-maps of each group of robots that
-//                          met fused into one map
+//                          met fused into one map (and of each robot that met none, alone)
+//   uncorrected_map        per robot, its sub-maps fused as they lie: the map before correction
 //   fuse_reference_map     optional references: fusion at optimised or true poses
 //   render_run             consistency images and overviews
 //   evaluate_trajectories, evaluate_meshes   figures against ground truth, where there is some
@@ -154,7 +155,7 @@ std::string merged_map_name(const RunInputs& inputs,
 struct RobotCorrection {
   Pose T_world_odom = Pose::Identity();  ///< the robust placement: the "before" world frame
   Trajectory frames_corrected;           ///< optimised, world frame, at frames_odometry's stamps
-  DeformedMap deformed;                  ///< the odometry-frame mesh moved onto them
+  SubmapDeformation deformation;         ///< the odometry-frame sub-maps moved onto them
 };
 RobotCorrection correct_robot(const RobotInput& robot, const RobotMap& map,
                               const BackEndResult& back_end, const PipelineConfig& config);
@@ -182,15 +183,25 @@ TriangleMesh merge_corrected_maps(const RunInputs& inputs, const std::vector<Rob
                                   const std::vector<RobotCorrection>& corrections,
                                   const std::vector<std::size_t>& robots,
                                   const PipelineConfig& config);
-/// One merged map per group of map_groups, each in its group root's frame.
+/// One merged map per group of map_groups, each in its group root's frame, and the corrected map
+/// of each robot in no group, in its own frame.
 struct MergedMaps {
   std::vector<std::vector<std::size_t>> groups;  ///< map_groups: indices into inputs.robots
   std::vector<TriangleMesh> meshes;              ///< merge_corrected_maps of each group
+  std::map<std::size_t, TriangleMesh> lone;      ///< merge_corrected_maps of {r}, r in no group
   /// The group robot `r` is in; none for a robot that met no other.
   std::optional<std::size_t> group_of(std::size_t r) const;
 };
-/// Each robot's odometry-frame mesh at its robust placement: the map before correction.
-std::vector<TriangleMesh> meshes_before_correction(const std::vector<RobotMap>& maps,
+/// The robot's sub-maps as they lie in its odometry frame, seen from its odometry poses and fused
+/// into one surface the way merge_corrected_maps fuses the corrected ones: its map before
+/// correction, at the merged map's voxel size, and of a size that grows with the place mapped,
+/// not with the length of the path (a concatenation of the sub-maps holds one copy of a surface
+/// per visit).
+TriangleMesh uncorrected_map(const RobotInput& robot, const RobotMap& map,
+                             const PipelineConfig& config);
+/// Each robot's uncorrected map (odometry frame) at its robust placement: the map before
+/// correction in the world frame.
+std::vector<TriangleMesh> meshes_before_correction(std::vector<TriangleMesh> uncorrected,
                                                    const std::vector<RobotCorrection>& corrections);
 /// A robot fused at `poses` in one TSDF (a reference: optimised poses for --reintegrate, or true
 /// poses for the evaluation).
@@ -215,9 +226,10 @@ struct RenderResult {
 };
 /// Consistency images of the map before and after correction from each robot's poses, and
 /// overview pictures of the first merged map coloured by robot, into out/consistency/ and
-/// out/overviews/. The robots of a merged map see that map; a robot in none sees its own
-/// corrected map.
-RenderResult render_run(const RunInputs& inputs, const std::vector<RobotMap>& maps,
+/// out/overviews/. The map before correction is made of the robots' uncorrected maps
+/// (uncorrected_map, odometry frame). The robots of a merged map see that map; a robot in none
+/// sees its own corrected map.
+RenderResult render_run(const RunInputs& inputs, std::vector<TriangleMesh> uncorrected,
                         const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
                         const RenderConfig& config, const std::filesystem::path& out);
 
@@ -238,7 +250,7 @@ TrajectoryEvaluation evaluate_trajectories(const RunInputs& inputs,
 
 /// The maps to compare with the ground-truth mesh; null = not made.
 struct MapsToEvaluate {
-  std::vector<const TriangleMesh*> odometry_meshes;  ///< per robot, in its odometry frame
+  std::vector<const TriangleMesh*> odometry_meshes;  ///< per robot, uncorrected_map
   const TriangleMesh* merged = nullptr;              ///< after correction, world frame
   const TriangleMesh* truth_fusion = nullptr;        ///< fused at true poses
   const TriangleMesh* reintegrated = nullptr;        ///< fused at optimised poses, world frame

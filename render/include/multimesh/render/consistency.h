@@ -33,8 +33,35 @@ DepthResidual depth_residual(const DepthImage& recorded, const DepthImage& rende
 /// Statistics of a set of residuals (for one frame, or pooled over many).
 DepthResidualStats residual_stats(std::vector<float> abs_residuals,
                                   double inlier_threshold_m = 0.03);
-/// |residual| of every valid pixel, for pooling over frames.
+/// |residual| of every valid pixel.
 std::vector<float> abs_residuals(const DepthResidual& residual);
+
+/// |residual|s pooled over many frames in memory that does not grow with them: a histogram of
+/// kBinWidthM bins up to kMaxM (larger ones in one last bin) and an exact count of those within
+/// the inlier threshold. Its median is the centre of the bin holding the residual of rank n / 2
+/// (within half a bin of residual_stats' median for an odd count; max_m if that bin is the last),
+/// its inlier ratio exact. A long recording compares hundreds of millions of pixels, which as
+/// floats would be gigabytes.
+class ResidualHistogram {
+ public:
+  static constexpr double kBinWidthM = 5e-5;  ///< 0.05 mm: far below any depth sensor's noise
+  static constexpr double kMaxM = 2.0;
+
+  explicit ResidualHistogram(double inlier_threshold_m = 0.03);
+  void add(float abs_residual);
+  /// Every valid pixel of `residual`.
+  void add(const DepthResidual& residual);
+  /// Pools `other` (of the same inlier threshold) into this one.
+  void add(const ResidualHistogram& other);
+  std::size_t count() const { return count_; }
+  DepthResidualStats stats() const;
+
+ private:
+  double inlier_threshold_m_;
+  std::vector<std::uint64_t> bins_;
+  std::size_t count_ = 0;
+  std::size_t inliers_ = 0;
+};
 
 struct ConsistencyPanels {
   std::optional<ColorImage> recorded_color;  ///< absent: a grey "no colour" panel

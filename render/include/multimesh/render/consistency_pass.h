@@ -41,9 +41,9 @@ struct FrameConsistency {
 
 struct ConsistencyPassResult {
   std::vector<FrameConsistency> frames;
-  /// Per view, |residual| of every compared pixel of all frames (residual_stats() pools them; the
-  /// caller may pool several robots first).
-  std::vector<std::vector<float>> residuals;
+  /// Per view, |residual| of every compared pixel of all frames (the caller may pool several
+  /// robots' before taking their stats()).
+  std::vector<ResidualHistogram> residuals;
   std::size_t frames_skipped = 0;  ///< visited, but without a pose in some view
 };
 
