@@ -114,8 +114,7 @@ void run(const RenderArgs& args) {
     throw InputError(manifest.manifest_path,
                      "robot '" + robot.id + "': no frame has a pose in the chosen trajectory");
   }
-  const render::DepthResidualStats overall =
-pass.residuals.front().stats();
+  const render::DepthResidualStats overall = pass.residuals.front().stats();
 
   // Overviews: a doll's-house orbit (back faces culled) and a top-down view with the trajectory.
   if (args.up.size() != 3) throw InputError("--up needs three numbers");

@@ -151,6 +151,25 @@ TEST_F(Stages, CorrectionMovesEveryFrameAndKeepsTheMeshTopology) {
   EXPECT_GT(moved / double(before.num_vertices()), 0.01);  // metres, mean over vertices
 }
 
+TEST_F(Stages, TheMapBeforeCorrectionIsTheMergeOfTheSubmapsWhereTheyLie) {
+  // uncorrected_map is merge_corrected_maps' procedure with the odometry poses and no deformation:
+  // the same mesh to the bit as merging a "correction" that changes nothing.
+  const BackEndRun& run = back_end_run(*inputs_);
+  const PipelineConfig config = small_config();
+  const RobotInput& robot = inputs_->robots[1];
+  const TriangleMesh before = uncorrected_map(robot, run.maps[1], config);
+  std::vector<RobotCorrection> unchanged(inputs_->robots.size());
+  unchanged[1].frames_corrected = robot.frames_odometry;  // no deformation graphs: as fused
+  const TriangleMesh merged = merge_corrected_maps(*inputs_, run.maps, unchanged, {1}, config);
+  ASSERT_GT(before.num_triangles(), 1000u);
+  EXPECT_EQ(before.vertices, merged.vertices);
+  EXPECT_EQ(before.triangles, merged.triangles);
+  EXPECT_EQ(before.colors, merged.colors);
+  // One sheet per surface instead of one per sub-map that saw it: fewer triangles than the
+  // concatenated sub-maps (measured 128,040 against 264,970 at 3 cm).
+  EXPECT_LT(double(before.num_triangles()), 0.6 * double(run.maps[1].fused.mesh.num_triangles()));
+}
+
 /// A flat wall z = `depth` over x in [x0, x1], y in [-0.5, 0.5], 1 cm grid, facing the origin
 /// (triangles wound counter-clockwise seen from -z), all of one colour.
 TriangleMesh wall(double x0, double x1, double depth, const Rgb8& color) {

@@ -120,8 +120,9 @@ std::vector<RobotCorrection> correct_robots(const RunInputs& inputs,
     times.add("deformation", corrections.back().deformation.seconds);
     progress.advance();
     if (!config.output.robot_meshes) continue;
-    const TriangleMesh deformed = timed(
-        times, "deformation", [&] { return deformed_mesh(maps[r].fused, corrections.back().deformation); });
+    const TriangleMesh deformed = timed(times, "deformation", [&] {
+      return deformed_mesh(maps[r].fused, corrections.back().deformation);
+    });
     timed(times, "write", [&] {
       write_robot_mesh(out / "robots" / inputs.robots[r].recording.id / "mesh_corrected", deformed,
                        config.output);
@@ -151,8 +152,9 @@ MergedMaps merge_groups(const RunInputs& inputs, const std::vector<RobotMap>& ma
   }
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     if (merged.group_of(r)) continue;
-    const TriangleMesh& lone = merged.lone[r] = timed(
-        times, "merge", [&] { return merge_corrected_maps(inputs, maps, corrections, {r}, config); });
+    const TriangleMesh& lone = merged.lone[r] = timed(times, "merge", [&] {
+      return merge_corrected_maps(inputs, maps, corrections, {r}, config);
+    });
     timed(times, "write", [&] {
       const fs::path dir = out / "robots" / inputs.robots[r].recording.id;
       create_folder(dir);
@@ -169,8 +171,9 @@ std::vector<TriangleMesh> uncorrected_maps(const RunInputs& inputs,
                                            const PipelineConfig& config, StageTimes& times) {
   std::vector<TriangleMesh> uncorrected;
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
-    uncorrected.push_back(timed(times, "uncorrected_map",
-                                [&] { return uncorrected_map(inputs.robots[r], maps[r], config); }));
+    uncorrected.push_back(timed(times, "uncorrected_map", [&] {
+      return uncorrected_map(inputs.robots[r], maps[r], config);
+    }));
   }
   return uncorrected;
 }

@@ -47,9 +47,9 @@ std::vector<Pose> submap_views(const Trajectory& corrected, const Submap& submap
 struct RobotSubmaps {
   const RobotRecording* recording = nullptr;
   const FusedMap* fused = nullptr;
-  const Trajectory* poses = nullptr;                 ///< where each sub-map is seen from
-  const SubmapDeformation* deformation = nullptr;    ///< null: the sub-maps as fused
-  std::size_t robot = 0;                             ///< index into inputs.robots
+  const Trajectory* poses = nullptr;               ///< where each sub-map is seen from
+  const SubmapDeformation* deformation = nullptr;  ///< null: the sub-maps as fused
+  std::size_t robot = 0;                           ///< index into inputs.robots
 };
 
 std::size_t count_views(const std::vector<RobotSubmaps>& robots, std::size_t every) {
@@ -134,8 +134,8 @@ TriangleMesh fuse_submaps(const std::vector<RobotSubmaps>& robots, const tsdf::T
     for (std::size_t k = 0; k < fused.submaps.size(); ++k) {
       const Submap& s = fused.submaps[k];
       if (s.end_vertex == s.first_vertex) continue;
-      const TriangleMesh piece = r.deformation ? deformed_submap(fused, *r.deformation, k)
-                                               : submap_mesh(fused.mesh, s);
+      const TriangleMesh piece =
+          r.deformation ? deformed_submap(fused, *r.deformation, k) : submap_mesh(fused.mesh, s);
       if (votes) votes->add(r.robot, piece.vertices);
       const render::RayCaster caster(piece);
       for (const Pose& pose : submap_views(*r.poses, s, every)) {
@@ -178,9 +178,9 @@ TriangleMesh uncorrected_map(const RobotInput& robot, const RobotMap& map,
                              const PipelineConfig& config) {
   const std::vector<RobotSubmaps> submaps = {
       {&robot.recording, &map.fused, &robot.frames_odometry, nullptr, 0}};
-  TriangleMesh uncorrected = fuse_submaps(submaps, merged_tsdf_options(config), config,
-                                          "map " + robot.recording.id + " before correction",
-                                          nullptr);
+  TriangleMesh uncorrected =
+      fuse_submaps(submaps, merged_tsdf_options(config), config,
+                   "map " + robot.recording.id + " before correction", nullptr);
   spdlog::info("robot {}: map before correction {} triangles", robot.recording.id,
                uncorrected.num_triangles());
   return uncorrected;

@@ -35,7 +35,8 @@ void color_by_robot(TriangleMesh& mesh) {
 RenderResult render_run(const RunInputs& inputs, std::vector<TriangleMesh> uncorrected,
                         const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
                         const RenderConfig& config, const std::filesystem::path& out) {
-  std::vector<TriangleMesh> before_meshes = meshes_before_correction(std::move(uncorrected), corrections);
+  std::vector<TriangleMesh> before_meshes =
+      meshes_before_correction(std::move(uncorrected), corrections);
   std::map<std::string, Trajectory> poses_before, poses_after;
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     const RobotInput& robot = inputs.robots[r];
@@ -70,8 +71,7 @@ RenderResult render_run(const RunInputs& inputs, std::vector<TriangleMesh> uncor
   }
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     if (merged.group_of(r)) continue;
-    groups.push_back(
-        {{inputs.robots[r].recording}, &before_meshes[r], &merged.lone.at(r)});
+    groups.push_back({{inputs.robots[r].recording}, &before_meshes[r], &merged.lone.at(r)});
   }
   RenderResult result;
   result.consistency = render_consistency(groups, poses_before, poses_after, config, out);

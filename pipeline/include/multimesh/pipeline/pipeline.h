@@ -4,12 +4,14 @@
 //   per robot (its data alone): fuse + mesh in its odometry frame, choose keyframes
 //   back end: pose graph (keyframes + closure frames), robust placement of the robots, GNC-TLS
 //             pose-graph optimisation, corrected trajectory of every frame
-//   per robot: deform its mesh onto the optimised trajectory (--reintegrate: also re-fuse)
-//   merge, render consistency and overviews, evaluate against ground truth where there is some
+//   per robot: deform its sub-maps onto the optimised trajectory (--reintegrate: also re-fuse)
+//   merge, the map before correction, evaluate against ground truth where there is some, render
+//   consistency and overviews
 //
-// Writes into OUT: config.yaml, merged.ply/.obj, robots/<id>/mesh_odometry.ply and
-// mesh_corrected.ply, trajectories/<id>.txt (world frame, TUM), pose_graph.g2o,
-// loop_closures_inliers.txt, consistency/*.png, overviews/*.png and report.json.
+// Writes into OUT: config.yaml, merged.ply/.obj (merged_<root>.ply for each further group of
+// robots that met), robots/<id>/merged.ply for a robot that met none, robots/<id>/mesh_odometry.ply
+// and mesh_corrected.ply with output.robot_meshes, trajectories/<id>.txt (world frame, TUM),
+// pose_graph.g2o, loop_closures_inliers.txt, consistency/*.png, overviews/*.png and report.json.
 
 #include <filesystem>
 #include <map>
