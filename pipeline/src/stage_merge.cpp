@@ -48,7 +48,7 @@ struct RobotSubmaps {
   const RobotRecording* recording = nullptr;
   const FusedMap* fused = nullptr;
   const Trajectory* poses = nullptr;               ///< where each sub-map is seen from
-  const SubmapDeformation* deformation = nullptr;  ///< null: the sub-maps as fused
+  const SubmapDeformation* deformation = nullptr;  ///< no graphs: the sub-maps as fused
   std::size_t robot = 0;                           ///< index into inputs.robots
 };
 
@@ -134,8 +134,7 @@ TriangleMesh fuse_submaps(const std::vector<RobotSubmaps>& robots, const tsdf::T
     for (std::size_t k = 0; k < fused.submaps.size(); ++k) {
       const Submap& s = fused.submaps[k];
       if (s.end_vertex == s.first_vertex) continue;
-      const TriangleMesh piece =
-          r.deformation ? deformed_submap(fused, *r.deformation, k) : submap_mesh(fused.mesh, s);
+      const TriangleMesh piece = deformed_submap(fused, *r.deformation, k);
       if (votes) votes->add(r.robot, piece.vertices);
       const render::RayCaster caster(piece);
       for (const Pose& pose : submap_views(*r.poses, s, every)) {
@@ -176,8 +175,9 @@ TriangleMesh merge_corrected_maps(const RunInputs& inputs, const std::vector<Rob
 
 TriangleMesh uncorrected_map(const RobotInput& robot, const RobotMap& map,
                              const PipelineConfig& config) {
+  static const SubmapDeformation as_fused;
   const std::vector<RobotSubmaps> submaps = {
-      {&robot.recording, &map.fused, &robot.frames_odometry, nullptr, 0}};
+      {&robot.recording, &map.fused, &robot.frames_odometry, &as_fused, 0}};
   TriangleMesh uncorrected =
       fuse_submaps(submaps, merged_tsdf_options(config), config,
                    "map " + robot.recording.id + " before correction", nullptr);

@@ -66,12 +66,6 @@ void ResidualHistogram::add(float abs_residual) {
   if (r <= inlier_threshold_m_) ++inliers_;
 }
 
-void ResidualHistogram::add(const DepthResidual& residual) {
-  for (std::size_t i = 0; i < residual.residual.data.size(); ++i) {
-    if (residual.valid.data[i]) add(residual.residual.data[i]);
-  }
-}
-
 void ResidualHistogram::add(const ResidualHistogram& other) {
   assert(other.inlier_threshold_m_ == inlier_threshold_m_);
   for (std::size_t b = 0; b < bins_.size(); ++b) bins_[b] += other.bins_[b];

@@ -40,8 +40,9 @@ DepthResidualStats compare(const RobotRecording& robot, const Frame& frame,
   const RenderedView rendered = view.map->render(robot.camera, pose);
   ConsistencyPanels panels;
   panels.residual = depth_residual(frame.depth, rendered.depth);
-  pooled.add(panels.residual);
-  const DepthResidualStats stats = residual_stats(abs_residuals(panels.residual));
+  std::vector<float> residuals = abs_residuals(panels.residual);
+  for (float r : residuals) pooled.add(r);
+  const DepthResidualStats stats = residual_stats(std::move(residuals));
   if (picture) {
     panels.recorded_color = frame.color;
     panels.rendered_color = shaded_color(rendered, robot.camera);

@@ -49,8 +49,6 @@ class ResidualHistogram {
 
   explicit ResidualHistogram(double inlier_threshold_m = 0.03);
   void add(float abs_residual);
-  /// Every valid pixel of `residual`.
-  void add(const DepthResidual& residual);
   /// Pools `other` (of the same inlier threshold) into this one.
   void add(const ResidualHistogram& other);
   std::size_t count() const { return count_; }
