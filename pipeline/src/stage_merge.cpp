@@ -136,7 +136,7 @@ TriangleMesh fuse_submaps(const std::vector<RobotSubmaps>& robots, const tsdf::T
       if (s.end_vertex == s.first_vertex) continue;
       const TriangleMesh piece = deformed_submap(fused, *r.deformation, k);
       if (votes) votes->add(r.robot, piece.vertices);
-      const render::RayCaster caster(piece);
+      const render::RayCaster caster(piece, render::SceneUse::kFewViews);
       for (const Pose& pose : submap_views(*r.poses, s, every)) {
         const render::RenderedView view = caster.render(r.recording->camera, pose);
         volume.integrate(view.depth, piece.has_colors() ? &view.color : nullptr,

@@ -48,7 +48,7 @@ struct RayCaster::Impl {
              RenderedView& out) const;
 };
 
-RayCaster::RayCaster(const TriangleMesh& mesh) : impl_(std::make_unique<Impl>()) {
+RayCaster::RayCaster(const TriangleMesh& mesh, SceneUse use) : impl_(std::make_unique<Impl>()) {
   const std::size_t num_vertices = mesh.vertices.size();
   for (const Eigen::Vector3i& t : mesh.triangles) {
     for (int k = 0; k < 3; ++k) {
@@ -66,7 +66,8 @@ RayCaster::RayCaster(const TriangleMesh& mesh) : impl_(std::make_unique<Impl>())
   impl_->device = rtcNewDevice(nullptr);
   if (impl_->device == nullptr) throw std::runtime_error("Embree: cannot create a device");
   impl_->scene = rtcNewScene(impl_->device);
-  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneBuildQuality(impl_->scene, use == SceneUse::kManyViews ? RTC_BUILD_QUALITY_HIGH
+                                                                    : RTC_BUILD_QUALITY_MEDIUM);
   if (!mesh.triangles.empty()) {
     RTCGeometry geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
     // Embree allocates these buffers with the padding its SIMD loads need past the last element.

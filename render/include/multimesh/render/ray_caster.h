@@ -21,11 +21,17 @@ struct RenderedView {
   Image<std::int32_t> triangle_id;  ///< index into the mesh's triangles, -1 = miss
 };
 
+/// What the scene is built for. Building is most of the cost when a mesh is traced from a few
+/// views (the merge renders each sub-map from about 15): Embree's medium quality (a binned SAH
+/// BVH) builds in about half the time of its high quality (spatial splits), whose faster traversal
+/// pays only over many views.
+enum class SceneUse { kFewViews, kManyViews };
+
 /// Builds the Embree scene once (in the constructor) and traces any number of views from it, also
 /// from several threads at once: render() is const and thread-safe.
 class RayCaster {
  public:
-  explicit RayCaster(const TriangleMesh& mesh);
+  explicit RayCaster(const TriangleMesh& mesh, SceneUse use = SceneUse::kManyViews);
   ~RayCaster();
   RayCaster(const RayCaster&) = delete;
   RayCaster& operator=(const RayCaster&) = delete;
