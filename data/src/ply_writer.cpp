@@ -1,9 +1,12 @@
 // Binary little-endian PLY: compact, exact for float positions, and read by every mesh tool
 // (MeshLab, CloudCompare, Open3D). Written byte by byte so the file is little-endian on any host.
 
+#include <cstdint>
 #include <cstring>
 #include <fstream>
 #include <string>
+#include <type_traits>
+#include <vector>
 
 #include "mesh_formats.h"
 #include "multimesh/data/error.h"
@@ -14,22 +17,43 @@ namespace fs = std::filesystem;
 
 namespace {
 
-template <typename T>
-void put(std::string& out, T value) {
-  static_assert(std::is_trivially_copyable_v<T>);
-  unsigned char bytes[sizeof(T)];
-  if constexpr (sizeof(T) == 1) {
-    std::memcpy(bytes, &value, 1);
-  } else {
-    using Bits = std::conditional_t<sizeof(T) == 2, std::uint16_t, std::uint32_t>;
+/// Little-endian bytes into a buffer of a fixed size that is written to `out` whenever it fills:
+/// a large mesh is not held a second time as one string, and each value costs a store, not a
+/// string append (an 85 MB mesh took 0.4 s appended value by value).
+class LittleEndianWriter {
+ public:
+  explicit LittleEndianWriter(std::ofstream& out) : out_(out), buffer_(kBufferBytes) {}
+  ~LittleEndianWriter() { flush(); }
+  LittleEndianWriter(const LittleEndianWriter&) = delete;
+  LittleEndianWriter& operator=(const LittleEndianWriter&) = delete;
+
+  template <typename T>
+  void put(T value) {
+    static_assert(std::is_trivially_copyable_v<T> && sizeof(T) <= 4);
+    if (used_ + sizeof(T) > buffer_.size()) flush();
+    using Bits =
+        std::conditional_t<sizeof(T) == 1, std::uint8_t,
+                           std::conditional_t<sizeof(T) == 2, std::uint16_t, std::uint32_t>>;
     static_assert(sizeof(Bits) == sizeof(T));
     Bits bits;
     std::memcpy(&bits, &value, sizeof(T));
-    for (std::size_t i = 0; i < sizeof(T); ++i)
-      bytes[i] = static_cast<unsigned char>(bits >> (8 * i));
+    for (std::size_t i = 0; i < sizeof(T); ++i) {
+      buffer_[used_ + i] = static_cast<char>(static_cast<unsigned char>(bits >> (8 * i)));
+    }
+    used_ += sizeof(T);
   }
-  out.append(reinterpret_cast<const char*>(bytes), sizeof(T));
-}
+
+  void flush() {
+    out_.write(buffer_.data(), std::streamsize(used_));
+    used_ = 0;
+  }
+
+ private:
+  static constexpr std::size_t kBufferBytes = 1 << 20;
+  std::ofstream& out_;
+  std::vector<char> buffer_;
+  std::size_t used_ = 0;
+};
 
 std::string ply_header(const TriangleMesh& mesh) {
   std::string h = "ply\nformat binary_little_endian 1.0\ncomment written by multimesh\n";
@@ -43,26 +67,22 @@ std::string ply_header(const TriangleMesh& mesh) {
   return h;
 }
 
-std::string ply_body(const TriangleMesh& mesh) {
-  std::string body;
-  const std::size_t vertex_bytes = 12 + (mesh.has_normals() ? 12 : 0) +
-                                   (mesh.has_colors() ? 3 : 0) + (mesh.has_robot_ids() ? 2 : 0);
-  body.reserve(mesh.num_vertices() * vertex_bytes + mesh.num_triangles() * 13);
+void write_ply_body(const TriangleMesh& mesh, std::ofstream& out) {
+  LittleEndianWriter body(out);
   for (std::size_t i = 0; i < mesh.num_vertices(); ++i) {
-    for (int k = 0; k < 3; ++k) put(body, mesh.vertices[i][k]);
+    for (int k = 0; k < 3; ++k) body.put(mesh.vertices[i][k]);
     if (mesh.has_normals()) {
-      for (int k = 0; k < 3; ++k) put(body, mesh.normals[i][k]);
+      for (int k = 0; k < 3; ++k) body.put(mesh.normals[i][k]);
     }
     if (mesh.has_colors()) {
-      for (int k = 0; k < 3; ++k) put(body, mesh.colors[i][k]);
+      for (int k = 0; k < 3; ++k) body.put(mesh.colors[i][k]);
     }
-    if (mesh.has_robot_ids()) put(body, mesh.robot_ids[i]);
+    if (mesh.has_robot_ids()) body.put(mesh.robot_ids[i]);
   }
   for (const Eigen::Vector3i& t : mesh.triangles) {
-    put(body, std::uint8_t{3});
-    for (int k = 0; k < 3; ++k) put(body, std::int32_t{t[k]});
+    body.put(std::uint8_t{3});
+    for (int k = 0; k < 3; ++k) body.put(std::int32_t{t[k]});
   }
-  return body;
 }
 
 }  // namespace
@@ -92,11 +112,10 @@ void check_mesh_for_writing(const fs::path& file, const TriangleMesh& mesh) {
 
 void write_ply(const fs::path& file, const TriangleMesh& mesh) {
   const std::string header = ply_header(mesh);
-  const std::string body = ply_body(mesh);
   write_file_atomically(file, [&](const fs::path& tmp) {
     std::ofstream out(tmp, std::ios::binary);
     out.write(header.data(), std::streamsize(header.size()));
-    out.write(body.data(), std::streamsize(body.size()));
+    write_ply_body(mesh, out);
     out.close();
     if (!out) throw OutputError(file, "write failed (disk full or no permission?)");
   });
