@@ -805,6 +805,13 @@ TEST(PipelineEndToEnd, RendersGroundTruthFusionAndReintegration) {
   const double after = render["consistency_after"]["inlier_ratio_3cm"].get<double>();
   EXPECT_GT(after, 0.95);
   EXPECT_GT(after, before + 0.2) << before << " -> " << after;
+  // The merged map is one sheet per surface: from the same poses it agrees with the depth as
+  // well as the map re-fused there does (issue bound: within 0.05 of its inlier ratio).
+  const double reintegrated_ratio = render["consistency_reintegrated"]["inlier_ratio_3cm"];
+  EXPECT_NEAR(after, reintegrated_ratio, 0.05);
+  EXPECT_NEAR(render["consistency_after_minus_reintegrated_inlier_ratio"].get<double>(),
+              after - reintegrated_ratio, 1e-12);
+  EXPECT_TRUE(render["consistency_per_robot"]["a"].contains("reintegrated"));
 }
 
 }  // namespace

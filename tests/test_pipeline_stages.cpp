@@ -296,7 +296,7 @@ TEST_F(Stages, ARobotThatMeetsNoOtherIsLeftOutOfTheMergedMapByName) {
   render.overview_views = 0;
   const test::TempDir out("stages_apart");
   const RenderResult rendered =
-      render_run(apart, uncorrected, run.corrections, merged, render, out.path());
+      render_run(apart, uncorrected, run.corrections, merged, nullptr, render, out.path());
   // Measured: median 4.4 mm (a) and 4.6 mm (b), 99.0 % and 97.8 % within 3 cm; ATE 13.1 and
   // 15.4 mm.
   for (const char* id : {"a", "b"}) {

@@ -299,7 +299,7 @@ TEST(StageCacheRun, AResumedRunReusesEveryStoredStageAndWritesTheSameFiles) {
   const auto report = nlohmann::json::parse(read_bytes(dir / "killed" / "report.json"));
   const std::vector<std::string> reused = report["reused_stages"];
   EXPECT_EQ(reused, (std::vector<std::string>{"odometry a", "odometry b", "fusion a", "fusion b",
-                                              "groundtruth_fusion a", "groundtruth_fusion b"}));
+                                              "groundtruth_fusion a+b"}));
   EXPECT_EQ(report["seconds"].value("odometry", 0.0), 0.0);  // nothing tracked or fused again
   EXPECT_EQ(report["seconds"].value("fusion", 0.0), 0.0);
   EXPECT_FALSE(fs::exists(dir / "killed" / "stages"));  // removed after success (keep_stages off)

@@ -85,78 +85,129 @@ const ColorImage* matching_color(const Frame& frame) {
   return same_size ? &*frame.color : nullptr;
 }
 
-void check_some_frame_fused(const RobotRecording& robot, const FusedMap& out) {
-  if (out.frames.fused > 0) return;
-  const FrameCounts& f = out.frames;
-  throw InputError(robot.sequence_dir / "depth.txt",
-                   "robot " + robot.id + ": no frame could be used (" + std::to_string(f.visited) +
-                       " visited: " + std::to_string(f.no_pose) + " without a pose, " +
-                       std::to_string(f.unreadable) + " unreadable, " +
-                       std::to_string(f.non_finite_pose) + " with a non-finite pose, " +
-                       std::to_string(f.no_depth_in_range) + " with no depth in range)");
-}
+/// The loop's state: frames go into the current TSDF, which becomes a sub-map (meshed and freed)
+/// when the path since its first frame reaches config.submap_length or a segment starts.
+class FusionLoop {
+ public:
+  explicit FusionLoop(const FusionConfig& config)
+      : config_(config), volume_(std::make_unique<tsdf::TsdfVolume>(config.tsdf)) {}
+
+  /// Fuses the frames `reader` gives (see fuse_robot), starting a sub-map at the first frame at
+  /// or after each of `segment_starts`.
+  void fuse(const RobotRecording& robot, SequenceReader& reader,
+            const std::vector<double>& segment_starts, Progress& progress) {
+    const std::size_t fused_before = out_.frames.fused, no_pose_before = out_.frames.no_pose;
+    auto next_segment = segment_starts.begin();
+    {
+      FramePrefetcher prefetcher(reader);
+      Frame frame;
+      while (next_usable_frame(prefetcher, robot, progress, out_, frame)) {
+        bool new_segment = false;
+        while (next_segment != segment_starts.end() && *next_segment <= frame.timestamp) {
+          new_segment = true;
+          ++next_segment;
+        }
+        integrate(robot, frame, new_segment, progress);
+      }
+    }
+    if (out_.frames.no_pose > no_pose_before && !reader.skip_reasons().empty()) {
+      spdlog::info("robot {}: {} frames had no pose, e.g. {}", robot.id,
+                   out_.frames.no_pose - no_pose_before, reader.skip_reasons().front());
+    }
+    if (out_.frames.fused == fused_before) throw_nothing_fused(robot, out_.frames);
+  }
+
+  /// The map, its last sub-map closed.
+  FusedMap finish() {
+    close_submap(*volume_, config_, submap_first_, out_.fused_stamps.back(), out_);
+    return std::move(out_);
+  }
+
+  static SequenceReader::Options reader_options(const FusionConfig& config) {
+    SequenceReader::Options options;
+    options.load_color = config.tsdf.integrate_color;
+    options.every = config.every;
+    options.max_frames = config.max_frames;
+    return options;
+  }
+
+ private:
+  void integrate(const RobotRecording& robot, const Frame& frame, bool new_segment,
+                 Progress& progress) {
+    const Eigen::Vector3d position = frame.T_world_camera.translation();
+    if (out_.fused_stamps.empty()) {
+      submap_first_ = frame.timestamp;
+    } else {
+      submap_path_ += (position - last_position_).norm();
+      if (new_segment || (config_.submap_length > 0 && submap_path_ >= config_.submap_length)) {
+        close_submap(*volume_, config_, submap_first_, out_.fused_stamps.back(), out_);
+        volume_ = std::make_unique<tsdf::TsdfVolume>(config_.tsdf);
+        submap_first_ = frame.timestamp;
+        submap_path_ = 0;
+      }
+    }
+    const ColorImage* color = matching_color(frame);
+    if (frame.color && !color) ++out_.frames.without_color;
+    const Stopwatch integrate;
+    const tsdf::IntegrationStats stats =
+        volume_->integrate(frame.depth, color, robot.camera, frame.T_world_camera);
+    out_.integrate_seconds += integrate.seconds();
+    progress.advance();
+    if (stats.valid_pixels == 0) {
+      ++out_.frames.no_depth_in_range;
+      return;
+    }
+    last_position_ = position;
+    out_.fused_stamps.push_back(frame.timestamp);
+    ++out_.frames.fused;
+  }
+
+  [[noreturn]] static void throw_nothing_fused(const RobotRecording& robot, FrameCounts f) {
+    throw InputError(robot.sequence_dir / "depth.txt",
+                     "robot " + robot.id + ": no frame could be used (" +
+                         std::to_string(f.visited) + " visited: " + std::to_string(f.no_pose) +
+                         " without a pose, " + std::to_string(f.unreadable) + " unreadable, " +
+                         std::to_string(f.non_finite_pose) + " with a non-finite pose, " +
+                         std::to_string(f.no_depth_in_range) + " with no depth in range)");
+  }
+
+  FusionConfig config_;
+  std::unique_ptr<tsdf::TsdfVolume> volume_;
+  FusedMap out_;
+  double submap_first_ = 0, submap_path_ = 0;
+  Eigen::Vector3d last_position_ = Eigen::Vector3d::Zero();
+};
 
 }  // namespace
 
 FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
                     const FusionConfig& config, const std::string& label,
                     const std::vector<double>& segment_starts) {
-  FusedMap out;
-  SequenceReader::Options reader_options;
-  reader_options.load_color = config.tsdf.integrate_color;
-  reader_options.every = config.every;
-  reader_options.max_frames = config.max_frames;
-  SequenceReader reader(robot, poses, reader_options);
-  auto volume = std::make_unique<tsdf::TsdfVolume>(config.tsdf);
-  double submap_first = 0, submap_path = 0;
-  auto next_segment = segment_starts.begin();
-  Eigen::Vector3d last_position = Eigen::Vector3d::Zero();
-  {
-    Progress progress(label, reader.frames_to_visit());
-    FramePrefetcher prefetcher(reader);
-    Frame frame;
-    while (next_usable_frame(prefetcher, robot, progress, out, frame)) {
-      const Eigen::Vector3d position = frame.T_world_camera.translation();
-      if (out.fused_stamps.empty()) {
-        submap_first = frame.timestamp;
-      } else {
-        submap_path += (position - last_position).norm();
-        bool new_segment = false;
-        while (next_segment != segment_starts.end() && *next_segment <= frame.timestamp) {
-          new_segment = true;
-          ++next_segment;
-        }
-        if (new_segment || (config.submap_length > 0 && submap_path >= config.submap_length)) {
-          close_submap(*volume, config, submap_first, out.fused_stamps.back(), out);
-          volume = std::make_unique<tsdf::TsdfVolume>(config.tsdf);
-          submap_first = frame.timestamp;
-          submap_path = 0;
-        }
-      }
-      const ColorImage* color = matching_color(frame);
-      if (frame.color && !color) ++out.frames.without_color;
-      const Stopwatch integrate;
-      const tsdf::IntegrationStats stats =
-          volume->integrate(frame.depth, color, robot.camera, frame.T_world_camera);
-      out.integrate_seconds += integrate.seconds();
-      progress.advance();
-      if (stats.valid_pixels == 0) {
-        ++out.frames.no_depth_in_range;
-        continue;
-      }
-      last_position = position;
-      out.fused_stamps.push_back(frame.timestamp);
-      ++out.frames.fused;
-    }
-    progress.finish();
+  SequenceReader reader(robot, poses, FusionLoop::reader_options(config));
+  FusionLoop loop(config);
+  Progress progress(label, reader.frames_to_visit());
+  loop.fuse(robot, reader, segment_starts, progress);
+  progress.finish();
+  return loop.finish();
+}
+
+FusedMap fuse_recordings(const std::vector<PosedRecording>& recordings, const FusionConfig& config,
+                         const std::string& label) {
+  FusionConfig one_map = config;
+  one_map.submap_length = 0;
+  std::vector<SequenceReader> readers;
+  std::size_t frames = 0;
+  for (const PosedRecording& r : recordings) {
+    readers.emplace_back(*r.recording, *r.poses, FusionLoop::reader_options(one_map));
+    frames += readers.back().frames_to_visit();
   }
-  if (out.frames.no_pose > 0) {
-    spdlog::info("robot {}: {} frames had no pose, e.g. {}", robot.id, out.frames.no_pose,
-                 reader.skip_reasons().front());
+  FusionLoop loop(one_map);
+  Progress progress(label, frames);
+  for (std::size_t k = 0; k < recordings.size(); ++k) {
+    loop.fuse(*recordings[k].recording, readers[k], {}, progress);
   }
-  check_some_frame_fused(robot, out);
-  close_submap(*volume, config, submap_first, out.fused_stamps.back(), out);
-  return out;
+  progress.finish();
+  return loop.finish();
 }
 
 }  // namespace mm::pipeline

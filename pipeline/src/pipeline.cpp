@@ -63,27 +63,20 @@ void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::pa
   timed(times, "write", [&] { write_front_end_outputs(out, inputs); });
 }
 
-/// `fuse()`'s map for fusion `stage` of a robot, or the one an earlier run stored under the same
-/// key (`--resume`). `times` gets the fusion's seconds only if it ran: under "fusion" and
-/// "meshing" for the odometry-frame map, under `stage` for the others.
-template <typename Fuse>
-FusedMap fused_or_stored(StageCache& cache, const RobotInput& robot, const std::string& stage,
-                         const Trajectory& poses, const PipelineConfig& config, StageTimes& times,
-                         Fuse&& fuse) {
+/// The robot's odometry-frame fusion, or the one an earlier run stored under the same key
+/// (`--resume`). `times` gets its seconds under "fusion" and "meshing" only if it ran.
+FusedMap odometry_map_or_stored(StageCache& cache, const RobotInput& robot,
+                                const PipelineConfig& config, StageTimes& times) {
   const std::string& id = robot.recording.id;
-  const std::vector<double>& starts = stage == "fusion" ? robot.segment_starts : kNoStarts;
-  const std::string key = cache.fusion_key(robot.recording, stage, poses, starts, config);
-  if (std::optional<FusedMap> stored = cache.load_fused_map(id, stage, key)) {
+  const std::string key =
+      cache.fusion_key(robot.recording, "fusion", robot.odometry, robot.segment_starts, config);
+  if (std::optional<FusedMap> stored = cache.load_fused_map(id, "fusion", key)) {
     return std::move(*stored);
   }
-  FusedMap fused = fuse();
-  if (stage == "fusion") {
-    times.add("fusion", fused.integrate_seconds + fused.read_wait_seconds);
-    times.add("meshing", fused.mesh_seconds);
-  } else {
-    times.add(stage, fused.integrate_seconds + fused.read_wait_seconds + fused.mesh_seconds);
-  }
-  cache.store_fused_map(id, stage, key, fused);
+  FusedMap fused = fuse_odometry_map(robot, config);
+  times.add("fusion", fused.integrate_seconds + fused.read_wait_seconds);
+  times.add("meshing", fused.mesh_seconds);
+  cache.store_fused_map(id, "fusion", key, fused);
   return fused;
 }
 
@@ -93,8 +86,7 @@ std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& 
                                  const fs::path& out, StageCache& cache, StageTimes& times) {
   std::vector<RobotMap> maps;
   for (const RobotInput& robot : inputs.robots) {
-    FusedMap fused = fused_or_stored(cache, robot, "fusion", robot.odometry, config, times,
-                                     [&] { return fuse_odometry_map(robot, config); });
+    FusedMap fused = odometry_map_or_stored(cache, robot, config, times);
     maps.push_back(robot_map(robot, std::move(fused), config));
     if (!config.output.robot_meshes) continue;
     timed(times, "write", [&] {
@@ -178,31 +170,29 @@ std::vector<TriangleMesh> uncorrected_maps(const RunInputs& inputs,
   return uncorrected;
 }
 
-/// Each robot fused again at `poses_of(r)` into one TSDF, as fusion `stage` ("groundtruth_fusion"
-/// or "reintegration", also its entry in `times`).
+/// The robots `robots` fused again together into one TSDF at `poses_of(r)` (fuse_recordings), as
+/// fusion `stage` ("groundtruth_fusion" or "reintegration", also its entry in `times`), or the map
+/// an earlier run stored under the same key (in the cache's folder named by the robots, "a+b+c").
 template <typename Poses>
-std::vector<FusedMap> fuse_references(const RunInputs& inputs, const PipelineConfig& config,
-                                      Poses&& poses_of, const std::string& stage,
-                                      const std::string& what, StageCache& cache,
-                                      StageTimes& times) {
-  std::vector<FusedMap> maps;
-  for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+TriangleMesh fused_reference(const RunInputs& inputs, const std::vector<std::size_t>& robots,
+                             Poses&& poses_of, const PipelineConfig& config,
+                             const std::string& stage, const std::string& what, StageCache& cache,
+                             StageTimes& times) {
+  std::vector<PosedRecording> recordings;
+  std::string key, id;
+  for (std::size_t r : robots) {
     const RobotInput& robot = inputs.robots[r];
-    const Trajectory& poses = poses_of(r);
-    maps.push_back(fused_or_stored(cache, robot, stage, poses, config, times, [&] {
-      return fuse_reference_map(robot, poses, config,
-                                "fusion " + robot.recording.id + " (" + what + ")");
-    }));
+    recordings.push_back({&robot.recording, &poses_of(r)});
+    key += cache.fusion_key(robot.recording, stage, poses_of(r), kNoStarts, config) + ",";
+    id += (id.empty() ? "" : "+") + robot.recording.id;
   }
-  return maps;
-}
-
-/// The meshes of maps[r] for r in `robots`, as one.
-TriangleMesh merged_meshes_of(const std::vector<FusedMap>& maps,
-                              const std::vector<std::size_t>& robots) {
-  std::vector<TriangleMesh> meshes;
-  for (std::size_t r : robots) meshes.push_back(maps[r].mesh);
-  return merge_meshes(std::move(meshes));
+  if (std::optional<FusedMap> stored = cache.load_fused_map(id, stage, key)) {
+    return std::move(stored->mesh);
+  }
+  FusedMap fused = fuse_recordings(recordings, config.fusion, "fusion " + id + " (" + what + ")");
+  times.add(stage, fused.integrate_seconds + fused.read_wait_seconds + fused.mesh_seconds);
+  cache.store_fused_map(id, stage, key, fused);
+  return std::move(fused.mesh);
 }
 
 /// The optional ground-truth figures: trajectories, then meshes (with their reference fusion).
@@ -217,12 +207,12 @@ void evaluate_run(const RunInputs& inputs, const std::vector<TriangleMesh>& unco
   if (!inputs.manifest.ground_truth_mesh) return;
   std::optional<TriangleMesh> truth_fusion;
   if (config.evaluation.groundtruth_fusion) {
-    const std::vector<FusedMap> fused = fuse_references(
-        inputs, config, [&](std::size_t r) -> const Trajectory& { return *inputs.robots[r].truth; },
-        "groundtruth_fusion", "ground truth", cache, times);
     std::vector<std::size_t> every_robot(inputs.robots.size());
     std::iota(every_robot.begin(), every_robot.end(), 0);
-    truth_fusion = merged_meshes_of(fused, every_robot);
+    truth_fusion = fused_reference(
+        inputs, every_robot,
+        [&](std::size_t r) -> const Trajectory& { return *inputs.robots[r].truth; }, config,
+        "groundtruth_fusion", "ground truth", cache, times);
     timed(times, "write",
           [&] { write_mesh(out / "merged_groundtruth_fusion.ply", *truth_fusion); });
   }
@@ -288,14 +278,13 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   timed(times, "write", [&] { write_back_end_outputs(out, inputs, back_end, corrections); });
   const MergedMaps merged = merge_groups(inputs, maps, corrections, back_end, config, out, times);
 
-  std::vector<FusedMap> reintegrated_maps;
+  // The first group's robots fused again at their optimised poses: what the merge is measured by.
   std::optional<TriangleMesh> reintegrated;
-  if (config.reintegrate) {
-    reintegrated_maps = fuse_references(
-        inputs, config,
-        [&](std::size_t r) -> const Trajectory& { return corrections[r].frames_corrected; },
+  if (config.reintegrate && !merged.groups.empty()) {
+    reintegrated = fused_reference(
+        inputs, merged.groups.front(),
+        [&](std::size_t r) -> const Trajectory& { return corrections[r].frames_corrected; }, config,
         "reintegration", "optimised poses", cache, times);
-    reintegrated = merged_meshes_of(reintegrated_maps, merged.groups.front());
     timed(times, "write", [&] { write_mesh(out / "merged_reintegrated.ply", *reintegrated); });
   }
 
@@ -312,7 +301,8 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
                record);
   if (config.render.enabled) {
     record.render = timed(times, "render", [&] {
-      return render_run(inputs, std::move(uncorrected), corrections, merged, config.render, out);
+      return render_run(inputs, std::move(uncorrected), corrections, merged,
+                        reintegrated ? &*reintegrated : nullptr, config.render, out);
     });
   }
 
@@ -321,10 +311,7 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   record.output = out.string();
   record.reintegrated = config.reintegrate;
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
-    std::optional<FusedMap> reference;
-    if (config.reintegrate) reference = reintegrated_maps[r];
-    record.robots.push_back(
-        robot_record(inputs.robots[r], maps[r], corrections[r], back_end, reference));
+    record.robots.push_back(robot_record(inputs.robots[r], maps[r], corrections[r], back_end));
     const std::optional<std::size_t> g = merged.group_of(r);
     record.robots.back().merged_map = g ? merged_map_name(inputs, merged.groups, *g) : "";
   }

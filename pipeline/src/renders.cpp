@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <optional>
 
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
@@ -50,14 +51,23 @@ ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& group
   render::ConsistencyPassOptions options;
   options.every = config.stats_every;
   options.pictures = config.images_per_robot;
-  render::ResidualHistogram all_before, all_after;
+  render::ResidualHistogram all_before, all_after, all_reintegrated;
   for (const ConsistencyGroup& group : groups) {
-    const render::RayCaster before(*group.map_before);
-    const render::RayCaster after(*group.map_after);
+    // Each map is seen from about 10 % of its robots' frames: built for few views.
+    const render::RayCaster before(*group.map_before, render::SceneUse::kFewViews);
+    const render::RayCaster after(*group.map_after, render::SceneUse::kFewViews);
+    std::optional<render::RayCaster> reintegrated;
+    if (group.map_reintegrated) {
+      reintegrated.emplace(*group.map_reintegrated, render::SceneUse::kFewViews);
+    }
     for (const RobotRecording& robot : group.robots) {
-      const std::vector<render::ConsistencyView> views = {
+      std::vector<render::ConsistencyView> views = {
           {"before correction", &before, &poses_before.at(robot.id)},
           {"after correction", &after, &poses_after.at(robot.id)}};
+      if (reintegrated) {
+        views.push_back(
+            {"reintegrated at the optimised poses", &*reintegrated, &poses_after.at(robot.id)});
+      }
       render::ConsistencyPassResult pass = render::consistency_pass(
           robot, views, options, [&](const Frame& frame, const ColorImage& picture) {
             char name[96];
@@ -70,10 +80,15 @@ ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& group
       all_after.add(pass.residuals[1]);
       figures.before[robot.id] = figures_of(pass.residuals[0]);
       figures.after[robot.id] = figures_of(pass.residuals[1]);
+      if (reintegrated) {
+        all_reintegrated.add(pass.residuals[2]);
+        figures.reintegrated[robot.id] = figures_of(pass.residuals[2]);
+      }
     }
   }
   figures.before_all = figures_of(all_before);
   figures.after_all = figures_of(all_after);
+  if (!figures.reintegrated.empty()) figures.reintegrated_all = figures_of(all_reintegrated);
   return figures;
 }
 

@@ -21,12 +21,15 @@ struct ConsistencyGroup {
   std::vector<RobotRecording> robots;
   const TriangleMesh* map_before = nullptr;
   const TriangleMesh* map_after = nullptr;
+  /// Optional: the group's recordings fused again at the optimised poses (--reintegrate), seen
+  /// from the same poses as map_after, so that the merge is measured by what re-fusing reaches.
+  const TriangleMesh* map_reintegrated = nullptr;
 };
 
 /// For every robot of every group, every config.stats_every-th depth frame: its group's map before
-/// correction seen from the frame's pose before correction, and after from after; residual
-/// statistics pooled, and config.images_per_robot images (before above after) written to
-/// out/consistency/.
+/// correction seen from the frame's pose before correction, and after (and the reintegrated map,
+/// where there is one) from after; residual statistics pooled, and config.images_per_robot images
+/// (before above after above reintegrated) written to out/consistency/.
 ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& groups,
                                       const std::map<std::string, Trajectory>& poses_before,
                                       const std::map<std::string, Trajectory>& poses_after,

@@ -16,8 +16,7 @@ double ClosureTruthCounts::recall() const {
 }
 
 RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
-                         const RobotCorrection& correction, const BackEndResult& back_end,
-                         const std::optional<FusedMap>& reintegrated) {
+                         const RobotCorrection& correction, const BackEndResult& back_end) {
   const std::string& id = robot.recording.id;
   RobotRecord r;
   r.id = id;
@@ -41,9 +40,6 @@ RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
   r.integration_seconds = map.fused.integrate_seconds;
   r.meshing_seconds = map.fused.mesh_seconds;
   r.deformation_seconds = correction.deformation.seconds;
-  if (reintegrated) {
-    r.reintegration_seconds = reintegrated->integrate_seconds + reintegrated->mesh_seconds;
-  }
   r.deformation = correction.deformation.stats;
   return r;
 }
@@ -118,7 +114,6 @@ json robot_json(const RobotRecord& r) {
   json seconds = {{"integration", r.integration_seconds},
                   {"meshing", r.meshing_seconds},
                   {"deformation", r.deformation_seconds}};
-  if (r.reintegration_seconds) seconds["reintegration"] = *r.reintegration_seconds;
   return {{"id", r.id},
           {"key_character", std::string(1, r.key_character)},
           {"depth_frames_with_odometry", r.depth_frames_with_odometry},
@@ -207,12 +202,22 @@ json render_json(const RenderResult& r) {
   for (const auto& [id, f] : r.consistency.before) {
     per_robot[id] = {{"before", residual_json(f)},
                      {"after", residual_json(r.consistency.after.at(id))}};
+    const auto reintegrated = r.consistency.reintegrated.find(id);
+    if (reintegrated != r.consistency.reintegrated.end()) {
+      per_robot[id]["reintegrated"] = residual_json(reintegrated->second);
+    }
   }
-  return {{"consistency_before", residual_json(r.consistency.before_all)},
-          {"consistency_after", residual_json(r.consistency.after_all)},
-          {"consistency_per_robot", per_robot},
-          {"consistency_images", r.consistency.images},
-          {"overviews", r.overviews}};
+  json out = {{"consistency_before", residual_json(r.consistency.before_all)},
+              {"consistency_after", residual_json(r.consistency.after_all)},
+              {"consistency_per_robot", per_robot},
+              {"consistency_images", r.consistency.images},
+              {"overviews", r.overviews}};
+  if (const auto& reintegrated = r.consistency.reintegrated_all) {
+    out["consistency_reintegrated"] = residual_json(*reintegrated);
+    out["consistency_after_minus_reintegrated_inlier_ratio"] =
+        r.consistency.after_all.inlier_ratio_3cm - reintegrated->inlier_ratio_3cm;
+  }
+  return out;
 }
 
 void add_trajectory_json(const TrajectoryEvaluation& t, json& e) {

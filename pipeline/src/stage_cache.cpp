@@ -242,7 +242,7 @@ fs::path StageCache::file(const std::string& robot, const std::string& stage,
 
 void StageCache::note_reused(const std::string& robot, const std::string& stage) {
   reused_.push_back(stage + " " + robot);
-  spdlog::info("robot {}: {} reused from {} (its inputs and settings are unchanged)", robot, stage,
+  spdlog::info("{}: {} reused from {} (its inputs and settings are unchanged)", robot, stage,
                (dir_ / robot).string());
 }
 

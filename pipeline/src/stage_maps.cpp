@@ -69,12 +69,4 @@ std::vector<TriangleMesh> meshes_before_correction(
   return placed;
 }
 
-FusedMap fuse_reference_map(const RobotInput& robot, const Trajectory& poses,
-                            const PipelineConfig& config, const std::string& label) {
-  // Fusion at true or optimised poses has no drift to keep apart: one TSDF per robot.
-  FusionConfig one_map = config.fusion;
-  one_map.submap_length = 0;
-  return fuse_robot(robot.recording, poses, one_map, label);
-}
-
 }  // namespace mm::pipeline

@@ -34,7 +34,8 @@ void color_by_robot(TriangleMesh& mesh) {
 
 RenderResult render_run(const RunInputs& inputs, std::vector<TriangleMesh> uncorrected,
                         const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
-                        const RenderConfig& config, const std::filesystem::path& out) {
+                        const TriangleMesh* reintegrated, const RenderConfig& config,
+                        const std::filesystem::path& out) {
   std::vector<TriangleMesh> before_meshes =
       meshes_before_correction(std::move(uncorrected), corrections);
   std::map<std::string, Trajectory> poses_before, poses_after;
@@ -67,6 +68,7 @@ RenderResult render_run(const RunInputs& inputs, std::vector<TriangleMesh> uncor
     }
     group.map_before = &group_before[g];
     group.map_after = &merged.meshes[g];
+    if (g == 0) group.map_reintegrated = reintegrated;
     groups.push_back(std::move(group));
   }
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {

@@ -37,7 +37,6 @@ struct RobotRecord {
   double integration_seconds = 0;
   double meshing_seconds = 0;
   double deformation_seconds = 0;
-  std::optional<double> reintegration_seconds;
   deform::DeformationStats deformation;
 };
 
@@ -86,8 +85,7 @@ struct RunRecord {
 
 /// The figures of the stages' results, for the report.
 RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
-                         const RobotCorrection& correction, const BackEndResult& back_end,
-                         const std::optional<FusedMap>& reintegrated);
+                         const RobotCorrection& correction, const BackEndResult& back_end);
 GraphRecord graph_record(const RunInputs& inputs, const BackEndResult& back_end);
 
 /// report.json's text (docs/pipeline.md lists its fields).

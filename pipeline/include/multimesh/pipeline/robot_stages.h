@@ -73,6 +73,20 @@ FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
                     const FusionConfig& config, const std::string& label,
                     const std::vector<double>& segment_starts = {});
 
+/// A recording and the poses to fuse it at.
+struct PosedRecording {
+  const RobotRecording* recording = nullptr;
+  const Trajectory* poses = nullptr;
+};
+
+/// The same loop over several recordings in turn, all into one TSDF (config.submap_length is
+/// ignored) meshed once: one surface per real surface where the recordings' poses agree (the
+/// references fused at true or optimised poses). FrameCounts and times are summed; a recording
+/// none of whose frames can be used throws as in fuse_robot. Its one Submap spans the stamps of the
+/// first and last frame fused, whichever recordings they are of.
+FusedMap fuse_recordings(const std::vector<PosedRecording>& recordings, const FusionConfig& config,
+                         const std::string& label);
+
 /// The trajectory's poses at every depth stamp of the robot's depth.txt where it has one.
 Trajectory poses_at_depth_stamps(const RobotRecording& robot, const Trajectory& trajectory);
 

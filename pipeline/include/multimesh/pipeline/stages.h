@@ -14,7 +14,8 @@
 //   map_groups, merge_corrected_maps   the corrected sub-maps of each group of robots that
 //                          met fused into one map (and of each robot that met none, alone)
 //   uncorrected_map        per robot, its sub-maps fused as they lie: the map before correction
-//   fuse_reference_map     optional references: fusion at optimised or true poses
+//   fuse_recordings        optional references: a group's recordings fused together at optimised
+//                          or true poses
 //   render_run             consistency images and overviews
 //   evaluate_trajectories, evaluate_meshes   figures against ground truth, where there is some
 //
@@ -203,10 +204,6 @@ TriangleMesh uncorrected_map(const RobotInput& robot, const RobotMap& map,
 /// correction in the world frame.
 std::vector<TriangleMesh> meshes_before_correction(std::vector<TriangleMesh> uncorrected,
                                                    const std::vector<RobotCorrection>& corrections);
-/// A robot fused at `poses` in one TSDF (a reference: optimised poses for --reintegrate, or true
-/// poses for the evaluation).
-FusedMap fuse_reference_map(const RobotInput& robot, const Trajectory& poses,
-                            const PipelineConfig& config, const std::string& label);
 
 // ---- renders
 
@@ -218,6 +215,9 @@ struct ResidualFigures {
 struct ConsistencyFigures {
   std::map<std::string, ResidualFigures> before, after;  ///< per robot id
   ResidualFigures before_all, after_all;
+  /// The reintegrated map (--reintegrate) from the optimised poses of the first group's robots.
+  std::map<std::string, ResidualFigures> reintegrated;
+  std::optional<ResidualFigures> reintegrated_all;
   std::vector<std::string> images;  ///< relative to the output folder
 };
 struct RenderResult {
@@ -228,10 +228,12 @@ struct RenderResult {
 /// overview pictures of the first merged map coloured by robot, into out/consistency/ and
 /// out/overviews/. The map before correction is made of the robots' uncorrected maps
 /// (uncorrected_map, odometry frame). The robots of a merged map see that map; a robot in none
-/// sees its own corrected map.
+/// sees its own corrected map. With `reintegrated` (the first group re-fused at its optimised
+/// poses), that group's robots see it too, from the same poses as the merged map.
 RenderResult render_run(const RunInputs& inputs, std::vector<TriangleMesh> uncorrected,
                         const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
-                        const RenderConfig& config, const std::filesystem::path& out);
+                        const TriangleMesh* reintegrated, const RenderConfig& config,
+                        const std::filesystem::path& out);
 
 // ---- evaluation
 
