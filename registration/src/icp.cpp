@@ -53,23 +53,36 @@ Eigen::Vector3d fit_normal(const DepthImage& depth, const PinholeCamera& camera,
                            const IcpOptions& o) {
   const float zc = depth.at(u, v);
   const int r = o.normal_radius;
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+  // The window's sums of x, y, z and of their six distinct products, accumulated as scalars: the
+  // normals are most of a registration's time, and a 3 x 3 outer product per point does 9
+  // multiplications where 6 are distinct.
+  double sx = 0, sy = 0, sz = 0, sxx = 0, sxy = 0, sxz = 0, syy = 0, syz = 0, szz = 0;
   int n = 0;
+  const double max_jump = o.max_relative_depth_jump * zc;
   for (int y = std::max(v - r, 0); y <= std::min(v + r, depth.height - 1); ++y) {
+    const float* row = &depth.at(0, y);
     for (int x = std::max(u - r, 0); x <= std::min(u + r, depth.width - 1); ++x) {
-      const float z = depth.at(x, y);
-      if (!usable(z, o) || std::abs(z - zc) > o.max_relative_depth_jump * zc) continue;
+      const float z = row[x];
+      if (!usable(z, o) || std::abs(z - zc) > max_jump) continue;
       const Eigen::Vector3d p = camera.unproject(x, y, z);
-      sum += p;
-      outer += p * p.transpose();
+      sx += p.x();
+      sy += p.y();
+      sz += p.z();
+      sxx += p.x() * p.x();
+      sxy += p.x() * p.y();
+      sxz += p.x() * p.z();
+      syy += p.y() * p.y();
+      syz += p.y() * p.z();
+      szz += p.z() * p.z();
       ++n;
     }
   }
   // Fewer than half the window: an edge or a speckle, whose plane is not to be trusted.
   if (2 * n < (2 * r + 1) * (2 * r + 1)) return Eigen::Vector3d::Zero();
-  const Eigen::Vector3d mean = sum / n;
-  const Eigen::Matrix3d covariance = outer / n - mean * mean.transpose();
+  const Eigen::Vector3d mean = Eigen::Vector3d(sx, sy, sz) / n;
+  Eigen::Matrix3d covariance;
+  covariance << sxx, sxy, sxz, sxy, syy, syz, sxz, syz, szz;
+  covariance = covariance / n - mean * mean.transpose();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
   solver.computeDirect(covariance);
   Eigen::Vector3d normal = solver.eigenvectors().col(0);
