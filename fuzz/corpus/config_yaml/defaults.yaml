@@ -13,7 +13,7 @@ fusion:
   every: 1  # fuse one depth frame in `every`
   max_frames: 0  # per robot; 0 = all
   min_weight: 0.0  # marching cubes skips voxels of lower weight
-  submap_length: 2.0  # metres of odometry path per sub-map of the odometry-frame maps; 0 = one map
+  submap_length: 1.0  # metres of odometry path per sub-map of the odometry-frame maps; 0 = one map
 keyframes:
   stride: 0  # if > 0, every stride-th frame (thresholds ignored)
   min_translation: 0.25  # metres moved since the last keyframe

@@ -58,12 +58,13 @@ struct FusionConfig {
   /// deformation can tell the copies apart; sub-maps short enough to drift little keep them in
   /// separate meshes that each follow the keyframes that saw them. Used for the odometry-frame
   /// maps only: fusion with true or optimised poses is one TSDF. The drift inside a sub-map
-  /// blurs it too: on the 7-Scenes split's hand-held drift (4 degrees per metre), 47% of rendered
-  /// pixels were within 3 cm after correction at 2 m, 65% at 1 m, 66% at 0.5 m (use 1 m or less
-  /// for such sequences). 2 m by default: the synthetic room's accuracy is the same at 1 and 2 m
-  /// (4.0 mm at 2 cm voxels), and 1 m costs 1.26x the triangles and twice the deformation time
-  /// (1 cm voxels: 0.18 of re-integration's time against 0.09).
-  double submap_length = 2.0;
+  /// blurs it too, and no deformation takes the blur out: on the 7-Scenes split's hand-held drift
+  /// (4 degrees per metre) 47% of rendered pixels were within 3 cm after correction at 2 m, 65% at
+  /// 1 m, 66% at 0.5 m; with the merged map fused into one TSDF, 1 m against 2 m took the merged
+  /// map's accuracy from 2.37 to 1.54 mm on synth --seed 7 --frames 360 and from 3.01 to 2.32 mm on
+  /// the synthetic default (1 cm voxels; re-fusing at the same optimised poses gives 1.05 and 2.04
+  /// mm), for 7-13 % more merge time and 0.34 s of deformation against 0.27.
+  double submap_length = 1.0;
 };
 
 /// Standard deviations of the relative-pose measurements, turned into g2o information matrices
