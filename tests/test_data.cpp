@@ -22,6 +22,7 @@
 #include "multimesh/data/closure_evidence.h"
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
+#include "multimesh/data/frame_prefetcher.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/pose.h"
@@ -823,6 +824,91 @@ TEST(SequenceReader, BrokenRecordingsNameFrameAndFile) {
     ASSERT_TRUE(reader.next(frame));
     EXPECT_FALSE(frame.color.has_value());
   }
+}
+
+namespace {
+
+/// What one item of a sequence read tells its consumer, in a comparable form.
+struct ReadOutcome {
+  bool have = false;
+  std::string error;
+  std::size_t newly_skipped = 0;
+  std::size_t index = 0;
+  float depth = 0;
+  int color_width = -1;
+  bool operator==(const ReadOutcome& o) const {
+    return have == o.have && error == o.error && newly_skipped == o.newly_skipped &&
+           index == o.index && depth == o.depth && color_width == o.color_width;
+  }
+};
+
+ReadOutcome outcome_of(const mm::FramePrefetcher::Item& item) {
+  ReadOutcome o;
+  o.have = item.have;
+  o.newly_skipped = item.newly_skipped;
+  if (item.error) {
+    try {
+      std::rethrow_exception(item.error);
+    } catch (const std::exception& e) {
+      o.error = e.what();
+    }
+  }
+  if (item.have) {
+    o.index = item.frame.index;
+    o.depth = item.frame.depth.at(0, 0);
+    o.color_width = item.frame.color ? item.frame.color->width : -1;
+  }
+  return o;
+}
+
+}  // namespace
+
+TEST(FramePrefetcher, GivesWhatReadingInLineGivesWithAnyNumberOfWorkers) {
+  TempDir dir;
+  const mm::RobotRecording robot = make_sequence(dir);
+  fs::remove(robot.sequence_dir / "depth" / "2.png");  // frame 2: an error, then reading goes on
+  mm::write_color_png(robot.sequence_dir / "rgb" / "3.png", mm::ColorImage(16, 12));
+  // In line: frame 0 has no pose (skipped), 1 is read, 2 throws, 3 (odd colour) and 4 are read.
+  std::vector<ReadOutcome> expected;
+  {
+    mm::SequenceReader reader(robot, make_poses(), {});
+    for (;;) {
+      mm::FramePrefetcher::Item item;
+      const std::size_t skipped_before = reader.frames_skipped();
+      try {
+        item.have = reader.next(item.frame);
+      } catch (...) {
+        item.error = std::current_exception();
+      }
+      item.newly_skipped = reader.frames_skipped() - skipped_before;
+      expected.push_back(outcome_of(item));
+      if (!item.have && !item.error) break;
+    }
+    EXPECT_EQ(reader.color_size_mismatches(), 1u);
+  }
+  ASSERT_EQ(expected.size(), 5u);  // 1, 2 (error), 3, 4, the end
+  EXPECT_EQ(expected[0].newly_skipped, 1u);
+  EXPECT_HAS(expected[1].error, "2.png");
+  for (std::size_t workers : {1, 2, 4}) {
+    for (int repeat = 0; repeat < 20; ++repeat) {  // thread timings differ from run to run
+      mm::SequenceReader reader(robot, make_poses(), {});
+      std::vector<ReadOutcome> got;
+      {
+        mm::FramePrefetcher prefetcher(reader, 3, workers);
+        for (;;) {
+          got.push_back(outcome_of(prefetcher.next()));
+          if (!got.back().have && got.back().error.empty()) break;
+        }
+      }
+      ASSERT_TRUE(got == expected) << workers << " workers, repeat " << repeat;
+      EXPECT_EQ(reader.color_size_mismatches(), 1u);
+      EXPECT_EQ(reader.frames_skipped(), 1u);
+    }
+  }
+  // A consumer that stops early (its destructor joins workers still decoding) is fine too.
+  mm::SequenceReader reader(robot, make_poses(), {});
+  mm::FramePrefetcher prefetcher(reader, 4, 2);
+  EXPECT_TRUE(prefetcher.next().have);
 }
 
 TEST(SharedData, SevenScenes1000) {

@@ -1,11 +1,16 @@
 #include "multimesh/data/frame_prefetcher.h"
 
 #include <algorithm>
+#include <optional>
 
 namespace mm {
 
-FramePrefetcher::FramePrefetcher(SequenceReader& reader, std::size_t ahead)
-    : reader_(reader), ahead_(std::max<std::size_t>(1, ahead)), thread_([this] { run(); }) {}
+FramePrefetcher::FramePrefetcher(SequenceReader& reader, std::size_t ahead, std::size_t workers)
+    : reader_(reader), ahead_(std::max<std::size_t>(1, ahead)) {
+  for (std::size_t w = 0; w < std::max<std::size_t>(1, workers); ++w) {
+    threads_.emplace_back([this] { work(); });
+  }
+}
 
 FramePrefetcher::~FramePrefetcher() {
   {
@@ -13,35 +18,50 @@ FramePrefetcher::~FramePrefetcher() {
     stop_ = true;
   }
   changed_.notify_all();
-  thread_.join();
+  for (std::thread& t : threads_) t.join();
 }
 
 FramePrefetcher::Item FramePrefetcher::next() {
   std::unique_lock<std::mutex> lock(mutex_);
-  changed_.wait(lock, [&] { return !queue_.empty(); });
-  Item item = std::move(queue_.front());
-  queue_.pop_front();
+  changed_.wait(lock, [&] { return ready_.count(delivered_) > 0; });
+  const auto it = ready_.find(delivered_);
+  Item item = std::move(it->second);
+  ready_.erase(it);
+  ++delivered_;
+  if (item.have) reader_.note_loaded(item.frame);
   changed_.notify_all();
   return item;
 }
 
-void FramePrefetcher::run() {
+void FramePrefetcher::work() {
   for (;;) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    changed_.wait(lock, [&] { return stop_ || ended_ || claimed_ - delivered_ < ahead_; });
+    if (stop_ || ended_) return;
+    // Taking the next frame from the list is cheap and ordered: done under the lock.
+    const std::size_t place = claimed_++;
     Item item;
+    std::optional<SequenceReader::FrameToLoad> request;
     const std::size_t skipped_before = reader_.frames_skipped();
     try {
-      item.have = reader_.next(item.frame);
+      request = reader_.next_to_load();
     } catch (...) {
       item.error = std::current_exception();
     }
     item.newly_skipped = reader_.frames_skipped() - skipped_before;
-    const bool last = !item.have && !item.error;
-    std::unique_lock<std::mutex> lock(mutex_);
-    changed_.wait(lock, [&] { return stop_ || queue_.size() < ahead_; });
-    if (stop_) return;
-    queue_.push_back(std::move(item));
+    if (!request && !item.error) ended_ = true;
+    lock.unlock();
+    if (request) {
+      try {
+        item.frame = reader_.load(*request);
+        item.have = true;
+      } catch (...) {
+        item.error = std::current_exception();
+      }
+    }
+    lock.lock();
+    ready_.emplace(place, std::move(item));
     changed_.notify_all();
-    if (last) return;
   }
 }
 

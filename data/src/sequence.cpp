@@ -117,7 +117,14 @@ auto read_frame_image(const fs::path& list, std::size_t index, const ImageEntry&
 }  // namespace
 
 bool SequenceReader::next(Frame& frame) {
-  const fs::path depth_list = robot_.sequence_dir / "depth.txt";
+  const std::optional<FrameToLoad> request = next_to_load();
+  if (!request) return false;
+  frame = load(*request);
+  note_loaded(frame);
+  return true;
+}
+
+std::optional<SequenceReader::FrameToLoad> SequenceReader::next_to_load() {
   while (cursor_ < depth_.size() && visited_ < frames_to_visit()) {
     const std::size_t index = cursor_;
     cursor_ += options_.every;
@@ -134,27 +141,50 @@ bool SequenceReader::next(Frame& frame) {
                       Trajectory::kMaxInterpolationGap));
       continue;
     }
-    frame.index = index;
-    frame.timestamp = entry.timestamp;
-    frame.depth_path = entry.relative_path;
-    frame.T_world_camera = *pose;
-    frame.depth = read_frame_image(depth_list, index, entry, [&] {
-      return read_depth_png(robot_.sequence_dir / entry.relative_path, robot_.camera.depth_scale);
-    });
-    if (frame.depth.width != robot_.camera.width || frame.depth.height != robot_.camera.height) {
-      throw InputError(depth_list, describe_frame(index, entry) + ": depth image " +
-                                       (robot_.sequence_dir / entry.relative_path).string() +
-                                       " is " + size_text(frame.depth.width, frame.depth.height) +
-                                       ", the camera is " +
-                                       size_text(robot_.camera.width, robot_.camera.height));
-    }
-    load_color(index, frame);
-    return true;
+    return FrameToLoad{index, *pose};
   }
-  return false;
+  return std::nullopt;
 }
 
-void SequenceReader::load_color(std::size_t index, Frame& frame) {
+Frame SequenceReader::load(const FrameToLoad& request) const {
+  const fs::path depth_list = robot_.sequence_dir / "depth.txt";
+  const std::size_t index = request.index;
+  const ImageEntry& entry = depth_.at(index);
+  Frame frame;
+  frame.index = index;
+  frame.timestamp = entry.timestamp;
+  frame.depth_path = entry.relative_path;
+  frame.T_world_camera = request.pose;
+  frame.depth = read_frame_image(depth_list, index, entry, [&] {
+    return read_depth_png(robot_.sequence_dir / entry.relative_path, robot_.camera.depth_scale);
+  });
+  if (frame.depth.width != robot_.camera.width || frame.depth.height != robot_.camera.height) {
+    throw InputError(depth_list, describe_frame(index, entry) + ": depth image " +
+                                     (robot_.sequence_dir / entry.relative_path).string() + " is " +
+                                     size_text(frame.depth.width, frame.depth.height) +
+                                     ", the camera is " +
+                                     size_text(robot_.camera.width, robot_.camera.height));
+  }
+  load_color(index, frame);
+  return frame;
+}
+
+void SequenceReader::note_loaded(const Frame& frame) {
+  if (!frame.color) return;
+  if (frame.color->width == frame.depth.width && frame.color->height == frame.depth.height) return;
+  // Kept: some datasets (Kinect v1 7-Scenes) record colour at another size or unregistered; the
+  // consumer decides whether to use it. Counted, and said once, so it is not a surprise.
+  if (color_size_mismatches_++ == 0) {
+    const ImageEntry& entry = color_[*color_of_depth_[frame.index]];
+    spdlog::warn("{}: {}: colour image {} is {}, its depth image is {} (kept; counted)",
+                 (robot_.sequence_dir / "rgb.txt").string(),
+                 describe_frame(*color_of_depth_[frame.index], entry), entry.relative_path,
+                 size_text(frame.color->width, frame.color->height),
+                 size_text(frame.depth.width, frame.depth.height));
+  }
+}
+
+void SequenceReader::load_color(std::size_t index, Frame& frame) const {
   frame.color.reset();
   const std::optional<std::size_t> c = color_of_depth_[index];
   if (!c) return;
@@ -162,16 +192,6 @@ void SequenceReader::load_color(std::size_t index, Frame& frame) {
   frame.color = read_frame_image(robot_.sequence_dir / "rgb.txt", *c, entry, [&] {
     return read_color_image(robot_.sequence_dir / entry.relative_path);
   });
-  // Kept: some datasets (Kinect v1 7-Scenes) record colour at another size or unregistered; the
-  // consumer decides whether to use it. Counted, and said once, so it is not a surprise.
-  if (frame.color->width != frame.depth.width || frame.color->height != frame.depth.height) {
-    if (color_size_mismatches_++ == 0) {
-      spdlog::warn("{}: {}: colour image {} is {}, its depth image is {} (kept; counted)",
-                   (robot_.sequence_dir / "rgb.txt").string(), describe_frame(*c, entry),
-                   entry.relative_path, size_text(frame.color->width, frame.color->height),
-                   size_text(frame.depth.width, frame.depth.height));
-    }
-  }
 }
 
 }  // namespace mm

@@ -330,11 +330,15 @@ std::string summary_line(const RunRecord& record) {
   line << " | s: ";
   if (sec("odometry") > 0) line << "odometry " << sec("odometry") << ", ";
   if (sec("loop_detection") > 0) line << "loop detection " << sec("loop_detection") << ", ";
-  line << "fusion " << sec("fusion") << ", meshing " << sec("meshing") << ", pgo " << sec("pgo")
-       << ", deformation " << sec("deformation") << ", merge " << sec("merge");
+  line << "fusion " << sec("fusion") << ", meshing " << sec("meshing") << ", pgo " << sec("pgo");
+  if (sec("closure_refinement") > 0) line << ", closure refinement " << sec("closure_refinement");
+  line << ", deformation " << sec("deformation") << ", merge " << sec("merge");
   if (record.reintegrated) line << ", reintegration " << sec("reintegration");
-  line << ", write " << sec("write") << ", render " << sec("render") << ", evaluation "
-       << sec("evaluation") + sec("groundtruth_fusion") << ", total " << sec("total");
+  if (sec("uncorrected_map") > 0) line << ", map before correction " << sec("uncorrected_map");
+  line << ", write " << sec("write");
+  if (record.render) line << ", render " << sec("render");
+  line << ", evaluation " << sec("evaluation") + sec("groundtruth_fusion") << ", total "
+       << sec("total");
   if (const std::string slowest = slowest_stage(record); !slowest.empty()) {
     line << "; slowest: " << slowest << " (" << sec(slowest.c_str()) << " s)";
   }

@@ -49,6 +49,17 @@ class SequenceReader {
   /// Next usable frame, or false at the end.
   bool next(Frame& frame);
 
+  /// next() in two halves, so that several threads can decode frames while one walks the list:
+  /// which frame comes next, with its pose (cheap; not thread-safe; counts the skipped frames), and
+  /// its images read and checked (the costly half; thread-safe), then note_loaded() in frame order.
+  struct FrameToLoad {
+    std::size_t index = 0;
+    Pose pose = Pose::Identity();
+  };
+  std::optional<FrameToLoad> next_to_load();
+  Frame load(const FrameToLoad& request) const;
+  void note_loaded(const Frame& frame);
+
   std::size_t total_frames() const { return depth_.size(); }  ///< entries in depth.txt
   std::size_t frames_to_visit() const;                        ///< after `every` and `max_frames`
   std::size_t frames_skipped() const { return skipped_; }
@@ -57,7 +68,7 @@ class SequenceReader {
   std::size_t color_size_mismatches() const { return color_size_mismatches_; }
 
  private:
-  void load_color(std::size_t index, Frame& frame);
+  void load_color(std::size_t index, Frame& frame) const;
 
   RobotRecording robot_;
   std::optional<Trajectory> poses_;  ///< empty: frames are not posed

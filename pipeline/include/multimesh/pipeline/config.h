@@ -63,7 +63,7 @@ struct FusionConfig {
   /// 1 m, 66% at 0.5 m; with the merged map fused into one TSDF, 1 m against 2 m took the merged
   /// map's accuracy from 2.37 to 1.54 mm on synth --seed 7 --frames 360 and from 3.01 to 2.32 mm on
   /// the synthetic default (1 cm voxels; re-fusing at the same optimised poses gives 1.05 and 2.04
-  /// mm), for 7-13 % more merge time and 0.34 s of deformation against 0.27.
+  /// mm), for 12-13 % more merge time and 0.34 s of deformation against 0.27.
   double submap_length = 1.0;
 };
 
