@@ -3,9 +3,9 @@ BUILD ?= build
 ASAN_BUILD ?= build-asan
 FUZZ_BUILD ?= build-fuzz
 TSAN_BUILD ?= build-tsan
-# The tests of the parts that run on several threads (TBB): fusion, meshing, deformation,
-# registration, rendering.
-TSAN_TESTS ?= test_tsdf test_meshing test_deform test_registration test_render
+# The tests of the parts that run on several threads: fusion, meshing, deformation, registration,
+# rendering (TBB), and the data layer's frame prefetcher (its own decoding threads).
+TSAN_TESTS ?= test_tsdf test_meshing test_deform test_registration test_render test_data
 FUZZ_SECONDS ?= 20
 JOBS ?= $(shell nproc)
 DATA ?= ../shared/data
