@@ -87,6 +87,34 @@ TEST_F(Stages, MapRobotFusesEveryFrameAndKeyframesAreFusedFrames) {
   }
 }
 
+// The references' fusion: every recording into one TSDF, one sub-map, the counts summed; a
+// recording none of whose frames has a pose is refused by name with its own counts.
+TEST_F(Stages, RecordingsFusedTogetherAreOneMapAndABadOneIsNamedWithItsOwnCounts) {
+  const RobotInput& a = inputs_->robots[0];
+  const RobotInput& b = inputs_->robots[1];
+  const FusionConfig config = small_config().fusion;
+  const FusedMap together =
+      fuse_recordings({{&a.recording, &*a.truth}, {&b.recording, &*b.truth}}, config, "a+b");
+  EXPECT_EQ(together.submaps.size(), 1u);
+  EXPECT_EQ(together.frames.fused, 120u);  // 60 frames each
+  EXPECT_EQ(together.frames.visited, 120u);
+  EXPECT_GT(together.mesh.num_triangles(), 1000u);
+
+  // Robot b's poses a minute after its recording: none of its 60 frames has one.
+  std::vector<StampedPose> later;
+  for (const StampedPose& p : b.truth->poses()) later.push_back({p.timestamp + 60.0, p.pose});
+  const Trajectory elsewhere(later);
+  std::string message;
+  try {
+    fuse_recordings({{&a.recording, &*a.truth}, {&b.recording, &elsewhere}}, config, "a+b");
+  } catch (const InputError& e) {
+    message = e.what();
+  }
+  EXPECT_NE(message.find("robot b: no frame could be used (60 visited: 60 without a pose"),
+            std::string::npos)
+      << message;
+}
+
 /// The stages up to the back end, shared by the tests below.
 struct BackEndRun {
   std::vector<RobotMap> maps;

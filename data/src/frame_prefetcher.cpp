@@ -7,12 +7,19 @@ namespace mm {
 
 FramePrefetcher::FramePrefetcher(SequenceReader& reader, std::size_t ahead, std::size_t workers)
     : reader_(reader), ahead_(std::max<std::size_t>(1, ahead)) {
-  for (std::size_t w = 0; w < std::max<std::size_t>(1, workers); ++w) {
-    threads_.emplace_back([this] { work(); });
+  try {
+    for (std::size_t w = 0; w < std::max<std::size_t>(1, workers); ++w) {
+      threads_.emplace_back([this] { work(); });
+    }
+  } catch (...) {  // a thread that could not start: stop those that did before giving up
+    stop_and_join();
+    throw;
   }
 }
 
-FramePrefetcher::~FramePrefetcher() {
+FramePrefetcher::~FramePrefetcher() { stop_and_join(); }
+
+void FramePrefetcher::stop_and_join() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stop_ = true;

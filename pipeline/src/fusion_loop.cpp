@@ -96,7 +96,7 @@ class FusionLoop {
   /// or after each of `segment_starts`.
   void fuse(const RobotRecording& robot, SequenceReader& reader,
             const std::vector<double>& segment_starts, Progress& progress) {
-    const std::size_t fused_before = out_.frames.fused, no_pose_before = out_.frames.no_pose;
+    const FrameCounts before = out_.frames;
     auto next_segment = segment_starts.begin();
     {
       FramePrefetcher prefetcher(reader);
@@ -110,11 +110,17 @@ class FusionLoop {
         integrate(robot, frame, new_segment, progress);
       }
     }
-    if (out_.frames.no_pose > no_pose_before && !reader.skip_reasons().empty()) {
-      spdlog::info("robot {}: {} frames had no pose, e.g. {}", robot.id,
-                   out_.frames.no_pose - no_pose_before, reader.skip_reasons().front());
+    const FrameCounts mine = counts_since(before);
+    if (mine.fused == 0) throw_nothing_fused(robot, mine);
+    if (mine.no_pose > 0 && !reader.skip_reasons().empty()) {
+      notes_.push_back(fmt::format("robot {}: {} frames had no pose, e.g. {}", robot.id,
+                                   mine.no_pose, reader.skip_reasons().front()));
     }
-    if (out_.frames.fused == fused_before) throw_nothing_fused(robot, out_.frames);
+  }
+
+  /// What fuse() noticed (frames without a pose), said once the progress line is finished.
+  void log_notes() const {
+    for (const std::string& note : notes_) spdlog::info("{}", note);
   }
 
   /// The map, its last sub-map closed.
@@ -162,6 +168,19 @@ class FusionLoop {
     ++out_.frames.fused;
   }
 
+  /// This recording's counts: the totals less what they were before it.
+  FrameCounts counts_since(const FrameCounts& b) const {
+    FrameCounts f = out_.frames;
+    f.visited -= b.visited;
+    f.fused -= b.fused;
+    f.no_pose -= b.no_pose;
+    f.unreadable -= b.unreadable;
+    f.non_finite_pose -= b.non_finite_pose;
+    f.no_depth_in_range -= b.no_depth_in_range;
+    f.without_color -= b.without_color;
+    return f;
+  }
+
   [[noreturn]] static void throw_nothing_fused(const RobotRecording& robot, FrameCounts f) {
     throw InputError(robot.sequence_dir / "depth.txt",
                      "robot " + robot.id + ": no frame could be used (" +
@@ -176,6 +195,7 @@ class FusionLoop {
   FusedMap out_;
   double submap_first_ = 0, submap_path_ = 0;
   Eigen::Vector3d last_position_ = Eigen::Vector3d::Zero();
+  std::vector<std::string> notes_;
 };
 
 }  // namespace
@@ -188,6 +208,7 @@ FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
   Progress progress(label, reader.frames_to_visit());
   loop.fuse(robot, reader, segment_starts, progress);
   progress.finish();
+  loop.log_notes();
   return loop.finish();
 }
 
@@ -207,6 +228,7 @@ FusedMap fuse_recordings(const std::vector<PosedRecording>& recordings, const Fu
     loop.fuse(*recordings[k].recording, readers[k], {}, progress);
   }
   progress.finish();
+  loop.log_notes();
   return loop.finish();
 }
 

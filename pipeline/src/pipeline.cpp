@@ -134,9 +134,11 @@ MergedMaps merge_groups(const RunInputs& inputs, const std::vector<RobotMap>& ma
   MergedMaps merged;
   merged.groups = map_groups(inputs, back_end);
   for (std::size_t g = 0; g < merged.groups.size(); ++g) {
+    const Stopwatch watch;
     merged.meshes.push_back(timed(times, "merge", [&] {
       return merge_corrected_maps(inputs, maps, corrections, merged.groups[g], config);
     }));
+    merged.seconds.push_back(watch.seconds());
     timed(times, "write", [&] {
       write_mesh_formats(out / merged_map_name(inputs, merged.groups, g), merged.meshes.back(),
                          config.output);
@@ -309,7 +311,14 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   record.dataset = inputs.manifest.manifest_path.string();
   record.name = inputs.manifest.name;
   record.output = out.string();
-  record.reintegrated = config.reintegrate;
+  record.reintegrated = reintegrated.has_value();
+  if (reintegrated) {
+    // What the reintegration replaces: the first group's deformation and merge, no other's.
+    for (std::size_t r : merged.groups.front()) {
+      record.first_group_deformation_seconds += corrections[r].deformation.seconds;
+    }
+    record.first_group_merge_seconds = merged.seconds.front();
+  }
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     record.robots.push_back(robot_record(inputs.robots[r], maps[r], corrections[r], back_end));
     const std::optional<std::size_t> g = merged.group_of(r);

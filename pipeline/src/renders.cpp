@@ -51,7 +51,7 @@ ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& group
   render::ConsistencyPassOptions options;
   options.every = config.stats_every;
   options.pictures = config.images_per_robot;
-  render::ResidualHistogram all_before, all_after, all_reintegrated;
+  render::ResidualHistogram all_before, all_after, all_reintegrated, after_reintegrated_robots;
   for (const ConsistencyGroup& group : groups) {
     // Each map is seen from about 10 % of its robots' frames: built for few views.
     const render::RayCaster before(*group.map_before, render::SceneUse::kFewViews);
@@ -81,6 +81,7 @@ ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& group
       figures.before[robot.id] = figures_of(pass.residuals[0]);
       figures.after[robot.id] = figures_of(pass.residuals[1]);
       if (reintegrated) {
+        after_reintegrated_robots.add(pass.residuals[1]);
         all_reintegrated.add(pass.residuals[2]);
         figures.reintegrated[robot.id] = figures_of(pass.residuals[2]);
       }
@@ -88,7 +89,10 @@ ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& group
   }
   figures.before_all = figures_of(all_before);
   figures.after_all = figures_of(all_after);
-  if (!figures.reintegrated.empty()) figures.reintegrated_all = figures_of(all_reintegrated);
+  if (!figures.reintegrated.empty()) {
+    figures.reintegrated_all = figures_of(all_reintegrated);
+    figures.after_reintegrated_robots = figures_of(after_reintegrated_robots);
+  }
   return figures;
 }
 

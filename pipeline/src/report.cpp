@@ -215,7 +215,7 @@ json render_json(const RenderResult& r) {
   if (const auto& reintegrated = r.consistency.reintegrated_all) {
     out["consistency_reintegrated"] = residual_json(*reintegrated);
     out["consistency_after_minus_reintegrated_inlier_ratio"] =
-        r.consistency.after_all.inlier_ratio_3cm - reintegrated->inlier_ratio_3cm;
+        r.consistency.after_reintegrated_robots->inlier_ratio_3cm - reintegrated->inlier_ratio_3cm;
   }
   return out;
 }
@@ -280,12 +280,13 @@ std::string report_json(const RunRecord& record) {
   if (record.trajectories) add_trajectory_json(*record.trajectories, evaluation);
   if (record.meshes) add_mesh_json(*record.meshes, evaluation);
   if (record.reintegrated && seconds_of(record, "reintegration") > 0) {
+    // Of the same robots (the first group): the merged map's cost beside what it replaces,
+    // every depth frame fused again.
+    const double reintegration = seconds_of(record, "reintegration");
     evaluation["deformation_over_reintegration_seconds"] =
-        seconds_of(record, "deformation") / seconds_of(record, "reintegration");
-    // The merged map's whole cost beside what it replaces: every depth frame fused again.
+        record.first_group_deformation_seconds / reintegration;
     evaluation["deformation_and_merge_over_reintegration_seconds"] =
-        (seconds_of(record, "deformation") + seconds_of(record, "merge")) /
-        seconds_of(record, "reintegration");
+        (record.first_group_deformation_seconds + record.first_group_merge_seconds) / reintegration;
   }
   const json report = {{"dataset", record.dataset},
                        {"name", record.name},

@@ -41,6 +41,7 @@ class FramePrefetcher {
 
  private:
   void work();
+  void stop_and_join();
 
   SequenceReader& reader_;
   const std::size_t ahead_;

@@ -78,6 +78,8 @@ struct RunRecord {
   std::optional<TrajectoryEvaluation> trajectories;
   std::optional<MeshEvaluation> meshes;
   bool reintegrated = false;
+  /// With --reintegrate: the deformation and merge seconds of the first group, which it re-fuses.
+  double first_group_deformation_seconds = 0, first_group_merge_seconds = 0;
   /// "<stage> <robot>" of each stage `--resume` took from OUT/stages/ instead of running it.
   std::vector<std::string> reused_stages;
   std::map<std::string, double> seconds;  ///< per stage, and "total"

@@ -189,6 +189,7 @@ TriangleMesh merge_corrected_maps(const RunInputs& inputs, const std::vector<Rob
 struct MergedMaps {
   std::vector<std::vector<std::size_t>> groups;  ///< map_groups: indices into inputs.robots
   std::vector<TriangleMesh> meshes;              ///< merge_corrected_maps of each group
+  std::vector<double> seconds;                   ///< the merge of each group
   std::map<std::size_t, TriangleMesh> lone;      ///< merge_corrected_maps of {r}, r in no group
   /// The group robot `r` is in; none for a robot that met no other.
   std::optional<std::size_t> group_of(std::size_t r) const;
@@ -215,9 +216,10 @@ struct ResidualFigures {
 struct ConsistencyFigures {
   std::map<std::string, ResidualFigures> before, after;  ///< per robot id
   ResidualFigures before_all, after_all;
-  /// The reintegrated map (--reintegrate) from the optimised poses of the first group's robots.
+  /// The reintegrated map (--reintegrate) from the optimised poses of the first group's robots,
+  /// and the merged map's figures over the same robots (after_all may hold other groups too).
   std::map<std::string, ResidualFigures> reintegrated;
-  std::optional<ResidualFigures> reintegrated_all;
+  std::optional<ResidualFigures> reintegrated_all, after_reintegrated_robots;
   std::vector<std::string> images;  ///< relative to the output folder
 };
 struct RenderResult {
