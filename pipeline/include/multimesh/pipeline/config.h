@@ -133,8 +133,13 @@ struct MergeConfig {
   /// fusion's ratio of truncation to voxel size.
   double voxel_size = 0;
   /// Each corrected sub-map is rendered from one in `view_every` of its frames' optimised poses,
-  /// and those virtual views are fused.
-  std::size_t view_every = 5;
+  /// and those virtual views are fused. Each view is an exact depth image of a surface its frames
+  /// already averaged, so far fewer views than frames cover it: 10 against 5 gave the same merged
+  /// accuracy (1.542 / 1.545 mm on synth --seed 7 --frames 360, 2.34 / 2.33 mm on the synthetic
+  /// default) and consistency (98.71 / 98.64 %, 98.65 / 98.65 %; 7-Scenes split 80.86 / 80.65 %),
+  /// completeness 0.5-0.7 % lower, and took the merge and the map before correction from 12.3 to
+  /// 9.6 s on seed 7 (7-Scenes split 6.4 to 3.5 s).
+  std::size_t view_every = 10;
 };
 struct OutputConfig {
   bool ply = true;
