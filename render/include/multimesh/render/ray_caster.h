@@ -22,9 +22,9 @@ struct RenderedView {
 };
 
 /// What the scene is built for. Building is most of the cost when a mesh is traced from a few
-/// views (the merge renders each sub-map from about 15): Embree's medium quality (a binned SAH
-/// BVH) builds in about half the time of its high quality (spatial splits), whose faster traversal
-/// pays only over many views.
+/// views (the merge renders each sub-map from 4 to 11 on average): Embree's medium quality (a
+/// binned SAH BVH) builds in about half the time of its high quality (spatial splits), whose
+/// faster traversal pays only over many views.
 enum class SceneUse { kFewViews, kManyViews };
 
 /// Builds the Embree scene once (in the constructor) and traces any number of views from it, also
