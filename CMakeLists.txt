@@ -33,13 +33,15 @@ endif()
 # What data/ (every reader, in both trees) needs.
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(assimp REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
+find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)  # imgcodecs: tests only (reference decoder)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 # PNG decoding (data/src/png_decoder.cpp): libdeflate inflates whole buffers about 3x faster than zlib.
 pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET libdeflate)
+find_package(PNG REQUIRED)   # data/: every PNG we write, and the layouts our decoder leaves
+find_package(JPEG REQUIRED)  # data/: JPEG colour frames (libjpeg-turbo)
 
 # The fuzz tree: the data library (every reader) and the harnesses, nothing else.
 if(MULTIMESH_FUZZ)

@@ -7,6 +7,8 @@ add_library(mm_data
   src/progress.cpp
   src/image_io.cpp
   src/png_decoder.cpp
+  src/libpng_codec.cpp
+  src/jpeg_decoder.cpp
   src/line_reader.cpp
   src/trajectory_io.cpp
   src/dataset.cpp
@@ -26,5 +28,5 @@ find_package(Threads REQUIRED)
 target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data
   PUBLIC Eigen3::Eigen
-  PRIVATE Threads::Threads PkgConfig::LIBDEFLATE yaml-cpp opencv_core opencv_imgcodecs opencv_imgproc
+  PRIVATE Threads::Threads PkgConfig::LIBDEFLATE PNG::PNG JPEG::JPEG yaml-cpp
           assimp::assimp spdlog::spdlog nlohmann_json::nlohmann_json)

@@ -10,6 +10,7 @@ packages=(
   libassimp-dev libembree-dev libosmesa6-dev libopencv-dev
   libnanoflann-dev libyaml-cpp-dev libcli11-dev libspdlog-dev
   libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev libdeflate-dev libxxhash-dev
+  libpng-dev libjpeg62-turbo-dev  # data/: PNG writing and odd layouts, JPEG colour frames
   python3 python3-yaml  # scripts/check_outputs.py (make test-faults)
 )
 # Benchmark anchors only (Open3D, the reference we measure against); not needed to build or test.

@@ -66,6 +66,45 @@ std::string message_of(F&& f) {
 #define EXPECT_HAS(haystack, needle) \
   EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << (haystack)
 
+/// Chunk `type` with `body`, its length and CRC-32 (PNG specification, section 5.3).
+std::string png_chunk(const std::string& type, const std::string& body) {
+  auto be32 = [](std::uint32_t v) {
+    return std::string{char(v >> 24), char(v >> 16), char(v >> 8), char(v)};
+  };
+  std::uint32_t crc = 0xffffffffu;
+  for (const char c : type + body) {
+    crc ^= std::uint8_t(c);
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  return be32(std::uint32_t(body.size())) + type + body + be32(~crc);
+}
+
+/// A PNG built by hand, for the layouts OpenCV cannot write: `scanlines` (filter bytes included)
+/// stored uncompressed in one zlib stream, `extra` chunks (PLTE) before it.
+std::string hand_made_png(std::uint32_t width, std::uint32_t height, int bit_depth,
+                          int color_type, int interlace, const std::string& scanlines,
+                          const std::string& extra = "") {
+  std::string ihdr;
+  for (const std::uint32_t v : {width, height}) {
+    ihdr += {char(v >> 24), char(v >> 16), char(v >> 8), char(v)};
+  }
+  ihdr += {char(bit_depth), char(color_type), 0, 0, char(interlace)};
+  // zlib header, one final stored block (length and its complement, little-endian), Adler-32.
+  std::string zlib = {0x78, 0x01, 0x01};
+  const std::uint16_t n = std::uint16_t(scanlines.size());
+  zlib += {char(n & 0xff), char(n >> 8), char(~n & 0xff), char((~n >> 8) & 0xff)};
+  zlib += scanlines;
+  std::uint32_t a = 1, b = 0;
+  for (const char c : scanlines) {
+    a = (a + std::uint8_t(c)) % 65521;
+    b = (b + a) % 65521;
+  }
+  const std::uint32_t adler = b << 16 | a;
+  zlib += {char(adler >> 24), char(adler >> 16), char(adler >> 8), char(adler)};
+  return std::string("\x89PNG\r\n\x1a\n", 8) + png_chunk("IHDR", ihdr) + extra +
+         png_chunk("IDAT", zlib) + png_chunk("IEND", "");
+}
+
 mm::Pose make_pose(double tx, double ty, double tz, const Eigen::Vector3d& axis, double angle) {
   mm::Pose p = mm::Pose::Identity();
   p.linear() = Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
@@ -215,6 +254,80 @@ TEST(ImageIo, PngLayoutsDecodeAsOpenCv) {
     }
     EXPECT_EQ(differing, 0u) << "type " << type;
   }
+}
+
+// A 4-bit palette PNG (libpng's path): each pixel gets its palette entry's RGB.
+TEST(ImageIo, PalettePngReadsAsItsColours) {
+  TempDir dir;
+  const std::string palette = {char(255), 0, 0, 0, char(255), 0, 0, 0, char(255), 10, 20, 30};
+  // 3 x 2 pixels, 4 bits each: row 0 indices 0 1 2, row 1 indices 3 0 1 (low nibble padding).
+  const std::string rows = {0, 0x01, 0x20, 0, 0x30, 0x10};
+  write_text(dir / "p.png", hand_made_png(3, 2, 4, 3, 0, rows, png_chunk("PLTE", palette)));
+  const mm::ColorImage image = mm::read_color_image(dir / "p.png");
+  ASSERT_EQ(image.width, 3);
+  ASSERT_EQ(image.height, 2);
+  const int indices[6] = {0, 1, 2, 3, 0, 1};
+  for (int p = 0; p < 6; ++p) {
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_EQ(int(image.data[3 * p + c]), int(std::uint8_t(palette[3 * indices[p] + c])))
+          << "pixel " << p << " channel " << c;
+    }
+  }
+}
+
+// An Adam7-interlaced 16-bit depth PNG (libpng's path) reads exactly as the samples written.
+TEST(ImageIo, InterlacedDepthPngReadsExactly) {
+  TempDir dir;
+  const int width = 11, height = 9;
+  auto sample = [&](int u, int v) { return std::uint16_t(1000 + 97 * u + 1301 * v); };
+  // Adam7's seven passes: start and step in x and y (PNG specification, section 8.2).
+  const int passes[7][4] = {{0, 0, 8, 8}, {4, 0, 8, 8}, {0, 4, 4, 8}, {2, 0, 4, 4},
+                            {0, 2, 2, 4}, {1, 0, 2, 2}, {0, 1, 1, 2}};
+  std::string scanlines;
+  for (const auto& [x0, y0, dx, dy] : passes) {
+    if (x0 >= width) continue;  // a pass with no column has no rows either
+    for (int v = y0; v < height; v += dy) {
+      scanlines += '\0';  // filter: none
+      for (int u = x0; u < width; u += dx) scanlines += {char(sample(u, v) >> 8), char(sample(u, v))};
+    }
+  }
+  write_text(dir / "i.png", hand_made_png(width, height, 16, 0, 1, scanlines));
+  const mm::DepthImage depth = mm::read_depth_png(dir / "i.png", 1000.0);
+  ASSERT_EQ(depth.width, width);
+  ASSERT_EQ(depth.height, height);
+  std::size_t differing = 0;
+  for (int v = 0; v < height; ++v) {
+    for (int u = 0; u < width; ++u) differing += depth.at(u, v) != float(sample(u, v)) * 0.001f;
+  }
+  EXPECT_EQ(differing, 0u);
+}
+
+// JPEG colour frames (libjpeg-turbo) decode to the pixels OpenCV's decoder gives, in RGB; one cut
+// short is refused, not filled in with grey.
+TEST(ImageIo, JpegDecodesAsOpenCvAndTruncatedIsRefused) {
+  TempDir dir;
+  cv::Mat image(48, 64, CV_8UC3);
+  cv::RNG(3).fill(image, cv::RNG::UNIFORM, 0, 256);
+  cv::GaussianBlur(image, image, cv::Size(5, 5), 2.0);
+  ASSERT_TRUE(cv::imwrite((dir / "c.jpg").string(), image));
+  cv::Mat expected;
+  cv::cvtColor(cv::imread((dir / "c.jpg").string(), cv::IMREAD_COLOR), expected, cv::COLOR_BGR2RGB);
+  const mm::ColorImage ours = mm::read_color_image(dir / "c.jpg");
+  ASSERT_EQ(ours.width, 64);
+  ASSERT_EQ(ours.height, 48);
+  std::size_t differing = 0;
+  for (int v = 0; v < 48; ++v) {
+    differing += std::memcmp(ours.pixel(0, v), expected.ptr<std::uint8_t>(v), 64 * 3) != 0;
+  }
+  EXPECT_EQ(differing, 0u);
+
+  std::ifstream in(dir / "c.jpg", std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  write_text(dir / "cut.jpg", bytes.substr(0, bytes.size() / 2));
+  const std::string message =
+      message_of<mm::InputError>([&] { mm::read_color_image(dir / "cut.jpg"); });
+  EXPECT_HAS(message, "cut.jpg");
+  EXPECT_HAS(message, "corrupt JPEG");
 }
 
 // A flipped bit inside the image data is caught by the chunk's CRC, not decoded into wrong depth.

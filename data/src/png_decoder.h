@@ -1,14 +1,21 @@
 #pragma once
-// A PNG decoder for the common layouts of RGB-D recordings (non-interlaced 8- or 16-bit grey,
-// grey + alpha, RGB, RGBA), inflating with libdeflate. OpenCV's PNG path (libpng over zlib's
-// streaming inflate) took 3.6 ms of CPU for one 640 x 480 16-bit depth image of 7-Scenes; this
-// decoder about a third of that, and depth decoding was as costly as fusing the frame (issue 14).
-// Other PNGs (palette, interlaced, other bit depths) are left to OpenCV.
+// The image codecs behind io.h's image readers and writers.
+// - decode_png: our decoder for the common layouts of RGB-D recordings (non-interlaced 8- or
+//   16-bit grey, grey + alpha, RGB, RGBA), inflating with libdeflate. libpng over zlib's streaming
+//   inflate took 3.6 ms of CPU for one 640 x 480 16-bit depth image of 7-Scenes; this decoder
+//   about a third of that, and depth decoding was as costly as fusing the frame.
+// - decode_png_with_libpng: every other PNG (palette, interlaced, 1-, 2- and 4-bit grey);
+//   encode_png: every PNG we write (libpng_codec.cpp).
+// - decode_jpeg: JPEG colour frames through libjpeg-turbo (jpeg_decoder.cpp).
+// OpenCV's image codecs are not used: they load 140 shared libraries (GDAL and its dependencies
+// among them) into every process, 0.2 s of start-up for each command.
 
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
 #include <vector>
+
+#include "multimesh/data/image.h"
 
 namespace mm::detail {
 
@@ -34,5 +41,19 @@ bool is_png(const std::vector<std::uint8_t>& bytes);
 /// checksum wrong, data of the wrong length, an unknown row filter.
 bool decode_png(const std::vector<std::uint8_t>& bytes, const std::filesystem::path& file,
                 PngView& view);
+
+/// Decodes any PNG into `view` (memory owned by this thread, valid until its next call), palette
+/// images expanded to RGB and samples below 8 bits to 8; tRNS transparency is ignored. Throws
+/// InputError naming `file` for a corrupt one.
+void decode_png_with_libpng(const std::vector<std::uint8_t>& bytes,
+                            const std::filesystem::path& file, PngView& view);
+
+/// A PNG of `image` (1, 3 or 4 channels of 8 or 16 bits; 16-bit samples big-endian, as PngView
+/// holds them). Throws OutputError naming `file` if libpng fails.
+std::vector<std::uint8_t> encode_png(const PngView& image, const std::filesystem::path& file);
+
+/// A JPEG decoded to RGB (grey expanded). Throws InputError naming `file` for a corrupt,
+/// truncated or CMYK one.
+ColorImage decode_jpeg(const std::vector<std::uint8_t>& bytes, const std::filesystem::path& file);
 
 }  // namespace mm::detail

@@ -2,18 +2,50 @@
 // Small row-major images. We keep our own type so that stage headers need no OpenCV.
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 namespace mm {
+
+/// An allocator whose value-less construction leaves trivial values uninitialised: a decoder
+/// that writes every pixel need not zero the image first (a memset of fresh pages, a tenth of
+/// reading a 640 x 480 frame). Construction with a value (Image(w, h, fill)) still fills.
+template <typename T>
+struct DefaultInitAllocator : std::allocator<T> {
+  template <typename U>
+  struct rebind {
+    using other = DefaultInitAllocator<U>;
+  };
+  DefaultInitAllocator() = default;
+  template <typename U>
+  DefaultInitAllocator(const DefaultInitAllocator<U>&) noexcept {}
+  template <typename U>
+  void construct(U* p) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <typename U, typename... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
 
 template <typename T, int Channels = 1>
 struct Image {
   int width = 0;
   int height = 0;
-  std::vector<T> data;  // row-major, `Channels` interleaved values per pixel
+  std::vector<T, DefaultInitAllocator<T>> data;  // row-major, `Channels` values per pixel
 
   Image() = default;
   Image(int w, int h, T fill = T{}) : width(w), height(h), data(std::size_t(w) * h * Channels, fill) {}
+
+  /// An image whose pixels the caller writes, all of them, before reading any.
+  static Image uninitialized(int w, int h) {
+    Image image;
+    image.width = w;
+    image.height = h;
+    image.data.resize(std::size_t(w) * h * Channels);
+    return image;
+  }
 
   T* pixel(int u, int v) { return &data[(std::size_t(v) * width + u) * Channels]; }
   const T* pixel(int u, int v) const { return &data[(std::size_t(v) * width + u) * Channels]; }
