@@ -10,6 +10,7 @@
 
 #include "commands.h"
 #include "multimesh/data/error.h"
+#include "multimesh/data/heap.h"
 
 int main(int argc, char** argv) {
   // Messages and errors go to stderr, beside the progress lines: stdout is for what a command
@@ -18,6 +19,7 @@ int main(int argc, char** argv) {
   // Past a file size limit (`ulimit -f`) the kernel sends SIGXFSZ, which kills by default: ignored,
   // the write fails with EFBIG instead and the writer reports it as an OutputError naming the file.
   std::signal(SIGXFSZ, SIG_IGN);
+  mm::keep_freed_heap_for_reuse();
   CLI::App app{
       "multimesh: fuses RGB-D recordings of several robots into one consistent coloured mesh"};
   app.require_subcommand(1);

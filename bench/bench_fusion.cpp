@@ -26,6 +26,7 @@
 
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
+#include "multimesh/data/heap.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/sequence.h"
 #include "multimesh/data/stopwatch.h"
@@ -230,6 +231,7 @@ int run(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  mm::keep_freed_heap_for_reuse();  // as multimesh does: its reads are what `map` pays
   try {
     return run(argc, argv);
   } catch (const std::exception& e) {

@@ -4,6 +4,7 @@ add_library(mm_data
   src/trajectory.cpp
   src/pose_graph.cpp
   src/atomic_file.cpp
+  src/heap.cpp
   src/progress.cpp
   src/image_io.cpp
   src/png_decoder.cpp
