@@ -34,8 +34,11 @@ void append_mesh(TriangleMesh& mesh, const TriangleMesh& other) {
     }
   }
   mesh.vertices.insert(mesh.vertices.end(), other.vertices.begin(), other.vertices.end());
-  mesh.triangles.reserve(mesh.triangles.size() + other.triangles.size());
-  for (const Eigen::Vector3i& t : other.triangles) mesh.triangles.push_back(t + offset);
+  // insert grows the capacity geometrically; reserving exactly the new size made every append
+  // copy the whole mesh, quadratic in the number of pieces (a robot's sub-maps on a long path).
+  const std::size_t first = mesh.triangles.size();
+  mesh.triangles.insert(mesh.triangles.end(), other.triangles.begin(), other.triangles.end());
+  for (std::size_t t = first; t < mesh.triangles.size(); ++t) mesh.triangles[t] += offset;
 }
 
 void compute_vertex_normals(TriangleMesh& mesh) {
