@@ -81,8 +81,8 @@ std::string png_chunk(const std::string& type, const std::string& body) {
 
 /// A PNG built by hand, for the layouts OpenCV cannot write: `scanlines` (filter bytes included)
 /// stored uncompressed in one zlib stream, `extra` chunks (PLTE) before it.
-std::string hand_made_png(std::uint32_t width, std::uint32_t height, int bit_depth,
-                          int color_type, int interlace, const std::string& scanlines,
+std::string hand_made_png(std::uint32_t width, std::uint32_t height, int bit_depth, int color_type,
+                          int interlace, const std::string& scanlines,
                           const std::string& extra = "") {
   std::string ihdr;
   for (const std::uint32_t v : {width, height}) {
@@ -256,6 +256,50 @@ TEST(ImageIo, PngLayoutsDecodeAsOpenCv) {
   }
 }
 
+// Every row filter on 16-bit depth, each row filtered here as the PNG specification (section 9)
+// defines it, decoded by our decoder to exactly the samples written.
+TEST(ImageIo, DepthPngWithEveryFilterReadsExactly) {
+  TempDir dir;
+  const int width = 13, height = 10, bpp = 2;
+  std::mt19937 rng(5);
+  std::vector<std::uint8_t> raw(std::size_t(width) * bpp * height);
+  for (std::uint8_t& b : raw) b = std::uint8_t(rng());
+  const std::size_t row_bytes = std::size_t(width) * bpp;
+  auto at = [&](int y, long i) -> int {  // unfiltered byte, 0 outside the image
+    return y < 0 || i < 0 ? 0 : raw[std::size_t(y) * row_bytes + std::size_t(i)];
+  };
+  auto paeth = [](int a, int b, int c) {
+    const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+    return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+  };
+  std::string scanlines;
+  for (int y = 0; y < height; ++y) {
+    const int filter = y % 5;
+    scanlines += char(filter);
+    for (long i = 0; i < long(row_bytes); ++i) {
+      const int x = at(y, i), a = at(y, i - bpp), b = at(y - 1, i), c = at(y - 1, i - bpp);
+      const int predicted = filter == 0   ? 0
+                            : filter == 1 ? a
+                            : filter == 2 ? b
+                            : filter == 3 ? (a + b) / 2
+                                          : paeth(a, b, c);
+      scanlines += char(std::uint8_t(x - predicted));
+    }
+  }
+  write_text(dir / "f.png", hand_made_png(width, height, 16, 0, 0, scanlines));
+  const mm::DepthImage depth = mm::read_depth_png(dir / "f.png", 1000.0);
+  ASSERT_EQ(depth.width, width);
+  ASSERT_EQ(depth.height, height);
+  std::size_t differing = 0;
+  for (int v = 0; v < height; ++v) {
+    for (int u = 0; u < width; ++u) {
+      const int sample = at(v, 2 * u) << 8 | at(v, 2 * u + 1);
+      differing += depth.at(u, v) != float(sample) * float(1.0 / 1000.0);
+    }
+  }
+  EXPECT_EQ(differing, 0u);
+}
+
 // A 4-bit palette PNG (libpng's path): each pixel gets its palette entry's RGB.
 TEST(ImageIo, PalettePngReadsAsItsColours) {
   TempDir dir;
@@ -288,7 +332,8 @@ TEST(ImageIo, InterlacedDepthPngReadsExactly) {
     if (x0 >= width) continue;  // a pass with no column has no rows either
     for (int v = y0; v < height; v += dy) {
       scanlines += '\0';  // filter: none
-      for (int u = x0; u < width; u += dx) scanlines += {char(sample(u, v) >> 8), char(sample(u, v))};
+      for (int u = x0; u < width; u += dx)
+        scanlines += {char(sample(u, v) >> 8), char(sample(u, v))};
     }
   }
   write_text(dir / "i.png", hand_made_png(width, height, 16, 0, 1, scanlines));

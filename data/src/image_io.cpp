@@ -127,13 +127,14 @@ void write_depth_png(const fs::path& file, const DepthImage& depth, double depth
   for (std::size_t i = 0; i < depth.data.size(); ++i) {
     const double value = std::round(double(depth.data[i]) * depth_scale);
     // NaN and negative depths are not measurements; too far saturates rather than wrapping.
-    const std::uint16_t sample =
-        !(value > 0) ? 0 : value >= 65535.0 ? 65535 : static_cast<std::uint16_t>(value);
+    const std::uint16_t sample = !(value > 0)       ? 0
+                                 : value >= 65535.0 ? 65535
+                                                    : static_cast<std::uint16_t>(value);
     raw[2 * i] = std::uint8_t(sample >> 8);
     raw[2 * i + 1] = std::uint8_t(sample & 0xff);
   }
-  write_png_atomically(file, {depth.width, depth.height, 1, 16, raw.data(),
-                              std::size_t(depth.width) * 2});
+  write_png_atomically(
+      file, {depth.width, depth.height, 1, 16, raw.data(), std::size_t(depth.width) * 2});
 }
 
 ColorImage read_color_image(const fs::path& file) {
@@ -152,8 +153,8 @@ ColorImage read_color_image(const fs::path& file) {
 
 void write_color_png(const fs::path& file, const ColorImage& image) {
   if (image.empty()) throw OutputError(file, "refusing to write an empty colour image");
-  write_png_atomically(file, {image.width, image.height, 3, 8, image.data.data(),
-                              std::size_t(image.width) * 3});
+  write_png_atomically(
+      file, {image.width, image.height, 3, 8, image.data.data(), std::size_t(image.width) * 3});
 }
 
 }  // namespace mm

@@ -3,11 +3,15 @@
 // thrown only after setjmp has returned.
 
 #include <csetjmp>
-#include <cstdio>  // before jpeglib.h, which uses FILE and size_t without including their headers
+#include <cstddef>
+#include <cstdio>
 #include <string>
 
+// After <cstddef> and <cstdio>: jpeglib.h uses size_t and FILE without including their headers.
+// clang-format off
 #include <jpeglib.h>
 #include <jerror.h>
+// clang-format on
 
 #include "multimesh/data/error.h"
 #include "png_decoder.h"

@@ -83,8 +83,8 @@ bool read_with_libpng(const std::vector<std::uint8_t>& bytes, PngView& view, Err
   for (png_uint_32 y = 0; y < height; ++y) rows[y] = pixels.data() + y * row_bytes;
   png_read_image(png, rows.data());
   png_read_end(png, nullptr);
-  view = {int(png_get_image_width(png, info)), int(height), int(png_get_channels(png, info)),
-          int(png_get_bit_depth(png, info)), pixels.data(), row_bytes};
+  view = {int(png_get_image_width(png, info)), int(height),   int(png_get_channels(png, info)),
+          int(png_get_bit_depth(png, info)),   pixels.data(), row_bytes};
   png_destroy_read_struct(&png, &info, nullptr);
   return true;
 }

@@ -66,9 +66,10 @@ std::uint8_t paeth(int a, int b, int c) {
 }
 
 /// Undoes one row's filter in place; `up` is the previous row, already unfiltered (zeros for the
-/// first row); `bpp` is the bytes per pixel (at least 1), the distance to the "left" byte.
-bool unfilter_row(std::uint8_t filter, std::uint8_t* row, const std::uint8_t* up, std::size_t n,
-                  std::size_t bpp) {
+/// first row); `bpp` is the bytes per pixel (at least 1), the distance to the "left" byte. The
+/// generic form, for a pixel size unfilter_row has no specialisation for.
+bool unfilter_row_any(std::uint8_t filter, std::uint8_t* row, const std::uint8_t* up, std::size_t n,
+                      std::size_t bpp) {
   switch (filter) {
     case 0:
       return true;
@@ -93,6 +94,52 @@ bool unfilter_row(std::uint8_t filter, std::uint8_t* row, const std::uint8_t* up
     default:
       return false;
   }
+}
+
+/// unfilter_row_any for pixels of kBpp bytes (n a multiple of it), with the left and up-left
+/// pixels carried in registers: the generic loop reads back the byte it stored kBpp bytes
+/// earlier, and that store-to-load round trip, not the arithmetic, set its pace. Before the
+/// first pixel, left and up-left are zero, as the specification has it.
+template <std::size_t kBpp>
+bool unfilter_row_of(std::uint8_t filter, std::uint8_t* row, const std::uint8_t* up,
+                     std::size_t n) {
+  std::uint8_t left[kBpp] = {}, up_left[kBpp] = {};
+  switch (filter) {
+    case 1:
+      for (std::size_t i = 0; i < n; i += kBpp) {
+        for (std::size_t k = 0; k < kBpp; ++k)
+          row[i + k] = left[k] = std::uint8_t(row[i + k] + left[k]);
+      }
+      return true;
+    case 3:
+      for (std::size_t i = 0; i < n; i += kBpp) {
+        for (std::size_t k = 0; k < kBpp; ++k) {
+          row[i + k] = left[k] = std::uint8_t(row[i + k] + ((int(left[k]) + int(up[i + k])) >> 1));
+        }
+      }
+      return true;
+    case 4:
+      for (std::size_t i = 0; i < n; i += kBpp) {
+        for (std::size_t k = 0; k < kBpp; ++k) {
+          const std::uint8_t b = up[i + k];
+          row[i + k] = left[k] = std::uint8_t(row[i + k] + paeth(left[k], b, up_left[k]));
+          up_left[k] = b;
+        }
+      }
+      return true;
+    default:
+      return unfilter_row_any(filter, row, up, n, kBpp);
+  }
+}
+
+/// Undoes one row's filter in place (PNG specification, section 9); false for an unknown filter.
+/// 16-bit grey (depth) rows have their own loop: on close-range 640 x 480 depth (Sub rows) a
+/// decode took 1.55 ms instead of 1.95; for RGB rows (3 bytes a pixel) the same loop was 4 %
+/// slower than the generic one, and on 7-Scenes' Paeth-filtered depth it made no difference.
+bool unfilter_row(std::uint8_t filter, std::uint8_t* row, const std::uint8_t* up, std::size_t n,
+                  std::size_t bpp) {
+  if (bpp == 2) return unfilter_row_of<2>(filter, row, up, n);
+  return unfilter_row_any(filter, row, up, n, bpp);
 }
 
 /// Walks the chunks after the signature: the header into `header`, the image data appended to

@@ -36,7 +36,8 @@ struct Image {
   std::vector<T, DefaultInitAllocator<T>> data;  // row-major, `Channels` values per pixel
 
   Image() = default;
-  Image(int w, int h, T fill = T{}) : width(w), height(h), data(std::size_t(w) * h * Channels, fill) {}
+  Image(int w, int h, T fill = T{})
+      : width(w), height(h), data(std::size_t(w) * h * Channels, fill) {}
 
   /// An image whose pixels the caller writes, all of them, before reading any.
   static Image uninitialized(int w, int h) {
