@@ -1,6 +1,7 @@
 // The one fusion loop (robot_stages.h: fuse_robot): frames in, sub-map meshes out.
 
 #include <spdlog/spdlog.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <memory>
@@ -17,29 +18,89 @@
 namespace mm::pipeline {
 namespace {
 
-/// Meshes `volume` and appends the result to `out` as a sub-map of frames [first, last].
-void close_submap(const tsdf::TsdfVolume& volume, const FusionConfig& config, double first_stamp,
-                  double last_stamp, FusedMap& out) {
-  const Stopwatch watch;
-  meshing::MeshingOptions meshing_options;
-  meshing_options.min_weight = static_cast<float>(config.min_weight);
-  meshing_options.colors = config.tsdf.integrate_color;
-  const TriangleMesh piece = meshing::extract_mesh(volume, meshing_options);
-  Submap submap;
-  submap.first_stamp = first_stamp;
-  submap.last_stamp = last_stamp;
-  submap.first_vertex = out.mesh.num_vertices();
-  submap.first_triangle = out.mesh.num_triangles();
-  // An empty piece is not appended: append_mesh would take its missing normals for all.
-  if (piece.num_vertices() > 0) append_mesh(out.mesh, piece);
-  submap.end_vertex = out.mesh.num_vertices();
-  submap.end_triangle = out.mesh.num_triangles();
-  out.submaps.push_back(submap);
-  out.active_voxels += volume.active_voxels();
-  out.blocks += volume.blocks();
-  out.memory_bytes = std::max(out.memory_bytes, volume.memory_bytes());
-  out.mesh_seconds += watch.seconds();
+meshing::MeshingOptions submap_meshing(const FusionConfig& config) {
+  meshing::MeshingOptions options;
+  options.min_weight = static_cast<float>(config.min_weight);
+  options.colors = config.tsdf.integrate_color;
+  return options;
 }
+
+/// The sub-maps' meshes and sizes, as FusedMap holds them.
+struct SubmapMeshes {
+  TriangleMesh mesh;
+  std::vector<Submap> submaps;
+  std::size_t active_voxels = 0, blocks = 0, memory_bytes = 0;
+
+  /// Meshes `volume` and appends the piece as a sub-map of frames [first, last].
+  void append(const tsdf::TsdfVolume& volume, const meshing::MeshingOptions& options,
+              double first_stamp, double last_stamp) {
+    const TriangleMesh piece = meshing::extract_mesh(volume, options);
+    Submap submap;
+    submap.first_stamp = first_stamp;
+    submap.last_stamp = last_stamp;
+    submap.first_vertex = mesh.num_vertices();
+    submap.first_triangle = mesh.num_triangles();
+    // An empty piece is not appended: append_mesh would take its missing normals for all.
+    if (piece.num_vertices() > 0) append_mesh(mesh, piece);
+    submap.end_vertex = mesh.num_vertices();
+    submap.end_triangle = mesh.num_triangles();
+    submaps.push_back(submap);
+    active_voxels += volume.active_voxels();
+    blocks += volume.blocks();
+    memory_bytes = std::max(memory_bytes, volume.memory_bytes());
+  }
+};
+
+/// Closed sub-maps meshed, appended and freed in a TBB task while the loop fuses the next one's
+/// frames: fusion leaves a core partly idle (it waits for frames and for its blocks' tails), and
+/// meshing the sub-maps was a third of a robot's time, spent with fusion stopped. One task at a
+/// time, each started after the one before has finished, so the sub-maps are appended in order and
+/// the map is the one meshing in line gives; the loop touches the meshes only through take().
+class SubmapMesher {
+ public:
+  explicit SubmapMesher(const FusionConfig& config) : options_(submap_meshing(config)) {}
+  SubmapMesher(const SubmapMesher&) = delete;
+  SubmapMesher& operator=(const SubmapMesher&) = delete;
+  ~SubmapMesher() {
+    // A task is still pending only if fusion threw: its result is not wanted.
+    tasks_.cancel();
+    try {
+      tasks_.wait();
+    } catch (...) {
+    }
+  }
+
+  /// Starts meshing `volume`, the sub-map of frames [first, last], once the one before is done.
+  /// Returns the seconds it waited for that one.
+  double start(std::unique_ptr<tsdf::TsdfVolume> volume, double first_stamp, double last_stamp) {
+    const double waited = wait();
+    // A shared_ptr: TBB copies the task's functor, and a unique_ptr would make it move-only.
+    std::shared_ptr<tsdf::TsdfVolume> closing = std::move(volume);
+    tasks_.run([this, closing, first_stamp, last_stamp] {
+      meshes_.append(*closing, options_, first_stamp, last_stamp);
+    });
+    return waited;
+  }
+
+  /// Waits for the pending sub-map, if any (rethrowing what meshing threw); returns the seconds.
+  double wait() {
+    const Stopwatch watch;
+    tasks_.wait();
+    return watch.seconds();
+  }
+
+  /// Every sub-map started, meshed and appended, and `last` (frames [first, last]) after them.
+  SubmapMeshes take(const tsdf::TsdfVolume& last, double first_stamp, double last_stamp) {
+    wait();
+    meshes_.append(last, options_, first_stamp, last_stamp);
+    return std::move(meshes_);
+  }
+
+ private:
+  meshing::MeshingOptions options_;
+  SubmapMeshes meshes_;  // written only by the task, or after wait()
+  tbb::task_group tasks_;
+};
 
 /// The next frame that can be fused, or false at the end. Frames without a pose, with an
 /// unreadable image or a non-finite pose are counted and passed over.
@@ -90,7 +151,9 @@ const ColorImage* matching_color(const Frame& frame) {
 class FusionLoop {
  public:
   explicit FusionLoop(const FusionConfig& config)
-      : config_(config), volume_(std::make_unique<tsdf::TsdfVolume>(config.tsdf)) {}
+      : config_(config),
+        volume_(std::make_unique<tsdf::TsdfVolume>(config.tsdf)),
+        mesher_(config) {}
 
   /// Fuses the frames `reader` gives (see fuse_robot), starting a sub-map at the first frame at
   /// or after each of `segment_starts`.
@@ -125,7 +188,14 @@ class FusionLoop {
 
   /// The map, its last sub-map closed.
   FusedMap finish() {
-    close_submap(*volume_, config_, submap_first_, out_.fused_stamps.back(), out_);
+    const Stopwatch watch;
+    SubmapMeshes meshes = mesher_.take(*volume_, submap_first_, out_.fused_stamps.back());
+    out_.mesh_seconds += watch.seconds();
+    out_.mesh = std::move(meshes.mesh);
+    out_.submaps = std::move(meshes.submaps);
+    out_.active_voxels = meshes.active_voxels;
+    out_.blocks = meshes.blocks;
+    out_.memory_bytes = meshes.memory_bytes;
     return std::move(out_);
   }
 
@@ -146,7 +216,8 @@ class FusionLoop {
     } else {
       submap_path_ += (position - last_position_).norm();
       if (new_segment || (config_.submap_length > 0 && submap_path_ >= config_.submap_length)) {
-        close_submap(*volume_, config_, submap_first_, out_.fused_stamps.back(), out_);
+        out_.mesh_seconds +=
+            mesher_.start(std::move(volume_), submap_first_, out_.fused_stamps.back());
         volume_ = std::make_unique<tsdf::TsdfVolume>(config_.tsdf);
         submap_first_ = frame.timestamp;
         submap_path_ = 0;
@@ -196,6 +267,7 @@ class FusionLoop {
   double submap_first_ = 0, submap_path_ = 0;
   Eigen::Vector3d last_position_ = Eigen::Vector3d::Zero();
   std::vector<std::string> notes_;
+  SubmapMesher mesher_;  // last: destroyed first, so no task outlives what it writes
 };
 
 }  // namespace

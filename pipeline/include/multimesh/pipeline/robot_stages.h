@@ -49,10 +49,11 @@ struct FusedMap {
   FrameCounts frames;
   std::size_t active_voxels = 0;  ///< summed over the sub-maps
   std::size_t blocks = 0;         ///< summed over the sub-maps
-  std::size_t memory_bytes = 0;   ///< the largest sub-map's TSDF (one is held at a time)
+  /// The largest sub-map's TSDF (at most two are held: one being meshed while the next is fused).
+  std::size_t memory_bytes = 0;
   double read_wait_seconds = 0;   ///< waiting for frames (decoding that fusion did not hide)
   double integrate_seconds = 0;
-  double mesh_seconds = 0;
+  double mesh_seconds = 0;  ///< fusion stopped for meshing (most of it overlaps fusion)
 };
 
 /// Vertices [first_vertex, end_vertex) of `mesh` with their colours and normals (where it has them)
