@@ -6,6 +6,8 @@ TSAN_BUILD ?= build-tsan
 # The tests of the parts that run on several threads: fusion, meshing, deformation, registration,
 # rendering (TBB), and the data layer's frame prefetcher (its own decoding threads).
 TSAN_TESTS ?= test_tsdf test_meshing test_deform test_registration test_render test_data
+# Of the pipeline's tests, the fusion loop's (sub-maps meshed in a task beside fusion).
+TSAN_PIPELINE_FILTER ?= Stages.SubmapsMeshed*:FusionLoop.Counts*
 FUZZ_SECONDS ?= 20
 JOBS ?= $(shell nproc)
 DATA ?= ../shared/data
@@ -43,10 +45,11 @@ test-tsan: deps
 	cmake -S . -B $(TSAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" -DCMAKE_C_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
 	  -DMULTIMESH_TSAN=ON -DMULTIMESH_BUILD_BENCH=OFF
-	cmake --build $(TSAN_BUILD) -j $(JOBS) --target $(TSAN_TESTS)
-	tbb=$$(bash scripts/tsan_tbb.sh $(TSAN_BUILD)/tbb) && for t in $(TSAN_TESTS); do \
+	cmake --build $(TSAN_BUILD) -j $(JOBS) --target $(TSAN_TESTS) test_pipeline_stages
+	tbb=$$(bash scripts/tsan_tbb.sh $(TSAN_BUILD)/tbb) && for t in $(TSAN_TESTS) test_pipeline_stages; do \
+	  filter=$$([ $$t = test_pipeline_stages ] && echo "$(TSAN_PIPELINE_FILTER)" || echo "*"); \
 	  LD_LIBRARY_PATH=$$tbb TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
-	    $(TSAN_BUILD)/tests/$$t --gtest_brief=1 || exit 1; \
+	    $(TSAN_BUILD)/tests/$$t --gtest_brief=1 --gtest_filter="$$filter" || exit 1; \
 	done
 
 # Runs killed at 20 moments, a full disk, an unwritable OUT (scripts/fault_test.sh).

@@ -46,7 +46,7 @@ mm_add_test(test_pgo LIBS mm_pgo mm_data)
 mm_add_test(test_registration LIBS mm_registration)
 mm_add_test(test_pipeline LIBS mm_pipeline mm_synth mm_meshing nlohmann_json::nlohmann_json
             SLOW "PipelineEndToEnd.*")
-mm_add_test(test_pipeline_stages LIBS mm_pipeline mm_synth nlohmann_json::nlohmann_json
+mm_add_test(test_pipeline_stages LIBS mm_pipeline mm_synth TBB::tbb nlohmann_json::nlohmann_json
             SLOW "FrontEnd.*")
 target_compile_definitions(test_pipeline_stages PRIVATE MM_MULTIMESH_BIN="$<TARGET_FILE:multimesh>")
 add_dependencies(test_pipeline_stages multimesh)

@@ -3,6 +3,7 @@
 // `--reintegrate` share.
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -60,6 +61,32 @@ class Stages : public ::testing::Test {
 test::TempDir* Stages::dir_ = nullptr;
 synth::SynthSummary Stages::summary_;
 RunInputs* Stages::inputs_ = nullptr;
+
+// Closed sub-maps are meshed in a task while the next one's frames are fused (fusion_loop.cpp):
+// with two threads the task runs beside fusion, with one it runs when fusion waits for it. Both
+// must give the sub-maps and the mesh that meshing each one in line gives: the same bits.
+TEST_F(Stages, SubmapsMeshedBesideFusionAreTheOnesMeshedInLine) {
+  const RobotInput& robot = inputs_->robots[0];
+  FusionConfig config = small_config().fusion;
+  config.submap_length = 0.3;  // several sub-maps on the small dataset's path
+  const auto fuse_with = [&](int threads) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    return fuse_robot(robot.recording, robot.frames_odometry, config, "sub-maps");
+  };
+  const FusedMap one = fuse_with(1), two = fuse_with(2);
+  ASSERT_GE(one.submaps.size(), 3u);
+  ASSERT_EQ(two.submaps.size(), one.submaps.size());
+  for (std::size_t k = 0; k < one.submaps.size(); ++k) {
+    EXPECT_EQ(two.submaps[k].first_vertex, one.submaps[k].first_vertex) << k;
+    EXPECT_EQ(two.submaps[k].end_triangle, one.submaps[k].end_triangle) << k;
+    EXPECT_EQ(two.submaps[k].first_stamp, one.submaps[k].first_stamp) << k;
+  }
+  EXPECT_GT(one.mesh.num_triangles(), 1000u);
+  EXPECT_TRUE(two.mesh.vertices == one.mesh.vertices);
+  EXPECT_TRUE(two.mesh.triangles == one.mesh.triangles);
+  EXPECT_TRUE(two.mesh.colors == one.mesh.colors);
+  EXPECT_EQ(two.active_voxels, one.active_voxels);
+}
 
 TEST_F(Stages, LoadReadsEveryRobotAndTheClosuresWithTheirTruth) {
   ASSERT_EQ(inputs_->robots.size(), 2u);
