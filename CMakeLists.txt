@@ -65,7 +65,7 @@ find_package(Boost 1.74 REQUIRED)  # header-only parts: Boost.Math
 find_package(embree 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nanoflann REQUIRED)
-pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
+pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)  # headers; render/ dlopens the library
 # The stage cache's content hashes (pipeline/src/stage_cache.cpp): XXH3 reads a recording's
 # images at memory speed, where a hand-written hash would be slower by an order of magnitude.
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)

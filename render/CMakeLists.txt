@@ -3,10 +3,14 @@
 add_library(mm_render
   src/ray_caster.cpp
   src/rasterizer.cpp
+  src/osmesa_api.cpp
   src/consistency.cpp
   src/consistency_pass.cpp
 )
 target_include_directories(mm_render PUBLIC include)
 target_link_libraries(mm_render
   PUBLIC mm_data Eigen3::Eigen
-  PRIVATE embree TBB::tbb PkgConfig::OSMESA opencv_core opencv_imgproc)
+  PRIVATE embree TBB::tbb opencv_core opencv_imgproc ${CMAKE_DL_LIBS})
+# OSMesa's headers only: the library is loaded with dlopen when a Rasterizer is made
+# (src/osmesa_api.h), not by every process that links mm_render.
+target_include_directories(mm_render PRIVATE ${OSMESA_INCLUDE_DIRS})

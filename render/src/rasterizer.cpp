@@ -4,15 +4,12 @@
 
 #include "multimesh/render/rasterizer.h"
 
-#define GL_GLEXT_PROTOTYPES
-#include <GL/gl.h>
-#include <GL/glext.h>
-#include <GL/osmesa.h>
-
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+
+#include "osmesa_api.h"
 
 namespace mm::render {
 namespace {
@@ -39,6 +36,7 @@ Matrix4 projection_from_intrinsics(const PinholeCamera& c, double near_m, double
 }  // namespace
 
 struct Rasterizer::Impl {
+  const detail::OsMesaApi& gl = detail::osmesa_api();  // throws if OSMesa cannot be loaded
   RasterOptions options;
   OSMesaContext context = nullptr;
   std::vector<std::uint8_t> framebuffer;  // RGBA, what OSMesa draws into
@@ -52,11 +50,11 @@ struct Rasterizer::Impl {
       fb_width = width;
       fb_height = height;
     }
-    if (!OSMesaMakeCurrent(context, framebuffer.data(), GL_UNSIGNED_BYTE, width, height)) {
+    if (!gl.OSMesaMakeCurrent(context, framebuffer.data(), GL_UNSIGNED_BYTE, width, height)) {
       throw std::runtime_error("OSMesa: cannot make the context current at " +
                                std::to_string(width) + "x" + std::to_string(height));
     }
-    OSMesaPixelStore(OSMESA_Y_UP, 1);
+    gl.OSMesaPixelStore(OSMESA_Y_UP, 1);
   }
 
   void upload(const TriangleMesh& mesh);
@@ -64,21 +62,23 @@ struct Rasterizer::Impl {
 
 Rasterizer::Rasterizer(const TriangleMesh& mesh, RasterOptions options)
     : impl_(std::make_unique<Impl>()) {
+  const detail::OsMesaApi& gl = impl_->gl;
   impl_->options = options;
   // 24-bit depth, no stencil or accumulation buffers (reference-notes.md: works with llvmpipe).
-  impl_->context = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
+  impl_->context = gl.OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
   if (impl_->context == nullptr) throw std::runtime_error("OSMesa: cannot create a context");
   impl_->make_current(16, 16);
   impl_->upload(mesh);
 }
 
 Rasterizer::~Rasterizer() {
+  const detail::OsMesaApi& gl = impl_->gl;
   if (impl_->context != nullptr) {
     if (impl_->buffers[0] != 0) {
       impl_->make_current(impl_->fb_width, impl_->fb_height);
-      glDeleteBuffers(4, impl_->buffers);
+      gl.glDeleteBuffers(4, impl_->buffers);
     }
-    OSMesaDestroyContext(impl_->context);
+    gl.OSMesaDestroyContext(impl_->context);
   }
 }
 
@@ -106,22 +106,23 @@ void Rasterizer::Impl::upload(const TriangleMesh& mesh) {
       for (int c = 0; c < 3; ++c) colors[3 * i + c] = mesh.colors[i][c];
     }
   }
-  glGenBuffers(4, buffers);
-  glBindBuffer(GL_ARRAY_BUFFER, buffers[0]);
-  glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(n * sizeof(Eigen::Vector3f)), mesh.vertices.data(),
-               GL_STATIC_DRAW);
-  glBindBuffer(GL_ARRAY_BUFFER, buffers[1]);
-  glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(n * sizeof(Eigen::Vector3f)), source->normals.data(),
-               GL_STATIC_DRAW);
-  glBindBuffer(GL_ARRAY_BUFFER, buffers[2]);
-  glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(colors.size()), colors.data(), GL_STATIC_DRAW);
-  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, buffers[3]);
-  glBufferData(GL_ELEMENT_ARRAY_BUFFER, GLsizeiptr(mesh.triangles.size() * sizeof(Eigen::Vector3i)),
-               mesh.triangles.data(), GL_STATIC_DRAW);
+  gl.glGenBuffers(4, buffers);
+  gl.glBindBuffer(GL_ARRAY_BUFFER, buffers[0]);
+  gl.glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(n * sizeof(Eigen::Vector3f)), mesh.vertices.data(),
+                  GL_STATIC_DRAW);
+  gl.glBindBuffer(GL_ARRAY_BUFFER, buffers[1]);
+  gl.glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(n * sizeof(Eigen::Vector3f)), source->normals.data(),
+                  GL_STATIC_DRAW);
+  gl.glBindBuffer(GL_ARRAY_BUFFER, buffers[2]);
+  gl.glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(colors.size()), colors.data(), GL_STATIC_DRAW);
+  gl.glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, buffers[3]);
+  gl.glBufferData(GL_ELEMENT_ARRAY_BUFFER,
+                  GLsizeiptr(mesh.triangles.size() * sizeof(Eigen::Vector3i)),
+                  mesh.triangles.data(), GL_STATIC_DRAW);
   num_indices = GLsizei(mesh.triangles.size() * 3);
   static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float), "packed positions");
   static_assert(sizeof(Eigen::Vector3i) == 3 * sizeof(GLuint), "packed indices");
-  if (glGetError() != GL_NO_ERROR) throw std::runtime_error("OpenGL: cannot upload the mesh");
+  if (gl.glGetError() != GL_NO_ERROR) throw std::runtime_error("OpenGL: cannot upload the mesh");
 }
 
 RasterView Rasterizer::render(const PinholeCamera& camera, const Pose& T_world_camera) {
@@ -130,71 +131,72 @@ RasterView Rasterizer::render(const PinholeCamera& camera, const Pose& T_world_c
   const int height = camera.height;
   impl_->make_current(width, height);
   const RasterOptions& o = impl_->options;
+  const detail::OsMesaApi& gl = impl_->gl;
 
-  glViewport(0, 0, width, height);
-  glClearColor(0.f, 0.f, 0.f, 1.f);
-  glClearDepth(1.0);
-  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  glEnable(GL_DEPTH_TEST);
-  glDepthFunc(GL_LESS);
+  gl.glViewport(0, 0, width, height);
+  gl.glClearColor(0.f, 0.f, 0.f, 1.f);
+  gl.glClearDepth(1.0);
+  gl.glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  gl.glEnable(GL_DEPTH_TEST);
+  gl.glDepthFunc(GL_LESS);
   if (o.cull_back_faces) {
-    glEnable(GL_CULL_FACE);
-    glCullFace(GL_BACK);
+    gl.glEnable(GL_CULL_FACE);
+    gl.glCullFace(GL_BACK);
     // The optical frame (x right, y down, z forward) is GL's eye frame turned 180 degrees about x,
     // a rotation, not a mirror: counter-clockwise stays the front.
-    glFrontFace(GL_CCW);
+    gl.glFrontFace(GL_CCW);
   } else {
-    glDisable(GL_CULL_FACE);
+    gl.glDisable(GL_CULL_FACE);
   }
 
-  glMatrixMode(GL_PROJECTION);
+  gl.glMatrixMode(GL_PROJECTION);
   const Matrix4 P = projection_from_intrinsics(camera, o.near_m, o.far_m);
-  glLoadMatrixd(P.data());
-  glMatrixMode(GL_MODELVIEW);
+  gl.glLoadMatrixd(P.data());
+  gl.glMatrixMode(GL_MODELVIEW);
   const Matrix4 V = T_world_camera.inverse().matrix();
-  glLoadMatrixd(V.data());
+  gl.glLoadMatrixd(V.data());
 
   // A head-light: a point light at the eye (the origin of eye space), lighting both sides alike so
   // the result does not depend on which way the mesh's triangles wind.
-  glEnable(GL_LIGHTING);
-  glEnable(GL_LIGHT0);
-  glEnable(GL_NORMALIZE);
+  gl.glEnable(GL_LIGHTING);
+  gl.glEnable(GL_LIGHT0);
+  gl.glEnable(GL_NORMALIZE);
   const GLfloat eye[4] = {0.f, 0.f, 0.f, 1.f};
   const GLfloat diffuse[4] = {float(1.0 - o.ambient), float(1.0 - o.ambient),
                               float(1.0 - o.ambient), 1.f};
   const GLfloat ambient[4] = {float(o.ambient), float(o.ambient), float(o.ambient), 1.f};
   const GLfloat none[4] = {0.f, 0.f, 0.f, 1.f};
-  glLightfv(GL_LIGHT0, GL_POSITION, eye);
-  glLightfv(GL_LIGHT0, GL_DIFFUSE, diffuse);
-  glLightfv(GL_LIGHT0, GL_AMBIENT, none);
-  glLightfv(GL_LIGHT0, GL_SPECULAR, none);
-  glLightModelfv(GL_LIGHT_MODEL_AMBIENT, ambient);
-  glLightModeli(GL_LIGHT_MODEL_TWO_SIDE, GL_TRUE);
-  glEnable(GL_COLOR_MATERIAL);
-  glColorMaterial(GL_FRONT_AND_BACK, GL_AMBIENT_AND_DIFFUSE);
-  glShadeModel(GL_SMOOTH);
+  gl.glLightfv(GL_LIGHT0, GL_POSITION, eye);
+  gl.glLightfv(GL_LIGHT0, GL_DIFFUSE, diffuse);
+  gl.glLightfv(GL_LIGHT0, GL_AMBIENT, none);
+  gl.glLightfv(GL_LIGHT0, GL_SPECULAR, none);
+  gl.glLightModelfv(GL_LIGHT_MODEL_AMBIENT, ambient);
+  gl.glLightModeli(GL_LIGHT_MODEL_TWO_SIDE, GL_TRUE);
+  gl.glEnable(GL_COLOR_MATERIAL);
+  gl.glColorMaterial(GL_FRONT_AND_BACK, GL_AMBIENT_AND_DIFFUSE);
+  gl.glShadeModel(GL_SMOOTH);
 
-  glEnableClientState(GL_VERTEX_ARRAY);
-  glEnableClientState(GL_NORMAL_ARRAY);
-  glEnableClientState(GL_COLOR_ARRAY);
-  glBindBuffer(GL_ARRAY_BUFFER, impl_->buffers[0]);
-  glVertexPointer(3, GL_FLOAT, 0, nullptr);
-  glBindBuffer(GL_ARRAY_BUFFER, impl_->buffers[1]);
-  glNormalPointer(GL_FLOAT, 0, nullptr);
-  glBindBuffer(GL_ARRAY_BUFFER, impl_->buffers[2]);
-  glColorPointer(3, GL_UNSIGNED_BYTE, 0, nullptr);
-  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, impl_->buffers[3]);
+  gl.glEnableClientState(GL_VERTEX_ARRAY);
+  gl.glEnableClientState(GL_NORMAL_ARRAY);
+  gl.glEnableClientState(GL_COLOR_ARRAY);
+  gl.glBindBuffer(GL_ARRAY_BUFFER, impl_->buffers[0]);
+  gl.glVertexPointer(3, GL_FLOAT, 0, nullptr);
+  gl.glBindBuffer(GL_ARRAY_BUFFER, impl_->buffers[1]);
+  gl.glNormalPointer(GL_FLOAT, 0, nullptr);
+  gl.glBindBuffer(GL_ARRAY_BUFFER, impl_->buffers[2]);
+  gl.glColorPointer(3, GL_UNSIGNED_BYTE, 0, nullptr);
+  gl.glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, impl_->buffers[3]);
   if (impl_->num_indices > 0)
-    glDrawElements(GL_TRIANGLES, impl_->num_indices, GL_UNSIGNED_INT, nullptr);
-  glFinish();
+    gl.glDrawElements(GL_TRIANGLES, impl_->num_indices, GL_UNSIGNED_INT, nullptr);
+  gl.glFinish();
 
   RasterView view;
   view.color = ColorImage(width, height);
   view.depth = DepthImage(width, height, 0.0f);
   std::vector<GLfloat> zbuffer(std::size_t(width) * height);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, width, height, GL_DEPTH_COMPONENT, GL_FLOAT, zbuffer.data());
-  if (glGetError() != GL_NO_ERROR) throw std::runtime_error("OpenGL: rendering failed");
+  gl.glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  gl.glReadPixels(0, 0, width, height, GL_DEPTH_COMPONENT, GL_FLOAT, zbuffer.data());
+  if (gl.glGetError() != GL_NO_ERROR) throw std::runtime_error("OpenGL: rendering failed");
   const double A = P(2, 2), B = P(2, 3);
   for (int v = 0; v < height; ++v) {
     const int gl_row = height - 1 - v;  // GL rows count from the bottom
