@@ -381,6 +381,25 @@ TEST(MeshFigures, CompletenessCountsReferenceWithinThreshold) {
   EXPECT_NEAR(surface.figures(cube(0.47, 0.05), 0.04).completeness, expected, 1e-12);
 }
 
+// A map given as parts (robots' maps before correction, concatenated): completeness searches a
+// hierarchy per part, and the distance to the union is the least distance to a part, so the
+// figures are those of the concatenation taken whole. Two halves of an inset cube (its faces
+// split between them by triangle index) each leave some of the reference out of reach alone.
+TEST(MeshFigures, APartedMapHasTheFiguresOfTheWhole) {
+  const TriangleMesh reference = cube(0.5, 0.1);
+  const ReferenceSurface surface(reference, 0.02);
+  const TriangleMesh map = cube(0.47, 0.05);
+  const std::size_t half = map.num_triangles() / 2;
+  const MeshFigures whole = surface.figures(map, 0.04);
+  const MeshFigures parted = surface.figures(map, 0.04, {half, map.num_triangles()});
+  EXPECT_EQ(parted.completeness, whole.completeness);
+  EXPECT_EQ(parted.accuracy_mean_m, whole.accuracy_mean_m);
+  EXPECT_GT(whole.completeness, 0.9);
+  TriangleMesh first_half = map;
+  first_half.triangles.resize(half);
+  EXPECT_LT(surface.figures(first_half, 0.04).completeness, whole.completeness - 0.2);
+}
+
 }  // namespace
 
 // ------------------------------------------------------------------------------ end to end

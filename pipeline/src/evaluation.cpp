@@ -78,7 +78,8 @@ ReferenceSurface::~ReferenceSurface() = default;
 
 std::size_t ReferenceSurface::samples() const { return impl_->samples.size(); }
 
-MeshFigures ReferenceSurface::figures(const TriangleMesh& map, double threshold) const {
+MeshFigures ReferenceSurface::figures(const TriangleMesh& map, double threshold,
+                                      const std::vector<std::size_t>& part_ends) const {
   MeshFigures f;
   f.map_triangles = map.num_triangles();
   const std::vector<Eigen::Vector3d> map_samples =
@@ -93,8 +94,15 @@ MeshFigures ReferenceSurface::figures(const TriangleMesh& map, double threshold)
   f.accuracy_median_m = d[d.size() / 2];
 
   // Completeness asks only "within the threshold?": the search radius stops each query there.
-  const TriangleBvh map_bvh(map);
-  const std::vector<double> to_map = distances(map_bvh, impl_->samples, threshold);
+  std::vector<double> to_map(impl_->samples.size(), std::numeric_limits<double>::infinity());
+  std::size_t first = 0;
+  for (const std::size_t end :
+       part_ends.empty() ? std::vector<std::size_t>{map.num_triangles()} : part_ends) {
+    const TriangleBvh part(map, first, end);
+    const std::vector<double> to_part = distances(part, impl_->samples, threshold);
+    for (std::size_t i = 0; i < to_map.size(); ++i) to_map[i] = std::min(to_map[i], to_part[i]);
+    first = end;
+  }
   const auto within =
       std::count_if(to_map.begin(), to_map.end(), [&](double x) { return x <= threshold; });
   f.completeness = impl_->samples.empty() ? 0.0 : double(within) / double(impl_->samples.size());

@@ -71,15 +71,18 @@ TrajectoryEvaluation evaluate_trajectories(const RunInputs& inputs,
 namespace {
 
 /// Each robot's odometry-frame mesh placed by its first true pose: the map before correction, in
-/// the truth's frame.
+/// the truth's frame, one robot after the other; `part_ends` gets where each one's triangles end.
 TriangleMesh placed_by_first_true_pose(const RunInputs& inputs,
-                                       const std::vector<const TriangleMesh*>& meshes) {
+                                       const std::vector<const TriangleMesh*>& meshes,
+                                       std::vector<std::size_t>& part_ends) {
   std::vector<TriangleMesh> placed;
   for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
     const RobotInput& robot = inputs.robots[r];
     for (const StampedPose& p : robot.frames_odometry.poses()) {
       if (const auto truth = robot.truth->at(p.timestamp)) {
         placed.push_back(transformed(*meshes[r], *truth * p.pose.inverse()));
+        part_ends.push_back((part_ends.empty() ? 0 : part_ends.back()) +
+                            placed.back().num_triangles());
         break;
       }
     }
@@ -96,7 +99,9 @@ MeshEvaluation evaluate_meshes(const RunInputs& inputs, const TriangleMesh& refe
   const double threshold = config.completeness_threshold;
   MeshEvaluation e;
   Progress progress("evaluation: mesh metrics", 4, "maps");
-  e.before = reference.figures(placed_by_first_true_pose(inputs, maps.odometry_meshes), threshold);
+  std::vector<std::size_t> part_ends;
+  const TriangleMesh before = placed_by_first_true_pose(inputs, maps.odometry_meshes, part_ends);
+  e.before = reference.figures(before, threshold, part_ends);
   progress.advance();
   e.after = reference.figures(transformed(*maps.merged, joint_alignment), threshold);
   progress.advance();

@@ -2,6 +2,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <vector>
@@ -45,28 +46,40 @@ bool visit_triangle(RTCPointQueryFunctionArguments* args) {
 
 }  // namespace
 
-TriangleBvh::TriangleBvh(const TriangleMesh& mesh) : impl_(std::make_unique<Impl>()) {
+TriangleBvh::TriangleBvh(const TriangleMesh& mesh) : TriangleBvh(mesh, 0, mesh.triangles.size()) {}
+
+TriangleBvh::TriangleBvh(const TriangleMesh& mesh, std::size_t first_triangle,
+                         std::size_t end_triangle)
+    : impl_(std::make_unique<Impl>()) {
   impl_->mesh = &mesh;
   const int n = int(mesh.vertices.size());
-  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+  // The vertices the faces use, [lowest, highest]: a part of a concatenation holds its own range.
+  int lowest = n, highest = -1;
+  for (std::size_t t = first_triangle; t < std::min(end_triangle, mesh.triangles.size()); ++t) {
     const Eigen::Vector3i& f = mesh.triangles[t];
-    if (f.minCoeff() >= 0 && f.maxCoeff() < n) impl_->faces.push_back(unsigned(t));
+    if (f.minCoeff() < 0 || f.maxCoeff() >= n) continue;
+    impl_->faces.push_back(unsigned(t));
+    lowest = std::min(lowest, f.minCoeff());
+    highest = std::max(highest, f.maxCoeff());
   }
   if (impl_->faces.empty()) return;
   impl_->device = rtcNewDevice(nullptr);
   if (!impl_->device) throw std::runtime_error("TriangleBvh: Embree device creation failed");
   impl_->scene = rtcNewScene(impl_->device);
   RTCGeometry geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  const int used = highest - lowest + 1;
   auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
-      geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), n));
-  for (int v = 0; v < n; ++v) {
-    for (int k = 0; k < 3; ++k) vertices[3 * v + k] = mesh.vertices[v][k];
+      geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), used));
+  for (int v = 0; v < used; ++v) {
+    for (int k = 0; k < 3; ++k) vertices[3 * v + k] = mesh.vertices[lowest + v][k];
   }
   auto* indices = static_cast<unsigned*>(
       rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                               3 * sizeof(unsigned), impl_->faces.size()));
   for (std::size_t i = 0; i < impl_->faces.size(); ++i) {
-    for (int k = 0; k < 3; ++k) indices[3 * i + k] = unsigned(mesh.triangles[impl_->faces[i]][k]);
+    for (int k = 0; k < 3; ++k) {
+      indices[3 * i + k] = unsigned(mesh.triangles[impl_->faces[i]][k] - lowest);
+    }
   }
   rtcCommitGeometry(geometry);
   rtcAttachGeometry(impl_->scene, geometry);

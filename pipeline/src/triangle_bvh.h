@@ -15,6 +15,8 @@ class TriangleBvh {
   /// Keeps a reference to `mesh`: it must outlive the BVH. Faces with an index out of range are
   /// left out.
   explicit TriangleBvh(const TriangleMesh& mesh);
+  /// Over triangles [first_triangle, end_triangle) of `mesh` only (one part of a concatenation).
+  TriangleBvh(const TriangleMesh& mesh, std::size_t first_triangle, std::size_t end_triangle);
   ~TriangleBvh();
   TriangleBvh(const TriangleBvh&) = delete;
   TriangleBvh& operator=(const TriangleBvh&) = delete;

@@ -55,7 +55,13 @@ class ReferenceSurface {
   ReferenceSurface(const ReferenceSurface&) = delete;
   ReferenceSurface& operator=(const ReferenceSurface&) = delete;
 
-  MeshFigures figures(const TriangleMesh& map, double completeness_threshold) const;
+  /// With `part_ends` (ascending triangle indices, the last one map.num_triangles()), the map is
+  /// a concatenation of parts (each robot's map before correction): the figures are the same, but
+  /// completeness searches a hierarchy per part, the distance to the map being the least of those
+  /// to its parts (one hierarchy over seed 7's 5.9 M triangles took 1.6 s to build; one over each
+  /// robot's 2 M, 0.3 s).
+  MeshFigures figures(const TriangleMesh& map, double completeness_threshold,
+                      const std::vector<std::size_t>& part_ends = {}) const;
   std::size_t samples() const;
 
  private:
