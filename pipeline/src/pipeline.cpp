@@ -211,9 +211,13 @@ void evaluate_run(const RunInputs& inputs, const std::vector<TriangleMesh>& unco
   if (config.evaluation.groundtruth_fusion) {
     std::vector<std::size_t> every_robot(inputs.robots.size());
     std::iota(every_robot.begin(), every_robot.end(), 0);
+    // A reference for the geometric figures alone: fused without colour, it has the same surface
+    // (colour does not enter the distances or weights) for less work.
+    PipelineConfig geometry_only = config;
+    geometry_only.fusion.tsdf.integrate_color = false;
     truth_fusion = fused_reference(
         inputs, every_robot,
-        [&](std::size_t r) -> const Trajectory& { return *inputs.robots[r].truth; }, config,
+        [&](std::size_t r) -> const Trajectory& { return *inputs.robots[r].truth; }, geometry_only,
         "groundtruth_fusion", "ground truth", cache, times);
     timed(times, "write",
           [&] { write_mesh(out / "merged_groundtruth_fusion.ply", *truth_fusion); });
