@@ -375,6 +375,20 @@ TEST(ImageIo, JpegDecodesAsOpenCvAndTruncatedIsRefused) {
   EXPECT_HAS(message, "corrupt JPEG");
 }
 
+// A header that claims more pixels than its few bytes can hold is refused before the decoder
+// allocates them, on our decoder's path (16-bit grey) and on libpng's (interlaced).
+TEST(ImageIo, PngClaimingAHugeImageFromFewBytesIsRefused) {
+  TempDir dir;
+  for (const int interlace : {0, 1}) {
+    const fs::path file = dir / ("huge" + std::to_string(interlace) + ".png");
+    write_text(file, hand_made_png(60000, 60000, 16, 0, interlace, std::string(8, '\0')));
+    const std::string message =
+        message_of<mm::InputError>([&] { mm::read_depth_png(file, 1000.0); });
+    EXPECT_HAS(message, file.filename().string());
+    EXPECT_HAS(message, "cannot come from a file this small");
+  }
+}
+
 // A flipped bit inside the image data is caught by the chunk's CRC, not decoded into wrong depth.
 TEST(ImageIo, CorruptPngIsRefusedWithTheFileName) {
   TempDir dir;

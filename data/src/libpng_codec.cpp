@@ -43,11 +43,13 @@ void read_from_memory(png_structp png, png_bytep out, png_size_t n) {
 
 void append_to_buffer(png_structp png, png_bytep in, png_size_t n) {
   auto* out = static_cast<std::vector<std::uint8_t>*>(png_get_io_ptr(png));
+  bool out_of_memory = false;
   try {
     out->insert(out->end(), in, in + n);
   } catch (const std::bad_alloc&) {
-    png_error(png, "out of memory");
+    out_of_memory = true;  // png_error longjmps: not from inside the handler
   }
+  if (out_of_memory) png_error(png, "out of memory");
 }
 
 void flush_nothing(png_structp) {}
@@ -61,7 +63,11 @@ bool read_with_libpng(const std::vector<std::uint8_t>& bytes, PngView& view, Err
   if (!png) return false;
   png_infop info = png_create_info_struct(png);
   MemoryReader reader{bytes.data(), bytes.size(), 0};
-  if (!info || setjmp(png_jmpbuf(png))) {
+  if (!info) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    return false;
+  }
+  if (setjmp(png_jmpbuf(png))) {
     png_destroy_read_struct(&png, &info, nullptr);
     return false;
   }
@@ -78,6 +84,7 @@ bool read_with_libpng(const std::vector<std::uint8_t>& bytes, PngView& view, Err
   png_read_update_info(png, info);
   const std::size_t row_bytes = png_get_rowbytes(png, info);
   const png_uint_32 height = png_get_image_height(png, info);
+  if (!plausible_size(row_bytes * height, bytes.size())) png_error(png, kImplausibleSize);
   pixels.resize(row_bytes * height);
   rows.resize(height);
   for (png_uint_32 y = 0; y < height; ++y) rows[y] = pixels.data() + y * row_bytes;
@@ -94,7 +101,11 @@ bool write_with_libpng(const PngView& image, std::vector<std::uint8_t>& out, Err
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, on_error, on_warning);
   if (!png) return false;
   png_infop info = png_create_info_struct(png);
-  if (!info || setjmp(png_jmpbuf(png))) {
+  if (!info) {
+    png_destroy_write_struct(&png, &info);
+    return false;
+  }
+  if (setjmp(png_jmpbuf(png))) {
     png_destroy_write_struct(&png, &info);
     return false;
   }

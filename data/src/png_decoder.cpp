@@ -219,6 +219,9 @@ bool decode_png(const std::vector<std::uint8_t>& bytes, const std::filesystem::p
   }
   const std::size_t bpp = std::size_t(channels) * std::size_t(h.bit_depth / 8);
   const std::size_t row_bytes = bpp * h.width, stride = row_bytes + 1;
+  if (!plausible_size(stride * h.height, data.size())) {
+    throw InputError(file, std::string("corrupt PNG: ") + kImplausibleSize);
+  }
   pixels.resize(stride * h.height);
   std::size_t produced = 0;
   const libdeflate_result result = libdeflate_zlib_decompress(

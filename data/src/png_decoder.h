@@ -29,6 +29,15 @@ struct PngView {
   std::size_t stride = 0;
 };
 
+/// Whether `decoded` bytes can come from `compressed` bytes of zlib data (deflate expands at most
+/// about 1032 to 1): a header may claim any size, and a 100-byte file must not make the decoder
+/// allocate gigabytes.
+inline bool plausible_size(std::size_t decoded, std::size_t compressed) {
+  return decoded <= 1032 * compressed + (1 << 16);
+}
+inline constexpr const char* kImplausibleSize =
+    "the header's image size cannot come from a file this small";
+
 /// The bytes of a file (throws InputError if it cannot be read).
 std::vector<std::uint8_t> read_file_bytes(const std::filesystem::path& file);
 

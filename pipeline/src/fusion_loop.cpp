@@ -62,8 +62,10 @@ class SubmapMesher {
   SubmapMesher(const SubmapMesher&) = delete;
   SubmapMesher& operator=(const SubmapMesher&) = delete;
   ~SubmapMesher() {
-    // A task is still pending only if fusion threw: its result is not wanted.
-    tasks_.cancel();
+    // A task is still pending only if fusion threw: its result is not wanted, but it runs to its
+    // end (one sub-map's meshing). Not cancelled: cancelling the group would cut short the
+    // parallel loops inside extract_mesh, whose serial code after them would then read
+    // triangles never written.
     try {
       tasks_.wait();
     } catch (...) {

@@ -13,22 +13,27 @@ namespace {
 OsMesaApi load_osmesa() {
   // Debian 12's libosmesa6 has soname libOSMesa.so.8; the unversioned name is the dev package's.
   void* library = nullptr;
+  std::string why;
   for (const char* name : {"libOSMesa.so.8", "libOSMesa.so"}) {
     library = dlopen(name, RTLD_NOW | RTLD_LOCAL);
     if (library) break;
+    const char* error = dlerror();
+    why += std::string(why.empty() ? "" : "; ") + (error ? error : name);
   }
   if (!library) {
-    const char* why = dlerror();
-    throw std::runtime_error(
-        std::string("OSMesa: cannot load libOSMesa.so.8 (package libosmesa6): ") +
-        (why ? why : "not found"));
+    throw std::runtime_error("OSMesa: cannot load libOSMesa.so.8 (package libosmesa6): " + why);
   }
   OsMesaApi api;
+  const char* missing = nullptr;
 #define MM_OSMESA_LOAD(name)                                              \
   api.name = reinterpret_cast<decltype(api.name)>(dlsym(library, #name)); \
-  if (!api.name) throw std::runtime_error("OSMesa: libOSMesa.so.8 has no function " #name);
+  if (!api.name && !missing) missing = #name;
   MM_OSMESA_FUNCTIONS(MM_OSMESA_LOAD)
 #undef MM_OSMESA_LOAD
+  if (missing) {
+    dlclose(library);
+    throw std::runtime_error(std::string("OSMesa: libOSMesa.so.8 has no function ") + missing);
+  }
   // The library stays loaded for the life of the process: contexts may be made at any time.
   return api;
 }
