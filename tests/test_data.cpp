@@ -105,6 +105,18 @@ std::string hand_made_png(std::uint32_t width, std::uint32_t height, int bit_dep
          png_chunk("IDAT", zlib) + png_chunk("IEND", "");
 }
 
+/// Pixels of `depth` (read at depth_scale 1000) that are not raw_sample(u, v) millimetres.
+template <typename RawSample>
+std::size_t depth_samples_differing(const mm::DepthImage& depth, RawSample raw_sample) {
+  std::size_t differing = 0;
+  for (int v = 0; v < depth.height; ++v) {
+    for (int u = 0; u < depth.width; ++u) {
+      differing += depth.at(u, v) != float(raw_sample(u, v)) * float(1.0 / 1000.0);
+    }
+  }
+  return differing;
+}
+
 mm::Pose make_pose(double tx, double ty, double tz, const Eigen::Vector3d& axis, double angle) {
   mm::Pose p = mm::Pose::Identity();
   p.linear() = Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
@@ -290,14 +302,9 @@ TEST(ImageIo, DepthPngWithEveryFilterReadsExactly) {
   const mm::DepthImage depth = mm::read_depth_png(dir / "f.png", 1000.0);
   ASSERT_EQ(depth.width, width);
   ASSERT_EQ(depth.height, height);
-  std::size_t differing = 0;
-  for (int v = 0; v < height; ++v) {
-    for (int u = 0; u < width; ++u) {
-      const int sample = at(v, 2 * u) << 8 | at(v, 2 * u + 1);
-      differing += depth.at(u, v) != float(sample) * float(1.0 / 1000.0);
-    }
-  }
-  EXPECT_EQ(differing, 0u);
+  EXPECT_EQ(depth_samples_differing(
+                depth, [&](int u, int v) { return at(v, 2 * u) << 8 | at(v, 2 * u + 1); }),
+            0u);
 }
 
 // A 4-bit palette PNG (libpng's path): each pixel gets its palette entry's RGB.
@@ -340,11 +347,7 @@ TEST(ImageIo, InterlacedDepthPngReadsExactly) {
   const mm::DepthImage depth = mm::read_depth_png(dir / "i.png", 1000.0);
   ASSERT_EQ(depth.width, width);
   ASSERT_EQ(depth.height, height);
-  std::size_t differing = 0;
-  for (int v = 0; v < height; ++v) {
-    for (int u = 0; u < width; ++u) differing += depth.at(u, v) != float(sample(u, v)) * 0.001f;
-  }
-  EXPECT_EQ(differing, 0u);
+  EXPECT_EQ(depth_samples_differing(depth, sample), 0u);
 }
 
 // JPEG colour frames (libjpeg-turbo) decode to the pixels OpenCV's decoder gives, in RGB; one cut
