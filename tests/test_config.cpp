@@ -50,6 +50,7 @@ const std::map<std::string, std::string>& bad_values() {
       {"fusion.bound_behind_band", "[1]"},
       {"fusion.min_behind_band_voxels", "-1"},
       {"fusion.block_search_stride", "17"},
+      {"fusion.pixel_step", "9"},
       {"fusion.every", "0"},
       {"fusion.max_frames", "-1"},
       {"fusion.min_weight", "-1"},

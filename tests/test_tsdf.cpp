@@ -6,9 +6,11 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <random>
 #include <stdexcept>
 
+#include "../tsdf/src/pixel_step.h"
 #include "fusion_scene.h"
 #include "multimesh/tsdf/tsdf_volume.h"
 
@@ -34,7 +36,7 @@ Eigen::Vector3i on_axis(double z) { return {0, 0, int(std::lround(z / 0.02))}; }
 
 /// DefaultGridOfAFixedSceneIsPinned's grid.
 constexpr std::size_t kPinnedActiveVoxels = 54420;
-constexpr std::uint64_t kPinnedGridHash = 9563885736794164436ull;
+constexpr std::uint64_t kPinnedGridHash = 16887115888350605175ull;
 
 TEST(Tsdf, FrontalPlaneGivesTruncatedDistance) {
   TsdfVolume volume;  // 2 cm voxels, 8 cm truncation, constant weight, band-only update
@@ -134,6 +136,65 @@ TEST(Tsdf, PointToPlaneDistanceIsExactOnATiltedPlane) {
   EXPECT_FLOAT_EQ(projective_volume.voxel(index).weight, 1.0f);
 }
 
+TEST(Tsdf, EveryKthPixelKeepsTheMeasurementOfItsPixel) {
+  // The tilted plane above fused from every second pixel: the voxel (0, 0, 0.98) projects to
+  // kept pixel (80, 60) (u = 79.75 with the halved camera), which is pixel (160, 120) of the
+  // full frame, the one it projects to there. Its distance and weight are those of the full
+  // frame's, to float arithmetic (1e-5).
+  const Plane plane = tilted_plane(50);
+  const auto camera = mm::test::test_camera();
+  const DepthImage depth = mm::test::render_depth(camera, Pose::Identity(), plane);
+  const Eigen::Vector3i index(0, 0, 49);
+  TsdfVolume every_pixel;
+  every_pixel.integrate(depth, nullptr, camera, Pose::Identity());
+  TsdfOptions options;
+  options.pixel_step = 2;
+  TsdfVolume every_second(options);
+  every_second.integrate(depth, nullptr, camera, Pose::Identity());
+  EXPECT_NEAR(every_second.voxel(index).distance, plane.distance(index.cast<double>() * 0.02),
+              1e-5);
+  EXPECT_NEAR(every_second.voxel(index).weight, every_pixel.voxel(index).weight, 1e-5);
+  // Every voxel both update is within float arithmetic of the other's (the plane is exact from
+  // any of its pixels), and a quarter of the pixels still reach most voxels.
+  std::size_t both = 0, only_every_pixel = 0;
+  for (int x = -20; x <= 20; ++x) {
+    for (int z = 40; z <= 60; ++z) {
+      const auto full = every_pixel.voxel({x, 0, z}), kept = every_second.voxel({x, 0, z});
+      if (full.weight > 0 && kept.weight > 0) {
+        ++both;
+        EXPECT_NEAR(kept.distance, full.distance, 1e-5) << x << " " << z;
+      } else if (full.weight > 0) {
+        ++only_every_pixel;
+      }
+    }
+  }
+  EXPECT_GT(both, 100u);
+  EXPECT_LE(only_every_pixel, both / 20);
+}
+
+TEST(Tsdf, PixelStepKeepsTwoPixelsAcrossAVoxelAtTheFarthestDepth) {
+  // floor(voxel * f / (2 max_depth)), from 1 to 8, for a 640 x 480 camera with f = 525.
+  mm::PinholeCamera camera{640, 480, 525, 525, 319.5, 239.5};
+  const auto step = [&](double voxel, double max_depth, int fixed = 0) {
+    TsdfOptions options;
+    options.voxel_size = voxel;
+    options.max_depth = max_depth;
+    options.pixel_step = fixed;
+    return mm::tsdf::detail::pixel_step(options, camera);
+  };
+  EXPECT_EQ(step(0.01, 1.2), 2);  // 4.4 pixels per voxel at 1.2 m
+  EXPECT_EQ(step(0.02, 4.0), 1);  // 2.6
+  EXPECT_EQ(step(0.01, 4.0), 1);  // 1.3
+  EXPECT_EQ(step(0.05, 1.0), 8);  // 26, capped
+  EXPECT_EQ(step(0.01, 4.0, 3), 3);
+  // Pixel (u, v) of the camera with step 3 is pixel (3 u, 3 v) of the full one (to 1e-9 pixel).
+  const mm::PinholeCamera kept = mm::tsdf::detail::camera_with_step(camera, 3);
+  EXPECT_EQ(kept.width, 214);
+  EXPECT_EQ(kept.height, 160);
+  const Eigen::Vector3d point(0.3, -0.2, 1.7);
+  EXPECT_LT((3 * kept.project(point) - camera.project(point)).norm(), 1e-9);
+}
+
 TEST(Tsdf, BandBehindTheSurfaceEndsWhereTheSurfaceVisiblyEnds) {
   // A 60 cm square plate (the front face of a box, z = 1 m) in front of a wall at z = 2 m, seen
   // head-on from the origin: the plate's silhouette is a depth jump of 1 m.
@@ -209,6 +270,78 @@ TEST(Tsdf, ScatteredDropoutsAndTheImageBorderEndNoSurface) {
     EXPECT_NEAR(volume.voxel(voxel).distance, -0.06, 1e-5) << voxel.transpose();
   }
   EXPECT_GE(checked, 8);
+}
+
+TEST(Tsdf, ADepthOfZeroIsMissingAlsoWithNoMinimumDepth) {
+  // A wall at z = 1 m with a 40 cm square hole (depth 0) in its middle. With min_depth 0, the
+  // hole's pixels must still be missing measurements, not a surface at the camera: the hole ends
+  // the wall, so the voxel 4 cm behind the wall 2 cm from the hole's rim (x = 0.22 m, 6 pixels
+  // from it at 1 m) is not updated, and the grid is the one min_depth 1 mm gives, bit for bit.
+  DepthImage depth = frontal_plane(1.0);
+  const auto camera = mm::test::test_camera();
+  for (int v = 0; v < camera.height; ++v) {
+    for (int u = 0; u < camera.width; ++u) {
+      const double x = (u - camera.cx) / camera.fx, y = (v - camera.cy) / camera.fy;
+      if (std::abs(x) < 0.2 && std::abs(y) < 0.2) depth.at(u, v) = 0;
+    }
+  }
+  const auto fused = [&](double min_depth) {
+    TsdfOptions options;
+    options.min_depth = min_depth;
+    auto volume = std::make_unique<TsdfVolume>(options);
+    volume->integrate(depth, nullptr, camera, Pose::Identity());
+    return volume;
+  };
+  const auto no_minimum = fused(0.0), one_millimetre = fused(0.001);
+  EXPECT_EQ(no_minimum->content_hash(), one_millimetre->content_hash());
+  EXPECT_EQ(no_minimum->voxel({11, 0, 52}).weight, 0.0f);
+  EXPECT_NEAR(no_minimum->voxel({11, 0, 50}).distance, 0.0, 1e-5);
+  // Far from the hole (more than the truncation) the band behind is whole.
+  EXPECT_NEAR(no_minimum->voxel({0, 17, 53}).distance, -0.06, 1e-5);
+}
+
+TEST(Tsdf, BandBehindANoisySurfaceIsNotCutInsideItsNoise) {
+  // A wall at z = 2 m with a 60 cm square hole, seen 30 times from the origin with independent
+  // depth noise of 2.5 cm (a structured-light sensor's at about 4 m). Near the hole's rim, and
+  // wherever a noise spike passes for a depth jump, the band behind the wall is bounded by the
+  // lateral distance to that end, often less than the noise: cut there, the deeper part of the
+  // scatter is dropped, the averaged distances are biased positive and the surface moves away
+  // from the camera. The band reaches at least three noise deviations (measured from the frames'
+  // second differences) instead: the zero crossing 4-8 cm from the rim is within 3 mm of the wall
+  // (mean over 33 columns; measured 1.5 mm in front). Cut at the lateral distance alone, it was
+  // 31 mm behind.
+  const auto camera = mm::test::test_camera();
+  const DepthImage wall = frontal_plane(2.0);
+  std::mt19937 random(11);
+  std::normal_distribution<float> noise(0.0f, 0.025f);
+  TsdfVolume volume;
+  for (int frame = 0; frame < 30; ++frame) {
+    DepthImage depth = wall;
+    for (int v = 0; v < camera.height; ++v) {
+      for (int u = 0; u < camera.width; ++u) {
+        const double x = 2.0 * (u - camera.cx) / camera.fx, y = 2.0 * (v - camera.cy) / camera.fy;
+        float& d = depth.at(u, v);
+        d = std::abs(x) < 0.3 && std::abs(y) < 0.3 ? 0.0f : d + noise(random);
+      }
+    }
+    volume.integrate(depth, nullptr, camera, Pose::Identity());
+  }
+  double crossing_sum = 0;
+  int columns = 0;
+  for (int x = 17; x <= 19; ++x) {  // 0.34-0.38 m: 4-8 cm from the rim at x = 0.3 m
+    for (int y = -5; y <= 5; ++y) {
+      for (int k = 95; k < 105; ++k) {
+        const auto a = volume.voxel({x, y, k}), b = volume.voxel({x, y, k + 1});
+        if (a.weight > 0 && b.weight > 0 && a.distance > 0 && b.distance <= 0) {
+          crossing_sum += 0.02 * (k + a.distance / (a.distance - b.distance));
+          ++columns;
+          break;
+        }
+      }
+    }
+  }
+  ASSERT_EQ(columns, 33);
+  EXPECT_NEAR(crossing_sum / columns, 2.0, 0.003);
 }
 
 TEST(Tsdf, MemoryFollowsTheSurfaceNotTheBoundingBox) {

@@ -2,6 +2,7 @@
 add_library(mm_tsdf
   src/block_search.cpp
   src/pixel_planes.cpp
+  src/pixel_step.cpp
   src/surface_extent.cpp
   src/tsdf_volume.cpp
   src/voxel_update.cpp

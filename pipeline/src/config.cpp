@@ -28,11 +28,6 @@ PipelineConfig::PipelineConfig() {
   fusion.tsdf.truncation = 0.04;
   fusion.tsdf.max_depth = 4.0;
   fusion.min_weight = 0.0;
-  // The behind-band bound straightens convex silhouette edges of analytic shapes, but on the
-  // synthetic room (dropouts, furniture edges at 320x240) the true-pose map's mean error was 0.97
-  // mm without it and 2.1-2.6 mm with it (min_behind_band_voxels 0.25-1), so the maps the
-  // pipeline compares are made without it.
-  fusion.tsdf.bound_behind_band = false;
 }
 
 namespace {
@@ -126,7 +121,8 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("voxel_size", t.voxel_size, positive(), "metres");
     v.value("truncation", t.truncation, positive(), "metres; distances clamped to +-truncation");
     v.value("max_weight", t.max_weight, positive(), "cap of the accumulated weight");
-    v.value("min_depth", t.min_depth, non_negative(), "metres; nearer measurements are ignored");
+    v.value("min_depth", t.min_depth, non_negative(),
+            "metres; nearer measurements are ignored (depth 0 is always missing)");
     v.value("max_depth", t.max_depth, positive(), "metres; farther measurements are ignored");
     v.choice("weighting", t.weighting, kWeightings, "constant | inverse_square_depth");
     v.choice("distance", t.distance, kDistances, "point_to_plane | projective");
@@ -142,6 +138,9 @@ void visit_config(PipelineConfig& c, V& v) {
             "voxels; the least depth behind the surface with bound_behind_band");
     v.value("block_search_stride", t.block_search_stride, between(1, 16),
             "side in pixels of the block-search tiles");
+    v.value("pixel_step", t.pixel_step, between(0, 8),
+            "fuse every k-th pixel of each row and column; 0: the largest k at which a voxel at "
+            "max_depth spans two kept pixels");
     v.value("every", c.fusion.every, at_least(1), "fuse one depth frame in `every`");
     v.value("max_frames", c.fusion.max_frames, non_negative(), "per robot; 0 = all");
     v.value("min_weight", c.fusion.min_weight, non_negative(),

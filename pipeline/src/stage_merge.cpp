@@ -18,9 +18,13 @@
 namespace mm::pipeline {
 namespace {
 
-/// Fusion's TSDF options at the merged map's voxel size, truncation scaled with it.
+/// Fusion's TSDF options at the merged map's voxel size, truncation scaled with it, and without
+/// the bound of the band behind the surface: a sub-map rendered alone ends where the sub-map
+/// was cut, not where its surface ends, and a band cut at those borders keeps the overlapping
+/// copies of a surface from averaging into one sheet there.
 tsdf::TsdfOptions merged_tsdf_options(const PipelineConfig& config) {
   tsdf::TsdfOptions options = config.fusion.tsdf;
+  options.bound_behind_band = false;
   if (config.merge.voxel_size > 0) {
     options.truncation *= config.merge.voxel_size / options.voxel_size;
     options.voxel_size = config.merge.voxel_size;

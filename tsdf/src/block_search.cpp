@@ -24,6 +24,7 @@
 #include <limits>
 
 #include "avx2_clones.h"
+#include "depth_range.h"
 
 namespace mm::tsdf::detail {
 namespace {
@@ -266,8 +267,8 @@ void find_touched_leaves(const DepthImage& depth, const PinholeCamera& camera,
                 {},
                 x_of_col.data(),
                 y_of_row.data(),
-                float(options.min_depth),
-                float(options.max_depth),
+                usable_depths(options).lo,
+                usable_depths(options).hi,
                 float(options.truncation),
                 float(options.voxel_size),
                 s};

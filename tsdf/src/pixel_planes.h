@@ -39,6 +39,10 @@ struct PixelPlanes {
   int tile_cols = 0, tile_rows = 0;
   std::vector<std::uint8_t> tile_edge;
   std::vector<float> tile_z_min;
+  /// Per tile, the deviation of its depth noise (metres), from the second differences of depth
+  /// across its pixels along rows and columns where three pixels lie on one surface; 0 where
+  /// there are none. Curvature adds to it, which only errs on the side of a deeper band.
+  std::vector<float> tile_noise;
   void resize(int w, int h);
 };
 

@@ -13,6 +13,9 @@
 namespace mm::tsdf::detail {
 namespace {
 
+/// The band behind a surface reaches at least this many deviations of its tile's depth noise.
+constexpr float kNoiseDeviations = 3.0f;
+
 constexpr int kFar = std::numeric_limits<int>::max() / 4;
 
 /// Per tile row, the distance (in tiles) from each tile to the nearest edge tile of the same row,
@@ -140,7 +143,11 @@ void compute_behind_limits(const PixelPlanes& planes, const PinholeCamera& camer
       }
       const float z = std::min(planes.tile_z_min[t], max_depth);
       const float pixels = std::max(0.0f, std::sqrt(float(d2[t])) * tile - corner);
-      neg_limit[t] = -std::clamp(pixels * z * per_pixel, lo, hi);
+      // Never inside the measurement's own noise: cutting the band at less than three
+      // deviations behind a noisy surface drops the deeper part of its scatter, biases the
+      // averaged distances positive and moves the surface away from the camera.
+      const float least = std::min(std::max(lo, kNoiseDeviations * planes.tile_noise[t]), hi);
+      neg_limit[t] = -std::clamp(pixels * z * per_pixel, least, hi);
     }
   });
 }

@@ -1,8 +1,10 @@
 // Projective TSDF integration into OpenVDB leaves (tsdf_volume.h, docs/fusion.md).
 //
-// Per frame: (1) find the 8^3 blocks within the truncation band of the measured points
-// (block_search.cpp) and the measurement plane of every pixel (pixel_planes.cpp), (2) make the
-// missing blocks in parallel and add them to the trees serially, (3) update the voxels of each
+// Per frame, on every k-th pixel where a voxel spans many (pixel_step.cpp): (1) find the 8^3
+// blocks within the truncation band of the measured points (block_search.cpp) and, beside that,
+// the measurement plane of every pixel (pixel_planes.cpp) and the band behind it
+// (surface_extent.cpp), (2) make the missing blocks in parallel and add them to the trees
+// serially, (3) update the voxels of each
 // block in parallel, one task per block, writing the leaf buffers directly (voxel_update.cpp). A
 // voxel is written by exactly one task with the same arithmetic whatever the thread count, so the
 // grids are identical for any number of threads.
@@ -22,6 +24,7 @@
 #include "block_search.h"
 #include "multimesh/tsdf/vdb_grids.h"
 #include "pixel_planes.h"
+#include "pixel_step.h"
 #include "surface_extent.h"
 #include "voxel_update.h"
 
@@ -176,6 +179,8 @@ struct TsdfVolume::Scratch {
   std::vector<float> neg_behind_limit;  ///< per extent tile (surface_extent.h)
   std::vector<Block> blocks;
   std::vector<std::size_t> missing_blocks;  ///< indices in `blocks` of leaves made this frame
+  DepthImage kept_depth;                    ///< the pixels kept with a pixel step above 1
+  ColorImage kept_color;
 };
 
 TsdfVolume::TsdfVolume(const TsdfOptions& options)
@@ -193,6 +198,7 @@ TsdfVolume::TsdfVolume(const TsdfOptions& options)
   if (!(options.min_behind_band_voxels >= 0)) {
     throw std::invalid_argument("TSDF: need min_behind_band_voxels >= 0");
   }
+  if (options.pixel_step < 0) throw std::invalid_argument("TSDF: need pixel_step >= 0");
   openvdb::initialize();
   const auto transform = openvdb::math::Transform::createLinearTransform(options.voxel_size);
   grids_->distance = openvdb::FloatGrid::create(float(options.truncation));
@@ -229,19 +235,39 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
   if (color && (color->width != camera.width || color->height != camera.height)) {
     throw std::invalid_argument("TSDF: the colour image does not have the camera's size");
   }
+  Scratch& scratch = *scratch_;
+  const int k = detail::pixel_step(options_, camera);
+  if (k == 1) return integrate_pixels(depth, color, camera, T_world_camera);
+  detail::keep_every_kth_pixel(depth, k, scratch.kept_depth);
+  if (color) detail::keep_every_kth_pixel(*color, k, scratch.kept_color);
+  return integrate_pixels(scratch.kept_depth, color ? &scratch.kept_color : nullptr,
+                          detail::camera_with_step(camera, k), T_world_camera);
+}
+
+IntegrationStats TsdfVolume::integrate_pixels(const DepthImage& depth, const ColorImage* color,
+                                              const PinholeCamera& camera,
+                                              const Pose& T_world_camera) {
   IntegrationStats stats;
   Scratch& scratch = *scratch_;
-  // (1) The touched blocks, and the plane each pixel's measurements are taken against.
-  detail::find_touched_leaves(depth, camera, T_world_camera, options_, scratch.search,
-                              scratch.touched);
+  // (1, 2) The touched blocks and their leaves, and beside them the plane each pixel's
+  // measurements are taken against and how deep behind its surface it may update: the two
+  // depend only on the depth image, and running them side by side lets one chain's threads
+  // fill the other's serial ends.
+  tbb::parallel_invoke(
+      [&] {
+        detail::find_touched_leaves(depth, camera, T_world_camera, options_, scratch.search,
+                                    scratch.touched);
+        find_blocks(*grids_, scratch.touched.leaves, scratch.blocks, scratch.missing_blocks, stats);
+      },
+      [&] {
+        detail::compute_pixel_planes(depth, camera, options_, scratch.planes);
+        if (options_.bound_behind_band) {
+          detail::compute_behind_limits(scratch.planes, camera, options_, scratch.extent,
+                                        scratch.neg_behind_limit);
+        }
+      });
   stats.valid_pixels = scratch.touched.valid_pixels;
-  if (scratch.touched.leaves.empty()) return stats;
-  detail::compute_pixel_planes(depth, camera, options_, scratch.planes);
-  if (options_.bound_behind_band) {
-    detail::compute_behind_limits(scratch.planes, camera, options_, scratch.extent,
-                                  scratch.neg_behind_limit);
-  }
-  find_blocks(*grids_, scratch.touched.leaves, scratch.blocks, scratch.missing_blocks, stats);
+  if (scratch.blocks.empty()) return stats;
   // (3) Update each block in its own task.
   const detail::FrameKernel f =
       frame_kernel(options_, scratch.planes,

@@ -37,8 +37,8 @@ struct TsdfOptions {
   double voxel_size = 0.02;     ///< metres
   double truncation = 0.08;     ///< metres; distances are clamped to [-truncation, truncation]
   double max_weight = 10000.0;  ///< the accumulated weight is capped here (Voxblox's value)
-  double min_depth = 0.1;       ///< metres; nearer measurements are ignored
-  double max_depth = 4.0;       ///< metres; farther measurements are ignored
+  double min_depth = 0.1;  ///< metres; nearer measurements are ignored (0 is always a missing one)
+  double max_depth = 4.0;  ///< metres; farther measurements are ignored
   Weighting weighting = Weighting::kConstant;
   Distance distance = Distance::kPointToPlane;
   /// With kPointToPlane: a measurement's weight is multiplied by the cosine between its ray and
@@ -52,17 +52,18 @@ struct TsdfOptions {
   /// sphere at 2 cm voxels); updating only the band [-truncation, truncation] keeps it symmetric.
   bool carve_free_space = false;
   /// Bound the band behind the surface, per pixel, by how far the visible surface extends
-  /// sideways: a pixel updates no voxel deeper than clamp(L, min_behind_band_voxels * voxel_size,
-  /// truncation) behind its surface, L being a lower bound of its lateral distance (metres, at
-  /// its depth) to the nearest place where its surface visibly ends: a hole without depth, or the
-  /// near side of a depth jump larger than the truncation (an edge whose surface is nearer than
-  /// the pixel's by more than that is an occluder's, and is ignored). Scattered dropouts and the
-  /// image border end nothing: counted as ends, they shrank the band over most of the synthetic
-  /// 320x240 frames (0.5-2 % dropouts). The synthetic room fused with true poses at 1 cm (mean
-  /// distance to the true surface): 0.97 mm without the bound; with it, 4.3 mm when every
-  /// dropout and the border counted as ends, 2.9 mm now (5.9 M triangles against 7.1 M: near its
-  /// furniture's silhouettes the voxels just behind a surface seen only close to silhouettes get
-  /// no update, and faces are lost). That is why `multimesh run` turns it off.
+  /// sideways: a pixel updates no voxel deeper than clamp(L, least, truncation) behind its
+  /// surface, L being a lower bound of its lateral distance (metres, at its depth) to the nearest
+  /// place where its surface visibly ends: a hole without depth, or the near side of a depth jump
+  /// larger than the truncation (an edge whose surface is nearer than the pixel's by more than
+  /// that is an occluder's, and is ignored). Scattered dropouts and the image border end nothing.
+  /// `least` is min_behind_band_voxels * voxel_size or three deviations of the depth noise
+  /// measured around the pixel (second differences of its 4 x 4 tile's depths), the larger: a
+  /// band cut inside the noise drops the deeper part of the scatter and biases the averaged
+  /// distance positive. Without that floor, the far scene of the fusion suite (3-8 m, a
+  /// time-of-flight camera's noise, 2 cm voxels) fused at 6.6 mm mean error against 1.3 mm
+  /// without the bound, since noise spikes passed for depth jumps all over its far walls; with
+  /// it, 1.3 mm.
   /// Why: where a convex edge is a silhouette, the rays through the visible face leave the
   /// object again no earlier than L behind it; without the bound, the voxels beyond the
   /// turned-away face are marked inside and, averaged with the views that see that face, make
@@ -80,6 +81,14 @@ struct TsdfOptions {
   /// slightly wider pieces. 8 rather than 4 on sevenscenes: a quarter of the tiles for 11 % more
   /// blocks (781 against 705 a frame), and the faster of 4, 6, 8, 12 and 16.
   int block_search_stride = 8;
+  /// Fuse every k-th pixel of each row and column (k >= 1), or 0: choose k from the camera, the
+  /// largest at which a voxel at max_depth still spans two kept pixels, floor(voxel_size *
+  /// min(fx, fy) / (2 max_depth)), from 1 to 8. Each voxel is measured against one pixel, the one
+  /// it projects to, so where a voxel spans many pixels most are never read, but every pixel
+  /// still costs the per-pixel passes. The chosen k measures each voxel against a pixel at most
+  /// a quarter of a voxel sideways from its own. 640 x 480 (fx 525) at 1 cm and max_depth 1.2 m:
+  /// k = 2; at 2 cm and 4 m, or 1 cm and 4 m: k = 1, every pixel.
+  int pixel_step = 0;
   /// Use the AVX2 voxel kernel where the CPU has it. The scalar kernel gives bit-identical grids;
   /// this switch exists to check that.
   bool use_simd = true;
@@ -94,7 +103,7 @@ struct Voxel {
 
 /// What one integrate() call did.
 struct IntegrationStats {
-  std::size_t valid_pixels = 0;    ///< pixels with a depth in [min_depth, max_depth]
+  std::size_t valid_pixels = 0;    ///< pixels read (pixel_step) with a depth in range
   std::size_t blocks_touched = 0;  ///< 8^3 voxel blocks updated
   std::size_t blocks_created = 0;  ///< of those, new ones
 };
@@ -134,6 +143,9 @@ class TsdfVolume {
   const Grids& grids() const { return *grids_; }
 
  private:
+  /// integrate() on the pixels kept (pixel_step), `camera` being theirs.
+  IntegrationStats integrate_pixels(const DepthImage& depth, const ColorImage* color,
+                                    const PinholeCamera& camera, const Pose& T_world_camera);
   struct Scratch;  ///< per-frame working memory kept between frames (tsdf_volume.cpp)
   TsdfOptions options_;
   std::unique_ptr<Grids> grids_;

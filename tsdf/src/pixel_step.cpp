@@ -1,0 +1,35 @@
+// Every k-th pixel of a frame (pixel_step.h).
+//
+// Each voxel is measured against the one pixel its centre projects to, so where a voxel spans
+// many pixels (close range: a 1 cm voxel at 0.6 m covers 9 x 9 pixels of a 640 x 480 camera) most
+// pixels are never read by any voxel, yet the per-pixel passes (block search, planes, surface
+// extent) still cost time for each. Keeping every k-th pixel on both axes measures each voxel
+// against a pixel at most k/2 pixels from the one it projects to: with k chosen so that a voxel
+// at max_depth spans at least two kept pixels, a quarter of a voxel sideways at most.
+
+#include "pixel_step.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace mm::tsdf::detail {
+
+int pixel_step(const TsdfOptions& options, const PinholeCamera& camera) {
+  if (options.pixel_step > 0) return std::min(options.pixel_step, kMaxPixelStep);
+  const double pixels_per_voxel =
+      options.voxel_size * std::min(camera.fx, camera.fy) / options.max_depth;
+  return std::clamp(int(std::floor(pixels_per_voxel / 2)), 1, kMaxPixelStep);
+}
+
+PinholeCamera camera_with_step(const PinholeCamera& camera, int k) {
+  PinholeCamera kept = camera;
+  kept.width = (camera.width + k - 1) / k;
+  kept.height = (camera.height + k - 1) / k;
+  kept.fx = camera.fx / k;
+  kept.fy = camera.fy / k;
+  kept.cx = camera.cx / k;
+  kept.cy = camera.cy / k;
+  return kept;
+}
+
+}  // namespace mm::tsdf::detail
