@@ -85,8 +85,9 @@ def scene_report(out, scene):
     print(f"| frames | {on['frames']} | {off['frames']} | {o3d['frames']} | map {stats['frames_integrated']}:"
           f" {'equal' if same else 'DIFFERENT'} |")
     verdict = {"frames equal": same}
-    integ = o3d["integrate_ms_per_frame"] / min(on["integrate_ms_per_frame"], off["integrate_ms_per_frame"])
-    verdict[f"integration >= 3x ({integ:.2f}x)"] = integ >= 3
+    # Judged at the library's defaults (bound on), which `multimesh map` and the pipeline use.
+    integ = o3d["integrate_ms_per_frame"] / on["integrate_ms_per_frame"]
+    verdict[f"integration >= 3x ({integ:.2f}x, default)"] = integ >= 3
     verdict[f"map end to end >= 3x ({e2e_map:.2f}x)"] = e2e_map >= 3
     mc = o3d["mesh_seconds"] / on["mesh_seconds"]
     verdict[f"marching cubes >= 2x ({mc:.2f}x)"] = mc >= 2
@@ -99,9 +100,10 @@ def scene_report(out, scene):
               f"| {on['other_accuracy_median_mm']:.2f} | |")
         print(f"| completeness (true surface within 2.5 voxels) | {on['completeness']:.3f} "
               f"| {off['completeness']:.3f} | {on['other_completeness']:.3f} | |")
-        best = min(on["accuracy_mean_mm"], off["accuracy_mean_mm"])
-        acc = best / on["other_accuracy_mean_mm"]
-        verdict[f"accuracy within 1.1x ({acc:.2f}x, best setting)"] = acc <= 1.1
+        acc = on["accuracy_mean_mm"] / on["other_accuracy_mean_mm"]
+        verdict[f"accuracy within 1.1x ({acc:.2f}x, default)"] = acc <= 1.1
+        print(f"accuracy at the default (bound on) / bound off: {on['accuracy_mean_mm']:.3f} / "
+              f"{off['accuracy_mean_mm']:.3f} mm ({on['accuracy_mean_mm'] / off['accuracy_mean_mm']:.3f})")
     else:
         print(f"| mean distance ours <-> Open3D, mm | {1000 * on['symmetric_mean_distance']:.2f} "
               f"| {1000 * off['symmetric_mean_distance']:.2f} | | |")
