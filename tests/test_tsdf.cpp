@@ -370,11 +370,12 @@ TEST(Tsdf, OneAndTwoThreadsGiveIdenticalGrids) {
   const Sphere sphere{{0.1, -0.05, 0.2}, 0.3};
   const Box box{{-0.6, -0.5, -0.4}, {-0.2, 0.5, 0.1}};
   const auto poses = mm::test::views_around({0, 0, 0}, 1.4);
-  auto fuse = [&](int threads, bool simd) {
+  auto fuse = [&](int threads, bool simd, int pixel_step = 0) {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
     TsdfOptions options;
     options.weighting = Weighting::kInverseSquareDepth;
     options.use_simd = simd;
+    options.pixel_step = pixel_step;
     TsdfVolume volume(options);
     // Colours that differ per pixel and channel, so that a channel or lane mix-up shows.
     mm::ColorImage color(camera.width, camera.height, 0);
@@ -397,6 +398,11 @@ TEST(Tsdf, OneAndTwoThreadsGiveIdenticalGrids) {
   // The scalar kernel computes the same bits as the AVX2 one (where the CPU has AVX2; elsewhere
   // both runs use the scalar kernel and this holds trivially).
   EXPECT_EQ(fuse(2, false).content_hash(), two.content_hash());
+  // Likewise from every second pixel (the kept pixels' frame is fused by the same code).
+  const std::uint64_t kept_two = fuse(2, true, 2).content_hash();
+  EXPECT_EQ(fuse(1, true, 2).content_hash(), kept_two);
+  EXPECT_EQ(fuse(2, false, 2).content_hash(), kept_two);
+  EXPECT_NE(kept_two, two.content_hash());
 }
 
 // The grid that the default options fuse from a fixed analytic scene, pinned by its hash: any
