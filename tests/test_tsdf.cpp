@@ -454,6 +454,11 @@ TEST(Tsdf, UnusableFramesAndBadArguments) {
   bad = TsdfOptions{};
   bad.max_depth = 0.05;  // below min_depth
   EXPECT_THROW(TsdfVolume{bad}, std::invalid_argument);
+  for (const int step : {-1, 9}) {
+    bad = TsdfOptions{};
+    bad.pixel_step = step;  // 0 (chosen) and 1 to 8 only
+    EXPECT_THROW(TsdfVolume{bad}, std::invalid_argument);
+  }
 }
 
 }  // namespace

@@ -15,7 +15,7 @@
 namespace mm::tsdf::detail {
 
 int pixel_step(const TsdfOptions& options, const PinholeCamera& camera) {
-  if (options.pixel_step > 0) return std::min(options.pixel_step, kMaxPixelStep);
+  if (options.pixel_step > 0) return options.pixel_step;  // checked by TsdfVolume: at most 8
   const double pixels_per_voxel =
       options.voxel_size * std::min(camera.fx, camera.fy) / options.max_depth;
   return std::clamp(int(std::floor(pixels_per_voxel / 2)), 1, kMaxPixelStep);

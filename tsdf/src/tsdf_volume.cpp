@@ -198,7 +198,9 @@ TsdfVolume::TsdfVolume(const TsdfOptions& options)
   if (!(options.min_behind_band_voxels >= 0)) {
     throw std::invalid_argument("TSDF: need min_behind_band_voxels >= 0");
   }
-  if (options.pixel_step < 0) throw std::invalid_argument("TSDF: need pixel_step >= 0");
+  if (options.pixel_step < 0 || options.pixel_step > detail::kMaxPixelStep) {
+    throw std::invalid_argument("TSDF: need 0 <= pixel_step <= 8");
+  }
   openvdb::initialize();
   const auto transform = openvdb::math::Transform::createLinearTransform(options.voxel_size);
   grids_->distance = openvdb::FloatGrid::create(float(options.truncation));
@@ -249,10 +251,10 @@ IntegrationStats TsdfVolume::integrate_pixels(const DepthImage& depth, const Col
                                               const Pose& T_world_camera) {
   IntegrationStats stats;
   Scratch& scratch = *scratch_;
-  // (1, 2) The touched blocks and their leaves, and beside them the plane each pixel's
-  // measurements are taken against and how deep behind its surface it may update: the two
-  // depend only on the depth image, and running them side by side lets one chain's threads
-  // fill the other's serial ends.
+  // (1, 2) The touched blocks and their leaves (from the depth and the pose), and beside them
+  // the plane each pixel's measurements are taken against and how deep behind its surface it may
+  // update (from the depth alone): neither reads the other's results, and running them side by
+  // side lets one chain's threads fill the other's serial ends.
   tbb::parallel_invoke(
       [&] {
         detail::find_touched_leaves(depth, camera, T_world_camera, options_, scratch.search,

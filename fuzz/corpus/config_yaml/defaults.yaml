@@ -1,15 +1,30 @@
 # multimesh run: the effective configuration (load it back with --config)
+frontend:
+  odometry: auto  # auto | dataset | rgbd
+  loop_closures: auto  # auto | dataset | detect | both
+  tracking_max_width: 320  # pixels; wider frames are averaged down for tracking
+  tracking_photometric: true  # add the intensity term to the point-to-plane one
+  tracking_photometric_all_directions: true  # false for colour not registered to depth: colour only where geometry is degenerate
+  keyframe_interval: 0.33  # seconds between loop-detection keyframes
+  keyframe_features: 1000  # ORB features detected per keyframe
+  loop_candidates: 5  # place-recognition candidates verified per keyframe
+  loop_min_inliers: 15  # feature matches that must agree on a closure's motion
+  loop_min_time_gap: 3.0  # seconds within which one robot's keyframes are not paired
 fusion:
   voxel_size: 0.01  # metres
   truncation: 0.04  # metres; distances clamped to +-truncation
   max_weight: 10000.0  # cap of the accumulated weight
-  min_depth: 0.1  # metres; nearer measurements are ignored
+  min_depth: 0.1  # metres; nearer measurements are ignored (depth 0 is always missing)
   max_depth: 4.0  # metres; farther measurements are ignored
   weighting: constant  # constant | inverse_square_depth
+  distance: point_to_plane  # point_to_plane | projective
+  grazing_weight: true  # weigh a measurement by the cosine between its ray and the surface normal
+  carve_free_space: false  # also update voxels farther than the truncation in front of the surface
   integrate_color: true  # fuse colour too
-  bound_behind_band: false  # a pixel updates voxels behind its surface only as deep as its surface visibly extends sideways
+  bound_behind_band: true  # a pixel updates voxels behind its surface only as deep as its surface visibly extends sideways
   min_behind_band_voxels: 0.25  # voxels; the least depth behind the surface with bound_behind_band
   block_search_stride: 8  # side in pixels of the block-search tiles
+  pixel_step: 0  # fuse every k-th pixel of each row and column; 0: the largest k at which a voxel at max_depth spans two kept pixels
   every: 1  # fuse one depth frame in `every`
   max_frames: 0  # per robot; 0 = all
   min_weight: 0.0  # marching cubes skips voxels of lower weight
@@ -63,6 +78,9 @@ deformation:
   max_depth: 5.0  # metres; keyframe visibility
   visibility_downsample: 8  # pixels per cell
   max_iterations: 100  # Levenberg-Marquardt
+merge:
+  voxel_size: 0.0  # metres; the merged map's voxels, 0 = fusion.voxel_size
+  view_every: 10  # one virtual view of each corrected sub-map per this many frames
 render:
   enabled: true  # consistency images and overviews
   stats_every: 10  # frames between residual samples
@@ -72,10 +90,13 @@ render:
   overview_views: 2  # orbit views (plus top-down)
 output:
   ply: true  # write meshes as PLY
-  obj: true  # also write merged.obj
+  obj: false  # also write merged.obj
+  robot_meshes: false  # also write robots/<id>/mesh_odometry and mesh_corrected
+  keep_stages: false  # keep OUT/stages/ (what --resume reuses) after a run that succeeded
 evaluation:
   groundtruth_fusion: true  # fuse with true poses as the reference (needs ground truth)
   completeness_threshold: 0.05  # metres
   sample_spacing: 0.01  # metres between surface samples
+  samples: 200000  # at most this many surface samples per map
 reintegrate: false  # re-fuse with optimised poses (reference)
 threads: 0  # 0 = every core

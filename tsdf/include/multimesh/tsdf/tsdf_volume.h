@@ -81,8 +81,8 @@ struct TsdfOptions {
   /// slightly wider pieces. 8 rather than 4 on sevenscenes: a quarter of the tiles for 11 % more
   /// blocks (781 against 705 a frame), and the faster of 4, 6, 8, 12 and 16.
   int block_search_stride = 8;
-  /// Fuse every k-th pixel of each row and column (k >= 1), or 0: choose k from the camera, the
-  /// largest at which a voxel at max_depth still spans two kept pixels, floor(voxel_size *
+  /// Fuse every k-th pixel of each row and column (1 <= k <= 8), or 0: choose k from the camera,
+  /// the largest at which a voxel at max_depth still spans two kept pixels, floor(voxel_size *
   /// min(fx, fy) / (2 max_depth)), from 1 to 8. Each voxel is measured against one pixel, the one
   /// it projects to, so where a voxel spans many pixels most are never read, but every pixel
   /// still costs the per-pixel passes. The chosen k measures each voxel against a pixel at most
