@@ -188,7 +188,7 @@ TEST(Tsdf, PixelStepKeepsTwoPixelsAcrossAVoxelAtTheFarthestDepth) {
   EXPECT_EQ(step(0.05, 1.0), 8);  // 26, capped
   EXPECT_EQ(step(0.01, 4.0, 3), 3);
   // Pixel (u, v) of the camera with step 3 is pixel (3 u, 3 v) of the full one (to 1e-9 pixel).
-  const mm::PinholeCamera kept = mm::tsdf::detail::camera_with_step(camera, 3);
+  const mm::PinholeCamera kept = camera.every_kth_pixel(3);
   EXPECT_EQ(kept.width, 214);
   EXPECT_EQ(kept.height, 160);
   const Eigen::Vector3d point(0.3, -0.2, 1.7);

@@ -19,14 +19,7 @@ ViewSample make_view_sample(std::string robot_id, std::size_t frame, double stam
   s.frame = frame;
   s.stamp = stamp;
   s.T_world_camera = T_world_camera;
-  s.camera = camera;
-  s.camera.width = (camera.width + stride - 1) / stride;
-  s.camera.height = (camera.height + stride - 1) / stride;
-  s.camera.fx = camera.fx / stride;
-  s.camera.fy = camera.fy / stride;
-  // Pixel u of the small image is pixel u * stride of the full one.
-  s.camera.cx = camera.cx / stride;
-  s.camera.cy = camera.cy / stride;
+  s.camera = camera.every_kth_pixel(stride);  // pixel u of the small image is u * stride
   s.depth = DepthImage(s.camera.width, s.camera.height, 0.0f);
   for (int v = 0; v < s.camera.height; ++v) {
     for (int u = 0; u < s.camera.width; ++u) {

@@ -262,13 +262,14 @@ void find_touched_leaves(const DepthImage& depth, const PinholeCamera& camera,
   for (int v = 0; v < camera.height; ++v) {
     y_of_row[std::size_t(v)] = float((v - camera.cy) / camera.fy);
   }
+  const UsableDepths depths = usable_depths(options);
   SearchFrame f{&depth,
                 &camera,
                 {},
                 x_of_col.data(),
                 y_of_row.data(),
-                usable_depths(options).lo,
-                usable_depths(options).hi,
+                depths.lo,
+                depths.hi,
                 float(options.truncation),
                 float(options.voxel_size),
                 s};

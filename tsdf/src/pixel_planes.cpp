@@ -85,7 +85,7 @@ MM_INLINE auto ends_towards(T e, T d, const RowSettings& s) {
 template <typename T>
 MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const RowSettings& s,
                               float* nx, float* ny, float* nz, float* offset, float* edge,
-                              float* second_diff, float* second_diff_count, int i) {
+                              float* col_second_diff, float* col_second_diff_count, int i) {
   const auto valid = (d >= s.min_depth) & (d <= s.max_depth);
   const T px = x * d, py = y * d, pz = d;
   // Tangents from the neighbours on the same surface: central differences, one-sided at edges.
@@ -116,13 +116,17 @@ MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const 
   const T d_ray = d * ray;
   // Second differences of the depth across the pixel, along the row and the column, where all
   // three pixels lie on one surface: near 0 on a smooth surface whatever its slant, and of
-  // variance 6 sigma^2 for independent depth noise of deviation sigma (tile_noise).
+  // variance 6 sigma^2 for independent depth noise of deviation sigma (tile_noise); added to
+  // the tile row's per-column sums.
   const auto across_row = valid & l & r, across_column = valid & u & w;
   const T row_second = magnitude(nb.left + nb.right - (d + d));
   const T column_second = magnitude(nb.up + nb.down - (d + d));
-  store(second_diff + i,
-        pick(across_row, row_second, zero) + pick(across_column, column_second, zero));
-  store(second_diff_count + i, pick(across_row, one, zero) + pick(across_column, one, zero));
+  store(col_second_diff + i,
+        load<T>(col_second_diff + i) +
+            (pick(across_row, row_second, zero) + pick(across_column, column_second, zero)));
+  store(col_second_diff_count + i,
+        load<T>(col_second_diff_count + i) +
+            (pick(across_row, one, zero) + pick(across_column, one, zero)));
   store(offset + i, pick(valid, d_ray, nan));
   if (!s.point_to_plane) {
     store(nx + i, zero);
@@ -140,19 +144,20 @@ MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, const 
 }
 
 /// One row of planes, structure of arrays, and the row's edge flags (1: the visible surface ends
-/// at this pixel). `up` and `down` are rows of zeros at the image border.
+/// at this pixel), and its second differences added to the tile row's column sums. `up` and
+/// `down` are rows of zeros at the image border.
 MM_AVX2_CLONES void planes_of_row(const float* up, const float* row, const float* down,
                                   const float* xs, float y, float y_up, float y_down, int width,
                                   const RowSettings& s, float* nx, float* ny, float* nz,
-                                  float* offset, float* edge, float* second_diff,
-                                  float* second_diff_count) {
+                                  float* offset, float* edge, float* col_second_diff,
+                                  float* col_second_diff_count) {
   // Columns 0 and width - 1 have one horizontal neighbour (the other reads as depth 0).
   for (const int u : {0, width - 1}) {
     const Neighbours<float> nb{
         u > 0 ? row[u - 1] : 0.0f, u + 1 < width ? row[u + 1] : 0.0f, up[u], down[u],
         u > 0 ? xs[u - 1] : 0.0f,  u + 1 < width ? xs[u + 1] : 0.0f,  y_up,  y_down};
-    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, edge, second_diff,
-                   second_diff_count, u);
+    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, edge, col_second_diff,
+                   col_second_diff_count, u);
     if (width == 1) break;  // one column: do it once
   }
   int u = 1;
@@ -166,13 +171,13 @@ MM_AVX2_CLONES void planes_of_row(const float* up, const float* row, const float
                             y_up,
                             y_down};
     plane_of_pixel(load<V8>(row + u), load<V8>(xs + u), y, nb, s, nx, ny, nz, offset, edge,
-                   second_diff, second_diff_count, u);
+                   col_second_diff, col_second_diff_count, u);
   }
   for (; u + 1 < width; ++u) {
     const Neighbours<float> nb{row[u - 1], row[u + 1], up[u], down[u],
                                xs[u - 1],  xs[u + 1],  y_up,  y_down};
-    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, edge, second_diff,
-                   second_diff_count, u);
+    plane_of_pixel(row[u], xs[u], y, nb, s, nx, ny, nz, offset, edge, col_second_diff,
+                   col_second_diff_count, u);
   }
 }
 
@@ -225,11 +230,6 @@ MM_AVX2_CLONES void fold_row_into_columns(int width, const float* __restrict row
   if (width > 1) fold(width - 1, true);
 }
 
-/// acc[u] += row[u] (vectorised).
-MM_AVX2_CLONES void add_row(int width, const float* __restrict row, float* __restrict acc) {
-  for (int u = 0; u < width; ++u) acc[u] += row[u];
-}
-
 /// The deviation of independent depth noise, sigma, from the mean absolute second difference
 /// over a tile: a second difference of such noise is normal with variance 6 sigma^2, so its mean
 /// absolute value is sqrt(6) sigma sqrt(2 / pi). 0 where nothing was measured.
@@ -269,18 +269,18 @@ void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
   std::vector<float> xs(std::size_t(camera.width)), ys(std::size_t(camera.height));
   for (int u = 0; u < camera.width; ++u) xs[std::size_t(u)] = float((u - camera.cx) / camera.fx);
   for (int v = 0; v < camera.height; ++v) ys[std::size_t(v)] = float((v - camera.cy) / camera.fy);
-  const RowSettings s{usable_depths(options).lo, usable_depths(options).hi,
-                      float(options.truncation), options.distance == Distance::kPointToPlane};
+  const UsableDepths depths = usable_depths(options);
+  const RowSettings s{depths.lo, depths.hi, float(options.truncation),
+                      options.distance == Distance::kPointToPlane};
   const int w = camera.width, h = camera.height;
   const std::vector<float> zeros(std::size_t(w), 0.0f);
   const float none = std::numeric_limits<float>::max();
   // Parallel over rows of tiles, so that each task also reduces its tiles' edge flags.
   tbb::parallel_for(tbb::blocked_range<int>(0, planes.tile_rows, 2), [&](const auto& r) {
-    std::vector<float> soa(12 * std::size_t(w));
+    std::vector<float> soa(10 * std::size_t(w));
     float* nx = soa.data();
     float *ny = nx + w, *nz = ny + w, *offset = nz + w, *edge = offset + w;
-    float *second_diff = edge + w, *second_diff_count = second_diff + w;
-    float *col_edges = second_diff_count + w, *col_missing = col_edges + w;
+    float *col_edges = edge + w, *col_missing = col_edges + w;
     float *col_z_min = col_missing + w, *col_second_diff = col_z_min + w;
     float* col_second_diff_count = col_second_diff + w;
     for (int tr = r.begin(); tr < r.end(); ++tr) {
@@ -295,13 +295,11 @@ void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
         planes_of_row(up, row, down, xs.data(), ys[std::size_t(v)],
                       v > 0 ? ys[std::size_t(v) - 1] : 0.0f,
                       v + 1 < h ? ys[std::size_t(v) + 1] : 0.0f, w, s, nx, ny, nz, offset, edge,
-                      second_diff, second_diff_count);
+                      col_second_diff, col_second_diff_count);
         const std::size_t at = std::size_t(v) * std::size_t(w);
         pack_row(w, nx, ny, nz, offset, planes.plane.data() + 4 * at);
         fold_row_into_columns(w, row, edge, v == 0 || v + 1 == h, s, col_edges, col_missing,
                               col_z_min);
-        add_row(w, second_diff, col_second_diff);
-        add_row(w, second_diff_count, col_second_diff_count);
       }
       for (int tc = 0; tc < planes.tile_cols; ++tc) {
         float edges = 0, missing = 0, z = none, second_sum = 0, second_count = 0;

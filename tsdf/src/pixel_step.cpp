@@ -21,15 +21,4 @@ int pixel_step(const TsdfOptions& options, const PinholeCamera& camera) {
   return std::clamp(int(std::floor(pixels_per_voxel / 2)), 1, kMaxPixelStep);
 }
 
-PinholeCamera camera_with_step(const PinholeCamera& camera, int k) {
-  PinholeCamera kept = camera;
-  kept.width = (camera.width + k - 1) / k;
-  kept.height = (camera.height + k - 1) / k;
-  kept.fx = camera.fx / k;
-  kept.fy = camera.fy / k;
-  kept.cx = camera.cx / k;
-  kept.cy = camera.cy / k;
-  return kept;
-}
-
 }  // namespace mm::tsdf::detail

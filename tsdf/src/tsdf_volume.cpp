@@ -240,10 +240,10 @@ IntegrationStats TsdfVolume::integrate(const DepthImage& depth, const ColorImage
   Scratch& scratch = *scratch_;
   const int k = detail::pixel_step(options_, camera);
   if (k == 1) return integrate_pixels(depth, color, camera, T_world_camera);
-  detail::keep_every_kth_pixel(depth, k, scratch.kept_depth);
-  if (color) detail::keep_every_kth_pixel(*color, k, scratch.kept_color);
+  keep_every_kth_pixel(depth, k, scratch.kept_depth);
+  if (color) keep_every_kth_pixel(*color, k, scratch.kept_color);
   return integrate_pixels(scratch.kept_depth, color ? &scratch.kept_color : nullptr,
-                          detail::camera_with_step(camera, k), T_world_camera);
+                          camera.every_kth_pixel(k), T_world_camera);
 }
 
 IntegrationStats TsdfVolume::integrate_pixels(const DepthImage& depth, const ColorImage* color,

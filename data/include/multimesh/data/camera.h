@@ -12,7 +12,8 @@ struct PinholeCamera {
   /// Raw 16-bit depth value / depth_scale = metres.
   double depth_scale = 1000.0;
 
-  /// Point in the camera frame seen at pixel (u, v) (pixel centres at integer coordinates) at z-depth z.
+  /// Point in the camera frame seen at pixel (u, v) (pixel centres at integer coordinates) at
+  /// z-depth z.
   Eigen::Vector3d unproject(double u, double v, double z) const {
     return {(u - cx) * z / fx, (v - cy) * z / fy, z};
   }
@@ -24,6 +25,19 @@ struct PinholeCamera {
     return u >= -0.5 && v >= -0.5 && u < width - 0.5 && v < height - 0.5;
   }
   bool valid() const { return width > 0 && height > 0 && fx > 0 && fy > 0 && depth_scale > 0; }
+  /// The camera of every k-th pixel of each row and column (keep_every_kth_pixel): its pixel
+  /// (u, v) is pixel (k u, k v) of this one, so focal lengths and principal point divide by k;
+  /// ceil(width / k) x ceil(height / k) pixels.
+  PinholeCamera every_kth_pixel(int k) const {
+    PinholeCamera kept = *this;
+    kept.width = (width + k - 1) / k;
+    kept.height = (height + k - 1) / k;
+    kept.fx = fx / k;
+    kept.fy = fy / k;
+    kept.cx = cx / k;
+    kept.cy = cy / k;
+    return kept;
+  }
 };
 
 }  // namespace mm

@@ -55,6 +55,22 @@ struct Image {
   bool empty() const { return data.empty(); }
 };
 
+/// Pixels (k u, k v) of `image` into `kept` (ceil(width / k) x ceil(height / k), the size of
+/// PinholeCamera::every_kth_pixel), without averaging: a mean across a depth edge would be a
+/// depth nobody measured.
+template <typename T, int C>
+void keep_every_kth_pixel(const Image<T, C>& image, int k, Image<T, C>& kept) {
+  const int w = (image.width + k - 1) / k, h = (image.height + k - 1) / k;
+  if (kept.width != w || kept.height != h) kept = Image<T, C>::uninitialized(w, h);
+  for (int v = 0; v < h; ++v) {
+    const T* row = image.pixel(0, k * v);
+    T* out = kept.pixel(0, v);
+    for (int u = 0; u < w; ++u) {
+      for (int c = 0; c < C; ++c) out[C * u + c] = row[C * k * u + c];
+    }
+  }
+}
+
 /// Depth in metres; 0 means no measurement.
 using DepthImage = Image<float, 1>;
 /// 8-bit RGB colour.
