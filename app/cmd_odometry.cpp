@@ -12,6 +12,7 @@
 #include "multimesh/data/io.h"
 #include "multimesh/data/stopwatch.h"
 #include "multimesh/odometry/odometry.h"
+#include "multimesh/pipeline/tracking_model.h"
 
 namespace mm::app {
 namespace {
@@ -23,13 +24,18 @@ struct OdometryCommand {
   odometry::OdometryOptions options;
   bool no_photometric = false;
   bool unregistered_colour = false;
+  bool no_colour_test = false;
+  bool use_model = false;
+  pipeline::TrackingModelOptions model;
 };
 
 void run(const OdometryCommand& c) {
   odometry::OdometryOptions options = c.options;
   options.photometric = !c.no_photometric;
   options.photometric_in_all_directions = !c.unregistered_colour;
+  options.test_colour_registration = !c.no_colour_test;
   options.check();
+  c.model.check();
   const Stopwatch clock;
   const DatasetManifest manifest = load_dataset(c.dataset);
   std::vector<const RobotRecording*> robots;
@@ -45,7 +51,11 @@ void run(const OdometryCommand& c) {
   stats.dataset = manifest.name;
   std::size_t frames = 0, failures = 0;
   for (const RobotRecording* robot : robots) {
-    odometry::OdometryResult result = odometry::track_sequence(*robot, options);
+    pipeline::TrackingModelOptions model = c.model;
+    model.min_depth = options.min_depth;
+    model.max_depth = options.max_depth;
+    odometry::OdometryResult result = odometry::track_sequence(
+        *robot, options, c.use_model ? pipeline::make_tsdf_tracking_model(model) : nullptr);
     write_tum_trajectory(out / (robot->id + ".txt"), result.trajectory);
     spdlog::info("robot {}: {} frames, {} in the trajectory, {} segments, {} tracking failures",
                  robot->id, result.stats.frames, result.trajectory.size(),
@@ -67,7 +77,8 @@ void add_odometry_command(CLI::App& app, int& exit_code) {
   auto c = std::make_shared<OdometryCommand>();
   CLI::App* cmd = app.add_subcommand(
       "odometry",
-      "RGB-D odometry of each robot from its depth and colour images (frame to keyframe, "
+      "RGB-D odometry of each robot from its depth and colour images (frame to keyframe or to "
+      "model, "
       "point-to-plane + photometric); writes OUT/<robot>.txt and OUT/odometry_stats.json");
   cmd->add_option("DATASET", c->dataset, "Dataset folder or its dataset.yaml")->required();
   cmd->add_option("-o,--out", c->out_dir, "Folder for the trajectories and the stats")->required();
@@ -75,6 +86,13 @@ void add_odometry_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--max-width", c->options.max_width, "Finest tracked width (pixels)")
       ->capture_default_str();
   cmd->add_flag("--no-photometric", c->no_photometric, "Point-to-plane term only");
+  cmd->add_flag("--no-colour-test", c->no_colour_test,
+                "Use colour in every direction without testing that it agrees with depth");
+  cmd->add_flag("--model", c->use_model,
+                "Track against a TSDF of the segment's frames (frame to model), not each "
+                "keyframe's own depth");
+  cmd->add_option("--model-voxel", c->model.voxel_size, "The tracking model's voxel (metres)")
+      ->capture_default_str();
   cmd->add_flag("--unregistered-colour", c->unregistered_colour,
                 "Colour not registered to depth (raw Kinect v1, 7-Scenes): colour only where the "
                 "geometry leaves a motion unobserved");

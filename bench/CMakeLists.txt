@@ -27,7 +27,8 @@ target_link_libraries(bench_fusion PRIVATE mm_tsdf mm_meshing mm_data TBB::tbb
 
 # Odometry: ours against Open3D 0.16's hybrid RGB-D odometry, ATE and RPE (1 s) (scripts/bench_odometry.sh).
 add_executable(bench_odometry bench_odometry.cpp)
-target_link_libraries(bench_odometry PRIVATE mm_odometry mm_pgo mm_data nlohmann_json::nlohmann_json)
+target_link_libraries(bench_odometry PRIVATE mm_odometry mm_pipeline mm_pgo mm_data
+                                             nlohmann_json::nlohmann_json)
 
 # Loop-closure detection: precision / recall against ground truth beside an ORB + PnP baseline.
 find_package(OpenCV REQUIRED COMPONENTS core features2d calib3d)

@@ -5,6 +5,8 @@
 // project's one metric implementation (pgo/trajectory_metrics.h), and the ratios.
 //
 // usage: bench_odometry DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric]
+//                       [--unregistered-colour] [--model] [--model-voxel M]
+//                       [--keyframe-overlap F]
 //                       [--compare OPEN3D.txt --open3d-json OPEN3D.json]
 
 #include <cstdio>
@@ -24,6 +26,7 @@
 #include "multimesh/data/stopwatch.h"
 #include "multimesh/odometry/odometry.h"
 #include "multimesh/pgo/trajectory_metrics.h"
+#include "multimesh/pipeline/tracking_model.h"
 
 namespace {
 
@@ -34,6 +37,10 @@ struct Arguments {
   std::string robot;
   std::size_t frames = 0;
   bool photometric = true;
+  bool unregistered_colour = false;
+  bool model = false;
+  double model_voxel = 0.01;
+  double keyframe_overlap = -1;
   std::string compare, open3d_json;
 };
 
@@ -53,6 +60,14 @@ std::optional<Arguments> parse(int argc, char** argv) {
       a.compare = argv[++i];
     } else if (flag == "--open3d-json" && has_value) {
       a.open3d_json = argv[++i];
+    } else if (flag == "--unregistered-colour") {
+      a.unregistered_colour = true;
+    } else if (flag == "--model") {
+      a.model = true;
+    } else if (flag == "--keyframe-overlap" && has_value) {
+      a.keyframe_overlap = std::stod(argv[++i]);
+    } else if (flag == "--model-voxel" && has_value) {
+      a.model_voxel = std::stod(argv[++i]);
     } else if (flag == "--no-photometric") {
       a.photometric = false;
     } else {
@@ -87,7 +102,12 @@ int run(const Arguments& a) {
   for (Frame f; reader.next(f);) frames.push_back(f);
   odometry::OdometryOptions options;
   options.photometric = a.photometric;
-  odometry::FrameTracker tracker(robot.camera, options);
+  options.photometric_in_all_directions = !a.unregistered_colour;
+  if (a.keyframe_overlap >= 0) options.keyframe_min_overlap = a.keyframe_overlap;
+  pipeline::TrackingModelOptions model_options;
+  model_options.voxel_size = a.model_voxel;
+  odometry::FrameTracker tracker(
+      robot.camera, options, a.model ? pipeline::make_tsdf_tracking_model(model_options) : nullptr);
   const Stopwatch clock;
   for (const Frame& f : frames) tracker.track(f);
   const double ms_per_frame = 1000 * clock.seconds() / double(frames.size());
@@ -106,8 +126,18 @@ int run(const Arguments& a) {
       anchor_ms = nlohmann::json::parse(std::ifstream(a.open3d_json))["ms_per_frame"];
     }
   }
-  std::printf("%zu frames of robot %s, %zu segments, %zu tracking failures (ours)\n", frames.size(),
-              robot.id.c_str(), result.stats.segments.size(), result.stats.failures);
+  std::size_t keyframes = 0;
+  double inlier_sum = 0;
+  for (const FrameTrackingQuality& q : result.stats.frame_quality) {
+    keyframes += q.keyframe;
+    inlier_sum += q.inlier_fraction;
+  }
+  std::printf("mean inlier fraction %.3f; colour %s (test median chi-square %.1f)\n",
+              inlier_sum / double(result.stats.frame_quality.size()),
+              result.stats.colour_use.c_str(), result.stats.colour_pull_median);
+  std::printf("%zu frames of robot %s, %zu keyframes, %zu segments, %zu tracking failures (ours)\n",
+              frames.size(), robot.id.c_str(), keyframes, result.stats.segments.size(),
+              result.stats.failures);
   std::printf("%-34s%12s%12s%12s\n", "", "multimesh", compare ? "Open3D" : "",
               compare ? "ours/O3D" : "");
   print_row("tracking, ms/frame", ms_per_frame, anchor_ms, compare);
@@ -139,6 +169,7 @@ int main(int argc, char** argv) {
   if (!arguments) {
     std::fprintf(stderr,
                  "usage: %s DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric] "
+                 "[--unregistered-colour] [--model] [--model-voxel M] [--keyframe-overlap F] "
                  "[--compare OPEN3D.txt --open3d-json OPEN3D.json]\n",
                  argv[0]);
     return 2;

@@ -13,6 +13,7 @@ add_library(mm_pipeline
   src/renders.cpp
   src/stage_load.cpp
   src/stage_front_end.cpp
+  src/tracking_model.cpp
   src/stage_back_end.cpp
   src/stage_maps.cpp
   src/stage_merge.cpp

@@ -1467,6 +1467,8 @@ TEST(OdometryStats, RoundTripKeepsEveryField) {
   robot.frames = 3;
   robot.failures = 1;
   robot.seconds = 0.25;
+  robot.colour_use = "degenerate_directions";
+  robot.colour_pull_median = 3134.25;
   robot.segments = {{0, 1, 10.0, 10.033333, 2}, {2, 2, 10.066667, 10.066667, 1}};
   mm::FrameTrackingQuality q;
   q.frame_index = 2;
@@ -1491,6 +1493,8 @@ TEST(OdometryStats, RoundTripKeepsEveryField) {
   EXPECT_EQ(back.dataset, "room");
   EXPECT_EQ(r.robot, "a");
   EXPECT_EQ(r.failures, 1u);
+  EXPECT_EQ(r.colour_use, "degenerate_directions");
+  EXPECT_EQ(r.colour_pull_median, 3134.25);
   ASSERT_EQ(r.segments.size(), 2u);
   EXPECT_EQ(r.segments[1].first_frame, 2u);
   EXPECT_NEAR(r.segments[0].last_stamp, 10.033333, 1e-9);

@@ -10,6 +10,7 @@
 
 #include "multimesh/data/error.h"
 #include "multimesh/odometry/odometry.h"
+#include "multimesh/pipeline/tracking_model.h"
 #include "multimesh/render/ray_caster.h"
 #include "multimesh/synth/scene.h"
 #include "multimesh/synth/synthetic_dataset.h"
@@ -152,11 +153,49 @@ TEST(Odometry, ColourNotRegisteredToDepthDoesNotBiasTheTurns) {
   const Pose error = final_error(r, s);
   EXPECT_LT(error.translation().norm(), 0.05);
   EXPECT_LT(degrees(error), 0.3);
-  // The same colour in every direction (the default, for registered colour): measured 16 cm and
-  // 11 degrees (and 1 mm, 0.001 degrees with registered colour, the case it is for).
-  const Pose biased = final_error(track(s.frames), s);
+  // The same colour in every direction, untested: measured 16 cm and 11 degrees (and 1 mm,
+  // 0.001 degrees with registered colour, the case it is for).
+  OdometryOptions untested;
+  untested.test_colour_registration = false;
+  const Pose biased = final_error(track(s.frames, untested), s);
   EXPECT_GT(biased.translation().norm(), 0.1);
   EXPECT_GT(degrees(biased), 5.0);
+}
+
+/// The pose of frame `last` relative to frame `first`, tracked against the truth.
+Pose relative_error(const OdometryResult& r, const Sequence& s, std::size_t first,
+                    std::size_t last) {
+  const Pose truth = s.truth[first].inverse() * s.truth[last];
+  const Pose tracked = r.trajectory.poses()[first].pose.inverse() * r.trajectory.poses()[last].pose;
+  return truth.inverse() * tracked;
+}
+
+TEST(Odometry, ColourIsTestedAgainstTheDepthAndUsedOnlyWhereItAgrees) {
+  // 60 frames (2 s) of the room. The test decides after the first 30 tracked frames from the
+  // median chi-square of the colour's pull on the pose, in the point-to-plane information.
+  Sequence s = room_sequence(60);
+  const OdometryResult registered = track(s.frames);
+  // Registered colour: a pull of a few times the 6 degrees of freedom (measured median 31.9),
+  // colour kept in every direction; 0.5 mm and 0.009 degrees off at the end.
+  EXPECT_EQ(registered.stats.colour_use, "all_directions");
+  EXPECT_GT(registered.stats.colour_pull_median, 0.0);
+  EXPECT_LT(registered.stats.colour_pull_median, 90.0);
+  EXPECT_LT(final_error(registered, s).translation().norm(), 0.005);
+  // The same frames with colour as the 525 px camera beside the depth camera sees them: a pull
+  // of hundreds (measured median 434; 3134 on 7-Scenes), and colour only where the geometry is
+  // blind from the decision on (measured 0.8 mm and 0.015 degrees from frame 31 to 59).
+  for (Frame& f : s.frames) unregister_colour(f);
+  const OdometryResult found = track(s.frames);
+  EXPECT_EQ(found.stats.colour_use, "degenerate_directions");
+  EXPECT_GT(found.stats.colour_pull_median, OdometryOptions{}.colour_test_chi2);
+  // Before the decision, colour in every direction turned three of the first five frames into
+  // jumps (reported failures, each a new segment); none after it.
+  for (const FrameTrackingQuality& q : found.stats.frame_quality) {
+    if (q.failure != TrackingFailure::kNone) EXPECT_LE(q.frame_index, 30u);
+  }
+  const Pose after = relative_error(found, s, 31, 59);
+  EXPECT_LT(after.translation().norm(), 0.01);
+  EXPECT_LT(degrees(after), 0.1);
 }
 
 /// A 4 m x 3 m wall of 6 cm cells of random brightness at x = 0, seen from 1.2 m away (x = -1.2)
@@ -230,6 +269,36 @@ TEST(Odometry, AJumpToAnotherPartOfTheRoomIsAReportedFailure) {
   EXPECT_EQ(r.stats.failures, 1u);
   EXPECT_EQ(r.stats.segments.size(), 2u);
   EXPECT_EQ(r.trajectory.size(), 7u);  // the frame starts the new segment, at the last pose
+}
+
+TEST(Odometry, AModelOfTheSegmentHoldsTheStartWhenThePathReturnsToIt) {
+  // 16 frames along the room's path and back (31 frames), noisy depth. Against the keyframes
+  // alone the return is measured from keyframes taken on the way; against the model (a TSDF of
+  // every tracked frame, pipeline/tracking_model.h) the last keyframes are the model's surface
+  // from their poses, which holds what the first frames saw.
+  const synth::SceneOptions scene;
+  const TriangleMesh mesh = synth::make_indoor_scene(scene, 1);
+  const Trajectory path = synth::robot_trajectory(0, 1, 300, 30.0, 1000.0, scene);
+  std::vector<Pose> poses;
+  for (int k = 0; k <= 15; ++k) poses.push_back(path.poses()[std::size_t(k)].pose);
+  // The camera stops at the turning point (a constant-velocity guess through a reversal of a
+  // 3.5-degree-a-frame turn is 7 degrees off).
+  for (int k = 0; k < 3; ++k) poses.push_back(poses.back());
+  for (int k = 14; k >= 0; --k) poses.push_back(path.poses()[std::size_t(k)].pose);
+  const Sequence s = render_sequence(mesh, poses, true);
+  FrameTracker with_model(kCamera, {},
+                          pipeline::make_tsdf_tracking_model(pipeline::TrackingModelOptions{}));
+  for (const Frame& f : s.frames) with_model.track(f);
+  const OdometryResult model = with_model.result();
+  const OdometryResult keyframes = track(s.frames);
+  EXPECT_EQ(model.stats.failures, 0u);
+  EXPECT_EQ(keyframes.stats.failures, 0u);
+  const Pose model_error = final_error(model, s), keyframe_error = final_error(keyframes, s);
+  // Back at the start after 0.5 m there and back: measured 1.8 mm and 0.019 degrees with the
+  // model, 1.7 mm and 0.079 degrees against keyframes alone.
+  EXPECT_LT(model_error.translation().norm(), 0.003);
+  EXPECT_LT(degrees(model_error), 0.04);
+  EXPECT_LT(degrees(model_error), 0.5 * degrees(keyframe_error));
 }
 
 TEST(Odometry, IsIdenticalWithOneAndTwoThreads) {

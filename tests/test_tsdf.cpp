@@ -12,6 +12,7 @@
 
 #include "../tsdf/src/pixel_step.h"
 #include "fusion_scene.h"
+#include "multimesh/tsdf/surface_prediction.h"
 #include "multimesh/tsdf/tsdf_volume.h"
 
 namespace {
@@ -342,6 +343,97 @@ TEST(Tsdf, BandBehindANoisySurfaceIsNotCutInsideItsNoise) {
   }
   ASSERT_EQ(columns, 33);
   EXPECT_NEAR(crossing_sum / columns, 2.0, 0.003);
+}
+
+TEST(Tsdf, PredictedDepthIsTheFusedSurface) {
+  // A plane tilted by 40 degrees and a sphere in front of it, fused from five views 10 cm apart,
+  // predicted from a sixth pose between them, away from the sphere's silhouette (3 pixels). The
+  // plane's distance field is linear, so trilinear samples of it are exact and so is the linear
+  // interpolation of their zero: float rounding, < 0.1 mm. The sphere's (radius 12 cm) is
+  // curved within a 2 cm voxel: < 1 mm.
+  const auto camera = mm::test::test_camera();
+  const Plane plane = tilted_plane(40);
+  const Sphere sphere{Eigen::Vector3d(0.1, 0.05, 0.75), 0.12};
+  auto view = [](double x) {
+    Pose T = Pose::Identity();
+    T.translation() = Eigen::Vector3d(x, 0.02 * x, 0);
+    return T;
+  };
+  TsdfVolume volume;
+  for (int i = -2; i <= 2; ++i) {
+    volume.integrate(mm::test::render_depth(camera, view(0.1 * i), plane, sphere), nullptr, camera,
+                     view(0.1 * i));
+  }
+  const Pose between = view(0.05);
+  const DepthImage predicted = mm::tsdf::predict_depth(volume, camera, between);
+  const DepthImage truth = mm::test::render_depth(camera, between, plane, sphere);
+  // Within two voxels of the sphere's silhouette (16 pixels at 0.7 m) a voxel's band holds both
+  // surfaces, and every view's rays pass it at other angles: the TSDF is not either surface there.
+  const int margin = 16;
+  mm::Image<std::uint8_t> near_silhouette(camera.width, camera.height, 0);
+  for (int v = 1; v < camera.height - 1; ++v) {
+    for (int u = 1; u < camera.width - 1; ++u) {
+      const float z = truth.at(u, v);
+      if (std::abs(truth.at(u + 1, v) - z) < 0.05f && std::abs(truth.at(u, v + 1) - z) < 0.05f) {
+        continue;
+      }
+      for (int dv = std::max(0, v - margin); dv <= std::min(camera.height - 1, v + margin); ++dv) {
+        for (int du = std::max(0, u - margin); du <= std::min(camera.width - 1, u + margin); ++du) {
+          near_silhouette.at(du, dv) = 1;
+        }
+      }
+    }
+  }
+  double worst_plane = 0, worst_sphere = 0;
+  std::size_t compared = 0, missing = 0;
+  for (int v = margin; v < camera.height - margin; ++v) {
+    for (int u = margin; u < camera.width - margin; ++u) {
+      const double z = truth.at(u, v), p = predicted.at(u, v);
+      if (z <= 0) {
+        EXPECT_EQ(p, 0.0f) << u << " " << v;
+        continue;
+      }
+      if (near_silhouette.at(u, v)) continue;
+      if (p <= 0) {
+        ++missing;
+        continue;
+      }
+      ++compared;
+      const Eigen::Vector3d x = between * camera.unproject(u, v, z);
+      const bool on_sphere = std::abs((x - sphere.center).norm() - sphere.radius) < 1e-4;
+      double& worst = on_sphere ? worst_sphere : worst_plane;
+      worst = std::max(worst, std::abs(p - z));
+    }
+  }
+  EXPECT_LT(worst_plane, 1e-4);
+  EXPECT_LT(worst_sphere, 1e-3);
+  EXPECT_LT(double(missing), 0.01 * double(compared));  // only where no view saw it
+
+  // Searched within 10 cm of a measurement: the same surface where it is there (to float
+  // rounding of the other samples), and nothing where the measurement is 20 cm behind it (on the
+  // plane, away from the sphere, nothing lies within [z + 0.1, z + 0.3]).
+  const DepthImage near = mm::tsdf::predict_depth_near(volume, camera, between, truth, 0.1);
+  DepthImage behind = truth;
+  for (float& z : behind.data) z = z > 0 ? z + 0.2f : 0.0f;
+  const DepthImage none = mm::tsdf::predict_depth_near(volume, camera, between, behind, 0.1);
+  std::size_t same = 0, found_behind = 0, plane_pixels = 0, measured = 0;
+  for (int v = margin; v < camera.height - margin; ++v) {
+    for (int u = margin; u < camera.width - margin; ++u) {
+      const double z = truth.at(u, v), p = predicted.at(u, v);
+      if (z <= 0 || p <= 0 || near_silhouette.at(u, v)) continue;
+      ++measured;
+      same += std::abs(near.at(u, v) - p) < 1e-5;
+      const Eigen::Vector3d x = between * camera.unproject(u, v, z);
+      if (std::abs((x - sphere.center).norm() - sphere.radius) < 1e-4) continue;
+      ++plane_pixels;
+      found_behind += none.at(u, v) > 0;
+    }
+  }
+  EXPECT_EQ(same, measured);
+  EXPECT_GT(plane_pixels, 10000u);
+  EXPECT_EQ(found_behind, 0u);
+  EXPECT_THROW(mm::tsdf::predict_depth_near(volume, camera, between, DepthImage(4, 4, 1.0f), 0.1),
+               std::invalid_argument);
 }
 
 TEST(Tsdf, MemoryFollowsTheSurfaceNotTheBoundingBox) {

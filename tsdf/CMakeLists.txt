@@ -4,6 +4,7 @@ add_library(mm_tsdf
   src/pixel_planes.cpp
   src/pixel_step.cpp
   src/surface_extent.cpp
+  src/surface_prediction.cpp
   src/tsdf_volume.cpp
   src/voxel_update.cpp
 )

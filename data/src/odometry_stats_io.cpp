@@ -52,8 +52,10 @@ json segment_json(const OdometrySegment& s) {
 }
 
 json robot_json(const RobotOdometryStats& r) {
-  json j = {{"robot", r.robot},     {"frames", r.frames},        {"failures", r.failures},
-            {"seconds", r.seconds}, {"segments", json::array()}, {"frame_quality", json::array()}};
+  json j = {{"robot", r.robot},           {"frames", r.frames},
+            {"failures", r.failures},     {"seconds", r.seconds},
+            {"segments", json::array()},  {"frame_quality", json::array()},
+            {"colour_use", r.colour_use}, {"colour_pull_median", r.colour_pull_median}};
   for (const OdometrySegment& s : r.segments) j["segments"].push_back(segment_json(s));
   for (const FrameTrackingQuality& q : r.frame_quality) j["frame_quality"].push_back(frame_json(q));
   return j;
@@ -108,6 +110,18 @@ RobotOdometryStats read_robot(const json& j, const std::string& where) {
   r.frames = field<std::size_t>(j, "frames", at);
   r.failures = field<std::size_t>(j, "failures", at);
   r.seconds = field<double>(j, "seconds", at);
+  // Added after version 1's first files: optional, so that those still read.
+  if (j.contains("colour_use")) {
+    r.colour_use = field<std::string>(j, "colour_use", at);
+    if (r.colour_use != "all_directions" && r.colour_use != "degenerate_directions" &&
+        r.colour_use != "none") {
+      throw InputError(at + ": colour_use is '" + r.colour_use +
+                       "', not all_directions, degenerate_directions or none");
+    }
+  }
+  if (j.contains("colour_pull_median")) {
+    r.colour_pull_median = field<double>(j, "colour_pull_median", at);
+  }
   for (const json& s : field<json>(j, "segments", at)) r.segments.push_back(read_segment(s, at));
   for (const json& q : field<json>(j, "frame_quality", at)) {
     r.frame_quality.push_back(read_frame(q, at));

@@ -51,9 +51,11 @@ struct NormalEquations {
   Matrix6d geometric_H = Matrix6d::Zero(), photometric_H = Matrix6d::Zero();
   Vector6d geometric_b = Vector6d::Zero(), photometric_b = Vector6d::Zero();
   double geometric_sq = 0, photometric_sq = 0, depth_sum = 0;
+  std::size_t pairs = 0;  ///< points paired by association, whatever their weight
   std::size_t inliers = 0, photometric_pairs = 0;
 
   void add(const NormalEquations& o) {
+    pairs += o.pairs;
     geometric_H += o.geometric_H;
     photometric_H += o.photometric_H;
     geometric_b += o.geometric_b;
@@ -235,6 +237,7 @@ void LevelAligner::add_block(const Eigen::Matrix3f& R, const Eigen::Vector3f& t,
     photometric_abs_[i] = s.photometric ? std::abs(s.photometric_residual) : -1.0f;
     if (!accumulate) continue;
     if (s.geometric) {
+      ++eq.pairs;
       const float wt = float(tukey(s.geometric_residual, cg) * inv_var_g);
       if (wt > 0) {
         const Vector6f& J = s.geometric_jacobian;
@@ -352,7 +355,18 @@ Pose exp_left(const Vector6d& xi) {
   return step;
 }
 
+// How far the colour holds the pose from the geometry's own optimum, in the geometry's
+// information: at the joint optimum the two gradients cancel, and one Gauss-Newton step of the
+// point-to-plane term alone would move the pose by -H_g^-1 b_g, a chi-square of b_g' H_g^-1 b_g.
+// Terms that measure the same motion give a few times its 6 degrees of freedom; colour seen by
+// another camera than the depth gives thousands (docs/odometry.md).
+double colour_pull(const NormalEquations& eq) {
+  const Matrix6d H = eq.geometric_H + 1e-9 * eq.geometric_H.trace() * Matrix6d::Identity();
+  return eq.geometric_b.dot(H.ldlt().solve(eq.geometric_b));
+}
+
 void record_quality(const NormalEquations& eq, AlignmentResult& r) {
+  r.pairs = eq.pairs;
   r.inliers = eq.inliers;
   r.photometric_pairs = eq.photometric_pairs;
   r.geometric_rms_m = eq.inliers ? std::sqrt(eq.geometric_sq / eq.inliers) : 0;
@@ -366,7 +380,8 @@ void record_quality(const NormalEquations& eq, AlignmentResult& r) {
 }  // namespace
 
 AlignmentResult align_frames(const RgbdPyramid& reference, const RgbdPyramid& current,
-                             const Pose& guess, const OdometryOptions& options) {
+                             const Pose& guess, const OdometryOptions& options,
+                             bool measure_colour_pull) {
   AlignmentResult result;
   Pose T = guess;
   const int levels = int(std::min(reference.levels.size(), current.levels.size()));
@@ -401,6 +416,7 @@ AlignmentResult align_frames(const RgbdPyramid& reference, const RgbdPyramid& cu
       }
       record_quality(eq, result);
       result.samples = aligner.geometric_samples();
+      if (measure_colour_pull && eq.photometric_pairs > 0) result.colour_pull = colour_pull(eq);
     }
     scales = aligner.scales();
   }

@@ -1,8 +1,12 @@
 // Frame-to-keyframe tracking with segments: each frame is aligned to the current keyframe from a
 // constant-velocity guess; a frame the keyframe no longer covers well becomes the next keyframe;
-// a failed frame starts a new segment at the last trusted pose.
+// a failed frame starts a new segment at the last trusted pose. With a surface model, every
+// tracked frame is fused into it and each new keyframe's depth is the model's prediction from the
+// keyframe's pose (KinectFusion's frame-to-model tracking, renewed at keyframes).
 
+#include <algorithm>
 #include <string>
+#include <vector>
 
 #include "alignment.h"
 #include "failure_detection.h"
@@ -32,24 +36,37 @@ Pose rigid(const Pose& T) {
 }  // namespace
 
 struct FrameTracker::State {
-  State(const PinholeCamera& c, const OdometryOptions& o)
-      : camera(c), options(o), history(o.residual_history) {}
+  State(const PinholeCamera& c, const OdometryOptions& o, std::shared_ptr<SurfaceModel> m)
+      : camera(c), options(o), model(std::move(m)), history(o.residual_history) {}
 
   void start_segment(const FrameTrackingQuality& q);
   /// Opens a segment at this frame, the keyframe, at the last trusted pose (identity at first).
   void restart_at(FrameTrackingQuality& q, RgbdPyramid&& pyramid);
   void append(const FrameTrackingQuality& q, const Pose& pose);
   bool keyframe_is_stale(const AlignmentResult& a, const Pose& T_world_camera) const;
+  /// The colour test (OdometryOptions::test_colour_registration) is still collecting frames.
+  bool colour_test_open() const {
+    return options.photometric && options.photometric_in_all_directions &&
+           options.test_colour_registration && !colour_tested;
+  }
+  /// Adds a tracked frame's colour pull to the test and decides when it has enough.
+  void test_colour(const AlignmentResult& a);
+  /// The frame as the next keyframe: with a model, the depth the model predicts from its pose.
+  RgbdPyramid as_keyframe(RgbdPyramid&& pyramid, const Pose& T_world_camera) const;
 
   PinholeCamera camera;
   OdometryOptions options;
+  std::shared_ptr<SurfaceModel> model;  ///< may be null: frame-to-keyframe alone
   ResidualHistory history;
   RgbdPyramid keyframe;
   Pose T_world_keyframe = Pose::Identity();
   Pose last_pose = Pose::Identity();
   Pose velocity = Pose::Identity();  ///< last frame-to-frame motion, T_previous_current
   double last_stamp = 0;
-  bool tracking = false;  ///< a segment is open and has a keyframe
+  bool tracking = false;             ///< a segment is open and has a keyframe
+  std::vector<double> colour_pulls;  ///< the colour test's chi-squares so far
+  bool colour_tested = false;
+  bool colour_seen = false;  ///< a frame had colour the photometric term could use
   OdometryResult result;
 };
 
@@ -66,6 +83,10 @@ void FrameTracker::State::start_segment(const FrameTrackingQuality& q) {
 void FrameTracker::State::restart_at(FrameTrackingQuality& q, RgbdPyramid&& pyramid) {
   start_segment(q);
   q.keyframe = true;
+  if (model) {
+    model->clear();
+    model->integrate(pyramid.levels[0].depth, pyramid.levels[0].camera, last_pose);
+  }
   keyframe = std::move(pyramid);
   T_world_keyframe = last_pose;
   append(q, last_pose);
@@ -83,7 +104,9 @@ void FrameTracker::State::append(const FrameTrackingQuality& q, const Pose& pose
 
 bool FrameTracker::State::keyframe_is_stale(const AlignmentResult& a,
                                             const Pose& T_world_camera) const {
-  const double overlap = a.samples ? double(a.inliers) / double(a.samples) : 0.0;
+  // Overlap is what association pairs, not what the robust weights keep: a reference of less
+  // noise (a model's prediction) narrows the weights' cut-off without covering less.
+  const double overlap = a.samples ? double(a.pairs) / double(a.samples) : 0.0;
   const Pose from_keyframe = T_world_keyframe.inverse() * T_world_camera;
   const double angle_deg = Eigen::AngleAxisd(from_keyframe.linear()).angle() * 180.0 / M_PI;
   return overlap < options.keyframe_min_overlap ||
@@ -91,8 +114,36 @@ bool FrameTracker::State::keyframe_is_stale(const AlignmentResult& a,
          angle_deg > options.keyframe_max_angle_deg;
 }
 
-FrameTracker::FrameTracker(const PinholeCamera& camera, const OdometryOptions& options)
-    : state_(std::make_unique<State>(camera, options)) {
+RgbdPyramid FrameTracker::State::as_keyframe(RgbdPyramid&& pyramid,
+                                             const Pose& T_world_camera) const {
+  if (!model) return std::move(pyramid);
+  PyramidLevel finest = std::move(pyramid.levels[0]);
+  const DepthImage predicted =
+      model->predict_depth(finest.camera, T_world_camera, finest.depth, options.max_pair_distance);
+  // Where the model has no surface (first seen in this frame, or outside its band) the frame's
+  // own depth stands in.
+  for (std::size_t i = 0; i < finest.depth.data.size(); ++i) {
+    if (predicted.data[i] > 0) finest.depth.data[i] = predicted.data[i];
+  }
+  return pyramid_from(std::move(finest), int(pyramid.levels.size()));
+}
+
+void FrameTracker::State::test_colour(const AlignmentResult& a) {
+  if (a.colour_pull <= 0) return;  // no colour paired in this frame
+  colour_pulls.push_back(a.colour_pull);
+  if (int(colour_pulls.size()) < options.colour_test_frames) return;
+  colour_tested = true;
+  std::vector<double> sorted = colour_pulls;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  result.stats.colour_pull_median = sorted[sorted.size() / 2];
+  if (result.stats.colour_pull_median > options.colour_test_chi2) {
+    options.photometric_in_all_directions = false;
+  }
+}
+
+FrameTracker::FrameTracker(const PinholeCamera& camera, const OdometryOptions& options,
+                           std::shared_ptr<SurfaceModel> model)
+    : state_(std::make_unique<State>(camera, options, std::move(model))) {
   options.check();
   if (!camera.valid()) throw InputError("odometry: the camera has no valid intrinsics");
 }
@@ -125,6 +176,7 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
   q.timestamp = frame.timestamp;
   ++s.result.stats.frames;
   RgbdPyramid pyramid = build_pyramid(frame, s.camera, s.options, int(s.options.iterations.size()));
+  s.colour_seen |= pyramid.has_intensity();
   const std::size_t pixels = pyramid.levels[0].points.size();
   if (double(pyramid.valid_points) < s.options.min_valid_fraction * double(pixels)) {
     // Nothing to track: the frame stays out and the next usable frame starts a new segment.
@@ -136,7 +188,10 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
     s.restart_at(q, std::move(pyramid));
   } else {
     const Pose guess = rigid(s.T_world_keyframe.inverse() * s.last_pose * s.velocity);
-    const AlignmentResult a = align_frames(s.keyframe, pyramid, guess, s.options);
+    // While the colour is tested, each alignment also measures how far the colour held the pose
+    // from the geometry's optimum.
+    const bool testing_colour = s.colour_test_open();
+    const AlignmentResult a = align_frames(s.keyframe, pyramid, guess, s.options, testing_colour);
     copy_alignment(a, q);
     const Pose pose = rigid(s.T_world_keyframe * a.T_reference_current);
     const Pose motion = rigid(s.last_pose.inverse() * pose);
@@ -149,9 +204,11 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
     } else {
       s.velocity = motion;
       s.history.add(a.geometric_rms_m);
+      if (testing_colour) s.test_colour(a);
+      if (s.model) s.model->integrate(pyramid.levels[0].depth, pyramid.levels[0].camera, pose);
       if (s.keyframe_is_stale(a, pose)) {
         q.keyframe = true;
-        s.keyframe = std::move(pyramid);
+        s.keyframe = s.as_keyframe(std::move(pyramid), pose);
         s.T_world_keyframe = pose;
       }
       s.append(q, pose);
@@ -163,6 +220,16 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
   return q;
 }
 
-OdometryResult FrameTracker::result() const { return state_->result; }
+OdometryResult FrameTracker::result() const {
+  const State& s = *state_;
+  OdometryResult r = s.result;
+  if (!s.colour_seen) {
+    r.stats.colour_use = "none";
+  } else {
+    const bool all = s.options.photometric_in_all_directions && !s.colour_test_open();
+    r.stats.colour_use = all ? "all_directions" : "degenerate_directions";
+  }
+  return r;
+}
 
 }  // namespace mm::odometry

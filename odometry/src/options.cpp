@@ -16,6 +16,8 @@ void require(bool ok, const char* option, const std::string& what) {
 
 void OdometryOptions::check() const {
   require(max_width >= 8, "max_width", "must be at least 8 pixels");
+  require(colour_test_frames >= 1, "colour_test_frames", "must be at least 1");
+  require(colour_test_chi2 > 0, "colour_test_chi2", "must be positive");
   require(!iterations.empty() && iterations.size() <= 6, "iterations",
           "give 1 to 6 pyramid levels (steps per level, coarsest first)");
   for (int steps : iterations) require(steps >= 1, "iterations", "each level needs >= 1 step");

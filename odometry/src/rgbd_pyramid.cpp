@@ -158,8 +158,8 @@ void compute_gradients(PyramidLevel& level) {
 
 }  // namespace
 
-RgbdPyramid build_pyramid(const Frame& frame, const PinholeCamera& camera,
-                          const OdometryOptions& options, int levels) {
+PyramidLevel finest_level(const Frame& frame, const PinholeCamera& camera,
+                          const OdometryOptions& options) {
   PyramidLevel finest;
   finest.camera = camera;
   finest.depth = frame.depth;
@@ -176,6 +176,13 @@ RgbdPyramid build_pyramid(const Frame& frame, const PinholeCamera& camera,
     finest.depth = halve_depth(finest.depth);
     if (use_color) finest.intensity = halve_intensity(finest.intensity);
   }
+  return finest;
+}
+
+RgbdPyramid pyramid_from(PyramidLevel finest, int levels) {
+  const bool use_color = !finest.intensity.empty();
+  finest.points.clear();
+  finest.normals.clear();
   RgbdPyramid pyramid;
   pyramid.levels.push_back(std::move(finest));
   for (int l = 1; l < levels; ++l) {
@@ -198,6 +205,11 @@ RgbdPyramid build_pyramid(const Frame& frame, const PinholeCamera& camera,
   }
   for (const Eigen::Vector3f& p : pyramid.levels[0].points) pyramid.valid_points += p.z() > 0;
   return pyramid;
+}
+
+RgbdPyramid build_pyramid(const Frame& frame, const PinholeCamera& camera,
+                          const OdometryOptions& options, int levels) {
+  return pyramid_from(finest_level(frame, camera, options), levels);
 }
 
 }  // namespace mm::odometry

@@ -28,6 +28,15 @@ struct RgbdPyramid {
   bool has_intensity() const { return !levels.empty() && !levels[0].intensity.empty(); }
 };
 
+/// The finest level's camera, depth (outside [min_depth, max_depth] dropped) and intensity: the
+/// frame averaged 2x2 down to options.max_width. Points and normals are left empty.
+PyramidLevel finest_level(const Frame& frame, const PinholeCamera& camera,
+                          const OdometryOptions& options);
+
+/// The pyramid of `levels` levels above a finest level's camera, depth and intensity (points,
+/// normals and gradients computed here).
+RgbdPyramid pyramid_from(PyramidLevel finest, int levels);
+
 /// Averages down to options.max_width, then builds `levels` levels (each half the finer). Colour
 /// of another size than the depth image is not used. Parallel over rows; deterministic.
 RgbdPyramid build_pyramid(const Frame& frame, const PinholeCamera& camera,

@@ -12,11 +12,12 @@
 
 namespace mm::odometry {
 
-OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions& options) {
+OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions& options,
+                              std::shared_ptr<SurfaceModel> model) {
   options.check();
   const Stopwatch clock;
   SequenceReader reader(robot, SequenceReader::Options{});
-  FrameTracker tracker(robot.camera, options);
+  FrameTracker tracker(robot.camera, options, std::move(model));
   Progress progress("odometry " + robot.id, reader.frames_to_visit());
   // The next frames' PNGs are decoded on a thread of their own while this one is tracked:
   // decoding a 640 x 480 depth and colour pair costs about as much as tracking it.

@@ -105,6 +105,13 @@ void visit_config(PipelineConfig& c, V& v) {
             Range{},
             "false for colour not registered to depth: colour only where geometry is "
             "degenerate");
+    v.value("tracking_colour_test", f.tracking.test_colour_registration, Range{},
+            "measure whether colour agrees with depth and, if not, use it only where geometry "
+            "is degenerate");
+    v.value("tracking_model", f.tracking_model, Range{},
+            "track against a TSDF of the segment's frames (frame to model), not the keyframe "
+            "alone");
+    v.value("tracking_model_voxel", f.model.voxel_size, positive(), "metres; the model's voxel");
     v.value("keyframe_interval", f.keyframes.interval_s, positive(),
             "seconds between loop-detection keyframes");
     v.value("keyframe_features", f.keyframes.max_features, at_least(16),
@@ -639,6 +646,7 @@ void check_config(const PipelineConfig& config, const std::string& source) {
   }
   // The front end's libraries check their own options (the ones without a key too).
   config.frontend.tracking.check();
+  config.frontend.model.check();
   config.frontend.keyframes.check();
   config.frontend.detection.check();
 }

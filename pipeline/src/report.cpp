@@ -26,6 +26,8 @@ RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
   if (robot.tracking) {
     r.tracking_failures = robot.tracking->failures;
     r.odometry_segments = robot.tracking->segments.size();
+    r.tracking_colour_use = robot.tracking->colour_use;
+    r.tracking_colour_pull_median = robot.tracking->colour_pull_median;
   }
   r.frames = map.fused.frames;
   r.submaps = map.fused.submaps.size();
@@ -120,6 +122,8 @@ json robot_json(const RobotRecord& r) {
           {"odometry_source", r.odometry_source},
           {"tracking_failures", r.tracking_failures},
           {"odometry_segments", r.odometry_segments},
+          {"tracking_colour_use", r.tracking_colour_use},
+          {"tracking_colour_pull_median", r.tracking_colour_pull_median},
           {"frames_fused", r.frames.fused},
           {"frames_skipped", r.frames.skipped()},
           {"frames_skipped_by_reason",

@@ -5,13 +5,21 @@
 
 #include "multimesh/data/error.h"
 #include "multimesh/pipeline/stages.h"
+#include "multimesh/pipeline/tracking_model.h"
 
 namespace mm::pipeline {
 
 bool needs_tracking(const RobotInput& robot) { return robot.odometry.empty(); }
 
 odometry::OdometryResult track_robot(const RobotInput& robot, const FrontEndConfig& frontend) {
-  return odometry::track_sequence(robot.recording, frontend.tracking);
+  std::shared_ptr<odometry::SurfaceModel> model;
+  if (frontend.tracking_model) {
+    TrackingModelOptions options = frontend.model;
+    options.min_depth = frontend.tracking.min_depth;
+    options.max_depth = frontend.tracking.max_depth;
+    model = make_tsdf_tracking_model(options);
+  }
+  return odometry::track_sequence(robot.recording, frontend.tracking, std::move(model));
 }
 
 void use_tracked_odometry(RobotInput& robot, odometry::OdometryResult result) {

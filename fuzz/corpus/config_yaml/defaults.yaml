@@ -5,6 +5,9 @@ frontend:
   tracking_max_width: 320  # pixels; wider frames are averaged down for tracking
   tracking_photometric: true  # add the intensity term to the point-to-plane one
   tracking_photometric_all_directions: true  # false for colour not registered to depth: colour only where geometry is degenerate
+  tracking_colour_test: true  # measure whether colour agrees with depth and, if not, use it only where geometry is degenerate
+  tracking_model: false  # track against a TSDF of the segment's frames (frame to model), not the keyframe alone
+  tracking_model_voxel: 0.01  # metres; the model's voxel
   keyframe_interval: 0.33  # seconds between loop-detection keyframes
   keyframe_features: 1000  # ORB features detected per keyframe
   loop_candidates: 5  # place-recognition candidates verified per keyframe

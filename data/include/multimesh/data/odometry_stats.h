@@ -56,6 +56,11 @@ struct RobotOdometryStats {
   std::size_t frames = 0;    ///< frames read
   std::size_t failures = 0;  ///< frames whose failure is not kNone
   double seconds = 0;        ///< wall time of tracking (images loaded and tracked)
+  /// How colour was used: "all_directions" (registered to depth, or not tested), "degenerate_
+  /// directions" (set so, or found not registered by the colour test), "none" (no colour).
+  std::string colour_use = "none";
+  /// The colour test's median chi-square (docs/odometry.md); 0 where it did not run.
+  double colour_pull_median = 0;
   std::vector<OdometrySegment> segments;
   std::vector<FrameTrackingQuality> frame_quality;
 };

@@ -17,6 +17,7 @@
 #include "multimesh/data/frame.h"
 #include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/trajectory.h"
+#include "multimesh/odometry/surface_model.h"
 
 namespace mm::odometry {
 
@@ -60,6 +61,21 @@ struct OdometryOptions {
   /// directions). false for colour that is not registered to depth (raw Kinect v1, 7-Scenes:
   /// RPE 1 s 2.54 cm / 0.85 deg against 2.87 cm / 1.32 deg in every direction).
   bool photometric_in_all_directions = true;
+  /// With colour in every direction: test that the colour agrees with the depth. Over the first
+  /// `colour_test_frames` tracked frames each alignment also measures how far the colour held
+  /// the pose from the geometry's optimum: the chi-square, in the point-to-plane information, of
+  /// the step that term alone would take from the final pose. If the median is above
+  /// `colour_test_chi2`, the colour is taken as not registered and used only where the geometry
+  /// is blind from then on. Over the first 30 frames (1 s at 30 Hz; a camera at rest shows no
+  /// disagreement, so the test needs motion) the median was 8-15 on the synthetic default's
+  /// robots (registered) and 3134 on 7-Scenes (a colour camera of 525 px beside the 585 px depth
+  /// camera; docs/odometry.md). Those 30 frames are tracked with colour in every direction, as
+  /// the format's one camera says it is.
+  bool test_colour_registration = true;
+  int colour_test_frames = 30;
+  /// 6 degrees of freedom times 30, the allowance registration/icp.h makes for neighbouring
+  /// residuals that share their errors: a decade and more from either measured median.
+  double colour_test_chi2 = 180.0;
   /// A frame becomes the keyframe when fewer than this share of its points pair with the current
   /// keyframe: the keyframe no longer sees most of what the camera sees.
   double keyframe_min_overlap = 0.8;
@@ -96,7 +112,10 @@ struct OdometryResult {
 /// Tracks frames one at a time (for a recording in memory, or a live camera).
 class FrameTracker {
  public:
-  FrameTracker(const PinholeCamera& camera, const OdometryOptions& options);
+  /// With a `model`, every tracked frame is fused into it and each new keyframe is the model's
+  /// depth from the keyframe's pose (frame to model); without, frame to keyframe.
+  FrameTracker(const PinholeCamera& camera, const OdometryOptions& options,
+               std::shared_ptr<SurfaceModel> model = nullptr);
   ~FrameTracker();
   FrameTracker(const FrameTracker&) = delete;
   FrameTracker& operator=(const FrameTracker&) = delete;
@@ -114,6 +133,7 @@ class FrameTracker {
 
 /// Reads the robot's recording (depth and colour; its odometry and ground truth are not used)
 /// and tracks every frame, with progress on stderr. Throws InputError naming the file and frame.
-OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions& options);
+OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions& options,
+                              std::shared_ptr<SurfaceModel> model = nullptr);
 
 }  // namespace mm::odometry

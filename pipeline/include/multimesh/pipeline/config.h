@@ -17,6 +17,7 @@
 #include "multimesh/odometry/odometry.h"
 #include "multimesh/pgo/optimize.h"
 #include "multimesh/pgo/robust_init.h"
+#include "multimesh/pipeline/tracking_model.h"
 #include "multimesh/registration/icp.h"
 #include "multimesh/tsdf/tsdf_volume.h"
 
@@ -42,6 +43,11 @@ struct FrontEndConfig {
   OdometrySource odometry = OdometrySource::kAuto;
   ClosureSource loop_closures = ClosureSource::kAuto;
   odometry::OdometryOptions tracking;
+  /// Track against a TSDF of the segment's frames (frame to model) rather than the keyframe's
+  /// depth alone (docs/odometry.md: on 7-Scenes ATE 3.0 against 4.9 cm, on the synthetic room
+  /// 3.7 against 1.9 mm).
+  bool tracking_model = false;
+  TrackingModelOptions model;
   loops::KeyframeOptions keyframes;
   loops::LoopOptions detection;
 };

@@ -22,6 +22,10 @@ struct RobotRecord {
   std::size_t depth_frames_with_odometry = 0;
   std::string odometry_source;                               ///< "dataset" or "rgbd"
   std::size_t tracking_failures = 0, odometry_segments = 1;  ///< of "rgbd" odometry
+  /// Of "rgbd" odometry: how it used colour (odometry_stats.h's colour_use) and the colour
+  /// test's median chi-square (0 where it did not run).
+  std::string tracking_colour_use;
+  double tracking_colour_pull_median = 0;
   FrameCounts frames;
   std::size_t submaps = 0;
   std::size_t keyframes = 0;

@@ -1,0 +1,58 @@
+// A TSDF of tsdf/ behind odometry's SurfaceModel interface (tracking_model.h).
+
+#include "multimesh/pipeline/tracking_model.h"
+
+#include "multimesh/data/error.h"
+#include "multimesh/tsdf/surface_prediction.h"
+#include "multimesh/tsdf/tsdf_volume.h"
+
+namespace mm::pipeline {
+namespace {
+
+class TsdfTrackingModel : public odometry::SurfaceModel {
+ public:
+  explicit TsdfTrackingModel(const tsdf::TsdfOptions& options)
+      : options_(options), volume_(options) {}
+
+  void clear() override { volume_ = tsdf::TsdfVolume(options_); }
+
+  void integrate(const DepthImage& depth, const PinholeCamera& camera,
+                 const Pose& T_world_camera) override {
+    volume_.integrate(depth, nullptr, camera, T_world_camera);
+  }
+
+  DepthImage predict_depth(const PinholeCamera& camera, const Pose& T_world_camera,
+                           const DepthImage& measured, double window) const override {
+    return tsdf::predict_depth_near(volume_, camera, T_world_camera, measured, window);
+  }
+
+ private:
+  tsdf::TsdfOptions options_;
+  tsdf::TsdfVolume volume_;
+};
+
+}  // namespace
+
+void TrackingModelOptions::check() const {
+  if (!(voxel_size > 0)) throw InputError("tracking model: voxel_size must be positive");
+  if (!(truncation_voxels >= 1)) {
+    throw InputError("tracking model: truncation_voxels must be at least 1");
+  }
+  if (!(min_depth >= 0 && max_depth > min_depth)) {
+    throw InputError("tracking model: the depth range [min_depth, max_depth] is empty");
+  }
+}
+
+std::shared_ptr<odometry::SurfaceModel> make_tsdf_tracking_model(
+    const TrackingModelOptions& options) {
+  options.check();
+  tsdf::TsdfOptions t;
+  t.voxel_size = options.voxel_size;
+  t.truncation = options.truncation_voxels * options.voxel_size;
+  t.min_depth = options.min_depth;
+  t.max_depth = options.max_depth;
+  t.integrate_color = false;
+  return std::make_shared<TsdfTrackingModel>(t);
+}
+
+}  // namespace mm::pipeline
