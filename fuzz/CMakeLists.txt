@@ -16,6 +16,7 @@ if(MULTIMESH_FUZZ)
   # The config reader alone: the whole pipeline library (OpenVDB, Ceres, Embree) is not needed to
   # fuzz a YAML reader, and its headers need only Eigen and our own headers.
   add_library(mm_fuzz_config STATIC ${PROJECT_SOURCE_DIR}/pipeline/src/config.cpp
+                                    ${PROJECT_SOURCE_DIR}/pipeline/src/tracking_model_options.cpp
                                     ${PROJECT_SOURCE_DIR}/odometry/src/options.cpp
                                     ${PROJECT_SOURCE_DIR}/loops/src/options.cpp)
   target_include_directories(mm_fuzz_config PUBLIC

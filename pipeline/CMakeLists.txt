@@ -14,6 +14,7 @@ add_library(mm_pipeline
   src/stage_load.cpp
   src/stage_front_end.cpp
   src/tracking_model.cpp
+  src/tracking_model_options.cpp
   src/stage_back_end.cpp
   src/stage_maps.cpp
   src/stage_merge.cpp

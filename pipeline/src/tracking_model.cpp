@@ -2,7 +2,6 @@
 
 #include "multimesh/pipeline/tracking_model.h"
 
-#include "multimesh/data/error.h"
 #include "multimesh/tsdf/surface_prediction.h"
 #include "multimesh/tsdf/tsdf_volume.h"
 
@@ -32,16 +31,6 @@ class TsdfTrackingModel : public odometry::SurfaceModel {
 };
 
 }  // namespace
-
-void TrackingModelOptions::check() const {
-  if (!(voxel_size > 0)) throw InputError("tracking model: voxel_size must be positive");
-  if (!(truncation_voxels >= 1)) {
-    throw InputError("tracking model: truncation_voxels must be at least 1");
-  }
-  if (!(min_depth >= 0 && max_depth > min_depth)) {
-    throw InputError("tracking model: the depth range [min_depth, max_depth] is empty");
-  }
-}
 
 std::shared_ptr<odometry::SurfaceModel> make_tsdf_tracking_model(
     const TrackingModelOptions& options) {

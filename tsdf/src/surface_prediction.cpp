@@ -55,18 +55,14 @@ class RayMarch {
     bool in_front = false, front_is_trilinear = false;
     while (z <= max_depth) {
       // No block holds this point: skip the empty block (or the empty 128^3 node above it).
-      if (const double exit_z = empty_node_exit(z); exit_z > z) {
-        in_front = false;
-        z = exit_z;
-        continue;
-      }
+      const double exit_z = empty_node_exit(z);
       float nearest_d = 0;
-      if (!nearest(z, nearest_d)) {
+      if (exit_z > z || !nearest(z, nearest_d)) {
         // In front of a surface and within a voxel of it, then unobserved space: the band behind
         // this surface is thinner than the step (bound_behind_band); the crossing is here.
         if (in_front && front_d < voxel_) return float(front_z + front_d / length_per_z);
         in_front = false;
-        z += 0.5 * truncation_ / length_per_z;
+        z = exit_z > z ? exit_z : z + 0.5 * truncation_ / length_per_z;
         continue;
       }
       // Far from the surface the nearest voxel is enough to step by; within a voxel of it,
@@ -86,8 +82,8 @@ class RayMarch {
       front_z = z;
       front_d = d;
       front_is_trilinear = bool(fine);
-      // A trilinear distance is the distance to the surface (it is no longer along the ray);
-      // the nearest voxel's may be up to a voxel more than the point's.
+      // A trilinear distance is the point's own distance to the surface, never more than the
+      // distance along the ray; the nearest voxel's may be up to a voxel more than the point's.
       z += std::max(fine ? d : d - voxel_, 0.5 * voxel_) / length_per_z;
     }
     return 0.0f;

@@ -1,0 +1,19 @@
+// TrackingModelOptions::check (tracking_model.h), alone so that the config's fuzzing harnesses
+// can link the options without the TSDF behind them.
+
+#include "multimesh/data/error.h"
+#include "multimesh/pipeline/tracking_model.h"
+
+namespace mm::pipeline {
+
+void TrackingModelOptions::check() const {
+  if (!(voxel_size > 0)) throw InputError("tracking model: voxel_size must be positive");
+  if (!(truncation_voxels >= 1)) {
+    throw InputError("tracking model: truncation_voxels must be at least 1");
+  }
+  if (!(min_depth >= 0 && max_depth > min_depth)) {
+    throw InputError("tracking model: the depth range [min_depth, max_depth] is empty");
+  }
+}
+
+}  // namespace mm::pipeline
