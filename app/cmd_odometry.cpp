@@ -51,11 +51,9 @@ void run(const OdometryCommand& c) {
   stats.dataset = manifest.name;
   std::size_t frames = 0, failures = 0;
   for (const RobotRecording* robot : robots) {
-    pipeline::TrackingModelOptions model = c.model;
-    model.min_depth = options.min_depth;
-    model.max_depth = options.max_depth;
     odometry::OdometryResult result = odometry::track_sequence(
-        *robot, options, c.use_model ? pipeline::make_tsdf_tracking_model(model) : nullptr);
+        *robot, options,
+        c.use_model ? pipeline::make_tsdf_tracking_model(c.model, options) : nullptr);
     write_tum_trajectory(out / (robot->id + ".txt"), result.trajectory);
     spdlog::info("robot {}: {} frames, {} in the trajectory, {} segments, {} tracking failures",
                  robot->id, result.stats.frames, result.trajectory.size(),

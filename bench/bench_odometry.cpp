@@ -107,7 +107,8 @@ int run(const Arguments& a) {
   pipeline::TrackingModelOptions model_options;
   model_options.voxel_size = a.model_voxel;
   odometry::FrameTracker tracker(
-      robot.camera, options, a.model ? pipeline::make_tsdf_tracking_model(model_options) : nullptr);
+      robot.camera, options,
+      a.model ? pipeline::make_tsdf_tracking_model(model_options, options) : nullptr);
   const Stopwatch clock;
   for (const Frame& f : frames) tracker.track(f);
   const double ms_per_frame = 1000 * clock.seconds() / double(frames.size());

@@ -287,7 +287,7 @@ TEST(Odometry, AModelOfTheSegmentHoldsTheStartWhenThePathReturnsToIt) {
   for (int k = 14; k >= 0; --k) poses.push_back(path.poses()[std::size_t(k)].pose);
   const Sequence s = render_sequence(mesh, poses, true);
   FrameTracker with_model(kCamera, {},
-                          pipeline::make_tsdf_tracking_model(pipeline::TrackingModelOptions{}));
+                          pipeline::make_tsdf_tracking_model(pipeline::TrackingModelOptions{}, {}));
   for (const Frame& f : s.frames) with_model.track(f);
   const OdometryResult model = with_model.result();
   const OdometryResult keyframes = track(s.frames);

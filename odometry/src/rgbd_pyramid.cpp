@@ -181,8 +181,6 @@ PyramidLevel finest_level(const Frame& frame, const PinholeCamera& camera,
 
 RgbdPyramid pyramid_from(PyramidLevel finest, int levels) {
   const bool use_color = !finest.intensity.empty();
-  finest.points.clear();
-  finest.normals.clear();
   RgbdPyramid pyramid;
   pyramid.levels.push_back(std::move(finest));
   for (int l = 1; l < levels; ++l) {

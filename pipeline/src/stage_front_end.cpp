@@ -12,14 +12,10 @@ namespace mm::pipeline {
 bool needs_tracking(const RobotInput& robot) { return robot.odometry.empty(); }
 
 odometry::OdometryResult track_robot(const RobotInput& robot, const FrontEndConfig& frontend) {
-  std::shared_ptr<odometry::SurfaceModel> model;
-  if (frontend.tracking_model) {
-    TrackingModelOptions options = frontend.model;
-    options.min_depth = frontend.tracking.min_depth;
-    options.max_depth = frontend.tracking.max_depth;
-    model = make_tsdf_tracking_model(options);
-  }
-  return odometry::track_sequence(robot.recording, frontend.tracking, std::move(model));
+  return odometry::track_sequence(robot.recording, frontend.tracking,
+                                  frontend.tracking_model
+                                      ? make_tsdf_tracking_model(frontend.model, frontend.tracking)
+                                      : nullptr);
 }
 
 void use_tracked_odometry(RobotInput& robot, odometry::OdometryResult result) {

@@ -33,13 +33,14 @@ class TsdfTrackingModel : public odometry::SurfaceModel {
 }  // namespace
 
 std::shared_ptr<odometry::SurfaceModel> make_tsdf_tracking_model(
-    const TrackingModelOptions& options) {
+    const TrackingModelOptions& options, const odometry::OdometryOptions& tracking) {
   options.check();
+  tracking.check();
   tsdf::TsdfOptions t;
   t.voxel_size = options.voxel_size;
   t.truncation = options.truncation_voxels * options.voxel_size;
-  t.min_depth = options.min_depth;
-  t.max_depth = options.max_depth;
+  t.min_depth = tracking.min_depth;
+  t.max_depth = tracking.max_depth;
   t.integrate_color = false;
   return std::make_shared<TsdfTrackingModel>(t);
 }

@@ -11,9 +11,6 @@ void TrackingModelOptions::check() const {
   if (!(truncation_voxels >= 1)) {
     throw InputError("tracking model: truncation_voxels must be at least 1");
   }
-  if (!(min_depth >= 0 && max_depth > min_depth)) {
-    throw InputError("tracking model: the depth range [min_depth, max_depth] is empty");
-  }
 }
 
 }  // namespace mm::pipeline

@@ -20,7 +20,6 @@
 #include <limits>
 #include <optional>
 #include <stdexcept>
-#include <utility>
 
 #include "multimesh/tsdf/vdb_grids.h"
 
@@ -37,7 +36,7 @@ class RayMarch {
  public:
   RayMarch(const TsdfVolume& volume, const Eigen::Vector3d& origin)
       : distance_(volume.grids().distance->getConstAccessor()),
-        origin_(origin),
+        start_(origin / volume.options().voxel_size),
         voxel_(volume.options().voxel_size),
         truncation_(volume.options().truncation),
         min_depth_(std::max(volume.options().min_depth, 1e-3)),
@@ -45,9 +44,11 @@ class RayMarch {
 
   // Depth of the first positive-to-negative crossing along origin + z * direction (direction's
   // camera z is 1, so z is the depth) within [near, far] and the volume's depth range, or 0.
-  float cast(const Eigen::Vector3d& direction, double near = 0, double far = 1e300) {
-    direction_ = direction;
-    const double length_per_z = direction.norm();
+  float cast(const Eigen::Vector3d& direction, double near = 0,
+             double far = std::numeric_limits<double>::infinity()) {
+    step_ = direction / voxel_;
+    length_per_z_ = direction.norm();
+    const double length_per_z = length_per_z_;
     const double max_depth = std::min(max_depth_, far);
     double z = std::max(min_depth_, near);
     // The last sample in front of the surface, and whether it is a trilinear one.
@@ -93,7 +94,8 @@ class RayMarch {
   using Leaf = openvdb::FloatTree::LeafNodeType;
   using Node1 = openvdb::FloatTree::RootNodeType::ChildNodeType::ChildNodeType;
 
-  Eigen::Vector3d index_at(double z) const { return (origin_ + z * direction_) / voxel_; }
+  // The ray in index space: start_ + z * step_ at depth z.
+  Eigen::Vector3d index_at(double z) const { return start_ + z * step_; }
 
   static openvdb::Coord nearest_voxel(const Eigen::Vector3d& x) {
     return openvdb::Coord(int(std::floor(x.x() + 0.5)), int(std::floor(x.y() + 0.5)),
@@ -103,15 +105,14 @@ class RayMarch {
   // Where the ray leaves the node of `dim` voxels a side whose origin is `node_origin`: voxel i
   // spans [i - 0.5, i + 0.5) in index space.
   double node_exit(double z, const openvdb::Coord& node_origin, int dim) const {
-    const Eigen::Vector3d start = origin_ / voxel_, step = direction_ / voxel_;
     double exit = std::numeric_limits<double>::infinity();
     for (int a = 0; a < 3; ++a) {
-      if (step[a] == 0) continue;
-      const double face = step[a] > 0 ? node_origin[a] + dim - 0.5 : node_origin[a] - 0.5;
-      exit = std::min(exit, (face - start[a]) / step[a]);
+      if (step_[a] == 0) continue;
+      const double face = step_[a] > 0 ? node_origin[a] + dim - 0.5 : node_origin[a] - 0.5;
+      exit = std::min(exit, (face - start_[a]) / step_[a]);
     }
     // A hundredth of a voxel past the face, so that the next lookup is in the next node.
-    return std::max(exit, z) + 0.01 * voxel_ / direction_.norm();
+    return std::max(exit, z) + 0.01 * voxel_ / length_per_z_;
   }
 
   // The depth at which the ray leaves the empty leaf or level-1 node around the point at depth
@@ -165,22 +166,25 @@ class RayMarch {
   // Observed voxels are the active ones, in all three grids alike (vdb_grids.h): the distance
   // grid alone answers both questions.
   Accessor distance_;
-  Eigen::Vector3d origin_, direction_;
+  Eigen::Vector3d start_, step_ = Eigen::Vector3d::Zero();
+  double length_per_z_ = 1;  ///< ray length per unit of depth
   double voxel_, truncation_, min_depth_, max_depth_;
 };
 
-/// Every pixel's ray cast over [near(u, v), far(u, v)].
-template <typename Range>
+/// Every pixel's ray cast over the whole depth range or, where `measured` has a depth z, over
+/// [z - window, z + window].
 DepthImage cast_rays(const TsdfVolume& volume, const PinholeCamera& camera,
-                     const Pose& T_world_camera, Range range) {
+                     const Pose& T_world_camera, const DepthImage* measured, double window) {
   DepthImage depth(camera.width, camera.height, 0.0f);
   const Eigen::Matrix3d R = T_world_camera.linear();
   tbb::parallel_for(tbb::blocked_range<int>(0, camera.height), [&](const auto& rows) {
     RayMarch march(volume, T_world_camera.translation());
     for (int v = rows.begin(); v < rows.end(); ++v) {
       for (int u = 0; u < camera.width; ++u) {
-        const auto [near, far] = range(u, v);
-        depth.at(u, v) = march.cast(R * camera.unproject(u, v, 1.0), near, far);
+        const double z = measured ? measured->at(u, v) : 0.0;
+        const Eigen::Vector3d direction = R * camera.unproject(u, v, 1.0);
+        depth.at(u, v) =
+            z > 0 ? march.cast(direction, z - window, z + window) : march.cast(direction);
       }
     }
   });
@@ -191,8 +195,7 @@ DepthImage cast_rays(const TsdfVolume& volume, const PinholeCamera& camera,
 
 DepthImage predict_depth(const TsdfVolume& volume, const PinholeCamera& camera,
                          const Pose& T_world_camera) {
-  return cast_rays(volume, camera, T_world_camera,
-                   [](int, int) { return std::pair<double, double>(0, 1e300); });
+  return cast_rays(volume, camera, T_world_camera, nullptr, 0);
 }
 
 DepthImage predict_depth_near(const TsdfVolume& volume, const PinholeCamera& camera,
@@ -202,11 +205,7 @@ DepthImage predict_depth_near(const TsdfVolume& volume, const PinholeCamera& cam
     throw std::invalid_argument(
         "predict_depth_near: the measured depth is not of the camera's size");
   }
-  return cast_rays(volume, camera, T_world_camera, [&](int u, int v) {
-    const double z = measured.at(u, v);
-    return z > 0 ? std::pair<double, double>(z - window, z + window)
-                 : std::pair<double, double>(0, 1e300);
-  });
+  return cast_rays(volume, camera, T_world_camera, &measured, window);
 }
 
 }  // namespace mm::tsdf

@@ -5,6 +5,7 @@
 
 #include <memory>
 
+#include "multimesh/odometry/odometry.h"
 #include "multimesh/odometry/surface_model.h"
 
 namespace mm::pipeline {
@@ -15,14 +16,13 @@ struct TrackingModelOptions {
   double voxel_size = 0.01;
   /// Truncation in voxels: the band must hold the depth noise (Kinect v1: about 1.5 cm at 3 m).
   double truncation_voxels = 4.0;
-  double min_depth = 0.1;  ///< metres; as the odometry's
-  double max_depth = 4.0;
   /// Throws InputError naming the option out of range.
   void check() const;
 };
 
-/// A TSDF surface model (weights constant per observation, point-to-plane distances, no colour).
+/// A TSDF surface model (weights constant per observation, point-to-plane distances, no colour)
+/// over the depth range the odometry tracks (`tracking`'s min_depth and max_depth).
 std::shared_ptr<odometry::SurfaceModel> make_tsdf_tracking_model(
-    const TrackingModelOptions& options);
+    const TrackingModelOptions& options, const odometry::OdometryOptions& tracking);
 
 }  // namespace mm::pipeline
