@@ -3,7 +3,9 @@
 # hybrid RGB-D odometry (bench/open3d_odometry.py, frame to frame, default OdometryOption, 2 OpenMP
 # threads) on the same frames, in one run: ms/frame, ATE RMSE and RPE (1 s) of both against the
 # ground truth (our one metric implementation scores both trajectories), and the ratios. Datasets:
-# the 1000 real 7-Scenes frames, and robot a of the synthetic default (generated here).
+# the 1000 real 7-Scenes frames, and robot a of the synthetic default (generated here). Then the
+# depth yardstick (bench/depth_yardstick.py): the same trajectories' 1 s motions against what the
+# depth images register to, beside their error against the ground truth.
 # Run it under `flock /work/team/bench.lock` on the shared machine.
 #
 # usage: scripts/bench_odometry.sh [BUILD_DIR] [OUT_DIR]
@@ -33,6 +35,8 @@ bench_one() {  # name dataset robot
   taskset -c 0,1 "$driver" "$dataset" "$dir" --robot "$robot" \
     --compare "$dir/open3d.txt" --open3d-json "$dir/open3d.json"
   echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
+  (cd "$here/bench" && OMP_NUM_THREADS=2 /usr/bin/python3 depth_yardstick.py "$dataset" \
+    --robot "$robot" ours="$dir/ours.txt" Open3D="$dir/open3d.txt")
 }
 
 bench_one sevenscenes_1000 "$sevenscenes" 0
