@@ -107,21 +107,21 @@ class DepthClouds:
             del self.cache[key]
 
 
-def register(clouds, i, j, start):
-    """T_i_j where the depth of frame j meets that of frame i, from `start`; its fitness."""
+def register(target, source, start):
+    """T_target_source where the source cloud meets the target's surface, from `start`; and the
+    share of the source's points it pairs (Open3D's fitness)."""
     T, fitness = start, 0.0
     for gate in GATES_M:
         r = o3d.pipelines.registration.registration_icp(
-            clouds.cloud(j), clouds.cloud(i), gate, T,
+            source, target, gate, T,
             o3d.pipelines.registration.TransformationEstimationPointToPlane(),
             o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=50))
         T, fitness = r.transformation, r.fitness
     return T, fitness
 
 
-def conditioning(clouds, i, j, T):
-    """How evenly the pairs of frame j's points on frame i's surface at T hold the six motions."""
-    source, target = clouds.cloud(j), clouds.cloud(i)
+def conditioning(target, source, T):
+    """How evenly the source's points paired on the target's surface at T hold the six motions."""
     pairs = np.asarray(o3d.pipelines.registration.evaluate_registration(
         source, target, GATES_M[-1], T).correspondence_set)
     if len(pairs) < 6:
@@ -131,6 +131,12 @@ def conditioning(clouds, i, j, T):
     J = np.hstack([n, np.cross(p, n) / np.mean(np.linalg.norm(p, axis=1))])
     eigenvalues = np.linalg.eigvalsh(J.T @ J)
     return eigenvalues[0] / eigenvalues[-1]
+
+
+def depth_motion(target, source, start):
+    """register() and whether its pair holds (enough overlap, no sliding direction)."""
+    T, fitness = register(target, source, start)
+    return T, fitness >= MIN_FITNESS and conditioning(target, source, T) >= MIN_CONDITIONING
 
 
 def main():
@@ -168,8 +174,7 @@ def main():
             continue
         Ti, Tj = poses["ground truth"]
         truth_motion = np.linalg.inv(Ti) @ Tj
-        measured, fitness = register(clouds, i, j, truth_motion)
-        held = fitness >= MIN_FITNESS and conditioning(clouds, i, j, measured) >= MIN_CONDITIONING
+        measured, held = depth_motion(clouds.cloud(i), clouds.cloud(j), truth_motion)
         clouds.forget_before(i + 1)
         if not held:
             left_out += 1

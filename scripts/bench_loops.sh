@@ -2,6 +2,8 @@
 # Loop-detection benchmark (bench/bench_loops.cpp) on the two datasets of issue 11: the synthetic
 # default (`multimesh synth`) and 7-Scenes split into 3 robots with odometry and closures left out
 # (`multimesh split --no-odometry --no-closures`). Both are made in a temporary folder and removed.
+# On 7-Scenes, whose poses are KinectFusion's, bench/closure_yardstick.py then judges the closures
+# `multimesh loops` writes both by those poses and by the depth images' own registration.
 # usage: scripts/bench_loops.sh [BUILD_DIR] [SEVENSCENES_DIR]
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -22,6 +24,12 @@ if [[ -f "$sevenscenes/dataset.yaml" ]]; then
     --no-closures >/dev/null
   echo "== 7-Scenes split into 3 robots, images and ground truth only"
   "$build/bench/bench_loops" "$work/7scenes"
+  echo "== the same split through multimesh odometry and loops, its closures against the depth"
+  "$build/app/multimesh" odometry "$work/7scenes" -o "$work/7scenes_odometry" >/dev/null 2>&1
+  "$build/app/multimesh" loops "$work/7scenes" -o "$work/7scenes_closures.txt" \
+    --odometry "$work/7scenes_odometry" >/dev/null 2>&1
+  (cd "$here/bench" && OMP_NUM_THREADS=2 /usr/bin/python3 closure_yardstick.py "$work/7scenes" \
+    "$work/7scenes_closures.txt")
 else
   echo "== no 7-Scenes at $sevenscenes: skipped"
 fi

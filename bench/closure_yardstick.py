@@ -1,0 +1,112 @@
+#!/usr/bin/python3
+"""Loop closures judged by the ground truth and by the depth images, side by side.
+
+A closure's precision is counted against the ground truth's relative pose (within 5 cm and 3
+degrees). Where the ground truth is itself an estimate (7-Scenes' KinectFusion poses), a closure
+can miss it and still be where the two depth images meet. For each closure this script registers
+frame j's depth to frame i's with Open3D 0.16's point-to-plane ICP (not our code), started at the
+ground truth's relative pose, and counts the closure correct against that registration too; pairs
+the registration cannot judge (little overlap, a sliding direction: depth_yardstick.py's tests)
+are counted apart. Printed per robot pair and in all, with the ground truth's own distance from
+the depth registrations.
+
+usage: /usr/bin/python3 bench/closure_yardstick.py DATASET_DIR LOOP_CLOSURES.txt
+"""
+import os
+import sys
+
+import numpy as np
+import yaml
+
+from depth_yardstick import (DepthClouds, depth_motion, motion_error, nearest, pose_at,
+                             quaternion_to_rotation, read_tum)
+
+MAX_TRANSLATION_M = 0.05  # issue 11's test of a correct closure
+MAX_ROTATION_DEG = 3.0
+
+
+def read_closures(path):
+    """[(robot_i, stamp_i, robot_j, stamp_j, T_ci_cj)] of a dataset-format loop_closures.txt."""
+    closures = []
+    with open(path) as f:
+        for line in f:
+            v = line.split()
+            if not v or v[0].startswith("#"):
+                continue
+            T = np.eye(4)
+            T[:3, :3] = quaternion_to_rotation(*map(float, v[7:11]))
+            T[:3, 3] = list(map(float, v[4:7]))
+            closures.append((v[0], float(v[1]), v[2], float(v[3]), T))
+    return closures
+
+
+def correct(reference, closure):
+    t, r = motion_error(reference, closure)
+    return t <= MAX_TRANSLATION_M and r <= MAX_ROTATION_DEG
+
+
+class Robot:
+    def __init__(self, dataset_dir, robot_id):
+        self.clouds = DepthClouds(dataset_dir, robot_id)
+        self.truth = read_tum(self.clouds.groundtruth)
+        self.truth_stamps = sorted(self.truth)
+        self.frame_stamps = [t for t, _ in self.clouds.frames]
+
+    def cloud(self, stamp):
+        k = nearest(self.frame_stamps, stamp)
+        if abs(self.frame_stamps[k] - stamp) > 1e-3:
+            sys.exit("no depth frame at %.6f" % stamp)
+        return self.clouds.cloud(k)
+
+    def pose(self, stamp):
+        return pose_at(self.truth, self.truth_stamps, stamp)
+
+
+def main():
+    if len(sys.argv) != 3:
+        print(__doc__, file=sys.stderr)
+        return 2
+    dataset_dir, closures_path = sys.argv[1:]
+    manifest = yaml.safe_load(open(os.path.join(dataset_dir, "dataset.yaml")))
+    robots = {str(r["id"]): Robot(dataset_dir, str(r["id"])) for r in manifest["robots"]}
+    counts = {}  # pair -> [closures, correct (truth), judged, correct (depth), truth within]
+    truth_off = []
+    for ri, si, rj, sj, Z in read_closures(closures_path):
+        a, b = robots[ri], robots[rj]
+        Ti, Tj = a.pose(si), b.pose(sj)
+        if Ti is None or Tj is None:
+            continue
+        truth = np.linalg.inv(Ti) @ Tj
+        measured, held = depth_motion(a.cloud(si), b.cloud(sj), truth)
+        c = counts.setdefault(ri + "-" + rj, [0, 0, 0, 0, 0])
+        c[0] += 1
+        c[1] += correct(truth, Z)
+        if held:
+            c[2] += 1
+            c[3] += correct(measured, Z)
+            c[4] += correct(measured, truth)
+            truth_off.append(motion_error(measured, truth))
+    print("closures correct within %.0f cm and %.0f deg of the ground truth, and of the depth "
+          "images' own registration (Open3D ICP from the ground truth)"
+          % (100 * MAX_TRANSLATION_M, MAX_ROTATION_DEG))
+    print("%-8s%10s%16s%10s%16s%22s" % ("pair", "closures", "vs truth", "judged", "vs depth",
+                                        "truth vs depth"))
+    total = np.zeros(5, dtype=int)
+    for pair in sorted(counts):
+        c = counts[pair]
+        total += c
+        print("%-8s%10d%16s%10d%16s%22s" % (pair, c[0], "%d (%.1f %%)" % (c[1], 100 * c[1] / c[0]),
+                                            c[2], "%d (%.1f %%)" % (c[3], 100 * c[3] / max(1, c[2])),
+                                            "%d within" % c[4]))
+    print("%-8s%10d%16s%10d%16s%22s" % ("all", total[0], "%d (%.1f %%)" % (total[1], 100 * total[1] / max(1, total[0])),
+                                        total[2], "%d (%.1f %%)" % (total[3], 100 * total[3] / max(1, total[2])),
+                                        "%d within" % total[4]))
+    if truth_off:
+        e = np.array(truth_off)
+        print("ground truth against the depth registrations: median %.2f cm, %.2f deg; rms %.2f cm"
+              % (100 * np.median(e[:, 0]), np.median(e[:, 1]), 100 * np.sqrt(np.mean(e[:, 0] ** 2))))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
