@@ -10,7 +10,8 @@ the registration cannot judge (little overlap, a sliding direction: depth_yardst
 are counted apart. Printed per robot pair and in all, with the ground truth's own distance from
 the depth registrations.
 
-usage: /usr/bin/python3 bench/closure_yardstick.py DATASET_DIR LOOP_CLOSURES.txt
+usage: /usr/bin/python3 bench/closure_yardstick.py DATASET_DIR LOOP_CLOSURES.txt [--list]
+(--list: print each judged closure that misses the depth registration, with its distances)
 """
 import os
 import sys
@@ -45,6 +46,11 @@ def correct(reference, closure):
     return t <= MAX_TRANSLATION_M and r <= MAX_ROTATION_DEG
 
 
+def scaled(error):
+    """(cm, deg) of a (m, deg) motion error."""
+    return 100 * error[0], error[1]
+
+
 class Robot:
     def __init__(self, dataset_dir, robot_id):
         self.clouds = DepthClouds(dataset_dir, robot_id)
@@ -63,10 +69,12 @@ class Robot:
 
 
 def main():
-    if len(sys.argv) != 3:
+    listing = "--list" in sys.argv[1:]
+    args = [a for a in sys.argv[1:] if a != "--list"]
+    if len(args) != 2:
         print(__doc__, file=sys.stderr)
         return 2
-    dataset_dir, closures_path = sys.argv[1:]
+    dataset_dir, closures_path = args
     manifest = yaml.safe_load(open(os.path.join(dataset_dir, "dataset.yaml")))
     robots = {str(r["id"]): Robot(dataset_dir, str(r["id"])) for r in manifest["robots"]}
     counts = {}  # pair -> [closures, correct (truth), judged, correct (depth), truth within]
@@ -84,6 +92,10 @@ def main():
         if held:
             c[2] += 1
             c[3] += correct(measured, Z)
+            if listing and not correct(measured, Z):
+                print("%s %.3f - %s %.3f: %.1f cm, %.2f deg from the depth; %.1f cm, %.2f deg from "
+                      "the ground truth" % ((ri, si, rj, sj) + scaled(motion_error(measured, Z))
+                                           + scaled(motion_error(truth, Z))))
             c[4] += correct(measured, truth)
             truth_off.append(motion_error(measured, truth))
     print("closures correct within %.0f cm and %.0f deg of the ground truth, and of the depth "
