@@ -68,6 +68,14 @@ class Robot:
         return pose_at(self.truth, self.truth_stamps, stamp)
 
 
+def print_row(name, c):
+    """c: closures, correct against the truth, judged, correct against the depth, truth within."""
+    def share(k, n):
+        return "%d (%.1f %%)" % (k, 100.0 * k / max(1, n))
+    print("%-8s%10d%16s%10d%16s%22s"
+          % (name, c[0], share(c[1], c[0]), c[2], share(c[3], c[2]), "%d within" % c[4]))
+
+
 def main():
     listing = "--list" in sys.argv[1:]
     args = [a for a in sys.argv[1:] if a != "--list"]
@@ -105,18 +113,14 @@ def main():
                                         "truth vs depth"))
     total = np.zeros(5, dtype=int)
     for pair in sorted(counts):
-        c = counts[pair]
-        total += c
-        print("%-8s%10d%16s%10d%16s%22s" % (pair, c[0], "%d (%.1f %%)" % (c[1], 100 * c[1] / c[0]),
-                                            c[2], "%d (%.1f %%)" % (c[3], 100 * c[3] / max(1, c[2])),
-                                            "%d within" % c[4]))
-    print("%-8s%10d%16s%10d%16s%22s" % ("all", total[0], "%d (%.1f %%)" % (total[1], 100 * total[1] / max(1, total[0])),
-                                        total[2], "%d (%.1f %%)" % (total[3], 100 * total[3] / max(1, total[2])),
-                                        "%d within" % total[4]))
+        total += counts[pair]
+        print_row(pair, counts[pair])
+    print_row("all", total)
     if truth_off:
         e = np.array(truth_off)
         print("ground truth against the depth registrations: median %.2f cm, %.2f deg; rms %.2f cm"
-              % (100 * np.median(e[:, 0]), np.median(e[:, 1]), 100 * np.sqrt(np.mean(e[:, 0] ** 2))))
+              % (100 * np.median(e[:, 0]), np.median(e[:, 1]),
+                 100 * np.sqrt(np.mean(e[:, 0] ** 2))))
     return 0
 
 

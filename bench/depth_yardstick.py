@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""What a robot's depth images say about its motions over 1 s, as a yardstick beside the ground truth.
+"""What a robot's depth images say of its motions over 1 s: a yardstick beside the ground truth.
 
 A trajectory's RPE (1 s) against a reference mixes its own error with the reference's. Where the
 reference is itself an estimate (7-Scenes' poses are KinectFusion's), the depth images are the
