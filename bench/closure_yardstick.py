@@ -19,8 +19,8 @@ import sys
 import numpy as np
 import yaml
 
-from depth_yardstick import (DepthClouds, depth_motion, motion_error, nearest, pose_at,
-                             quaternion_to_rotation, read_tum)
+from depth_yardstick import DepthClouds, depth_motion, motion_error, entry_at, read_tum
+from open3d_odometry import pose_matrix
 
 MAX_TRANSLATION_M = 0.05  # issue 11's test of a correct closure
 MAX_ROTATION_DEG = 3.0
@@ -34,10 +34,8 @@ def read_closures(path):
             v = line.split()
             if not v or v[0].startswith("#"):
                 continue
-            T = np.eye(4)
-            T[:3, :3] = quaternion_to_rotation(*map(float, v[7:11]))
-            T[:3, 3] = list(map(float, v[4:7]))
-            closures.append((v[0], float(v[1]), v[2], float(v[3]), T))
+            closures.append((v[0], float(v[1]), v[2], float(v[3]),
+                             pose_matrix(list(map(float, v[4:11])))))
     return closures
 
 
@@ -56,16 +54,18 @@ class Robot:
         self.clouds = DepthClouds(dataset_dir, robot_id)
         self.truth = read_tum(self.clouds.groundtruth)
         self.truth_stamps = sorted(self.truth)
-        self.frame_stamps = [t for t, _ in self.clouds.frames]
+        frame_stamps = [t for t, _ in self.clouds.frames]
+        self.frame_of = dict(zip(frame_stamps, range(len(frame_stamps))))
+        self.frame_stamps = sorted(frame_stamps)
 
     def cloud(self, stamp):
-        k = nearest(self.frame_stamps, stamp)
-        if abs(self.frame_stamps[k] - stamp) > 1e-3:
+        k = entry_at(self.frame_of, self.frame_stamps, stamp)
+        if k is None:
             sys.exit("no depth frame at %.6f" % stamp)
         return self.clouds.cloud(k)
 
     def pose(self, stamp):
-        return pose_at(self.truth, self.truth_stamps, stamp)
+        return entry_at(self.truth, self.truth_stamps, stamp)
 
 
 def print_row(name, c):
@@ -73,7 +73,7 @@ def print_row(name, c):
     def share(k, n):
         return "%d (%.1f %%)" % (k, 100.0 * k / max(1, n))
     print("%-8s%10d%16s%10d%16s%22s"
-          % (name, c[0], share(c[1], c[0]), c[2], share(c[3], c[2]), "%d within" % c[4]))
+          % (name, c[0], share(c[1], c[0]), c[2], share(c[3], c[2]), share(c[4], c[2])))
 
 
 def main():
@@ -83,14 +83,16 @@ def main():
         print(__doc__, file=sys.stderr)
         return 2
     dataset_dir, closures_path = args
-    manifest = yaml.safe_load(open(os.path.join(dataset_dir, "dataset.yaml")))
+    with open(os.path.join(dataset_dir, "dataset.yaml")) as f:
+        manifest = yaml.safe_load(f)
     robots = {str(r["id"]): Robot(dataset_dir, str(r["id"])) for r in manifest["robots"]}
     counts = {}  # pair -> [closures, correct (truth), judged, correct (depth), truth within]
-    truth_off = []
+    truth_off, unposed = [], 0
     for ri, si, rj, sj, Z in read_closures(closures_path):
         a, b = robots[ri], robots[rj]
         Ti, Tj = a.pose(si), b.pose(sj)
         if Ti is None or Tj is None:
+            unposed += 1
             continue
         truth = np.linalg.inv(Ti) @ Tj
         measured, held = depth_motion(a.cloud(si), b.cloud(sj), truth)
@@ -109,8 +111,10 @@ def main():
     print("closures correct within %.0f cm and %.0f deg of the ground truth, and of the depth "
           "images' own registration (Open3D ICP from the ground truth)"
           % (100 * MAX_TRANSLATION_M, MAX_ROTATION_DEG))
+    if unposed:
+        print("%d closures left out: a frame without a ground-truth pose" % unposed)
     print("%-8s%10s%16s%10s%16s%22s" % ("pair", "closures", "vs truth", "judged", "vs depth",
-                                        "truth vs depth"))
+                                        "truth within depth"))
     total = np.zeros(5, dtype=int)
     for pair in sorted(counts):
         total += counts[pair]

@@ -6,9 +6,12 @@ reference is itself an estimate (7-Scenes' poses are KinectFusion's), the depth 
 other witness: for pairs of frames 1 s apart, Open3D 0.16's point-to-plane ICP (an implementation
 independent of ours) registers the later frame's depth to the earlier one's, started at the ground
 truth's relative pose, so that it only moves to where the two depth images agree. The script then
-prints, for the ground truth and for each trajectory given, the RMSE over the pairs of the
-difference between its 1 s motion and the registered one (translation in cm, rotation in degrees),
-computed as TUM's evaluate_rpe computes an RPE.
+prints, for the ground truth and for each trajectory given, how far its 1 s motion is from the
+registered one over the pairs (translation rms and median in cm, rotation rms in degrees), and
+beside it the same against the ground truth. A pair's error is RPE's of Sturm et al. (2012, eq. 1)
+and of pgo/trajectory_metrics: (registered motion)^-1 (trajectory's motion). (TUM's
+evaluate_rpe.py composes the two the other way round, which adds the rotation error times the
+motion's length to the translation: 2.600 cm against 2.549 for ours on sevenscenes_1000.)
 
 On exact ground truth (the synthetic default) the ground truth's row is the yardstick's own floor:
 what ICP between two depth images 1 s apart gets wrong. A pair is left out (counted) if its
@@ -26,9 +29,8 @@ import sys
 
 import numpy as np
 import open3d as o3d
-import yaml
 
-from open3d_odometry import MAX_DEPTH_M, nearest, read_list
+from open3d_odometry import MAX_DEPTH_M, load_robot, nearest, pinhole, pose_matrix, read_list
 
 VOXEL_M = 0.01  # clouds are thinned to one point per 1 cm voxel before ICP
 NORMAL_RADIUS_M = 0.05
@@ -36,13 +38,7 @@ GATES_M = (0.05, 0.02, 0.01)  # ICP's correspondence distance, coarse to fine
 MIN_FITNESS = 0.3
 MIN_CONDITIONING = 1e-3
 DELTA_S = 1.0
-
-
-def quaternion_to_rotation(qx, qy, qz, qw):
-    return np.array([
-        [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)],
-        [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)],
-        [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)]])
+STAMP_TOLERANCE_S = 1e-3  # a pose belongs to a frame stamped this close
 
 
 def read_tum(path):
@@ -53,21 +49,18 @@ def read_tum(path):
             v = line.split()
             if not v or v[0].startswith("#"):
                 continue
-            T = np.eye(4)
-            T[:3, :3] = quaternion_to_rotation(*map(float, v[4:8]))
-            T[:3, 3] = list(map(float, v[1:4]))
-            poses[float(v[0])] = T
+            poses[float(v[0])] = pose_matrix(list(map(float, v[1:8])))
     return poses
 
 
-def pose_at(poses, stamps, t):
-    """The pose stamped within 1 ms of t, or None."""
+def entry_at(table, stamps, t):
+    """table's entry stamped within STAMP_TOLERANCE_S of t (stamps: its sorted keys), or None."""
     s = stamps[nearest(stamps, t)]
-    return poses[s] if abs(s - t) < 1e-3 else None
+    return table[s] if abs(s - t) <= STAMP_TOLERANCE_S else None
 
 
 def motion_error(measured, estimated):
-    """(translation m, rotation deg) of measured^-1 estimated, as evaluate_rpe scores a pair."""
+    """(translation m, rotation deg) of measured^-1 estimated (Sturm et al. 2012, eq. 1)."""
     E = np.linalg.inv(measured) @ estimated
     angle = np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1))
     return np.linalg.norm(E[:3, 3]), np.degrees(angle)
@@ -77,18 +70,14 @@ class DepthClouds:
     """The robot's depth frames as thinned clouds with normals, made when first asked for."""
 
     def __init__(self, dataset_dir, robot_id):
-        manifest = yaml.safe_load(open(os.path.join(dataset_dir, "dataset.yaml")))
-        robot = next((r for r in manifest["robots"]
-                      if robot_id is None or str(r["id"]) == robot_id), None)
-        if robot is None:
-            sys.exit("no robot %s in %s" % (robot_id, dataset_dir))
-        cam = robot.get("camera", manifest["camera"])
-        self.sequence = os.path.join(dataset_dir, robot["sequence"])
+        robot, cam, self.sequence = load_robot(dataset_dir, robot_id)
+        if "groundtruth" not in robot:
+            sys.exit("robot %s of %s has no ground truth to start the registrations from"
+                     % (robot["id"], dataset_dir))
         self.frames = read_list(os.path.join(self.sequence, "depth.txt"))
         self.groundtruth = os.path.join(dataset_dir, robot["groundtruth"])
         self.depth_scale = float(cam["depth_scale"])
-        self.intrinsic = o3d.camera.PinholeCameraIntrinsic(
-            int(cam["width"]), int(cam["height"]), cam["fx"], cam["fy"], cam["cx"], cam["cy"])
+        self.intrinsic = pinhole(cam)
         self.cache = {}
 
     def cloud(self, k):
@@ -110,7 +99,7 @@ class DepthClouds:
 def register(target, source, start):
     """T_target_source where the source cloud meets the target's surface, from `start`; and the
     share of the source's points it pairs (Open3D's fitness)."""
-    T, fitness = start, 0.0
+    T = start
     for gate in GATES_M:
         r = o3d.pipelines.registration.registration_icp(
             source, target, gate, T,
@@ -163,14 +152,18 @@ def main():
     stamps = {n: sorted(t) for n, t in trajectories}
     frame_stamps = [t for t, _ in clouds.frames]
     errors = {n: [] for n, _ in trajectories}  # (against the depth, against the ground truth)
-    left_out = 0
+    left_out, unposed = 0, 0
     for i in range(0, len(frame_stamps), step):
-        j = nearest(frame_stamps, frame_stamps[i] + DELTA_S)
-        if frame_stamps[j] < frame_stamps[i] + 0.9 * DELTA_S:
+        if frame_stamps[i] + DELTA_S > frame_stamps[-1] + STAMP_TOLERANCE_S:
             break
-        poses = {n: (pose_at(t, stamps[n], frame_stamps[i]), pose_at(t, stamps[n], frame_stamps[j]))
-                 for n, t in trajectories}
+        j = nearest(frame_stamps, frame_stamps[i] + DELTA_S)
+        if abs(frame_stamps[j] - frame_stamps[i] - DELTA_S) > 0.1 * DELTA_S:
+            continue  # a gap in the recording: no frame 1 s later
+        poses = {n: (entry_at(poses_of, stamps[n], frame_stamps[i]),
+                     entry_at(poses_of, stamps[n], frame_stamps[j]))
+                 for n, poses_of in trajectories}
         if any(a is None or b is None for a, b in poses.values()):
+            unposed += 1
             continue
         Ti, Tj = poses["ground truth"]
         truth_motion = np.linalg.inv(Ti) @ Tj
@@ -184,16 +177,19 @@ def main():
             errors[n].append(motion_error(measured, motion) + motion_error(truth_motion, motion))
     print("1 s motions against the depth images' own registration (Open3D point-to-plane ICP "
           "started at the ground truth's motion): %d pairs, %d left out (fitness < %.1f or "
-          "conditioning < %g)" % (len(errors["ground truth"]), left_out, MIN_FITNESS,
-                                  MIN_CONDITIONING))
+          "conditioning < %g), %d without a pose in every trajectory"
+          % (len(errors["ground truth"]), left_out, MIN_FITNESS, MIN_CONDITIONING, unposed))
+    if not errors["ground truth"]:
+        print("no pair to judge")
+        return 1
     print("%-16s%30s%30s" % ("", "against the depth", "against the ground truth"))
     print("%-16s%10s%10s%10s%10s%10s%10s" % ("", "rms cm", "median cm", "rms deg",
                                              "rms cm", "median cm", "rms deg"))
     for n, e in errors.items():
         e = np.array(e).reshape(-1, 4)
-        rms, med = np.sqrt(np.mean(e ** 2, axis=0)), np.median(e, axis=0)
+        rms, median = np.sqrt(np.mean(e ** 2, axis=0)), np.median(e[:, [0, 2]], axis=0)
         print("%-16s%10.3f%10.3f%10.3f%10.3f%10.3f%10.3f"
-              % (n, 100 * rms[0], 100 * med[0], rms[1], 100 * rms[2], 100 * med[2], rms[3]))
+              % (n, 100 * rms[0], 100 * median[0], rms[1], 100 * rms[2], 100 * median[1], rms[3]))
     return 0
 
 

@@ -56,14 +56,45 @@ def rotation_to_quaternion(R):
     return (x, y, z, w)
 
 
-def load_frames(dataset_dir, robot_id, max_frames):
-    manifest = yaml.safe_load(open(os.path.join(dataset_dir, "dataset.yaml")))
+def quaternion_to_rotation(qx, qy, qz, qw):
+    """The rotation matrix of a quaternion, normalised first (TUM files round to a few digits)."""
+    q = np.array([qx, qy, qz, qw], dtype=float)
+    norm = np.linalg.norm(q)
+    if norm < 1e-9:
+        raise ValueError("zero quaternion")
+    x, y, z, w = q / norm
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def pose_matrix(values):
+    """4x4 pose of the seven numbers tx ty tz qx qy qz qw."""
+    T = np.eye(4)
+    T[:3, :3] = quaternion_to_rotation(*values[3:7])
+    T[:3, 3] = values[:3]
+    return T
+
+
+def load_robot(dataset_dir, robot_id):
+    """(robot entry, its camera, its sequence folder) of a dataset; exits naming a missing robot."""
+    with open(os.path.join(dataset_dir, "dataset.yaml")) as f:
+        manifest = yaml.safe_load(f)
     robot = next((r for r in manifest["robots"] if robot_id is None or str(r["id"]) == robot_id),
                  None)
     if robot is None:
         sys.exit("no robot %s in %s" % (robot_id, dataset_dir))
-    cam = robot.get("camera", manifest["camera"])
-    seq = os.path.join(dataset_dir, robot["sequence"])
+    return robot, robot.get("camera", manifest["camera"]), os.path.join(dataset_dir,
+                                                                        robot["sequence"])
+
+
+def pinhole(cam):
+    return o3d.camera.PinholeCameraIntrinsic(
+        int(cam["width"]), int(cam["height"]), cam["fx"], cam["fy"], cam["cx"], cam["cy"])
+
+
+def load_frames(dataset_dir, robot_id, max_frames):
+    _, cam, seq = load_robot(dataset_dir, robot_id)
     depth = read_list(os.path.join(seq, "depth.txt"))
     rgb = read_list(os.path.join(seq, "rgb.txt"))
     rgb_stamps = [t for t, _ in rgb]
@@ -75,9 +106,7 @@ def load_frames(dataset_dir, robot_id, max_frames):
         frames.append((t, o3d.geometry.RGBDImage.create_from_color_and_depth(
             color, d, depth_scale=float(cam["depth_scale"]), depth_trunc=MAX_DEPTH_M,
             convert_rgb_to_intensity=True)))
-    intrinsic = o3d.camera.PinholeCameraIntrinsic(
-        int(cam["width"]), int(cam["height"]), cam["fx"], cam["fy"], cam["cx"], cam["cy"])
-    return frames, intrinsic
+    return frames, pinhole(cam)
 
 
 def main():
