@@ -1469,12 +1469,14 @@ TEST(OdometryStats, RoundTripKeepsEveryField) {
   robot.seconds = 0.25;
   robot.colour_use = "degenerate_directions";
   robot.colour_pull_median = 3134.25;
+  robot.repeated_frames = 1;
   robot.segments = {{0, 1, 10.0, 10.033333, 2}, {2, 2, 10.066667, 10.066667, 1}};
   mm::FrameTrackingQuality q;
   q.frame_index = 2;
   q.timestamp = 10.066667;
   q.segment = 1;
   q.keyframe = true;
+  q.repeated = true;
   q.failure = mm::TrackingFailure::kJump;
   q.samples = 70000;
   q.inliers = 1234;
@@ -1495,6 +1497,7 @@ TEST(OdometryStats, RoundTripKeepsEveryField) {
   EXPECT_EQ(r.failures, 1u);
   EXPECT_EQ(r.colour_use, "degenerate_directions");
   EXPECT_EQ(r.colour_pull_median, 3134.25);
+  EXPECT_EQ(r.repeated_frames, 1u);
   ASSERT_EQ(r.segments.size(), 2u);
   EXPECT_EQ(r.segments[1].first_frame, 2u);
   EXPECT_NEAR(r.segments[0].last_stamp, 10.033333, 1e-9);
@@ -1502,6 +1505,7 @@ TEST(OdometryStats, RoundTripKeepsEveryField) {
   const mm::FrameTrackingQuality& b = r.frame_quality[0];
   EXPECT_EQ(b.failure, mm::TrackingFailure::kJump);
   EXPECT_TRUE(b.keyframe);
+  EXPECT_TRUE(b.repeated);
   EXPECT_EQ(b.inliers, 1234u);
   EXPECT_NEAR(b.geometric_rms_m, 0.0123, 1e-15);  // JSON keeps doubles exactly
   EXPECT_NEAR(b.geometric_conditioning, 1e-9, 1e-24);

@@ -255,6 +255,30 @@ TEST(Odometry, ABlankAndAnOutOfRangeFrameAreReportedFailuresThatStartNewSegments
   EXPECT_EQ(r.stats.frame_quality[5].segment, 1u);
 }
 
+TEST(Odometry, ARepeatedDepthFrameIsReportedAndHeldAtThePreviousPose) {
+  // A recorder that drops a depth frame stores the last one again (7-Scenes: 91 of 1000), with
+  // the colour of its own moment: frame 6 carries frame 5's depth, so its true pose is frame 5's.
+  Sequence s = room_sequence(13);
+  s.frames[6].depth = s.frames[5].depth;
+  s.truth[6] = s.truth[5];
+  const OdometryResult r = track(s.frames);
+  ASSERT_EQ(r.trajectory.size(), 13u);
+  EXPECT_EQ(r.stats.failures, 0u);
+  EXPECT_EQ(r.stats.segments.size(), 1u);
+  EXPECT_EQ(r.stats.repeated_frames, 1u);
+  for (const FrameTrackingQuality& q : r.stats.frame_quality) {
+    EXPECT_EQ(q.repeated, q.frame_index == 6) << "frame " << q.frame_index;
+  }
+  // Held exactly, not re-aligned.
+  const Pose& held = r.trajectory.poses()[6].pose;
+  EXPECT_EQ(held.matrix(), r.trajectory.poses()[5].pose.matrix());
+  // The frame after it, two frames' motion on from the held pose, is tracked as in the room
+  // test: measured 0.6 mm and 0.06 degrees at the end.
+  const Pose error = final_error(r, s);
+  EXPECT_LT(error.translation().norm(), 0.005);
+  EXPECT_LT(degrees(error), 0.2);
+}
+
 TEST(Odometry, AJumpToAnotherPartOfTheRoomIsAReportedFailure) {
   const synth::SceneOptions scene;
   const TriangleMesh mesh = synth::make_indoor_scene(scene, 1);

@@ -32,6 +32,7 @@ json frame_json(const FrameTrackingQuality& q) {
           {"segment", q.segment},
           {"keyframe", q.keyframe},
           {"in_trajectory", q.in_trajectory},
+          {"repeated", q.repeated},
           {"failure", tracking_failure_name(q.failure)},
           {"samples", q.samples},
           {"inliers", q.inliers},
@@ -52,10 +53,15 @@ json segment_json(const OdometrySegment& s) {
 }
 
 json robot_json(const RobotOdometryStats& r) {
-  json j = {{"robot", r.robot},           {"frames", r.frames},
-            {"failures", r.failures},     {"seconds", r.seconds},
-            {"segments", json::array()},  {"frame_quality", json::array()},
-            {"colour_use", r.colour_use}, {"colour_pull_median", r.colour_pull_median}};
+  json j = {{"robot", r.robot},
+            {"frames", r.frames},
+            {"failures", r.failures},
+            {"seconds", r.seconds},
+            {"segments", json::array()},
+            {"frame_quality", json::array()},
+            {"colour_use", r.colour_use},
+            {"colour_pull_median", r.colour_pull_median},
+            {"repeated_frames", r.repeated_frames}};
   for (const OdometrySegment& s : r.segments) j["segments"].push_back(segment_json(s));
   for (const FrameTrackingQuality& q : r.frame_quality) j["frame_quality"].push_back(frame_json(q));
   return j;
@@ -81,6 +87,7 @@ FrameTrackingQuality read_frame(const json& j, const std::string& where) {
   q.segment = field<std::size_t>(j, "segment", at);
   q.keyframe = field<bool>(j, "keyframe", at);
   q.in_trajectory = field<bool>(j, "in_trajectory", at);
+  if (j.contains("repeated")) q.repeated = field<bool>(j, "repeated", at);  // added later
   q.failure = tracking_failure_from_name(field<std::string>(j, "failure", at), at);
   q.samples = field<std::size_t>(j, "samples", at);
   q.inliers = field<std::size_t>(j, "inliers", at);
@@ -121,6 +128,9 @@ RobotOdometryStats read_robot(const json& j, const std::string& where) {
   }
   if (j.contains("colour_pull_median")) {
     r.colour_pull_median = field<double>(j, "colour_pull_median", at);
+  }
+  if (j.contains("repeated_frames")) {
+    r.repeated_frames = field<std::size_t>(j, "repeated_frames", at);
   }
   for (const json& s : field<json>(j, "segments", at)) r.segments.push_back(read_segment(s, at));
   for (const json& q : field<json>(j, "frame_quality", at)) {

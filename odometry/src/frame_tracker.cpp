@@ -43,6 +43,13 @@ struct FrameTracker::State {
   /// Opens a segment at this frame, the keyframe, at the last trusted pose (identity at first).
   void restart_at(FrameTrackingQuality& q, RgbdPyramid&& pyramid);
   void append(const FrameTrackingQuality& q, const Pose& pose);
+  /// A frame whose depth repeats the previous frame's (`previous_depth`).
+  bool repeats_previous(const Frame& frame) const {
+    return tracking && frame.depth.data == previous_depth.data;
+  }
+  /// Holds a repeated frame at the last pose. Velocity and stamp stay those of the last frame
+  /// tracked, so the next frame is guessed and speed-tested across the real interval.
+  void hold(const FrameTrackingQuality& q);
   bool keyframe_is_stale(const AlignmentResult& a, const Pose& T_world_camera) const;
   /// The colour test (OdometryOptions::test_colour_registration) is still collecting frames.
   bool colour_test_open() const {
@@ -66,7 +73,8 @@ struct FrameTracker::State {
   bool tracking = false;             ///< a segment is open and has a keyframe
   std::vector<double> colour_pulls;  ///< the colour test's chi-squares so far
   bool colour_tested = false;
-  bool colour_seen = false;  ///< a frame had colour the photometric term could use
+  bool colour_seen = false;   ///< a frame had colour the photometric term could use
+  DepthImage previous_depth;  ///< the last frame's depth as read
   OdometryResult result;
 };
 
@@ -100,6 +108,13 @@ void FrameTracker::State::append(const FrameTrackingQuality& q, const Pose& pose
   result.trajectory.poses().push_back({q.timestamp, pose});
   last_pose = pose;
   last_stamp = q.timestamp;
+}
+
+void FrameTracker::State::hold(const FrameTrackingQuality& q) {
+  const double stamp = last_stamp;
+  append(q, last_pose);
+  last_stamp = stamp;
+  ++result.stats.repeated_frames;
 }
 
 bool FrameTracker::State::keyframe_is_stale(const AlignmentResult& a,
@@ -175,6 +190,15 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
   q.frame_index = frame.index;
   q.timestamp = frame.timestamp;
   ++s.result.stats.frames;
+  if (s.repeats_previous(frame)) {
+    // Aligning it again would measure no motion and take the velocity with it.
+    q.repeated = true;
+    s.hold(q);
+    q.segment = s.result.stats.segments.size() - 1;
+    s.result.stats.frame_quality.push_back(q);
+    return q;
+  }
+  s.previous_depth = frame.depth;
   RgbdPyramid pyramid = build_pyramid(frame, s.camera, s.options, int(s.options.iterations.size()));
   s.colour_seen |= pyramid.has_intensity();
   const std::size_t pixels = pyramid.levels[0].points.size();

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <exception>
+#include <string>
 
 #include "multimesh/data/frame_prefetcher.h"
 #include "multimesh/data/progress.h"
@@ -22,6 +23,7 @@ OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions
   // The next frames' PNGs are decoded on a thread of their own while this one is tracked:
   // decoding a 640 x 480 depth and colour pair costs about as much as tracking it.
   FramePrefetcher prefetcher(reader);
+  std::string first_repeat;  // names the first repeated frame, for the summary
   for (;;) {
     FramePrefetcher::Item item = prefetcher.next();
     if (item.error) std::rethrow_exception(item.error);
@@ -34,12 +36,24 @@ OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions
                    tracking_failure_name(q.failure), q.segment,
                    q.in_trajectory ? "here" : "at the next usable frame");
     }
+    if (q.repeated && first_repeat.empty()) {
+      first_repeat =
+          fmt::format("frame {} ({:.6f}, {})", frame.index, frame.timestamp, frame.depth_path);
+    }
     progress.advance();
   }
   progress.finish();
   OdometryResult result = tracker.result();
   result.stats.robot = robot.id;
   result.stats.seconds = clock.seconds();
+  if (!first_repeat.empty()) {
+    // A recorder that drops frames repeats the last image; with stamps assigned at a fixed rate
+    // the repeats also mean the stamps are not the capture times.
+    spdlog::warn(
+        "robot {}: {} depth frames repeat the frame before value for value, e.g. {}: held at the "
+        "previous pose (did the recorder drop frames?)",
+        robot.id, result.stats.repeated_frames, first_repeat);
+  }
   return result;
 }
 

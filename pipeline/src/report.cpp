@@ -28,6 +28,7 @@ RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
     r.odometry_segments = robot.tracking->segments.size();
     r.tracking_colour_use = robot.tracking->colour_use;
     r.tracking_colour_pull_median = robot.tracking->colour_pull_median;
+    r.tracking_repeated_frames = robot.tracking->repeated_frames;
   }
   r.frames = map.fused.frames;
   r.submaps = map.fused.submaps.size();
@@ -124,6 +125,7 @@ json robot_json(const RobotRecord& r) {
           {"odometry_segments", r.odometry_segments},
           {"tracking_colour_use", r.tracking_colour_use},
           {"tracking_colour_pull_median", r.tracking_colour_pull_median},
+          {"tracking_repeated_frames", r.tracking_repeated_frames},
           {"frames_fused", r.frames.fused},
           {"frames_skipped", r.frames.skipped()},
           {"frames_skipped_by_reason",

@@ -31,6 +31,9 @@ struct FrameTrackingQuality {
   std::size_t segment = 0;      ///< 0-based; a failed frame belongs to the segment it starts
   bool keyframe = false;        ///< the frame became the reference that later frames track against
   bool in_trajectory = true;    ///< false for a frame left out (no usable depth)
+  /// The depth image equals the previous frame's value for value: the recorder repeated it
+  /// (a dropped frame). Held at the previous pose, not aligned; the other figures are 0.
+  bool repeated = false;
   TrackingFailure failure = TrackingFailure::kNone;
   std::size_t samples = 0;     ///< frame pixels with a depth and a normal (finest level)
   std::size_t inliers = 0;     ///< of those, paired with the model at the last iteration
@@ -53,9 +56,10 @@ struct OdometrySegment {
 
 struct RobotOdometryStats {
   std::string robot;
-  std::size_t frames = 0;    ///< frames read
-  std::size_t failures = 0;  ///< frames whose failure is not kNone
-  double seconds = 0;        ///< wall time of tracking (images loaded and tracked)
+  std::size_t frames = 0;           ///< frames read
+  std::size_t failures = 0;         ///< frames whose failure is not kNone
+  std::size_t repeated_frames = 0;  ///< frames whose depth repeated the previous frame's
+  double seconds = 0;               ///< wall time of tracking (images loaded and tracked)
   /// How colour was used: "all_directions" (registered to depth, or not tested), "degenerate_
   /// directions" (set so, or found not registered by the colour test), "none" (no colour).
   std::string colour_use = "none";

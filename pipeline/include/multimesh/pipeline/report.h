@@ -26,6 +26,7 @@ struct RobotRecord {
   /// test's median chi-square (0 where it did not run).
   std::string tracking_colour_use;
   double tracking_colour_pull_median = 0;
+  std::size_t tracking_repeated_frames = 0;  ///< of "rgbd" odometry: depth frames repeated
   FrameCounts frames;
   std::size_t submaps = 0;
   std::size_t keyframes = 0;
