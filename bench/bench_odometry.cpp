@@ -127,15 +127,18 @@ int run(const Arguments& a) {
       anchor_ms = nlohmann::json::parse(std::ifstream(a.open3d_json))["ms_per_frame"];
     }
   }
-  std::size_t keyframes = 0;
+  std::size_t keyframes = 0, aligned = 0;
   double inlier_sum = 0;
   for (const FrameTrackingQuality& q : result.stats.frame_quality) {
     keyframes += q.keyframe;
+    if (q.repeated) continue;  // held, not aligned: no inliers to count
+    ++aligned;
     inlier_sum += q.inlier_fraction;
   }
-  std::printf("mean inlier fraction %.3f; colour %s (test median chi-square %.1f)\n",
-              inlier_sum / double(result.stats.frame_quality.size()),
-              result.stats.colour_use.c_str(), result.stats.colour_pull_median);
+  std::printf(
+      "mean inlier fraction %.3f; colour %s (test median chi-square %.1f); %zu repeated frames\n",
+      aligned ? inlier_sum / double(aligned) : 0.0, result.stats.colour_use.c_str(),
+      result.stats.colour_pull_median, result.stats.repeated_frames);
   std::printf("%zu frames of robot %s, %zu keyframes, %zu segments, %zu tracking failures (ours)\n",
               frames.size(), robot.id.c_str(), keyframes, result.stats.segments.size(),
               result.stats.failures);
