@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from depth_yardstick import DepthClouds, depth_motion, motion_error, entry_at, read_tum
-from open3d_odometry import pose_matrix
+from open3d_odometry import data_lines, pose_matrix
 
 MAX_TRANSLATION_M = 0.05  # issue 11's test of a correct closure
 MAX_ROTATION_DEG = 3.0
@@ -28,15 +28,8 @@ MAX_ROTATION_DEG = 3.0
 
 def read_closures(path):
     """[(robot_i, stamp_i, robot_j, stamp_j, T_ci_cj)] of a dataset-format loop_closures.txt."""
-    closures = []
-    with open(path) as f:
-        for line in f:
-            v = line.split()
-            if not v or v[0].startswith("#"):
-                continue
-            closures.append((v[0], float(v[1]), v[2], float(v[3]),
-                             pose_matrix(list(map(float, v[4:11])))))
-    return closures
+    return [(v[0], float(v[1]), v[2], float(v[3]), pose_matrix(list(map(float, v[4:11]))))
+            for v in data_lines(path)]
 
 
 def correct(reference, closure):

@@ -30,7 +30,8 @@ import sys
 import numpy as np
 import open3d as o3d
 
-from open3d_odometry import MAX_DEPTH_M, load_robot, nearest, pinhole, pose_matrix, read_list
+from open3d_odometry import (MAX_DEPTH_M, data_lines, load_robot, nearest, pinhole, pose_matrix,
+                             read_list)
 
 VOXEL_M = 0.01  # clouds are thinned to one point per 1 cm voxel before ICP
 NORMAL_RADIUS_M = 0.05
@@ -43,14 +44,7 @@ STAMP_TOLERANCE_S = 1e-3  # a pose belongs to a frame stamped this close
 
 def read_tum(path):
     """{stamp: 4x4 camera-to-world} of a TUM trajectory file."""
-    poses = {}
-    with open(path) as f:
-        for line in f:
-            v = line.split()
-            if not v or v[0].startswith("#"):
-                continue
-            poses[float(v[0])] = pose_matrix(list(map(float, v[1:8])))
-    return poses
+    return {float(v[0]): pose_matrix(list(map(float, v[1:8]))) for v in data_lines(path)}
 
 
 def entry_at(table, stamps, t):

@@ -23,15 +23,17 @@ import yaml
 MAX_DEPTH_M = 4.0
 
 
-def read_list(path):
-    entries = []
+def data_lines(path):
+    """The whitespace-separated fields of each line of a dataset text file, comments skipped."""
     with open(path) as f:
         for line in f:
-            line = line.strip()
-            if line and not line.startswith("#"):
-                stamp, name = line.split()[:2]
-                entries.append((float(stamp), name))
-    return entries
+            fields = line.split()
+            if fields and not fields[0].startswith("#"):
+                yield fields
+
+
+def read_list(path):
+    return [(float(v[0]), v[1]) for v in data_lines(path)]
 
 
 def nearest(stamps, t):
