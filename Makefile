@@ -9,6 +9,10 @@ TSAN_TESTS ?= test_tsdf test_meshing test_deform test_registration test_render t
 # Of the pipeline's tests, the fusion loop's (sub-maps meshed in a task beside fusion).
 TSAN_PIPELINE_FILTER ?= Stages.SubmapsMeshed*:FusionLoop.Counts*
 FUZZ_SECONDS ?= 20
+# A CI input that runs longer than this (seconds) is reported as a hang. libFuzzer's default of 1 s
+# is the machine's load as often as the reader's: inputs that took 5-13 s of wall time on a loaded
+# machine took 0.35-0.44 s of CPU (docs/reliability.md). A real hang still ends the run.
+FUZZ_HANG_SECONDS ?= 10
 JOBS ?= $(shell nproc)
 DATA ?= ../shared/data
 
@@ -64,7 +68,7 @@ fuzz: deps
 
 # What CI runs: the harnesses built, then each fuzzed for $(FUZZ_SECONDS) s, one per core.
 fuzz-ci: fuzz
-	FUZZ_JOBS=$(JOBS) bash scripts/fuzz.sh $(FUZZ_SECONDS) $(FUZZ_BUILD)
+	FUZZ_JOBS=$(JOBS) FUZZ_TIMEOUT=$(FUZZ_HANG_SECONDS) bash scripts/fuzz.sh $(FUZZ_SECONDS) $(FUZZ_BUILD)
 
 demo: build
 	bash scripts/demo.sh $(BUILD)/app/multimesh

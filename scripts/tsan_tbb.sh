@@ -16,17 +16,41 @@ if [[ -e $lib_dir/libtbb.so.12 ]]; then
   exit 0
 fi
 version=$(dpkg-query -W -f='${Version}' libtbb-dev)
-mkdir -p "$work/apt/lists/partial"
-# A source list of our own: the machine's apt configuration is left as it is.
-cat >"$work/apt/sources.list" <<SOURCES
-deb-src http://deb.debian.org/debian bookworm main
-deb-src http://deb.debian.org/debian bookworm-updates main
-deb-src http://deb.debian.org/debian-security bookworm-security main
-SOURCES
-apt_options=(-o "Dir::Etc::SourceList=$work/apt/sources.list" -o Dir::Etc::SourceParts=/dev/null
+mkdir -p "$work/apt/lists/partial" "$work/apt/sources.list.d"
+# The machine's own archives, as source archives: every `deb` line of its one-line lists becomes a
+# `deb-src` line, every deb822 stanza of type `deb` a stanza of type `deb-src`, options and keys kept.
+# Only this copy is read (the machine's apt configuration is left as it is), and it names no host
+# of its own: CI machines reach Debian only as their apt is configured.
+eval "$(apt-config shell source_list Dir::Etc::sourcelist/f source_parts Dir::Etc::sourceparts/d)"
+one_line_lists=("$source_list" "$source_parts"*.list)
+deb822_lists=("$source_parts"*.sources)
+for list in "${one_line_lists[@]}"; do
+  if [[ -f $list ]]; then sed -n 's/^[[:space:]]*deb[[:space:]]/deb-src /p' "$list"; fi
+done >"$work/apt/sources.list.d/machine.list"
+for list in "${deb822_lists[@]}"; do
+  if [[ -f $list ]]; then awk '
+    function flush() { if (is_deb) printf "%s\n", stanza; stanza = ""; is_deb = 0 }
+    /^[[:space:]]*$/ { flush(); next }
+    tolower($1) == "types:" {
+      for (i = 2; i <= NF; ++i) if ($i == "deb") is_deb = 1
+      stanza = stanza "Types: deb-src\n"; next
+    }
+    { stanza = stanza $0 "\n" }
+    END { flush() }' "$list"; fi
+done >"$work/apt/sources.list.d/machine.sources"
+if [[ ! -s $work/apt/sources.list.d/machine.list && ! -s $work/apt/sources.list.d/machine.sources ]]; then
+  echo "tsan_tbb: no deb archive in this machine's apt sources ($source_list, $source_parts)" >&2
+  exit 1
+fi
+: >"$work/apt/sources.list"
+apt_options=(-o "Dir::Etc::SourceList=$work/apt/sources.list"
+  -o "Dir::Etc::SourceParts=$work/apt/sources.list.d"
   -o "Dir::State::Lists=$work/apt/lists" -o APT::Sandbox::User=root)
 echo "tsan_tbb: fetching onetbb $version source" >&2
-apt-get "${apt_options[@]}" update -qq >&2
+# An archive of the machine's that publishes no sources fails here; the others are enough if
+# one of them has onetbb, and `apt-get source` says so if none has.
+apt-get "${apt_options[@]}" update -qq >&2 ||
+  echo "tsan_tbb: some of the machine's archives have no sources; trying the others" >&2
 (cd "$work" && apt-get "${apt_options[@]}" source --download-only -qq "onetbb=$version" >&2)
 rm -rf "$work/src"
 dpkg-source --no-check -x "$work"/onetbb_*.dsc "$work/src" >&2

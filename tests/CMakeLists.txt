@@ -17,6 +17,10 @@ function(mm_add_test name)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE MM_SHARED_DIR="${MM_SHARED_DIR}")
+  if(MULTIMESH_TSAN)  # OpenCV and llvmpipe on the calling thread: tsan_serial_libraries.cpp
+    target_sources(${name} PRIVATE tsan_serial_libraries.cpp)
+    target_link_libraries(${name} PRIVATE opencv_core)
+  endif()
   if(ARG_SLOW)
     list(JOIN ARG_SLOW ":" slow)
     gtest_discover_tests(${name} TEST_FILTER "-${slow}" TEST_LIST ${name}_fast
