@@ -6,6 +6,8 @@ add_library(mm_pipeline
   src/trajectory_correction.cpp
   src/robot_alignment.cpp
   src/closure_refinement.cpp
+  src/closure_noise.cpp
+  src/submap_registration.cpp
   src/evaluation.cpp
   src/triangle_bvh.cpp
   src/fusion_loop.cpp

@@ -67,3 +67,4 @@ target_compile_definitions(test_cli PRIVATE MM_MULTIMESH_EXE="$<TARGET_FILE:mult
 add_dependencies(test_cli multimesh)
 mm_add_test(test_odometry LIBS mm_odometry mm_pipeline mm_render mm_synth TBB::tbb)
 mm_add_test(test_loops LIBS mm_loops mm_render mm_synth TBB::tbb)
+mm_add_test(test_submap_registration LIBS mm_pipeline)

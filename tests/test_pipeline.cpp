@@ -566,8 +566,10 @@ TEST(PipelineEndToEnd, ExactOdometryAndClosuresGiveTheTrueTrajectories) {
   options.closures.outlier_ratio = 0.0;
   synth::generate_synthetic_dataset(dir / "data", options);
   PipelineConfig config = small_config();
-  // Exact closures are left as they are: ICP on noisy depth would move them by its own error.
+  // Exact closures are left as they are, and no sub-maps are registered: ICP on noisy depth would
+  // move the poses by its own error (0.9 mm with the registrations).
   config.closure_refinement.enabled = false;
+  config.submap_registration.enabled = false;
   const RunSummary summary = run_pipeline(dir / "data", dir / "out", config);
   ASSERT_TRUE(summary.ate_after_rmse);
   EXPECT_EQ(summary.outliers, 0);

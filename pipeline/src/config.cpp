@@ -195,6 +195,26 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("icp_max_iterations", r.icp.max_iterations, at_least(1), "");
     v.value("icp_final_gate", r.icp.final_gate, positive(), "metres; pairing distance at the end");
   });
+  v.section("submap_registration", [&] {
+    auto& r = c.submap_registration;
+    v.value("enabled", r.enabled, Range{},
+            "register overlapping sub-maps' keyframes and solve the graph again");
+    v.value("rounds", r.rounds, at_least(1), "register-and-solve rounds");
+    v.value("cell", r.cell, non_negative(), "metres; surface thinning, 0 = twice the voxel size");
+    v.value("min_view_overlap", r.min_view_overlap, open_unit(),
+            "share of each keyframe's view the other sees");
+    v.value("pairs_per_keyframe", r.pairs_per_keyframe, at_least(1),
+            "registrations per keyframe at most");
+    v.value("min_overlap", r.min_overlap, open_unit(), "share of the source frame paired");
+    v.value("min_conditioning", r.min_conditioning, non_negative(),
+            "least ICP conditioning (all six directions held)");
+    v.value("max_translation_change", r.max_translation_change, positive(),
+            "metres from the solved poses; a larger change is not used");
+    v.value("max_rotation_change_deg", r.max_rotation_change_deg, positive(), "degrees");
+    v.value("icp_initial_gate", r.icp.initial_gate, positive(), "metres; pairing distance first");
+    v.value("icp_final_gate", r.icp.final_gate, positive(), "metres; pairing distance at the end");
+    v.value("icp_max_iterations", r.icp.max_iterations, at_least(1), "");
+  });
   v.section("robust_init", [&] {
     auto& r = c.robust_init;
     v.value("max_rotation_deg", r.max_rotation_deg, positive(),

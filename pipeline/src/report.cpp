@@ -61,8 +61,16 @@ GraphRecord graph_record(const RunInputs& inputs, const BackEndResult& back_end)
   g.segment_breaks = back_end.built.segment_breaks;
   g.inter_robot_closures = back_end.alignment.inter_robot_closures;
   g.inter_robot_consistent = back_end.alignment.inter_robot_consistent;
-  g.inliers = p.inliers;
-  g.outliers = p.outliers;
+  // Loop closures only: the sub-map registrations' edges are counted on their own.
+  for (std::size_t e : back_end.built.edge_of_closure) (p.inlier[e] ? g.inliers : g.outliers)++;
+  g.submap_rounds = back_end.submap_rounds;
+  g.submap_edges_kept = back_end.submap_edges_kept;
+  g.submap_edges_rejected = back_end.submap_edges_rejected;
+  g.submap_translation_after = back_end.submap_translation_after;
+  g.closure_noise = back_end.closure_noise;
+  g.closure_translation_sigma = back_end.closure_translation_sigma;
+  g.closure_rotation_sigma = back_end.closure_rotation_sigma;
+  g.submap_rotation_after_deg = back_end.submap_rotation_after_deg;
   g.gnc_iterations = p.gnc_iterations;
   g.lm_iterations = p.iterations;
   g.initial_cost = p.initial_cost;
@@ -162,6 +170,21 @@ json refinement_json(const ClosureRefinementStats& r) {
           {"applied", r.applied}};
 }
 
+json submap_round_json(const SubmapRegistrationStats& r) {
+  return {{"submaps", r.submaps},
+          {"overlapping_submap_pairs", r.submap_pairs},
+          {"keyframe_pairs", r.candidate_pairs},
+          {"registered", r.registered},
+          {"within_one_robot", r.same_robot},
+          {"low_overlap", r.low_overlap},
+          {"ill_conditioned", r.ill_conditioned},
+          {"not_converged", r.not_converged},
+          {"moved_too_far", r.moved_too_far},
+          {"mean_translation_change_m", r.mean_translation_change},
+          {"mean_rotation_change_deg", r.mean_rotation_change_deg},
+          {"median_residual_m", r.median_rms}};
+}
+
 json graph_json(const GraphRecord& g) {
   json out = {{"nodes", g.nodes},
               {"odometry_edges", g.odometry_edges},
@@ -182,6 +205,22 @@ json graph_json(const GraphRecord& g) {
               {"components", g.components},
               {"converged", g.converged}};
   if (g.refinement) out["closure_refinement"] = refinement_json(*g.refinement);
+  if (!g.submap_rounds.empty()) {
+    json rounds = json::array();
+    for (const SubmapRegistrationStats& r : g.submap_rounds) rounds.push_back(submap_round_json(r));
+    out["submap_registration"] = {{"rounds", rounds},
+                                  {"edges_kept", g.submap_edges_kept},
+                                  {"edges_rejected", g.submap_edges_rejected},
+                                  {"mean_translation_after_m", g.submap_translation_after},
+                                  {"mean_rotation_after_deg", g.submap_rotation_after_deg}};
+  }
+  if (const auto& n = g.closure_noise) {
+    out["closure_noise"] = {{"closures", n->closures},
+                            {"measured_translation_sigma_m", n->translation_sigma},
+                            {"measured_rotation_sigma_rad", n->rotation_sigma},
+                            {"given_translation_sigma_m", g.closure_translation_sigma},
+                            {"given_rotation_sigma_rad", g.closure_rotation_sigma}};
+  }
   if (const auto& d = g.detection) {
     out["loop_detection"] = {{"keyframes", d->keyframes},
                              {"candidates", d->candidates},
@@ -339,6 +378,9 @@ std::string summary_line(const RunRecord& record) {
   if (sec("loop_detection") > 0) line << "loop detection " << sec("loop_detection") << ", ";
   line << "fusion " << sec("fusion") << ", meshing " << sec("meshing") << ", pgo " << sec("pgo");
   if (sec("closure_refinement") > 0) line << ", closure refinement " << sec("closure_refinement");
+  if (sec("submap_registration") > 0) {
+    line << ", sub-map registration " << sec("submap_registration");
+  }
   line << ", deformation " << sec("deformation") << ", merge " << sec("merge");
   if (record.reintegrated) line << ", reintegration " << sec("reintegration");
   if (sec("uncorrected_map") > 0) line << ", map before correction " << sec("uncorrected_map");

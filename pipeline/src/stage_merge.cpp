@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <unordered_map>
 
 #include "multimesh/data/progress.h"
@@ -85,6 +86,7 @@ class RobotVotes {
   RobotVotes(std::size_t robots, double cell) : robots_(robots), cell_(cell) {}
 
   void add(std::size_t robot, const std::vector<Eigen::Vector3f>& vertices) {
+    if (!vertices.empty()) first_voter_ = std::min(first_voter_, robot);
     for (const Eigen::Vector3f& v : vertices) {
       const auto [it, added] = cells_.try_emplace(cell_key(v, cell_, {0, 0, 0}), counts_.size());
       if (added) counts_.resize(counts_.size() + robots_, 0);
@@ -93,9 +95,10 @@ class RobotVotes {
   }
 
   /// Per vertex of `merged`, the robot with the most votes in its cell, or in the 27 cells around
-  /// it if its own holds none; ties go to the lower index.
+  /// it if its own holds none, or else the lowest robot that voted; ties go to the lower index.
   std::vector<std::uint16_t> majority(const TriangleMesh& merged) const {
     std::vector<std::uint16_t> ids(merged.num_vertices(), 0);
+    const std::size_t fallback = first_voter_ < robots_ ? first_voter_ : 0;
     std::vector<std::uint32_t> votes(robots_);
     for (std::size_t v = 0; v < merged.num_vertices(); ++v) {
       std::fill(votes.begin(), votes.end(), 0);
@@ -110,14 +113,18 @@ class RobotVotes {
           for (int y = -1; y <= 1; ++y)
             for (int z = -1; z <= 1; ++z) add({x, y, z});
       }
-      ids[v] =
-          static_cast<std::uint16_t>(std::max_element(votes.begin(), votes.end()) - votes.begin());
+      const auto most = std::max_element(votes.begin(), votes.end());
+      // No corrected vertex in any of the 27 cells (the merge's surface can pass a few voxels
+      // from every sub-map's): the lowest robot that voted at all, so that the id is one of the
+      // merged robots.
+      ids[v] = static_cast<std::uint16_t>(*most > 0 ? std::size_t(most - votes.begin()) : fallback);
     }
     return ids;
   }
 
  private:
   std::size_t robots_;
+  std::size_t first_voter_ = std::numeric_limits<std::size_t>::max();
   double cell_;
   std::unordered_map<std::uint64_t, std::size_t> cells_;  // cell -> offset into counts_
   std::vector<std::uint32_t> counts_;

@@ -8,8 +8,12 @@
 #include <stdexcept>
 #include <vector>
 
+#include "point_to_plane.h"
+
 namespace mm::registration {
 namespace {
+
+using detail::Pair;
 
 bool usable(float z, const IcpOptions& o) { return z >= o.min_depth && z <= o.max_depth; }
 
@@ -97,10 +101,9 @@ Eigen::Vector3d fit_normal(const DepthImage& depth, const PinholeCamera& camera,
 class SurfaceMap {
  public:
   SurfaceMap(DepthImage depth, PinholeCamera camera, const IcpOptions& o) : options_(o) {
-    while (depth.width > o.max_width && depth.width >= 2 && depth.height >= 2)
-      halve(depth, camera, o);
-    depth_ = std::move(depth);
-    camera_ = camera;
+    DepthFrame reduced = reduced_for_registration(std::move(depth), camera, o);
+    depth_ = std::move(reduced.depth);
+    camera_ = reduced.camera;
     // Not filled: a normal is written before its state says it is there. Fresh zeroed pages
     // were 40 % of a registration's time when every pixel's point and normal were stored.
     normals_.resize(std::size_t(depth_.width) * depth_.height);
@@ -136,24 +139,6 @@ class SurfaceMap {
   mutable std::vector<std::uint8_t> state_;
 };
 
-/// Normal equations of one iteration: J^T J and J^T r over the pairs, with the update xi =
-/// (omega, v) acting on the left, T <- exp(xi) T, in the target frame.
-struct NormalEquations {
-  Eigen::Matrix<double, 6, 6> JtJ = Eigen::Matrix<double, 6, 6>::Zero();
-  Eigen::Matrix<double, 6, 1> Jtr = Eigen::Matrix<double, 6, 1>::Zero();
-  std::size_t pairs = 0;
-  double squared_residuals = 0;
-  double depth_sum = 0;  ///< of the paired points, for the scale of the rotation columns
-};
-
-/// A sample paired with a target point: q = T s in the target frame, the target's normal n, and
-/// the point-to-plane residual r = n . (q - p).
-struct Pair {
-  Eigen::Vector3d q;
-  Eigen::Vector3d n;
-  double r;
-};
-
 /// Pairs every sample with the target point it projects onto (nearest pixel), within the gate and
 /// with normals that agree. `pairs` is refilled, so its memory serves every iteration.
 void associate(const SurfaceMap& target, const SurfaceMap& source,
@@ -173,128 +158,18 @@ void associate(const SurfaceMap& target, const SurfaceMap& source,
     const Eigen::Vector3d& n = target.normal(t);
     if ((q - p).squaredNorm() > gate * gate) continue;
     if ((T.linear() * source.normal(i)).dot(n) < min_normal_cos) continue;
-    pairs.push_back({q, n, n.dot(q - p)});
+    pairs.push_back({q, n, n.dot(q - p), q.z()});
   }
-}
-
-/// Robust scale of the residuals: 1.4826 times their median absolute value (a Gaussian's sigma).
-/// `scratch` holds the absolute values.
-double residual_scale(const std::vector<Pair>& pairs, std::vector<double>& scratch) {
-  scratch.resize(pairs.size());
-  for (std::size_t k = 0; k < pairs.size(); ++k) scratch[k] = std::abs(pairs[k].r);
-  std::nth_element(scratch.begin(), scratch.begin() + scratch.size() / 2, scratch.end());
-  return 1.4826 * scratch[scratch.size() / 2];
-}
-
-/// Tukey's biweight at `c` scales: residuals beyond it (other surfaces, occlusion edges, the
-/// noise's far tails) get no weight, and the weights fall smoothly so the pairing can change
-/// between iterations without a jump in the cost.
-double tukey_weight(double r, double c) {
-  if (std::abs(r) >= c) return 0.0;
-  const double x = 1.0 - (r / c) * (r / c);
-  return x * x;
-}
-
-/// Linearises the weighted point-to-plane residuals. With q(xi) = q + omega x q + v:
-/// dr/domega = (q x n)^T, dr/dv = n^T.
-NormalEquations linearise(const std::vector<Pair>& pairs, const IcpOptions& o,
-                          std::vector<double>& scratch) {
-  NormalEquations eq;
-  if (pairs.empty()) return eq;
-  const double c = o.tukey_scales * std::max(residual_scale(pairs, scratch), 1e-6);
-  for (const Pair& pair : pairs) {
-    const double w = tukey_weight(pair.r, c);
-    if (w == 0) continue;
-    Eigen::Matrix<double, 6, 1> J;
-    J << pair.q.cross(pair.n), pair.n;
-    eq.JtJ.selfadjointView<Eigen::Upper>().rankUpdate(J, w);
-    eq.Jtr += w * J * pair.r;
-    eq.squared_residuals += pair.r * pair.r;
-    eq.depth_sum += pair.q.z();
-    ++eq.pairs;
-  }
-  eq.JtJ = eq.JtJ.selfadjointView<Eigen::Upper>();
-  return eq;
-}
-
-/// The smallest eigenvalue of J^T J / pairs with the rotation columns (q x n, metres) divided by
-/// the mean depth so that both halves are unitless: 0.006 for the tests' room corner, 0 to
-/// rounding when some motion slides the source along the surfaces (one plane).
-double conditioning(const NormalEquations& eq) {
-  const double length = eq.depth_sum / double(eq.pairs);
-  Eigen::Matrix<double, 6, 1> scale;
-  scale << Eigen::Vector3d::Constant(1.0 / length), Eigen::Vector3d::Ones();
-  const Eigen::Matrix<double, 6, 6> normalised =
-      scale.asDiagonal() * eq.JtJ * scale.asDiagonal() / double(eq.pairs);
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> solver(normalised,
-                                                                    Eigen::EigenvaluesOnly);
-  return solver.eigenvalues()[0];
-}
-
-/// The left perturbation that takes `from` to `to`: (omega, v) with to = exp(omega, v) from, to
-/// first order in v (the prior needs no more: its poses are millimetres apart).
-Eigen::Matrix<double, 6, 1> left_difference(const Pose& to, const Pose& from) {
-  const Pose D = to * from.inverse();
-  const Eigen::AngleAxisd aa(D.linear());
-  Eigen::Matrix<double, 6, 1> delta;
-  delta << aa.angle() * aa.axis(), D.translation();
-  return delta;
-}
-
-/// One Gauss-Newton step of the maximum a posteriori pose: the pairs' point-to-plane residuals,
-/// each of variance (mean squared residual) x residual_correlation, and a Gaussian prior on the
-/// starting pose. The prior holds the directions the surfaces constrain weakly (a corridor's
-/// length) at the start instead of letting small systematic residuals slide them; without one,
-/// the step is damped by a millionth of the matrix's trace for the same purpose.
-Eigen::Matrix<double, 6, 1> gauss_newton_step(const NormalEquations& eq, const Pose& T,
-                                              const Pose& T_start, const IcpOptions& o) {
-  if (o.prior_translation_sigma <= 0 || o.prior_rotation_sigma <= 0) {
-    Eigen::Matrix<double, 6, 6> A = eq.JtJ;
-    A.diagonal().array() += 1e-6 * eq.JtJ.trace();
-    return A.ldlt().solve(-eq.Jtr);
-  }
-  const double variance =
-      std::max(eq.squared_residuals / double(eq.pairs), 1e-12) * o.residual_correlation;
-  Eigen::Matrix<double, 6, 1> prior;
-  prior << Eigen::Vector3d::Constant(1.0 / (o.prior_rotation_sigma * o.prior_rotation_sigma)),
-      Eigen::Vector3d::Constant(1.0 / (o.prior_translation_sigma * o.prior_translation_sigma));
-  Eigen::Matrix<double, 6, 6> A = eq.JtJ / variance;
-  A.diagonal() += prior;
-  const Eigen::Matrix<double, 6, 1> b =
-      eq.Jtr / variance + prior.cwiseProduct(left_difference(T, T_start));
-  return A.ldlt().solve(-b);
-}
-
-/// The information of the pose measured by the pairs (see IcpResult::information). The normal
-/// equations are over the left update (omega, v) in the target frame; a right update (phi, rho)
-/// in the source frame is the same motion when omega = R phi and v = R rho + t x (R phi), so the
-/// information over (rho, phi) is A^T (J^T J / variance) A with that linear map A.
-Eigen::Matrix<double, 6, 6> measured_information(const NormalEquations& eq, const Pose& T,
-                                                 const IcpOptions& o) {
-  const double variance =
-      std::max(eq.squared_residuals / double(eq.pairs), 1e-12) * o.residual_correlation;
-  const Eigen::Matrix3d R = T.linear();
-  const Eigen::Vector3d t = T.translation();
-  Eigen::Matrix3d t_cross;
-  t_cross << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
-  Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
-  A.block<3, 3>(0, 3) = R;            // omega from phi
-  A.block<3, 3>(3, 0) = R;            // v from rho
-  A.block<3, 3>(3, 3) = t_cross * R;  // v from phi
-  return A.transpose() * (eq.JtJ / variance) * A;
-}
-
-/// The update of linearise's model: turn by omega, then move by v (both in the target frame).
-Pose exp_se3_left(const Eigen::Matrix<double, 6, 1>& xi) {
-  Pose step = Pose::Identity();
-  const Eigen::Vector3d omega = xi.head<3>();
-  const double angle = omega.norm();
-  if (angle > 0) step.linear() = Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix();
-  step.translation() = xi.tail<3>();
-  return step;
 }
 
 }  // namespace
+
+DepthFrame reduced_for_registration(DepthImage depth, PinholeCamera camera,
+                                    const IcpOptions& options) {
+  while (depth.width > options.max_width && depth.width >= 2 && depth.height >= 2)
+    halve(depth, camera, options);
+  return {std::move(depth), camera};
+}
 
 IcpResult refine_relative_pose(const DepthView& target, const DepthView& source,
                                const Pose& T_target_source, const IcpOptions& options) {
@@ -318,39 +193,20 @@ IcpResult refine_relative_pose(const DepthView& target, const DepthView& source,
     }
   }
 
-  IcpResult result;
-  result.T_target_source = T_target_source;
-  result.samples = samples.size();
   const double min_normal_cos = std::cos(options.max_normal_angle_deg * M_PI / 180.0);
-  double gate = options.initial_gate;
-  // Reused by every iteration instead of allocated anew (the 251 synthetic closures, one thread:
-  // 10.4 -> 10.1 s, same poses).
-  std::vector<Pair> pairs;
-  pairs.reserve(samples.size());
-  std::vector<double> scratch;
-  for (int it = 0; it < options.max_iterations; ++it) {
-    associate(target_map, source_map, samples, result.T_target_source, gate, min_normal_cos, pairs);
-    const NormalEquations eq = linearise(pairs, options, scratch);
-    result.iterations = it + 1;
-    result.correspondences = eq.pairs;
-    result.rms = eq.pairs ? std::sqrt(eq.squared_residuals / double(eq.pairs)) : 0.0;
-    if (eq.pairs < 6) break;  // fewer pairs than unknowns
-    result.conditioning = conditioning(eq);
-    result.information = measured_information(eq, result.T_target_source, options);
-    const Eigen::Matrix<double, 6, 1> xi =
-        gauss_newton_step(eq, result.T_target_source, T_target_source, options);
-    if (!xi.allFinite()) break;
-    result.T_target_source = exp_se3_left(xi) * result.T_target_source;
-    const bool gate_final = gate <= options.final_gate;
-    if (gate_final && xi.head<3>().norm() < options.convergence &&
-        xi.tail<3>().norm() < options.convergence) {
-      result.converged = true;
-      break;
-    }
-    gate = std::max(gate * options.gate_shrink, options.final_gate);
-  }
-  result.overlap = samples.empty() ? 0.0 : double(result.correspondences) / double(samples.size());
-  return result;
+  detail::IterationSettings settings;
+  settings.max_iterations = options.max_iterations;
+  settings.initial_gate = options.initial_gate;
+  settings.final_gate = options.final_gate;
+  settings.gate_shrink = options.gate_shrink;
+  settings.convergence = options.convergence;
+  settings.solve = {options.tukey_scales, options.prior_translation_sigma,
+                    options.prior_rotation_sigma, options.residual_correlation};
+  return detail::iterate(T_target_source, samples.size(), settings,
+                         [&](const Pose& T, double gate, std::vector<Pair>& pairs) {
+                           associate(target_map, source_map, samples, T, gate, min_normal_cos,
+                                     pairs);
+                         });
 }
 
 }  // namespace mm::registration

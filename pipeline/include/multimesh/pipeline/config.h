@@ -122,6 +122,40 @@ struct ClosureRefinementConfig {
   registration::IcpOptions icp;
 };
 
+/// Overlapping sub-maps registered to each other after the robust solve (submap_registration.h):
+/// their shared surfaces constrain far more than the given closures' frame pairs do.
+struct SubmapRegistrationConfig {
+  SubmapRegistrationConfig() {
+    // The solved poses are centimetres off where the closures were few and noisy (1-3 cm
+    // after the robust solve on synthetic rooms with 1.5 cm closures); the closures' 5 cm first
+    // gate is their refinement's, which starts from a closure's own measurement.
+    icp.initial_gate = 0.10;
+  }
+  bool enabled = true;
+  /// Register, solve, and register again from the solved poses: a start some centimetres off
+  /// converges in the first round, and the second measures from where the first left the graph.
+  std::size_t rounds = 2;
+  /// The sub-maps' surfaces, thinned to one point per cell of this side (metres; 0 = twice
+  /// fusion's voxel size), tell which keyframes see one another's surfaces.
+  double cell = 0;
+  /// Two keyframes' views overlap if this share of what each sees of its own sub-map lies in the
+  /// other's view (the given closures' synthetic front end asks 30 % both ways too).
+  double min_view_overlap = 0.3;
+  /// Each keyframe is registered with at most this many keyframes of other sub-maps, those whose
+  /// views overlap its own most.
+  std::size_t pairs_per_keyframe = 4;
+  /// A registration is used if it paired this share of the source's samples, held all six
+  /// directions, converged, and moved the solved relative pose by no more than the bounds: the
+  /// closure refinement's gates.
+  double min_overlap = 0.3;
+  double min_conditioning = 1e-3;
+  double max_translation_change = 0.10;  ///< metres
+  double max_rotation_change_deg = 5.0;
+  /// Depth-frame ICP; its prior on the solved relative pose is PoseGraphNoise's loop-closure noise
+  /// (as the closure refinement's), and the edge gets the information of its pairs alone.
+  registration::IcpOptions icp;
+};
+
 struct RenderConfig {
   bool enabled = true;
   /// Residual statistics are pooled over every `stats_every`-th depth frame of each robot.
@@ -183,6 +217,7 @@ struct PipelineConfig {
   deform::KeyframeSelection keyframes;
   PoseGraphNoise pose_graph;
   ClosureRefinementConfig closure_refinement;
+  SubmapRegistrationConfig submap_registration;
   pgo::RobustInitOptions robust_init;
   pgo::PgoOptions pgo;
   deform::DeformationOptions deformation;

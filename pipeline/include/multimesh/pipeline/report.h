@@ -70,6 +70,13 @@ struct GraphRecord {
   int components = 1;
   bool converged = false;
   std::optional<ClosureRefinementStats> refinement;
+  std::vector<SubmapRegistrationStats> submap_rounds;  ///< empty if it did not run
+  std::size_t submap_edges_kept = 0, submap_edges_rejected = 0;
+  /// Over the kept registrations of the last round: how far the final solve leaves each one's
+  /// two anchors from the relative pose it measured (mean, metres and degrees).
+  double submap_translation_after = 0, submap_rotation_after_deg = 0;
+  std::optional<ClosureNoiseEstimate> closure_noise;
+  double closure_translation_sigma = 0, closure_rotation_sigma = 0;  ///< given to them
   std::optional<ClosureTruthCounts> truth;
 };
 

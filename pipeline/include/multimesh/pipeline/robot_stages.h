@@ -51,7 +51,7 @@ struct FusedMap {
   std::size_t blocks = 0;         ///< summed over the sub-maps
   /// The largest sub-map's TSDF (at most two are held: one being meshed while the next is fused).
   std::size_t memory_bytes = 0;
-  double read_wait_seconds = 0;   ///< waiting for frames (decoding that fusion did not hide)
+  double read_wait_seconds = 0;  ///< waiting for frames (decoding that fusion did not hide)
   double integrate_seconds = 0;
   double mesh_seconds = 0;  ///< fusion stopped for meshing (most of it overlaps fusion)
 };

@@ -33,12 +33,14 @@
 #include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/trajectory.h"
 #include "multimesh/pgo/optimize.h"
+#include "multimesh/pipeline/closure_noise.h"
 #include "multimesh/pipeline/closure_refinement.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/evaluation.h"
 #include "multimesh/pipeline/pose_graph_builder.h"
 #include "multimesh/pipeline/robot_alignment.h"
 #include "multimesh/pipeline/robot_stages.h"
+#include "multimesh/pipeline/submap_registration.h"
 
 namespace mm::pipeline {
 
@@ -128,13 +130,29 @@ struct BackEndResult {
   RobotAlignment alignment;
   pgo::PgoResult pgo;
   std::optional<ClosureRefinementStats> refinement;  ///< if refinement ran
+  /// What each round of sub-map registration found (none if it did not run), and of its last
+  /// round's registrations, the ones the robust solve kept.
+  std::vector<SubmapRegistrationStats> submap_rounds;
+  std::size_t submap_edges_kept = 0, submap_edges_rejected = 0;
+  /// Mean disagreement of the kept registrations with the final solve (metres, degrees).
+  double submap_translation_after = 0, submap_rotation_after_deg = 0;
+  /// The sub-map registrations of the last round: pgo.graph's edges from `first_submap_edge` on.
+  std::vector<SubmapConstraint> submap_constraints;
+  std::size_t first_submap_edge = 0;
+  /// The noise of the closures that came without one (the dataset's), measured from their
+  /// residuals at the last solve, and the sigmas they were given: the larger of that and the
+  /// assumed PoseGraphNoise loop sigmas (an estimate at the optimum is a lower bound).
+  std::optional<ClosureNoiseEstimate> closure_noise;
+  double closure_translation_sigma = 0, closure_rotation_sigma = 0;
   /// The input closures the optimisation kept, in input order.
   std::vector<LoopClosure> inlier_closures(const std::vector<NumberedClosure>& closures) const;
 };
 
 /// Pose graph of every robot's keyframes and closure frames, robust placement of the robots,
 /// GNC-TLS optimisation, then (config.closure_refinement) the kept closures re-measured by ICP and
-/// the graph solved again. `times` gets pose_graph, robust_init, pgo and closure_refinement.
+/// the graph solved again, then (config.submap_registration) the overlapping sub-maps of robots
+/// placed together registered to each other and the graph solved again, robustly, with them.
+/// `times` gets pose_graph, robust_init, pgo, closure_refinement and submap_registration.
 BackEndResult run_back_end(const RunInputs& inputs, const std::vector<RobotMap>& maps,
                            const PipelineConfig& config, StageTimes& times);
 

@@ -79,6 +79,11 @@ struct IcpResult {
   /// the surfaces do not hold (sliding along one plane) has no information. Zero if fewer than six
   /// pairs were found. The prior, if any, is not in it: it is what the start already knew.
   Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
+  /// `information` plus the prior's, in the same tangent and order: what the result knows of the
+  /// pose, the start's knowledge included. It is the information of the measurement the result
+  /// replaces: along a direction the surfaces do not hold it is the prior's, not zero. Equal to
+  /// `information` without a prior.
+  Eigen::Matrix<double, 6, 6> posterior_information = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
 /// A depth image (metres, 0 = no measurement) and the camera that took it.
@@ -86,6 +91,16 @@ struct DepthView {
   const DepthImage& depth;
   const PinholeCamera& camera;
 };
+
+/// A depth frame and its camera as the registration works on them: averaged down 2x2 until it is
+/// no wider than IcpOptions::max_width, as refine_relative_pose does with a wider frame. A frame
+/// registered against many others is reduced once and held at that size.
+struct DepthFrame {
+  DepthImage depth;
+  PinholeCamera camera;
+};
+DepthFrame reduced_for_registration(DepthImage depth, PinholeCamera camera,
+                                    const IcpOptions& options = {});
 
 /// Refines T_target_source (the source camera in the target camera's frame) so that the source
 /// frame's points lie on the target frame's surface. Deterministic (one thread; callers register
