@@ -74,8 +74,6 @@ const std::map<std::string, std::string>& bad_values() {
       {"closure_refinement.max_rotation_change_deg", "0"},
       {"closure_refinement.max_mean_change_chi2", "0"},
       {"closure_refinement.sample_size", "0"},
-      {"closure_refinement.translation_sigma", "0"},
-      {"closure_refinement.rotation_sigma", "0"},
       {"closure_refinement.icp_max_width", "15"},
       {"closure_refinement.icp_max_iterations", "0"},
       {"closure_refinement.icp_final_gate", "0"},

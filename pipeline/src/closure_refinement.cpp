@@ -2,9 +2,13 @@
 
 #include <tbb/parallel_for.h>
 
+#include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <optional>
+#include <tuple>
+#include <utility>
 
 #include "multimesh/data/io.h"
 #include "multimesh/data/sequence.h"
@@ -44,27 +48,55 @@ enum class Outcome {
 struct Refinement {
   Outcome outcome = Outcome::kMissingFrame;
   Pose T_ci_cj = Pose::Identity();
+  Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();  ///< posterior
   double translation_change = 0;
   double rotation_change_deg = 0;
+  double change_chi2 = 0;
 };
 
-Refinement refine_one(const LoopClosure& closure, const DepthFrames& frames_i,
-                      const DepthFrames& frames_j, const ClosureRefinementConfig& config) {
+/// Per-axis sigmas of an information's translation and rotation blocks: the square roots of the
+/// mean variance of each (the isotropic fit the pose graph's cost makes of them too).
+std::pair<double, double> isotropic_sigmas(const Eigen::Matrix<double, 6, 6>& information) {
+  const Eigen::Matrix<double, 6, 6> covariance = information.inverse();
+  return {std::sqrt(covariance.topLeftCorner<3, 3>().trace() / 3),
+          std::sqrt(covariance.bottomRightCorner<3, 3>().trace() / 3)};
+}
+
+/// The squared Mahalanobis distance of a change from the measured closure to its refinement
+/// under the closure's own information (the change in the edge's tangent: translation and
+/// rotation vector of measured^-1 refined): chi-square with 6 degrees of freedom, mean 6, if the
+/// closure was as noisy as its information says and ICP exact.
+double change_chi2(const Pose& measured, const Pose& refined,
+                   const Eigen::Matrix<double, 6, 6>& information) {
+  const Pose change = measured.inverse() * refined;
+  const Eigen::AngleAxisd aa(change.linear());
+  Eigen::Matrix<double, 6, 1> delta;
+  delta << change.translation(), aa.angle() * aa.axis();
+  return delta.dot(information * delta);
+}
+
+/// The closure registered with its own noise (`information`, its edge's) as the ICP's prior.
+Refinement refine_one(const LoopClosure& closure, const Eigen::Matrix<double, 6, 6>& information,
+                      const DepthFrames& frames_i, const DepthFrames& frames_j,
+                      const ClosureRefinementConfig& config) {
   Refinement r;
   const std::optional<DepthImage> target = frames_i.at(closure.stamp_i);
   const std::optional<DepthImage> source = frames_j.at(closure.stamp_j);
   if (!target || !source) return r;
-  const registration::IcpResult icp = registration::refine_relative_pose(
-      {*target, frames_i.camera()}, {*source, frames_j.camera()}, closure.T_ci_cj, config.icp);
-  r.T_ci_cj = icp.T_target_source;
-  r.translation_change = (icp.T_target_source.translation() - closure.T_ci_cj.translation()).norm();
-  r.rotation_change_deg =
-      rotation_angle_between(icp.T_target_source, closure.T_ci_cj) * 180.0 / M_PI;
-  if (icp.overlap < config.min_overlap) {
+  registration::IcpOptions icp = config.icp;
+  std::tie(icp.prior_translation_sigma, icp.prior_rotation_sigma) = isotropic_sigmas(information);
+  const registration::IcpResult result = registration::refine_relative_pose(
+      {*target, frames_i.camera()}, {*source, frames_j.camera()}, closure.T_ci_cj, icp);
+  r.T_ci_cj = result.T_target_source;
+  r.information = result.posterior_information;
+  r.translation_change = (r.T_ci_cj.translation() - closure.T_ci_cj.translation()).norm();
+  r.rotation_change_deg = rotation_angle_between(r.T_ci_cj, closure.T_ci_cj) * 180.0 / M_PI;
+  r.change_chi2 = change_chi2(closure.T_ci_cj, r.T_ci_cj, information);
+  if (result.overlap < config.min_overlap) {
     r.outcome = Outcome::kLowOverlap;
-  } else if (icp.conditioning < config.min_conditioning) {
+  } else if (result.conditioning < config.min_conditioning) {
     r.outcome = Outcome::kIllConditioned;
-  } else if (!icp.converged) {
+  } else if (!result.converged) {
     r.outcome = Outcome::kNotConverged;
   } else if (r.translation_change > config.max_translation_change ||
              r.rotation_change_deg > config.max_rotation_change_deg) {
@@ -75,23 +107,13 @@ Refinement refine_one(const LoopClosure& closure, const DepthFrames& frames_i,
   return r;
 }
 
-/// The squared Mahalanobis distance of a refinement's change under the measured closures' noise
-/// (per axis sigma_t and sigma_r): chi-square with 6 degrees of freedom, mean 6, if the closures
-/// were as noisy as stated and ICP exact.
-double change_chi2(const Refinement& r, const registration::IcpOptions& icp) {
-  const double t = r.translation_change / icp.prior_translation_sigma;
-  const double a = r.rotation_change_deg * M_PI / 180.0 / icp.prior_rotation_sigma;
-  return t * t + a * a;
-}
-
-void count(ClosureRefinementStats& stats, const Refinement& r,
-           const registration::IcpOptions& icp) {
+void count(ClosureRefinementStats& stats, const Refinement& r) {
   switch (r.outcome) {
     case Outcome::kRefined:
       ++stats.refined;
       stats.mean_translation_change += r.translation_change;
       stats.mean_rotation_change_deg += r.rotation_change_deg;
-      stats.mean_change_chi2 += change_chi2(r, icp);
+      stats.mean_change_chi2 += r.change_chi2;
       break;
     case Outcome::kMissingFrame:
       ++stats.missing_frame;
@@ -113,11 +135,10 @@ void count(ClosureRefinementStats& stats, const Refinement& r,
 }
 
 /// Counts and mean changes over the closures registered so far.
-ClosureRefinementStats summarise(const std::vector<std::optional<Refinement>>& results,
-                                 const registration::IcpOptions& icp) {
+ClosureRefinementStats summarise(const std::vector<std::optional<Refinement>>& results) {
   ClosureRefinementStats stats;
   for (const std::optional<Refinement>& r : results)
-    if (r) count(stats, *r, icp);
+    if (r) count(stats, *r);
   if (stats.refined > 0) {
     stats.mean_translation_change /= double(stats.refined);
     stats.mean_rotation_change_deg /= double(stats.refined);
@@ -154,8 +175,10 @@ ClosureRefinementStats refine_loop_closures(PoseGraph& graph, const BuiltPoseGra
     tbb::parallel_for(std::size_t(0), picks.size(), [&](std::size_t p) {
       const std::size_t k = picks[p];
       const LoopClosure& closure = closures.at(built.closure_of_edge[todo[k]]).closure;
-      results[k] =
-          refine_one(closure, frames.at(closure.robot_i), frames.at(closure.robot_j), config);
+      const Eigen::Matrix<double, 6, 6>& information =
+          graph.edges.at(built.edge_of_closure[todo[k]]).information;
+      results[k] = refine_one(closure, information, frames.at(closure.robot_i),
+                              frames.at(closure.robot_j), config);
     });
   };
   // A sample spread over the closures first: if its registrations already disagree with the
@@ -163,22 +186,22 @@ ClosureRefinementStats refine_loop_closures(PoseGraph& graph, const BuiltPoseGra
   // the 7-Scenes split this saves 20 s of registrations).
   const auto [sample, rest] = split_sample(todo.size(), config.sample_size);
   register_picks(sample);
-  ClosureRefinementStats stats = summarise(results, config.icp);
+  ClosureRefinementStats stats = summarise(results);
   if (stats.refined > 0 && stats.mean_change_chi2 > 1.5 * config.max_mean_change_chi2) return stats;
   register_picks(rest);
-  stats = summarise(results, config.icp);
+  stats = summarise(results);
   // ICP moving the closures by more than their noise on average is a systematic disagreement
   // between the depth and the poses (as on 7-Scenes), or the closures' noise is understated.
   // Either way mixing the two would bend the graph.
   if (stats.refined == 0 || stats.mean_change_chi2 > config.max_mean_change_chi2) return stats;
   stats.applied = true;
-  const Eigen::Matrix<double, 6, 6> information =
-      diagonal_information(config.translation_sigma, config.rotation_sigma);
+  // The refinement replaces the measurement: its information is what the closure and the pairs
+  // knew together (the ICP's posterior).
   for (std::size_t k = 0; k < todo.size(); ++k) {
     if (results[k]->outcome != Outcome::kRefined) continue;
     PoseGraphEdge& edge = graph.edges.at(built.edge_of_closure[todo[k]]);
     edge.measurement = results[k]->T_ci_cj;
-    edge.information = information;
+    edge.information = results[k]->information;
   }
   return stats;
 }

@@ -188,8 +188,6 @@ void visit_config(PipelineConfig& c, V& v) {
             "use the refinements only if they agree with the closures' noise on average");
     v.value("sample_size", r.sample_size, at_least(1),
             "closures registered first; the rest are skipped if these clearly disagree");
-    v.value("translation_sigma", r.translation_sigma, positive(), "metres; refined closures");
-    v.value("rotation_sigma", r.rotation_sigma, positive(), "radians; refined closures");
     v.value("icp_max_width", r.icp.max_width, at_least(16),
             "pixels; wider frames are halved first");
     v.value("icp_max_iterations", r.icp.max_iterations, at_least(1), "");

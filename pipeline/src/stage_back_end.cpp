@@ -34,9 +34,7 @@ void warn_refinement_refused(const ClosureRefinementStats& stats, double bound) 
 void refine_closures(const RunInputs& inputs, const PipelineConfig& config, BackEndResult& result,
                      StageTimes& times) {
   PoseGraph refined = result.pgo.graph;
-  ClosureRefinementConfig refinement_config = config.closure_refinement;
-  refinement_config.icp.prior_translation_sigma = config.pose_graph.loop_translation_sigma;
-  refinement_config.icp.prior_rotation_sigma = config.pose_graph.loop_rotation_sigma;
+  const ClosureRefinementConfig& refinement_config = config.closure_refinement;
   const Stopwatch watch;
   result.refinement =
       refine_loop_closures(refined, result.built, inputs.closures, result.pgo.inlier,
@@ -268,11 +266,13 @@ BackEndResult run_back_end(const RunInputs& inputs, const std::vector<RobotMap>&
   options.initialization_weights = result.alignment.initialization_weights;
   result.pgo = pgo::optimize_pose_graph(result.alignment.graph, options);
   times.add("pgo", watch.seconds());
+  // The sub-maps first: their registrations make the solve the closures' noise is measured at,
+  // and the refinement then judges each closure by that noise.
+  result.first_submap_edge = result.pgo.graph.edges.size();
+  if (config.submap_registration.enabled) register_submaps(inputs, maps, config, result, times);
   if (config.closure_refinement.enabled && result.pgo.inliers > 0) {
     refine_closures(inputs, config, result, times);
   }
-  result.first_submap_edge = result.pgo.graph.edges.size();
-  if (config.submap_registration.enabled) register_submaps(inputs, maps, config, result, times);
   return result;
 }
 

@@ -103,22 +103,18 @@ struct ClosureRefinementConfig {
   double max_translation_change = 0.05;  ///< metres
   double max_rotation_change_deg = 3.0;
   /// The refinements are used only if their changes are, on average, no larger than the measured
-  /// closures' noise (PoseGraphNoise's loop sigmas) allows: a mean squared Mahalanobis distance
-  /// at most the mean of chi-square with 6 degrees of freedom. Measured: 1.9 on the synthetic
-  /// default, where the frames' depth and poses agree; 13.5 on the 7-Scenes split, whose depth and
-  /// poses disagree (ICP moved closures 13 mm and 0.6 degrees on average, and used, it took the
-  /// ATE from 3.7 to 9.4 mm; docs/pipeline.md has what was found of why).
+  /// closures' noise allows: the mean over the refined closures of each change's squared
+  /// Mahalanobis distance under that closure's own information (measured by its registration for
+  /// a detected closure, by closure_noise.h for the dataset's) at most the mean of chi-square with
+  /// 6 degrees of freedom. Depth and poses that disagree systematically (on the 7-Scenes split
+  /// ICP moved closures 13 mm and 0.6 degrees on average, and used, it took the ATE from 3.7 to
+  /// 9.4 mm; docs/pipeline.md has what was found of why) exceed it.
   double max_mean_change_chi2 = 6.0;
   /// Closures registered first, spread over the file; the rest are skipped when these already
   /// exceed max_mean_change_chi2 by half.
   std::size_t sample_size = 64;
-  /// Noise of a refined closure, per axis. On the 251 true closures of the synthetic default
-  /// refinement took the error from 5.2 mm and 0.34 degrees rms (3 mm and 0.2 degrees per axis)
-  /// to 3.5 mm and 0.105 degrees (2 mm and 0.001 rad per axis); the graph is told a little more,
-  /// as it is for measured closures (PoseGraphNoise).
-  double translation_sigma = 0.003;  ///< metres
-  double rotation_sigma = 0.002;     ///< radians
-  /// ICP options; its prior on the measured pose is PoseGraphNoise's loop-closure noise.
+  /// ICP options; its prior on the measured pose is the closure's own noise (its edge's
+  /// information), and a refined closure's information is the ICP's posterior.
   registration::IcpOptions icp;
 };
 
