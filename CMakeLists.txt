@@ -33,7 +33,7 @@ endif()
 # What data/ (every reader, in both trees) needs.
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(assimp REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)  # imgcodecs: tests only (reference decoder)
+find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc calib3d)  # imgcodecs: tests only (reference decoder)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)

@@ -16,6 +16,7 @@ add_library(mm_data
   src/loop_closure_io.cpp
   src/closure_evidence_io.cpp
   src/sequence.cpp
+  src/undistortion.cpp
   src/frame_prefetcher.cpp
   src/mesh_io.cpp
   src/ply_writer.cpp
@@ -30,4 +31,5 @@ target_include_directories(mm_data PUBLIC include)
 target_link_libraries(mm_data
   PUBLIC Eigen3::Eigen
   PRIVATE Threads::Threads PkgConfig::LIBDEFLATE PNG::PNG JPEG::JPEG yaml-cpp
-          assimp::assimp spdlog::spdlog nlohmann_json::nlohmann_json)
+          assimp::assimp spdlog::spdlog nlohmann_json::nlohmann_json
+          opencv_core opencv_imgproc opencv_calib3d)  # undistortion.cpp: lens distortion

@@ -42,7 +42,7 @@ endfunction()
 mm_add_test(test_render LIBS mm_render TBB::tbb)
 mm_add_test(test_synth LIBS mm_synth mm_render mm_tsdf mm_meshing
             SLOW "SynthFusion.GroundTruthPosesReproduceTheMeshAndOdometryIsWorse")
-mm_add_test(test_data LIBS mm_data opencv_core opencv_imgcodecs opencv_imgproc)
+mm_add_test(test_data LIBS mm_data opencv_core opencv_imgcodecs opencv_imgproc opencv_calib3d)
 mm_add_test(test_tsdf LIBS mm_tsdf TBB::tbb)
 mm_add_test(test_meshing LIBS mm_meshing TBB::tbb)
 mm_add_test(test_deform LIBS mm_deform Ceres::ceres)  # Ceres: the eq. 11 energy test

@@ -11,6 +11,7 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -28,6 +29,7 @@
 #include "multimesh/data/pose.h"
 #include "multimesh/data/sequence.h"
 #include "multimesh/data/trajectory.h"
+#include "multimesh/data/undistortion.h"
 #include "shared_data.h"
 #include "temp_dir.h"
 
@@ -617,6 +619,78 @@ TEST(Dataset, LoadsRobotsCamerasAndPaths) {
   EXPECT_HAS(message_of<mm::InputError>([&] { d.robot("zz"); }), "'zz'");
   // The manifest file itself may be given instead of its folder.
   EXPECT_EQ(mm::load_dataset(dir / "dataset.yaml").robots.size(), 2u);
+}
+
+TEST(Dataset, LensDistortionIsReadPerCameraAndCheckedForFiveNumbers) {
+  {
+    TempDir dir;  // TUM's published fr1 coefficients for the shared camera; robot b has none
+    make_dataset(dir, std::string(kCamera) +
+                          "  distortion: [0.2624, -0.9531, -0.0054, 0.0026, 1.1633]\n"
+                          "robots:\n  - id: a\n    sequence: ra\n"
+                          "  - id: b\n    sequence: rb\n"
+                          "    camera:\n      distortion: [0, 0, 0, 0, 0]\n");
+    const mm::DatasetManifest d = mm::load_dataset(dir.path());
+    EXPECT_TRUE(d.robots[0].camera.distorted());
+    EXPECT_EQ(d.robots[0].camera.distortion[1], -0.9531);
+    EXPECT_EQ(d.robots[0].camera.distortion[4], 1.1633);
+    EXPECT_FALSE(d.robots[1].camera.distorted());
+  }
+  for (const char* bad : {"[0.1, 0.2]", "[0.1, 0.2, 0.0, 0.0, nope]", "0.1"}) {
+    TempDir dir;  // line 9: after the seven camera keys
+    make_dataset(dir, std::string(kCamera) + "  distortion: " + bad +
+                          "\nrobots:\n  - id: a\n    sequence: ra\n");
+    const std::string e = load_error(dir);
+    EXPECT_HAS(e, "dataset.yaml:9:");
+    EXPECT_HAS(e, "distortion");
+  }
+}
+
+TEST(Undistortion, RecordedPixelsReturnToWhereAPinholeCameraSeesThem) {
+  // A smooth depth field over the pinhole image, z(x, y) = 2 + 0.5 x + 0.25 y in normalised
+  // coordinates, recorded through TUM's fr1 lens: each recorded pixel holds the depth of the
+  // pinhole point the lens bent onto it (cv::undistortPoints, an independent inverse). After
+  // undistortion each pixel holds its own point's depth again, to the nearest pixel's step.
+  mm::PinholeCamera camera;
+  camera.width = 640;
+  camera.height = 480;
+  camera.fx = 517.3;
+  camera.fy = 516.5;
+  camera.cx = 318.6;
+  camera.cy = 255.3;
+  camera.distortion = {0.2624, -0.9531, -0.0054, 0.0026, 1.1633};
+  const auto z_at = [](double x, double y) { return 2.0 + 0.5 * x + 0.25 * y; };
+  std::vector<cv::Point2d> recorded_pixels;
+  for (int v = 0; v < camera.height; ++v)
+    for (int u = 0; u < camera.width; ++u) recorded_pixels.emplace_back(u, v);
+  std::vector<cv::Point2d> normalised;
+  const cv::Matx33d K(camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
+  cv::undistortPoints(recorded_pixels, normalised, K,
+                      std::vector<double>(camera.distortion.begin(), camera.distortion.end()));
+  mm::DepthImage recorded(camera.width, camera.height, 0.0f);
+  for (std::size_t i = 0; i < normalised.size(); ++i) {
+    recorded.data[i] = float(z_at(normalised[i].x, normalised[i].y));
+  }
+  const mm::Undistortion* undistortion = mm::undistortion_of(camera);
+  ASSERT_NE(undistortion, nullptr);
+  const mm::DepthImage out = undistortion->depth(recorded);
+  // One pixel of the field is 0.5 / 517 + 0.25 / 516 = 0.0015 m: nearest-pixel resampling is
+  // within a pixel's step (x 1.5 for the lens' stretch), and without undistortion the recorded
+  // image is centimetres off away from the centre.
+  double worst = 0, worst_recorded = 0;
+  for (int v = 40; v < camera.height - 40; ++v) {
+    for (int u = 40; u < camera.width - 40; ++u) {
+      const double z = z_at((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy);
+      ASSERT_GT(out.at(u, v), 0.0f) << u << " " << v;
+      worst = std::max(worst, std::abs(out.at(u, v) - z));
+      worst_recorded = std::max(worst_recorded, std::abs(recorded.at(u, v) - z));
+    }
+  }
+  EXPECT_LT(worst, 0.0025);
+  EXPECT_GT(worst_recorded, 0.01);
+  // The same tables for the same camera; none for a camera without distortion.
+  EXPECT_EQ(mm::undistortion_of(camera), undistortion);
+  camera.distortion = {};
+  EXPECT_EQ(mm::undistortion_of(camera), nullptr);
 }
 
 TEST(Dataset, BadManifestsNameTheProblem) {

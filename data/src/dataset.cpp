@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
+#include <array>
 #include <cmath>
 #include <set>
 #include <string>
@@ -51,6 +52,19 @@ double read_number(const Manifest& m, const YAML::Node& node, const std::string&
   return value;
 }
 
+/// The optional `distortion: [k1, k2, p1, p2, k3]` (OpenCV's model); zeros where it is absent.
+std::array<double, 5> read_distortion(const Manifest& m, const YAML::Node& node) {
+  std::array<double, 5> coefficients{};
+  if (!node.IsDefined() || node.IsNull()) return coefficients;
+  if (!node.IsSequence() || node.size() != coefficients.size()) {
+    m.fail(node, "camera: 'distortion' must be a list of 5 numbers [k1, k2, p1, p2, k3]");
+  }
+  for (std::size_t k = 0; k < coefficients.size(); ++k) {
+    coefficients[k] = read_number(m, node[k], "distortion");
+  }
+  return coefficients;
+}
+
 /// A robot's own camera key if it gives one, else the dataset's; undefined if neither has it.
 YAML::Node camera_key(const YAML::Node& shared, const YAML::Node& own, const std::string& key) {
   if (own.IsDefined() && own[key]) return own[key];
@@ -62,8 +76,8 @@ YAML::Node camera_key(const YAML::Node& shared, const YAML::Node& own, const std
 /// replace the shared ones one by one, so a robot may give only what differs.
 PinholeCamera read_camera(const Manifest& m, const YAML::Node& shared, const YAML::Node& own,
                           const YAML::Node& robot_entry, const std::string& robot) {
-  static const std::set<std::string> keys = {"width", "height", "fx",         "fy",
-                                             "cx",    "cy",     "depth_scale"};
+  static const std::set<std::string> keys = {"width", "height", "fx",          "fy",
+                                             "cx",    "cy",     "depth_scale", "distortion"};
   for (const YAML::Node* block : {&shared, &own}) {
     if (!block->IsDefined()) continue;
     if (!block->IsMap()) m.fail(*block, "'camera' must be a map of numbers");
@@ -95,6 +109,7 @@ PinholeCamera read_camera(const Manifest& m, const YAML::Node& shared, const YAM
   camera.cx = number("cx", false);
   camera.cy = number("cy", false);
   camera.depth_scale = number("depth_scale", true);
+  camera.distortion = read_distortion(m, camera_key(shared, own, "distortion"));
   return camera;
 }
 

@@ -12,6 +12,7 @@
 #include "line_reader.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
+#include "multimesh/data/undistortion.h"
 
 namespace mm {
 namespace fs = std::filesystem;
@@ -155,9 +156,8 @@ Frame SequenceReader::load(const FrameToLoad& request) const {
   frame.timestamp = entry.timestamp;
   frame.depth_path = entry.relative_path;
   frame.T_world_camera = request.pose;
-  frame.depth = read_frame_image(depth_list, index, entry, [&] {
-    return read_depth_png(robot_.sequence_dir / entry.relative_path, robot_.camera.depth_scale);
-  });
+  frame.depth = read_frame_image(depth_list, index, entry,
+                                 [&] { return read_depth_frame(robot_, entry.relative_path); });
   if (frame.depth.width != robot_.camera.width || frame.depth.height != robot_.camera.height) {
     throw InputError(depth_list, describe_frame(index, entry) + ": depth image " +
                                      (robot_.sequence_dir / entry.relative_path).string() + " is " +
@@ -189,9 +189,8 @@ void SequenceReader::load_color(std::size_t index, Frame& frame) const {
   const std::optional<std::size_t> c = color_of_depth_[index];
   if (!c) return;
   const ImageEntry& entry = color_[*c];
-  frame.color = read_frame_image(robot_.sequence_dir / "rgb.txt", *c, entry, [&] {
-    return read_color_image(robot_.sequence_dir / entry.relative_path);
-  });
+  frame.color = read_frame_image(robot_.sequence_dir / "rgb.txt", *c, entry,
+                                 [&] { return read_color_frame(robot_, entry.relative_path); });
 }
 
 }  // namespace mm

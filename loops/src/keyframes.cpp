@@ -9,6 +9,7 @@
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/data/sequence.h"
+#include "multimesh/data/undistortion.h"
 #include "orb_features.h"
 
 namespace mm::loops {
@@ -92,15 +93,14 @@ RobotKeyframes extract_keyframes(const RobotRecording& robot, const Trajectory* 
   Progress progress("keyframes " + robot.id, picked.size(), "keyframes");
   for (std::size_t i : picked) {
     const fs::path depth_file = robot.sequence_dir / depth[i].relative_path;
-    DepthImage image = read_depth_png(depth_file, robot.camera.depth_scale);
+    DepthImage image = read_depth_frame(robot, depth[i].relative_path);
     if (image.width != robot.camera.width || image.height != robot.camera.height) {
       throw InputError(depth_file, "depth image is " + std::to_string(image.width) + "x" +
                                        std::to_string(image.height) + ", the camera " +
                                        std::to_string(robot.camera.width) + "x" +
                                        std::to_string(robot.camera.height));
     }
-    const ColorImage colour =
-        read_color_image(robot.sequence_dir / color[*color_of_depth[i]].relative_path);
+    const ColorImage colour = read_color_frame(robot, color[*color_of_depth[i]].relative_path);
     out.keyframes.push_back(
         make_keyframe(i, depth[i].timestamp, robot.camera, std::move(image), colour, options));
     progress.advance();

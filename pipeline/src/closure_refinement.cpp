@@ -12,6 +12,7 @@
 
 #include "multimesh/data/io.h"
 #include "multimesh/data/sequence.h"
+#include "multimesh/data/undistortion.h"
 
 namespace mm::pipeline {
 namespace {
@@ -27,7 +28,7 @@ class DepthFrames {
     auto it = std::lower_bound(list_.begin(), list_.end(), stamp - kSameStampTolerance,
                                [](const ImageEntry& e, double t) { return e.timestamp < t; });
     if (it == list_.end() || it->timestamp > stamp + kSameStampTolerance) return std::nullopt;
-    return read_depth_png(robot_->sequence_dir / it->relative_path, robot_->camera.depth_scale);
+    return read_depth_frame(*robot_, it->relative_path);
   }
   const PinholeCamera& camera() const { return robot_->camera; }
 

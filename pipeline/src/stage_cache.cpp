@@ -67,7 +67,10 @@ StageKey& StageKey::add(const std::vector<double>& values) {
 
 StageKey& StageKey::add(const PinholeCamera& camera) {
   add(static_cast<std::uint64_t>(camera.width)).add(static_cast<std::uint64_t>(camera.height));
-  return add(camera.fx).add(camera.fy).add(camera.cx).add(camera.cy).add(camera.depth_scale);
+  add(camera.fx).add(camera.fy).add(camera.cx).add(camera.cy).add(camera.depth_scale);
+  // The images every stage sees are undistorted with these.
+  for (double c : camera.distortion) add(c);
+  return *this;
 }
 
 StageKey& StageKey::add_file(const fs::path& file) {

@@ -11,6 +11,7 @@
 
 #include "multimesh/data/io.h"
 #include "multimesh/data/sequence.h"
+#include "multimesh/data/undistortion.h"
 #include "multimesh/registration/icp.h"
 
 namespace mm::pipeline {
@@ -293,8 +294,7 @@ std::vector<std::optional<registration::DepthFrame>> depth_frames(
                                      [](const ImageEntry& e, double t) { return e.timestamp < t; });
     if (it == list.end() || it->timestamp > stamp + kSameStampTolerance) return;
     frames[v] = registration::reduced_for_registration(
-        read_depth_png(recording.sequence_dir / it->relative_path, recording.camera.depth_scale),
-        recording.camera, icp);
+        read_depth_frame(recording, it->relative_path), recording.camera, icp);
   });
   return frames;
 }

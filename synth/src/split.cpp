@@ -8,6 +8,7 @@
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/data/sequence.h"
+#include "multimesh/data/undistortion.h"
 #include "multimesh/synth/random.h"
 #include "multimesh/synth/synthetic_dataset.h"
 
@@ -134,8 +135,7 @@ SplitSummary split_dataset(const fs::path& source, const fs::path& out_dir, cons
     summary.frames_per_robot.push_back(end - begin);
 
     for (std::size_t i = begin; o.with_closures && i < end; i += o.keyframe_every) {
-      const DepthImage d =
-          read_depth_png(robot.sequence_dir / depth[i].relative_path, robot.camera.depth_scale);
+      const DepthImage d = read_depth_frame(robot, depth[i].relative_path);
       if (d.width != robot.camera.width || d.height != robot.camera.height) {
         throw InputError(robot.sequence_dir / depth[i].relative_path,
                          "depth image size differs from the camera's");

@@ -133,7 +133,12 @@ void write_manifest(const fs::path& dir, const std::string& name, const PinholeC
     << "camera:\n"
     << "  width: " << c.width << "\n  height: " << c.height << "\n  fx: " << c.fx
     << "\n  fy: " << c.fy << "\n  cx: " << c.cx << "\n  cy: " << c.cy
-    << "\n  depth_scale: " << c.depth_scale << "\nrobots:\n";
+    << "\n  depth_scale: " << c.depth_scale << "\n";
+  if (c.distorted()) {
+    s << "  distortion: [" << c.distortion[0] << ", " << c.distortion[1] << ", " << c.distortion[2]
+      << ", " << c.distortion[3] << ", " << c.distortion[4] << "]\n";
+  }
+  s << "robots:\n";
   for (const std::string& id : robot_ids) {
     s << "  - id: \"" << id << "\"\n    sequence: robot_" << id << "\n";
     if (parts.odometry) s << "    odometry: robot_" << id << "/odometry.txt\n";

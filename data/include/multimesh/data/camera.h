@@ -2,6 +2,7 @@
 // Pinhole camera with the optical frame of dataset-format.md: x right, y down, z forward.
 
 #include <Eigen/Core>
+#include <array>
 
 namespace mm {
 
@@ -11,6 +12,16 @@ struct PinholeCamera {
   double fx = 0, fy = 0, cx = 0, cy = 0;
   /// Raw 16-bit depth value / depth_scale = metres.
   double depth_scale = 1000.0;
+  /// Lens distortion of the recorded images, OpenCV's model (k1, k2, p1, p2, k3); all zero for
+  /// images that need none. The images are undistorted as they are read (undistortion.h), so
+  /// every stage sees the pinhole camera above.
+  std::array<double, 5> distortion{};
+  bool distorted() const {
+    for (double c : distortion) {
+      if (c != 0) return true;
+    }
+    return false;
+  }
 
   /// Point in the camera frame seen at pixel (u, v) (pixel centres at integer coordinates) at
   /// z-depth z.
