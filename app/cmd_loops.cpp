@@ -13,6 +13,7 @@
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
+#include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/stopwatch.h"
 #include "multimesh/loops/detect.h"
 #include "multimesh/loops/keyframes.h"
@@ -46,15 +47,33 @@ std::optional<Trajectory> odometry_of(const RobotRecording& robot, const std::st
   return std::nullopt;
 }
 
+/// Per robot, where `multimesh odometry` (DIR/odometry_stats.json, if DIR has one) started its
+/// trajectory again after a break it did not bridge.
+std::map<std::string, std::vector<double>> segment_starts_of(const std::string& dir) {
+  std::map<std::string, std::vector<double>> starts;
+  if (dir.empty() || !fs::exists(fs::path(dir) / "odometry_stats.json")) return starts;
+  for (const RobotOdometryStats& r :
+       read_odometry_stats(fs::path(dir) / "odometry_stats.json").robots) {
+    for (std::size_t s = 1; s < r.segments.size(); ++s) {
+      starts[r.robot].push_back(r.segments[s].first_stamp);
+    }
+  }
+  return starts;
+}
+
 void run(const LoopsCommand& c) {
   Stopwatch clock;
   c.keyframes.check();
   c.detection.check();
   const DatasetManifest manifest = load_dataset(c.dataset);
   std::vector<loops::RobotKeyframes> robots;
+  const std::map<std::string, std::vector<double>> starts = segment_starts_of(c.odometry_dir);
   for (const RobotRecording& robot : manifest.robots) {
     const std::optional<Trajectory> odometry = odometry_of(robot, c.odometry_dir);
     robots.push_back(loops::extract_keyframes(robot, odometry ? &*odometry : nullptr, c.keyframes));
+    if (const auto it = starts.find(robot.id); it != starts.end()) {
+      robots.back().segment_starts = it->second;
+    }
   }
   const double seconds_keyframes = clock.seconds();
   const loops::LoopDetection detection = loops::detect_loop_closures(robots, c.detection);

@@ -2,7 +2,9 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <memory>
+#include <vector>
 
 #include "commands.h"
 #include "multimesh/synth/synthetic_dataset.h"
@@ -68,11 +70,33 @@ void add_synth_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--closures-per-pair", options->closures.max_per_robot_pair,
                   "Inlier loop closures per robot pair (intra-robot pairs included), at most")
       ->capture_default_str();
+  auto dropout_frames = std::make_shared<std::vector<std::size_t>>(std::vector<std::size_t>{
+      options->faults.dropout_min_frames, options->faults.dropout_max_frames});
+  cmd->add_option("--dropouts", options->faults.dropout_places,
+                  "Recording faults: places per robot where the depth drops out (every other one "
+                  "a whole frame lost, the others an occluder closer than the sensor's range)")
+      ->capture_default_str();
+  cmd->add_option("--dropout-frames", *dropout_frames,
+                  "Frames each dropout lasts: MIN MAX, drawn evenly between them")
+      ->expected(2)
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--exposure-change", options->faults.exposure_change,
+                  "Recording faults: the colour gain steps about once a second to exp(N(0, this))")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--motion-blur", options->faults.motion_blur,
+                  "Recording faults: colour exposure time as a share of the frame interval "
+                  "(0 = sharp)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   cmd->add_flag(
       "--no-depth-noise", [options](std::int64_t) { options->noise.enabled = false; },
       "Write noise-free depth");
-  cmd->callback([options, out_dir, scene, &exit_code] {
+  cmd->callback([options, out_dir, scene, dropout_frames, &exit_code] {
     synth::SynthOptions o = *options;
+    o.faults.dropout_min_frames = std::min((*dropout_frames)[0], (*dropout_frames)[1]);
+    o.faults.dropout_max_frames = std::max((*dropout_frames)[0], (*dropout_frames)[1]);
     o.scene.kind = synth::parse_scene_kind(*scene);
     const bool noise = o.noise.enabled;
     o.noise = synth::scene_noise(o.scene.kind);

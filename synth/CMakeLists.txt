@@ -6,6 +6,7 @@ add_library(mm_synth
   src/drift.cpp
   src/closures.cpp
   src/synthetic_dataset.cpp
+  src/recording_faults.cpp
   src/split.cpp
 )
 target_include_directories(mm_synth PUBLIC include)

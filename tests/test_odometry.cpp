@@ -153,20 +153,22 @@ TEST(Odometry, ColourNotRegisteredToDepthDoesNotBiasTheTurns) {
   const Pose error = final_error(r, s);
   EXPECT_LT(error.translation().norm(), 0.05);
   EXPECT_LT(degrees(error), 0.3);
-  // The same colour in every direction, untested: measured 16 cm and 11 degrees (and 1 mm,
+  // The same colour in every direction, untested: measured 16 cm and 3.6 degrees (and 1 mm,
   // 0.001 degrees with registered colour, the case it is for).
   OdometryOptions untested;
   untested.test_colour_registration = false;
   const Pose biased = final_error(track(s.frames, untested), s);
   EXPECT_GT(biased.translation().norm(), 0.1);
-  EXPECT_GT(degrees(biased), 5.0);
+  EXPECT_GT(degrees(biased), 2.0);
 }
 
-/// The pose of frame `last` relative to frame `first`, tracked against the truth.
+/// The pose of frame `last` relative to frame `first`, tracked against the truth (frames by
+/// their stamps: a failed frame is not in the trajectory).
 Pose relative_error(const OdometryResult& r, const Sequence& s, std::size_t first,
                     std::size_t last) {
   const Pose truth = s.truth[first].inverse() * s.truth[last];
-  const Pose tracked = r.trajectory.poses()[first].pose.inverse() * r.trajectory.poses()[last].pose;
+  const Pose tracked = r.trajectory.at(s.frames[first].timestamp)->inverse() *
+                       *r.trajectory.at(s.frames[last].timestamp);
   return truth.inverse() * tracked;
 }
 
@@ -188,8 +190,8 @@ TEST(Odometry, ColourIsTestedAgainstTheDepthAndUsedOnlyWhereItAgrees) {
   const OdometryResult found = track(s.frames);
   EXPECT_EQ(found.stats.colour_use, "degenerate_directions");
   EXPECT_GT(found.stats.colour_pull_median, OdometryOptions{}.colour_test_chi2);
-  // Before the decision, colour in every direction turned three of the first five frames into
-  // jumps (reported failures, each a new segment); none after it.
+  // Before the decision, colour in every direction turned a few of the first frames into jumps
+  // (reported failures, each bridged by the next frame); none after it.
   for (const FrameTrackingQuality& q : found.stats.frame_quality) {
     if (q.failure != TrackingFailure::kNone) EXPECT_LE(q.frame_index, 30u);
   }
@@ -233,7 +235,7 @@ TEST(Odometry, DoesNotDriftAlongAFlatTexturedWallWithThePhotometricTerm) {
   EXPECT_GT(with_colour.stats.frame_quality.back().conditioning, 1e-6);
 }
 
-TEST(Odometry, ABlankAndAnOutOfRangeFrameAreReportedFailuresThatStartNewSegments) {
+TEST(Odometry, ABlankAndAnOutOfRangeFrameAreReportedFailuresThatTheNextFrameBridges) {
   Sequence s = room_sequence(12);
   for (float& z : s.frames[4].depth.data) z = 0;      // no measurement at all
   for (float& z : s.frames[8].depth.data) z = 20.0f;  // all beyond max_depth
@@ -246,13 +248,53 @@ TEST(Odometry, ABlankAndAnOutOfRangeFrameAreReportedFailuresThatStartNewSegments
   }
   EXPECT_EQ(r.stats.failures, 2u);
   EXPECT_EQ(r.trajectory.size(), 10u);
-  ASSERT_EQ(r.stats.segments.size(), 3u);
-  EXPECT_EQ(r.stats.segments[0].last_frame, 3u);
-  EXPECT_EQ(r.stats.segments[1].first_frame, 5u);
-  EXPECT_EQ(r.stats.segments[1].last_frame, 7u);
-  EXPECT_EQ(r.stats.segments[2].first_frame, 9u);
-  EXPECT_TRUE(r.stats.frame_quality[5].keyframe);
-  EXPECT_EQ(r.stats.frame_quality[5].segment, 1u);
+  // The frame after each aligns to the keyframe from two frames of the last motion: one segment,
+  // each break reported as bridged, and the end as accurate as without them (the room test's
+  // 0.9 mm; measured 0.7 mm and 0.04 degrees).
+  ASSERT_EQ(r.stats.segments.size(), 1u);
+  ASSERT_EQ(r.stats.breaks.size(), 2u);
+  for (std::size_t b = 0; b < 2; ++b) {
+    EXPECT_EQ(r.stats.breaks[b].first_frame, b == 0 ? 4u : 8u);
+    EXPECT_EQ(r.stats.breaks[b].frames_missing, 1u);
+    EXPECT_TRUE(r.stats.breaks[b].bridged);
+    EXPECT_EQ(r.stats.breaks[b].how, "constant_velocity");
+  }
+  const Pose error = final_error(r, s);
+  EXPECT_LT(error.translation().norm(), 0.005);
+  EXPECT_LT(degrees(error), 0.2);
+}
+
+TEST(Odometry, ADropoutLongerThanTheBridgeStartsANewSegment) {
+  // 20 frames with no depth in the middle of 40 (0.67 s at 30 Hz, longer than the 0.5 s a
+  // constant-velocity guess is trusted for): the first frame after them starts a new segment at
+  // the last pose, and the break is reported as not bridged, for loop closures to join.
+  Sequence s = room_sequence(40);
+  for (std::size_t k = 10; k < 30; ++k) {
+    for (float& z : s.frames[k].depth.data) z = 0;
+  }
+  OdometryOptions options;
+  const OdometryResult r = track(s.frames, options);
+  ASSERT_EQ(r.stats.segments.size(), 2u);
+  EXPECT_EQ(r.stats.segments[0].last_frame, 9u);
+  EXPECT_EQ(r.stats.segments[1].first_frame, 30u);
+  ASSERT_EQ(r.stats.breaks.size(), 1u);
+  EXPECT_EQ(r.stats.breaks[0].first_frame, 10u);
+  EXPECT_EQ(r.stats.breaks[0].frames_missing, 20u);
+  EXPECT_FALSE(r.stats.breaks[0].bridged);
+  EXPECT_EQ(r.stats.breaks[0].how, "none");
+  // Four frames of the same are bridged: the guess from five frames of the last motion is close
+  // enough for the keyframe's pairing. (Eight were not: at the room path's 0.7 m/s and swaying
+  // heading, the camera is then beyond what the keyframe covers, and the break is left to the
+  // loop closures.)
+  Sequence shorter = room_sequence(40);
+  for (std::size_t k = 10; k < 14; ++k) {
+    for (float& z : shorter.frames[k].depth.data) z = 0;
+  }
+  const OdometryResult bridged = track(shorter.frames, options);
+  EXPECT_EQ(bridged.stats.segments.size(), 1u);
+  ASSERT_EQ(bridged.stats.breaks.size(), 1u);
+  EXPECT_TRUE(bridged.stats.breaks[0].bridged);
+  EXPECT_EQ(bridged.stats.breaks[0].frames_missing, 4u);
 }
 
 TEST(Odometry, ARepeatedDepthFrameIsReportedAndHeldAtThePreviousPose) {
@@ -291,8 +333,12 @@ TEST(Odometry, AJumpToAnotherPartOfTheRoomIsAReportedFailure) {
   const OdometryResult r = track(s.frames);
   EXPECT_NE(r.stats.frame_quality.back().failure, TrackingFailure::kNone);
   EXPECT_EQ(r.stats.failures, 1u);
-  EXPECT_EQ(r.stats.segments.size(), 2u);
-  EXPECT_EQ(r.trajectory.size(), 7u);  // the frame starts the new segment, at the last pose
+  // The jumped frame is left out; the recording ends inside the break, which stays unbridged.
+  EXPECT_EQ(r.stats.segments.size(), 1u);
+  EXPECT_EQ(r.trajectory.size(), 6u);
+  ASSERT_EQ(r.stats.breaks.size(), 1u);
+  EXPECT_EQ(r.stats.breaks[0].first_frame, 6u);
+  EXPECT_FALSE(r.stats.breaks[0].bridged);
 }
 
 TEST(Odometry, AModelOfTheSegmentHoldsTheStartWhenThePathReturnsToIt) {

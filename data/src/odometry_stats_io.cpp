@@ -52,6 +52,14 @@ json segment_json(const OdometrySegment& s) {
           {"frames", s.frames}};
 }
 
+json break_json(const TrackingBreak& b) {
+  return {{"first_frame", b.first_frame},
+          {"first_stamp", b.first_stamp},
+          {"frames_missing", b.frames_missing},
+          {"bridged", b.bridged},
+          {"how", b.how}};
+}
+
 json robot_json(const RobotOdometryStats& r) {
   json j = {{"robot", r.robot},
             {"frames", r.frames},
@@ -61,8 +69,10 @@ json robot_json(const RobotOdometryStats& r) {
             {"frame_quality", json::array()},
             {"colour_use", r.colour_use},
             {"colour_pull_median", r.colour_pull_median},
-            {"repeated_frames", r.repeated_frames}};
+            {"repeated_frames", r.repeated_frames},
+            {"breaks", json::array()}};
   for (const OdometrySegment& s : r.segments) j["segments"].push_back(segment_json(s));
+  for (const TrackingBreak& b : r.breaks) j["breaks"].push_back(break_json(b));
   for (const FrameTrackingQuality& q : r.frame_quality) j["frame_quality"].push_back(frame_json(q));
   return j;
 }
@@ -110,6 +120,20 @@ OdometrySegment read_segment(const json& j, const std::string& where) {
   return s;
 }
 
+TrackingBreak read_break(const json& j, const std::string& where) {
+  TrackingBreak b;
+  b.first_frame = field<std::size_t>(j, "first_frame", where);
+  const std::string at = where + ", break at frame " + std::to_string(b.first_frame);
+  b.first_stamp = field<double>(j, "first_stamp", at);
+  b.frames_missing = field<std::size_t>(j, "frames_missing", at);
+  b.bridged = field<bool>(j, "bridged", at);
+  b.how = field<std::string>(j, "how", at);
+  if (b.how != "constant_velocity" && b.how != "none") {
+    throw InputError(at + ": how is '" + b.how + "', not constant_velocity or none");
+  }
+  return b;
+}
+
 RobotOdometryStats read_robot(const json& j, const std::string& where) {
   RobotOdometryStats r;
   r.robot = field<std::string>(j, "robot", where);
@@ -133,6 +157,9 @@ RobotOdometryStats read_robot(const json& j, const std::string& where) {
     r.repeated_frames = field<std::size_t>(j, "repeated_frames", at);
   }
   for (const json& s : field<json>(j, "segments", at)) r.segments.push_back(read_segment(s, at));
+  if (j.contains("breaks")) {  // added later: optional
+    for (const json& b : field<json>(j, "breaks", at)) r.breaks.push_back(read_break(b, at));
+  }
   for (const json& q : field<json>(j, "frame_quality", at)) {
     r.frame_quality.push_back(read_frame(q, at));
   }

@@ -19,6 +19,9 @@ std::optional<Pose> Trajectory::at(double t) const {
   const StampedPose& before = *(upper - 1);
   const double gap = after.timestamp - before.timestamp;
   if (gap > kMaxInterpolationGap) return std::nullopt;
+  if (std::binary_search(segment_starts_.begin(), segment_starts_.end(), after.timestamp)) {
+    return std::nullopt;  // `after` starts a segment: the poses on either side are unrelated
+  }
   return interpolate(before.pose, after.pose, (t - before.timestamp) / gap);
 }
 

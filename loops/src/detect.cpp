@@ -21,6 +21,7 @@ namespace {
 struct Flattened {
   std::vector<const Keyframe*> keyframes;
   std::vector<KeyframeRef> refs;
+  std::vector<std::size_t> segments;  ///< each keyframe's odometry segment in its robot
 };
 
 Flattened flatten(const std::vector<RobotKeyframes>& robots) {
@@ -29,6 +30,7 @@ Flattened flatten(const std::vector<RobotKeyframes>& robots) {
     for (std::size_t k = 0; k < robots[r].keyframes.size(); ++k) {
       f.keyframes.push_back(&robots[r].keyframes[k]);
       f.refs.push_back({r, k});
+      f.segments.push_back(robots[r].segment_of(robots[r].keyframes[k].stamp));
     }
   }
   return f;
@@ -49,14 +51,17 @@ std::vector<BinaryDescriptor> training_sample(const Flattened& f, std::size_t wa
   return sample;
 }
 
-/// Keyframe q's best-scoring others, neighbours along the same robot's path left out.
+/// Keyframe q's best-scoring others, neighbours along the same segment of the robot's path left
+/// out.
 std::vector<std::pair<double, std::size_t>> best_matches(const Flattened& f,
                                                          const std::vector<WordVector>& vectors,
                                                          std::size_t q, const LoopOptions& o) {
   std::vector<std::pair<double, std::size_t>> scored;
   for (std::size_t k = 0; k < f.keyframes.size(); ++k) {
     if (k == q) continue;
-    if (f.refs[k].robot == f.refs[q].robot &&
+    // Neighbours along one segment of one robot's path are the odometry's; across a break that
+    // the tracker did not bridge, nothing else joins them.
+    if (f.refs[k].robot == f.refs[q].robot && f.segments[k] == f.segments[q] &&
         std::abs(f.keyframes[k]->stamp - f.keyframes[q]->stamp) < o.min_time_gap_s)
       continue;
     scored.emplace_back(similarity(vectors[q], vectors[k]), k);

@@ -1,6 +1,7 @@
 #include "multimesh/loops/keyframes.h"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <stdexcept>
@@ -70,6 +71,11 @@ Keyframe make_keyframe(std::size_t frame, double stamp, const PinholeCamera& cam
   clip_depth(k.depth, options);
   extract_features(color, options, k);
   return k;
+}
+
+std::size_t RobotKeyframes::segment_of(double stamp) const {
+  return std::size_t(std::upper_bound(segment_starts.begin(), segment_starts.end(), stamp) -
+                     segment_starts.begin());
 }
 
 RobotKeyframes extract_keyframes(const RobotRecording& robot, const Trajectory* odometry,

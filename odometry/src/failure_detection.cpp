@@ -28,10 +28,17 @@ double ResidualHistory::median() const {
 }
 
 TrackingFailure detect_failure(const AlignmentResult& alignment, const Pose& motion, double dt,
-                               const ResidualHistory& history, const OdometryOptions& options) {
+                               std::size_t reference_points, const ResidualHistory& history,
+                               const OdometryOptions& options) {
   const double fraction =
       alignment.samples ? double(alignment.inliers) / double(alignment.samples) : 0.0;
   if (fraction < options.min_inlier_fraction) return TrackingFailure::kTooFewInliers;
+  // The same share of the reference's points: a frame that sees a sliver of what the keyframe saw
+  // (an occluder nearer than the sensor's range over the rest) pairs that sliver well and holds
+  // the pose with it no better than a sliver can.
+  if (double(alignment.inliers) < options.min_inlier_fraction * double(reference_points)) {
+    return TrackingFailure::kTooFewInliers;
+  }
   const double usual = history.median();
   if (usual > 0 && alignment.geometric_rms_m > options.residual_floor_m &&
       alignment.geometric_rms_m > options.residual_factor * usual) {

@@ -25,8 +25,10 @@ class ResidualHistory {
   std::deque<double> recent_;
 };
 
-/// kNone, or why `alignment` (which moved the camera by `motion` in `dt` seconds) is not trusted.
+/// kNone, or why `alignment` (which moved the camera by `motion` in `dt` seconds, against a
+/// reference of `reference_points` valid points) is not trusted.
 TrackingFailure detect_failure(const AlignmentResult& alignment, const Pose& motion, double dt,
-                               const ResidualHistory& history, const OdometryOptions& options);
+                               std::size_t reference_points, const ResidualHistory& history,
+                               const OdometryOptions& options);
 
 }  // namespace mm::odometry

@@ -1,10 +1,13 @@
 // Frame-to-keyframe tracking with segments: each frame is aligned to the current keyframe from a
 // constant-velocity guess; a frame the keyframe no longer covers well becomes the next keyframe;
-// a failed frame starts a new segment at the last trusted pose. With a surface model, every
+// a failed frame opens a break, which the next frame that aligns to the keyframe from the
+// constant-velocity guess bridges, or, after bridge_max_gap_s, a new segment closes at the last
+// trusted pose. With a surface model, every
 // tracked frame is fused into it and each new keyframe's depth is the model's prediction from the
 // keyframe's pose (KinectFusion's frame-to-model tracking, renewed at keyframes).
 
 #include <algorithm>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -35,6 +38,21 @@ Pose rigid(const Pose& T) {
 
 }  // namespace
 
+namespace {
+
+void copy_alignment(const AlignmentResult& a, FrameTrackingQuality& q) {
+  q.samples = a.samples;
+  q.inliers = a.inliers;
+  q.inlier_fraction = a.samples ? double(a.inliers) / double(a.samples) : 0.0;
+  q.geometric_rms_m = a.geometric_rms_m;
+  q.photometric_rms = a.photometric_rms;
+  q.conditioning = a.conditioning;
+  q.geometric_conditioning = a.geometric_conditioning;
+  q.iterations = a.iterations;
+}
+
+}  // namespace
+
 struct FrameTracker::State {
   State(const PinholeCamera& c, const OdometryOptions& o, std::shared_ptr<SurfaceModel> m)
       : camera(c), options(o), model(std::move(m)), history(o.residual_history) {}
@@ -43,14 +61,24 @@ struct FrameTracker::State {
   /// Opens a segment at this frame, the keyframe, at the last trusted pose (identity at first).
   void restart_at(FrameTrackingQuality& q, RgbdPyramid&& pyramid);
   void append(const FrameTrackingQuality& q, const Pose& pose);
-  /// A frame whose depth repeats the previous frame's (`previous_depth`).
+  /// A frame whose depth repeats the previous frame's (`previous_depth`), while tracking goes on
+  /// (inside a break the last pose is not the previous frame's).
   bool repeats_previous(const Frame& frame) const {
-    return tracking && frame.depth.data == previous_depth.data;
+    return tracking && !open_break && frame.depth.data == previous_depth.data;
   }
   /// Holds a repeated frame at the last pose. Velocity and stamp stay those of the last frame
   /// tracked, so the next frame is guessed and speed-tested across the real interval.
   void hold(const FrameTrackingQuality& q);
   bool keyframe_is_stale(const AlignmentResult& a, const Pose& T_world_camera) const;
+  /// A frame that could not be tracked while tracking went on: it opens a break, or adds to the
+  /// open one.
+  void miss(const FrameTrackingQuality& q);
+  /// Closes the open break, bridged or not.
+  void close_break(bool bridged);
+  /// Aligns the frame to the keyframe from the constant-velocity guess and, if it passes the
+  /// failure tests, appends it (and makes it the keyframe if the old one no longer covers it).
+  /// False, with q.failure set, if it does not.
+  bool track_against_keyframe(const Frame& frame, RgbdPyramid& pyramid, FrameTrackingQuality& q);
   /// The colour test (OdometryOptions::test_colour_registration) is still collecting frames.
   bool colour_test_open() const {
     return options.photometric && options.photometric_in_all_directions &&
@@ -75,8 +103,57 @@ struct FrameTracker::State {
   bool colour_tested = false;
   bool colour_seen = false;   ///< a frame had colour the photometric term could use
   DepthImage previous_depth;  ///< the last frame's depth as read
+  /// An open break: frames since the last tracked one could not be tracked.
+  std::optional<TrackingBreak> open_break;
+  std::size_t frames_since_tracked = 0;  ///< frames read since the last one appended
   OdometryResult result;
 };
+
+void FrameTracker::State::miss(const FrameTrackingQuality& q) {
+  if (!open_break) {
+    open_break = TrackingBreak{q.frame_index, q.timestamp, 0, false, "none"};
+  }
+  ++open_break->frames_missing;
+}
+
+void FrameTracker::State::close_break(bool bridged) {
+  open_break->bridged = bridged;
+  open_break->how = bridged ? "constant_velocity" : "none";
+  result.stats.breaks.push_back(*open_break);
+  open_break.reset();
+}
+
+bool FrameTracker::State::track_against_keyframe(const Frame& frame, RgbdPyramid& pyramid,
+                                                 FrameTrackingQuality& q) {
+  // The last motion once for each frame since the last tracked one (more than one across a
+  // break).
+  Pose predicted = last_pose;
+  for (std::size_t k = 0; k <= frames_since_tracked; ++k) predicted = predicted * velocity;
+  const Pose guess = rigid(T_world_keyframe.inverse() * predicted);
+  // While the colour is tested, each alignment also measures how far the colour held the pose
+  // from the geometry's optimum.
+  const bool testing_colour = colour_test_open();
+  const AlignmentResult a = align_frames(keyframe, pyramid, guess, options, testing_colour);
+  copy_alignment(a, q);
+  const Pose pose = rigid(T_world_keyframe * a.T_reference_current);
+  const Pose motion = rigid(last_pose.inverse() * pose);
+  const double dt =
+      frame.timestamp > last_stamp ? frame.timestamp - last_stamp : kDefaultFrameInterval;
+  q.failure = detect_failure(a, motion, dt, keyframe.valid_points, history, options);
+  if (q.failure != TrackingFailure::kNone) return false;
+  // Across a break the motion spans several frames: the velocity stays the last frame's.
+  if (frames_since_tracked == 0) velocity = motion;
+  history.add(a.geometric_rms_m);
+  if (testing_colour) test_colour(a);
+  if (model) model->integrate(pyramid.levels[0].depth, pyramid.levels[0].camera, pose);
+  if (keyframe_is_stale(a, pose)) {
+    q.keyframe = true;
+    keyframe = as_keyframe(std::move(pyramid), pose);
+    T_world_keyframe = pose;
+  }
+  append(q, pose);
+  return true;
+}
 
 void FrameTracker::State::start_segment(const FrameTrackingQuality& q) {
   OdometrySegment segment;
@@ -108,6 +185,7 @@ void FrameTracker::State::append(const FrameTrackingQuality& q, const Pose& pose
   result.trajectory.poses().push_back({q.timestamp, pose});
   last_pose = pose;
   last_stamp = q.timestamp;
+  frames_since_tracked = 0;
 }
 
 void FrameTracker::State::hold(const FrameTrackingQuality& q) {
@@ -165,21 +243,6 @@ FrameTracker::FrameTracker(const PinholeCamera& camera, const OdometryOptions& o
 
 FrameTracker::~FrameTracker() = default;
 
-namespace {
-
-void copy_alignment(const AlignmentResult& a, FrameTrackingQuality& q) {
-  q.samples = a.samples;
-  q.inliers = a.inliers;
-  q.inlier_fraction = a.samples ? double(a.inliers) / double(a.samples) : 0.0;
-  q.geometric_rms_m = a.geometric_rms_m;
-  q.photometric_rms = a.photometric_rms;
-  q.conditioning = a.conditioning;
-  q.geometric_conditioning = a.geometric_conditioning;
-  q.iterations = a.iterations;
-}
-
-}  // namespace
-
 FrameTrackingQuality FrameTracker::track(const Frame& frame) {
   State& s = *state_;
   if (frame.depth.width != s.camera.width || frame.depth.height != s.camera.height) {
@@ -202,41 +265,37 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
   RgbdPyramid pyramid = build_pyramid(frame, s.camera, s.options, int(s.options.iterations.size()));
   s.colour_seen |= pyramid.has_intensity();
   const std::size_t pixels = pyramid.levels[0].points.size();
-  if (double(pyramid.valid_points) < s.options.min_valid_fraction * double(pixels)) {
-    // Nothing to track: the frame stays out and the next usable frame starts a new segment.
-    q.failure = TrackingFailure::kNoDepth;
-    q.in_trajectory = false;
-    q.segment = s.result.stats.segments.size();
-    s.tracking = false;
-  } else if (!s.tracking) {
-    s.restart_at(q, std::move(pyramid));
-  } else {
-    const Pose guess = rigid(s.T_world_keyframe.inverse() * s.last_pose * s.velocity);
-    // While the colour is tested, each alignment also measures how far the colour held the pose
-    // from the geometry's optimum.
-    const bool testing_colour = s.colour_test_open();
-    const AlignmentResult a = align_frames(s.keyframe, pyramid, guess, s.options, testing_colour);
-    copy_alignment(a, q);
-    const Pose pose = rigid(s.T_world_keyframe * a.T_reference_current);
-    const Pose motion = rigid(s.last_pose.inverse() * pose);
-    const double dt =
-        frame.timestamp > s.last_stamp ? frame.timestamp - s.last_stamp : kDefaultFrameInterval;
-    q.failure = detect_failure(a, motion, dt, s.history, s.options);
-    if (q.failure != TrackingFailure::kNone) {
-      // Re-initialised here: the motion since the last frame is unknown, so no edge crosses.
+  const bool has_depth =
+      double(pyramid.valid_points) >= s.options.min_valid_fraction * double(pixels);
+  if (!s.tracking) {
+    // Nothing tracked yet: the first frame with depth starts the first segment.
+    if (has_depth) {
       s.restart_at(q, std::move(pyramid));
     } else {
-      s.velocity = motion;
-      s.history.add(a.geometric_rms_m);
-      if (testing_colour) s.test_colour(a);
-      if (s.model) s.model->integrate(pyramid.levels[0].depth, pyramid.levels[0].camera, pose);
-      if (s.keyframe_is_stale(a, pose)) {
-        q.keyframe = true;
-        s.keyframe = s.as_keyframe(std::move(pyramid), pose);
-        s.T_world_keyframe = pose;
-      }
-      s.append(q, pose);
+      q.failure = TrackingFailure::kNoDepth;
+      q.in_trajectory = false;
     }
+  } else if (!has_depth) {
+    q.failure = TrackingFailure::kNoDepth;
+  } else {
+    s.track_against_keyframe(frame, pyramid, q);
+  }
+  if (s.tracking && q.failure != TrackingFailure::kNone && !q.keyframe) {
+    q.in_trajectory = false;
+    const double gap = frame.timestamp - s.last_stamp;
+    if (has_depth && gap > s.options.bridge_max_gap_s) {
+      // Too long to bridge: a new segment starts here, at the last trusted pose, with no
+      // odometry edge across the break.
+      if (!s.open_break) s.miss(q);
+      s.close_break(false);
+      q.in_trajectory = true;
+      s.restart_at(q, std::move(pyramid));
+    } else {
+      s.miss(q);
+      ++s.frames_since_tracked;
+    }
+  } else if (s.open_break && q.in_trajectory) {
+    s.close_break(true);
   }
   if (q.in_trajectory) q.segment = s.result.stats.segments.size() - 1;
   if (q.failure != TrackingFailure::kNone) ++s.result.stats.failures;
@@ -247,6 +306,8 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
 OdometryResult FrameTracker::result() const {
   const State& s = *state_;
   OdometryResult r = s.result;
+  // A break still open ends the recording: no frame bridged it.
+  if (s.open_break) r.stats.breaks.push_back(*s.open_break);
   if (!s.colour_seen) {
     r.stats.colour_use = "none";
   } else {

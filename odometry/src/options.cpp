@@ -46,6 +46,7 @@ void OdometryOptions::check() const {
   require(residual_floor_m >= 0, "residual_floor_m", "must not be negative");
   require(max_speed > 0, "max_speed", "must be positive");
   require(max_angular_speed_deg > 0, "max_angular_speed_deg", "must be positive");
+  require(bridge_max_gap_s >= 0, "bridge_max_gap_s", "must not be negative");
 }
 
 }  // namespace mm::odometry

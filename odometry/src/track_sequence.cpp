@@ -31,10 +31,8 @@ OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions
     const Frame& frame = item.frame;
     const FrameTrackingQuality q = tracker.track(frame);
     if (q.failure != TrackingFailure::kNone) {
-      spdlog::warn("robot {}: frame {} ({:.6f}, {}): tracking failed ({}); segment {} starts {}",
-                   robot.id, frame.index, frame.timestamp, frame.depth_path,
-                   tracking_failure_name(q.failure), q.segment,
-                   q.in_trajectory ? "here" : "at the next usable frame");
+      spdlog::debug("robot {}: frame {} ({:.6f}, {}): tracking failed ({})", robot.id, frame.index,
+                    frame.timestamp, frame.depth_path, tracking_failure_name(q.failure));
     }
     if (q.repeated && first_repeat.empty()) {
       first_repeat =
@@ -46,6 +44,20 @@ OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions
   OdometryResult result = tracker.result();
   result.stats.robot = robot.id;
   result.stats.seconds = clock.seconds();
+  // One line per break, not per frame: a camera pressed against a cupboard loses a dozen.
+  for (const TrackingBreak& b : result.stats.breaks) {
+    if (b.bridged) {
+      spdlog::info(
+          "robot {}: tracking broke off for {} frames from frame {} ({:.6f}); bridged "
+          "from the keyframe before it",
+          robot.id, b.frames_missing, b.first_frame, b.first_stamp);
+    } else {
+      spdlog::warn(
+          "robot {}: tracking broke off for {} frames from frame {} ({:.6f}) and was "
+          "not bridged: a new odometry segment starts after it, for loop closures to join",
+          robot.id, b.frames_missing, b.first_frame, b.first_stamp);
+    }
+  }
   if (!first_repeat.empty()) {
     // A recorder that drops frames repeats the last image; with stamps assigned at a fixed rate
     // the repeats also mean the stamps are not the capture times.

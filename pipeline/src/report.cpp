@@ -15,6 +15,28 @@ double ClosureTruthCounts::recall() const {
   return true_kept + true_rejected ? double(true_kept) / (true_kept + true_rejected) : 1.0;
 }
 
+namespace {
+
+/// Whether a kept loop-closure edge of the robot (a closure or a sub-map registration) joins a
+/// node before `segment_start` to one at or after it.
+bool joined_across(const BackEndResult& back_end, const std::string& id, double segment_start) {
+  const std::vector<GraphNode>& nodes = back_end.built.nodes.at(id);
+  const auto after = [&](Key key) {
+    return nodes.at(key_index(key)).stamp >= segment_start - kSameStampTolerance;
+  };
+  const char c = back_end.built.key_characters.at(id);
+  const PoseGraph& g = back_end.pgo.graph;
+  for (std::size_t e = 0; e < g.edges.size(); ++e) {
+    const PoseGraphEdge& edge = g.edges[e];
+    if (edge.kind != EdgeKind::kLoopClosure || !back_end.pgo.inlier[e]) continue;
+    if (key_robot(edge.from) != c || key_robot(edge.to) != c) continue;
+    if (after(edge.from) != after(edge.to)) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
 RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
                          const RobotCorrection& correction, const BackEndResult& back_end) {
   const std::string& id = robot.recording.id;
@@ -29,6 +51,16 @@ RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
     r.tracking_colour_use = robot.tracking->colour_use;
     r.tracking_colour_pull_median = robot.tracking->colour_pull_median;
     r.tracking_repeated_frames = robot.tracking->repeated_frames;
+    // Each unbridged break is followed by the next segment's start, in order.
+    std::size_t segment = 1;
+    for (const TrackingBreak& b : robot.tracking->breaks) {
+      RobotRecord::Break out{b, false};
+      if (!b.bridged && segment < robot.tracking->segments.size()) {
+        out.joined_by_loop_closure =
+            joined_across(back_end, id, robot.tracking->segments[segment++].first_stamp);
+      }
+      r.tracking_breaks.push_back(out);
+    }
   }
   r.frames = map.fused.frames;
   r.submaps = map.fused.submaps.size();
@@ -93,6 +125,19 @@ GraphRecord graph_record(const RunInputs& inputs, const BackEndResult& back_end)
 
 namespace {
 
+json breaks_json(const std::vector<RobotRecord::Break>& breaks) {
+  json out = json::array();
+  for (const RobotRecord::Break& b : breaks) {
+    out.push_back({{"first_frame", b.tracking.first_frame},
+                   {"first_stamp", b.tracking.first_stamp},
+                   {"frames_missing", b.tracking.frames_missing},
+                   {"bridged", b.tracking.bridged},
+                   {"how", b.tracking.how},
+                   {"joined_by_loop_closure", b.joined_by_loop_closure}});
+  }
+  return out;
+}
+
 json ate_json(const AteFigures& a) {
   return {{"rmse_m", a.rmse}, {"mean_m", a.mean}, {"max_m", a.max}, {"pairs", a.pairs}};
 }
@@ -134,6 +179,7 @@ json robot_json(const RobotRecord& r) {
           {"tracking_colour_use", r.tracking_colour_use},
           {"tracking_colour_pull_median", r.tracking_colour_pull_median},
           {"tracking_repeated_frames", r.tracking_repeated_frames},
+          {"tracking_breaks", breaks_json(r.tracking_breaks)},
           {"frames_fused", r.frames.fused},
           {"frames_skipped", r.frames.skipped()},
           {"frames_skipped_by_reason",

@@ -32,8 +32,9 @@ void use_tracked_odometry(RobotInput& robot, odometry::OdometryResult result) {
   for (std::size_t s = 1; s < result.stats.segments.size(); ++s) {
     robot.segment_starts.push_back(result.stats.segments[s].first_stamp);
   }
+  robot.odometry.set_segment_starts(robot.segment_starts);
   robot.frames_odometry = poses_at_depth_stamps(recording, robot.odometry);
-  if (result.stats.failures > 0) {
+  if (result.stats.segments.size() > 1) {
     spdlog::warn(
         "robot {}: {} tracking failures, {} odometry segments (no odometry edge joins two)",
         recording.id, result.stats.failures, result.stats.segments.size());
@@ -60,6 +61,7 @@ void detect_closures(RunInputs& inputs, const FrontEndConfig& frontend) {
     // The odometry only spaces the keyframes by motion; it is there for every robot by now.
     const Trajectory* odometry = robot.odometry.empty() ? nullptr : &robot.odometry;
     keyframes.push_back(loops::extract_keyframes(robot.recording, odometry, frontend.keyframes));
+    keyframes.back().segment_starts = robot.segment_starts;
   }
   const loops::LoopDetection detection = loops::detect_loop_closures(keyframes, frontend.detection);
   for (const ClosureEvidence& e : detection.closures) {

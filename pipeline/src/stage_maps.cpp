@@ -41,7 +41,8 @@ RobotCorrection correct_robot(const RobotInput& robot, const RobotMap& map,
     nodes.push_back({n.stamp, n.T_odom_camera, optimised});
     if (n.keyframe) keyframes.push_back({n.stamp, n.T_odom_camera, optimised});
   }
-  out.frames_corrected = TrajectoryCorrection(std::move(nodes)).correct(robot.frames_odometry);
+  out.frames_corrected =
+      TrajectoryCorrection(std::move(nodes), robot.segment_starts).correct(robot.frames_odometry);
   deform::DeformationOptions deformation = config.deformation;
   deformation.num_threads = config.threads;
   out.deformation = deform_submaps(map.fused, keyframes, robot.recording.camera, deformation);

@@ -5,8 +5,9 @@
 
 namespace mm::pipeline {
 
-TrajectoryCorrection::TrajectoryCorrection(std::vector<NodeCorrection> nodes)
-    : nodes_(std::move(nodes)) {
+TrajectoryCorrection::TrajectoryCorrection(std::vector<NodeCorrection> nodes,
+                                           std::vector<double> segment_starts)
+    : nodes_(std::move(nodes)), segment_starts_(std::move(segment_starts)) {
   if (nodes_.empty()) throw std::invalid_argument("TrajectoryCorrection: no nodes");
   for (std::size_t i = 1; i < nodes_.size(); ++i) {
     if (!(nodes_[i].stamp > nodes_[i - 1].stamp)) {
@@ -20,12 +21,27 @@ TrajectoryCorrection::TrajectoryCorrection(std::vector<NodeCorrection> nodes)
 }
 
 Pose TrajectoryCorrection::correction_at(double stamp) const {
-  if (stamp <= nodes_.front().stamp) return corrections_.front();
-  if (stamp >= nodes_.back().stamp) return corrections_.back();
+  // The nodes of the stamp's segment: [first, last).
+  auto first = nodes_.begin(), last = nodes_.end();
+  const auto segment = std::upper_bound(segment_starts_.begin(), segment_starts_.end(), stamp);
+  const auto node_after = [&](double t) {
+    return std::lower_bound(nodes_.begin(), nodes_.end(), t,
+                            [](const NodeCorrection& n, double s) { return n.stamp < s; });
+  };
+  if (segment != segment_starts_.begin()) first = node_after(*(segment - 1));
+  if (segment != segment_starts_.end()) last = node_after(*segment);
+  if (first == last) {
+    // No node in its segment (none is made without one; a stamp outside every segment's nodes):
+    // the nearest node in time.
+    first = std::min(node_after(stamp), nodes_.end() - 1);
+    last = first + 1;
+  }
+  const auto index = [&](auto it) { return static_cast<std::size_t>(it - nodes_.begin()); };
+  if (stamp <= first->stamp) return corrections_[index(first)];
+  if (stamp >= (last - 1)->stamp) return corrections_[index(last - 1)];
   // First node strictly after the stamp; the interval is [upper - 1, upper].
-  const auto upper =
-      std::upper_bound(nodes_.begin(), nodes_.end(), stamp,
-                       [](double t, const NodeCorrection& n) { return t < n.stamp; });
+  const auto upper = std::upper_bound(
+      first, last, stamp, [](double t, const NodeCorrection& n) { return t < n.stamp; });
   const std::size_t j = static_cast<std::size_t>(upper - nodes_.begin());
   const std::size_t i = j - 1;
   const double alpha = (stamp - nodes_[i].stamp) / (nodes_[j].stamp - nodes_[i].stamp);

@@ -15,6 +15,7 @@
 #include "multimesh/data/stopwatch.h"
 #include "multimesh/render/ray_caster.h"
 #include "multimesh/synth/random.h"
+#include "recording_faults.h"
 
 namespace fs = std::filesystem;
 
@@ -76,6 +77,29 @@ ColorImage shade_and_noise(const render::RenderedView& view, const PinholeCamera
   ColorImage out = render::shaded_color(view, camera);
   for (std::uint8_t& value : out.data) {
     value = std::uint8_t(std::clamp(std::lround(value + rng.normal(2.0)), 0L, 255L));
+  }
+  return out;
+}
+
+/// Frame i's colour with motion blur: the mean of 5 shaded renders at the true poses over the
+/// exposure (the last faults.motion_blur of the frame interval before the frame's stamp).
+ColorImage blurred_color(const render::RayCaster& caster, const Trajectory& gt, std::size_t i,
+                         const SynthOptions& o, std::uint64_t seed) {
+  constexpr int kSubframes = 5;
+  const double stamp = gt.poses()[i].timestamp;
+  const double exposure = o.faults.motion_blur / o.frame_rate;
+  std::vector<double> sum(std::size_t(o.camera.width) * o.camera.height * 3, 0.0);
+  for (int k = 0; k < kSubframes; ++k) {
+    const double t = stamp - exposure * double(k) / double(kSubframes - 1);
+    const Pose T = gt.at(t).value_or(gt.poses()[i].pose);
+    const ColorImage shaded = render::shaded_color(caster.render(o.camera, T), o.camera);
+    for (std::size_t j = 0; j < sum.size(); ++j) sum[j] += shaded.data[j];
+  }
+  Rng rng(seed);
+  ColorImage out(o.camera.width, o.camera.height);
+  for (std::size_t j = 0; j < sum.size(); ++j) {
+    out.data[j] =
+        std::uint8_t(std::clamp(std::lround(sum[j] / kSubframes + rng.normal(2.0)), 0L, 255L));
   }
   return out;
 }
@@ -179,6 +203,8 @@ SynthSummary generate_synthetic_dataset(const fs::path& out_dir, const SynthOpti
     const Trajectory gt =
         robot_trajectory(r, o.robots, o.frames, o.frame_rate, o.first_stamp, o.scene);
     const Trajectory odometry = simulate_odometry(gt, o.drift, derive_seed(o.seed, 1000 + r));
+    const std::vector<FrameFaults> faults =
+        plan_faults(o.frames, o.faults, derive_seed(o.seed, 3000 + r));
 
     const std::size_t keyframes = (o.frames + o.keyframe_every - 1) / o.keyframe_every;
     std::vector<ViewSample> robot_views(keyframes);
@@ -190,17 +216,24 @@ SynthSummary generate_synthetic_dataset(const fs::path& out_dir, const SynthOpti
       tbb::parallel_for(first, last, [&](std::size_t i) {
         const Pose& T = gt.poses()[i].pose;
         const render::RenderedView view = caster.render(o.camera, T);
-        const DepthImage noisy = add_depth_noise(view.depth, view.normal, o.camera, o.noise,
-                                                 derive_seed(o.seed, r, 2 * i));
-        const ColorImage color = shade_and_noise(view, o.camera, derive_seed(o.seed, r, 2 * i + 1));
+        DepthImage noisy = add_depth_noise(view.depth, view.normal, o.camera, o.noise,
+                                           derive_seed(o.seed, r, 2 * i));
+        ColorImage color = o.faults.motion_blur > 0
+                               ? blurred_color(caster, gt, i, o, derive_seed(o.seed, r, 2 * i + 1))
+                               : shade_and_noise(view, o.camera, derive_seed(o.seed, r, 2 * i + 1));
+        apply_faults(faults[i], noisy, color);
         char name[32];
         std::snprintf(name, sizeof name, "%06zu.png", i);
         write_depth_png(dir / "depth" / name, noisy, o.camera.depth_scale);
         write_color_png(dir / "rgb" / name, color);
         if (i % o.keyframe_every == 0) {
-          // Overlap is judged on the noise-free depth: what the frame truly sees.
+          // Overlap is judged on the noise-free depth: what the frame truly sees (nothing where
+          // its depth dropped out).
+          DepthImage seen = view.depth;
+          ColorImage unused(1, 1);
+          apply_faults({faults[i].dropout, 1.0}, seen, unused);
           robot_views[i / o.keyframe_every] =
-              make_view_sample(id, i, gt.poses()[i].timestamp, T, o.camera, view.depth, 8);
+              make_view_sample(id, i, gt.poses()[i].timestamp, T, o.camera, seen, 8);
         }
       });
       progress.advance(last - first);

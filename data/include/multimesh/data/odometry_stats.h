@@ -10,8 +10,9 @@
 
 namespace mm {
 
-/// Why a frame was not tracked. A failed frame starts a new segment (or, with no usable depth, is
-/// left out of the trajectory and the next usable frame starts one).
+/// Why a frame was not tracked. A failed frame is left out of the trajectory: the next frame that
+/// aligns to the last keyframe bridges the break, or, if none does soon enough, starts a new
+/// segment (TrackingBreak).
 enum class TrackingFailure {
   kNone,           ///< tracked
   kNoDepth,        ///< too few valid depth pixels to track at all (a blank or invalid frame)
@@ -54,6 +55,19 @@ struct OdometrySegment {
   std::size_t frames = 0;  ///< frames of the segment in the trajectory
 };
 
+/// Where tracking broke off: frames with no usable depth, or whose alignment failed, one run of
+/// them. A break the tracker bridged (the first trackable frame after it aligned to the keyframe
+/// before it, from a constant-velocity guess) stays inside one segment, an odometry edge across
+/// it; one it did not starts a new segment, and is left to loop closures.
+struct TrackingBreak {
+  std::size_t first_frame = 0;  ///< the first frame not tracked (depth.txt position)
+  double first_stamp = 0;
+  std::size_t frames_missing = 0;  ///< frames not in the trajectory between the two sides
+  bool bridged = false;
+  /// "constant_velocity" (bridged by the tracker), "none" (a new segment starts after it).
+  std::string how = "none";
+};
+
 struct RobotOdometryStats {
   std::string robot;
   std::size_t frames = 0;           ///< frames read
@@ -66,6 +80,7 @@ struct RobotOdometryStats {
   /// The colour test's median chi-square (docs/odometry.md); 0 where it did not run.
   double colour_pull_median = 0;
   std::vector<OdometrySegment> segments;
+  std::vector<TrackingBreak> breaks;
   std::vector<FrameTrackingQuality> frame_quality;
 };
 

@@ -23,8 +23,15 @@ class Trajectory {
   explicit Trajectory(std::vector<StampedPose> poses) : poses_(std::move(poses)) {}
 
   /// Pose at time t: linear in translation, slerp in rotation between the two nearest entries.
-  /// Empty if t is outside the time span or in a gap longer than kMaxInterpolationGap.
+  /// Empty if t is outside the time span, in a gap longer than kMaxInterpolationGap, or between
+  /// the two entries on either side of a segment start.
   std::optional<Pose> at(double t) const;
+
+  /// Stamps of entries where the trajectory starts again unrelated to what came before (an
+  /// odometry that lost track): nothing is interpolated across them. Sorted; each the stamp of an
+  /// entry.
+  void set_segment_starts(std::vector<double> starts) { segment_starts_ = std::move(starts); }
+  const std::vector<double>& segment_starts() const { return segment_starts_; }
 
   const std::vector<StampedPose>& poses() const { return poses_; }
   std::vector<StampedPose>& poses() { return poses_; }
@@ -33,6 +40,7 @@ class Trajectory {
 
  private:
   std::vector<StampedPose> poses_;
+  std::vector<double> segment_starts_;
 };
 
 }  // namespace mm

@@ -21,7 +21,8 @@ struct LoopOptions {
   std::size_t vocabulary_training_descriptors = 60000;  ///< spread evenly over all keyframes
   std::size_t candidates_per_keyframe = 5;  ///< best-scoring other keyframes verified per keyframe
   /// Keyframes of one robot closer in time than this are neighbours along its path (odometry's
-  /// business), not loop-closure candidates.
+  /// business), not loop-closure candidates, unless a break in its odometry lies between them
+  /// (RobotKeyframes::segment_starts).
   double min_time_gap_s = 3.0;
 
   // Geometric verification on the features.

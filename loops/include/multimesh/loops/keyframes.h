@@ -49,6 +49,12 @@ struct RobotKeyframes {
   std::string robot_id;
   std::vector<Keyframe> keyframes;
   std::size_t frames = 0;  ///< depth frames in the recording
+  /// Depth stamps where the robot's odometry starts again after a break it did not bridge: two
+  /// keyframes on either side of one are not neighbours along the path, however close in time
+  /// (no odometry joins them), and may close a loop (LoopOptions::min_time_gap_s).
+  std::vector<double> segment_starts;
+  /// The segment of a stamp: how many segment starts are at or before it.
+  std::size_t segment_of(double stamp) const;
 };
 
 /// One keyframe from images already in memory: depths outside the options' range are removed and

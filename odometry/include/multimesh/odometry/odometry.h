@@ -86,7 +86,9 @@ struct OdometryOptions {
   /// Failure: a frame with fewer valid points than this share of its pixels cannot be tracked.
   double min_valid_fraction = 0.05;
   /// Failure: fewer than this share of the frame's points pair with the keyframe (a keyframe is
-  /// replaced at keyframe_min_overlap, so a fall this far is a lost track, not motion).
+  /// replaced at keyframe_min_overlap, so a fall this far is a lost track, not motion), or fewer
+  /// than this share of the keyframe's (a frame that sees a sliver of the view, the rest hidden
+  /// by something nearer than the sensor's range).
   double min_inlier_fraction = 0.3;
   /// Failure: the point-to-plane rms is above this many times the median of the segment's last
   /// `residual_history` tracked frames (and above residual_floor_m, Kinect v1's depth step at 1 m).
@@ -97,6 +99,12 @@ struct OdometryOptions {
   /// shows as such a jump.
   double max_speed = 3.0;
   double max_angular_speed_deg = 360.0;
+  /// A break (frames with no usable depth, or whose alignment failed) is bridged if a frame
+  /// within this many seconds of the last tracked one aligns to the keyframe before the break from
+  /// a constant-velocity guess, and passes the failure tests; the trajectory then goes on in the
+  /// same segment. 0.5 s: a few frames of a camera passing close to furniture, not a camera lost
+  /// for good (a guess that far at 1 m/s is half a metre off, beyond the keyframe's pairing).
+  double bridge_max_gap_s = 0.5;
 
   /// Throws InputError naming the first option out of range.
   void check() const;

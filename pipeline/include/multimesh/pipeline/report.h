@@ -27,6 +27,14 @@ struct RobotRecord {
   std::string tracking_colour_use;
   double tracking_colour_pull_median = 0;
   std::size_t tracking_repeated_frames = 0;  ///< of "rgbd" odometry: depth frames repeated
+  /// Of "rgbd" odometry, each break in tracking (odometry_stats.h), and, for one the tracker did
+  /// not bridge, whether a kept loop closure or sub-map registration joins the segments on its
+  /// two sides.
+  struct Break {
+    TrackingBreak tracking;
+    bool joined_by_loop_closure = false;
+  };
+  std::vector<Break> tracking_breaks;
   FrameCounts frames;
   std::size_t submaps = 0;
   std::size_t keyframes = 0;

@@ -19,10 +19,13 @@ struct NodeCorrection {
 /// The correction C(t) = X_world * X_odom^-1 (maps the odometry frame to the world frame near time
 /// t): at a node it is exact; between two nodes it is interpolated (translation linearly, rotation
 /// by slerp) at the stamp's fraction of the interval; before the first node or after the last it is
-/// that node's. `nodes` must be sorted by stamp and non-empty.
+/// that node's. `nodes` must be sorted by stamp and non-empty. With `segment_starts` (stamps where
+/// the odometry starts again unrelated to what came before), a stamp takes the nodes of its own
+/// segment only: the corrections of two segments are of two frames and are never mixed.
 class TrajectoryCorrection {
  public:
-  explicit TrajectoryCorrection(std::vector<NodeCorrection> nodes);
+  explicit TrajectoryCorrection(std::vector<NodeCorrection> nodes,
+                                std::vector<double> segment_starts = {});
 
   Pose correction_at(double stamp) const;
   /// C(t) * T_odom_camera: the frame's optimised pose in the world frame.
@@ -35,6 +38,7 @@ class TrajectoryCorrection {
  private:
   std::vector<NodeCorrection> nodes_;
   std::vector<Pose> corrections_;
+  std::vector<double> segment_starts_;
 };
 
 }  // namespace mm::pipeline

@@ -43,6 +43,27 @@ DepthImage add_depth_noise(const DepthImage& depth, const Image<float, 3>& norma
                            const PinholeCamera& camera, const DepthNoiseModel& model,
                            std::uint64_t seed);
 
+/// What real recordings do that a clean render does not, each off by default (docs/rendering.md,
+/// "Recording faults"). Deterministic for the dataset's seed; the ground truth is the camera's
+/// true path throughout.
+struct RecordingFaults {
+  /// Places per robot where the depth drops out for dropout_min_frames..dropout_max_frames
+  /// consecutive frames (drawn evenly), spread over the recording away from its ends. Every other
+  /// place is a whole frame lost (no depth at all), the others a camera that passes closer to
+  /// something than the sensor's minimum range: an occluder fills the middle of the view, its
+  /// depth missing and its colour dark, with a rim of the room around it.
+  std::size_t dropout_places = 0;
+  std::size_t dropout_min_frames = 1;
+  std::size_t dropout_max_frames = 10;
+  /// Exposure changes: the colour gain steps at random frames (about one step a second) to
+  /// exp(N(0, exposure_change)) of the nominal; 0 = a fixed exposure.
+  double exposure_change = 0;
+  /// Motion blur: the colour is the mean of 5 renders over the last `motion_blur` of the frame
+  /// interval before the frame's stamp (an exposure time as a share of the frame interval);
+  /// 0 = sharp. Depth stays sharp (a Kinect's depth is one instant's pattern).
+  double motion_blur = 0;
+};
+
 struct SynthOptions {
   int robots = 3;
   std::size_t frames = 300;  ///< per robot
@@ -56,6 +77,7 @@ struct SynthOptions {
   DriftModel drift;
   DepthNoiseModel noise;
   ClosureOptions closures;
+  RecordingFaults faults;
   std::size_t keyframe_every = 5;  ///< frames considered for loop closures
 };
 
