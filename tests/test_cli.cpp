@@ -19,8 +19,11 @@
 #include "changed_config.h"
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/io.h"
+#include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/pose_graph.h"
+#include "multimesh/data/trajectory.h"
 #include "multimesh/meshing/surface_distance.h"
+#include "multimesh/pgo/trajectory_metrics.h"
 #include "multimesh/pipeline/config.h"
 #include "temp_dir.h"
 
@@ -300,6 +303,62 @@ TEST(CliEvalTraj, AteOfARigidlyMovedTrajectoryIsZeroAligned) {
   EXPECT_NEAR(robot["ate_rmse"].get<double>(), 0.0, 1e-8);
   EXPECT_NEAR(robot["ate_rmse_unaligned"].get<double>(), 0.5, 1e-8);
   EXPECT_NEAR(robot["rpe_translation_rmse"].get<double>(), 0.0, 1e-8);
+}
+
+// Three robots x 90 frames of 320x240 at a walking pace (0.3 laps of the room in 3 s), each
+// losing its depth for 3 frames once: what `odometry` and `loops` need to work on (seconds).
+fs::path dropout_dataset(const test::TempDir& dir) {
+  const CommandResult r =
+      multimesh(dir, {"synth", (dir / "data").string(), "--robots", "3", "--frames", "90", "--laps",
+                      "0.3", "--seed", "5", "--dropouts", "1", "--dropout-frames", "3", "3"});
+  EXPECT_EQ(r.exit_code, 0) << shown(r);
+  return dir / "data";
+}
+
+TEST(CliOdometryAndLoops, TrackThroughADropoutAndCloseLoopsFromWhatOdometryWrote) {
+  const test::TempDir dir("cli_odometry");
+  const fs::path data = dropout_dataset(dir);
+  const CommandResult tracked =
+      multimesh(dir, {"odometry", data.string(), "-o", (dir / "odometry").string()});
+  ASSERT_EQ(tracked.exit_code, 0) << shown(tracked);
+  const OdometryStats stats = read_odometry_stats(dir / "odometry" / "odometry_stats.json");
+  ASSERT_EQ(stats.robots.size(), 3u);
+  for (const RobotOdometryStats& robot : stats.robots) {
+    // The dropout is bridged from the keyframe before it: one segment, one break of 3 frames.
+    EXPECT_EQ(robot.segments.size(), 1u) << robot.robot;
+    ASSERT_EQ(robot.breaks.size(), 1u) << robot.robot;
+    EXPECT_EQ(robot.breaks[0].frames_missing, 3u) << robot.robot;
+    EXPECT_TRUE(robot.breaks[0].bridged) << robot.robot;
+    const Trajectory odometry = read_tum_trajectory(dir / "odometry" / (robot.robot + ".txt"));
+    EXPECT_EQ(odometry.size(), 87u) << robot.robot;  // every frame but the 3 without depth
+    const Trajectory truth =
+        read_tum_trajectory(data / ("robot_" + robot.robot) / "groundtruth.txt");
+    // Measured 0.3-0.4 mm.
+    EXPECT_LT(pgo::evaluate_trajectory(odometry, truth).ate_rmse, 0.005) << robot.robot;
+  }
+
+  const fs::path closures = dir / "loops" / "loop_closures.txt";
+  const CommandResult looped = multimesh(dir, {"loops", data.string(), "-o", closures.string(),
+                                               "--odometry", (dir / "odometry").string()});
+  ASSERT_EQ(looped.exit_code, 0) << shown(looped);
+  const std::vector<LoopClosure> found = read_loop_closures(closures);
+  ASSERT_GE(found.size(), 1u);  // measured 1, between b and c
+  EXPECT_EQ(data_lines(dir / "loops" / "loop_closures_info.txt"), found.size());
+  const DatasetManifest manifest = load_dataset(data);
+  for (const LoopClosure& c : found) {
+    const Trajectory ti = read_tum_trajectory(data / ("robot_" + c.robot_i) / "groundtruth.txt");
+    const Trajectory tj = read_tum_trajectory(data / ("robot_" + c.robot_j) / "groundtruth.txt");
+    const Pose truth = ti.at(c.stamp_i)->inverse() * *tj.at(c.stamp_j);
+    EXPECT_LT((truth.translation() - c.T_ci_cj.translation()).norm(), 0.05);
+    EXPECT_LT(rotation_angle_between(truth, c.T_ci_cj) * 180 / M_PI, 3.0);
+  }
+
+  // A missing trajectory in --odometry is bad input naming the file.
+  fs::remove(dir / "odometry" / "b.txt");
+  const CommandResult missing = multimesh(dir, {"loops", data.string(), "-o", closures.string(),
+                                                "--odometry", (dir / "odometry").string()});
+  EXPECT_EQ(missing.exit_code, 2) << shown(missing);
+  expect_contains(missing, (dir / "odometry" / "b.txt").string());
 }
 
 TEST(CliRun, RunsThePipelineAndReportsEveryRobot) {
