@@ -7,6 +7,7 @@ add_library(mm_pipeline
   src/robot_alignment.cpp
   src/closure_refinement.cpp
   src/closure_noise.cpp
+  src/odometry_noise.cpp
   src/submap_registration.cpp
   src/evaluation.cpp
   src/triangle_bvh.cpp

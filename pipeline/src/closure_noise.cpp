@@ -11,10 +11,10 @@ namespace {
 /// the noise (an outlier the robust solve rejected, or one it kept at its edge).
 constexpr double kChi2Cut3 = 11.345;
 
-/// The per-axis sigma of 3-vectors with outliers among them: 1.4826 x the median absolute
-/// component first, then, three times, the rms component of the vectors within the 99 % bound of
-/// chi-square with 3 degrees of freedom at the current sigma.
+}  // namespace
+
 double clipped_sigma(const std::vector<Eigen::Vector3d>& residuals) {
+  if (residuals.empty()) return 0;
   std::vector<double> components;
   for (const Eigen::Vector3d& r : residuals) {
     for (int k = 0; k < 3; ++k) components.push_back(std::abs(r[k]));
@@ -35,8 +35,6 @@ double clipped_sigma(const std::vector<Eigen::Vector3d>& residuals) {
   }
   return sigma;
 }
-
-}  // namespace
 
 ClosureNoiseEstimate estimate_closure_noise(const PoseGraph& solved,
                                             const std::vector<std::size_t>& edges) {

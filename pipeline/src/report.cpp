@@ -100,6 +100,11 @@ GraphRecord graph_record(const RunInputs& inputs, const BackEndResult& back_end)
   g.submap_edges_rejected = back_end.submap_edges_rejected;
   g.submap_translation_after = back_end.submap_translation_after;
   g.closure_noise = back_end.closure_noise;
+  for (const OdometryNoiseScale& n : back_end.odometry_noise) {
+    for (const auto& [id, character] : back_end.built.key_characters) {
+      if (character == n.robot) g.odometry_noise.emplace_back(id, n);
+    }
+  }
   g.closure_translation_sigma = back_end.closure_translation_sigma;
   g.closure_rotation_sigma = back_end.closure_rotation_sigma;
   g.submap_rotation_after_deg = back_end.submap_rotation_after_deg;
@@ -266,6 +271,15 @@ json graph_json(const GraphRecord& g) {
                             {"measured_rotation_sigma_rad", n->rotation_sigma},
                             {"given_translation_sigma_m", g.closure_translation_sigma},
                             {"given_rotation_sigma_rad", g.closure_rotation_sigma}};
+  }
+  if (!g.odometry_noise.empty()) {
+    json robots = json::object();
+    for (const auto& [id, n] : g.odometry_noise) {
+      robots[id] = {{"keyframe_pairs", n.pairs},
+                    {"translation_over_assumed", n.translation},
+                    {"rotation_over_assumed", n.rotation}};
+    }
+    out["odometry_noise"] = robots;
   }
   if (const auto& d = g.detection) {
     out["loop_detection"] = {{"keyframes", d->keyframes},

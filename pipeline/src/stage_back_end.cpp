@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include "multimesh/data/stopwatch.h"
+#include "multimesh/pipeline/odometry_noise.h"
 #include "multimesh/pipeline/stages.h"
 
 namespace mm::pipeline {
@@ -127,6 +128,14 @@ void measure_closure_noise(const RunInputs& inputs, const PipelineConfig& config
   }
 }
 
+/// The id of the robot whose key character is `character`.
+std::string robot_id_of(const BuiltPoseGraph& built, char character) {
+  for (const auto& [id, c] : built.key_characters) {
+    if (c == character) return id;
+  }
+  return std::string(1, character);
+}
+
 /// Rounds of sub-map registration at the solved poses, each followed by the robust solve of the
 /// closures and the registrations together, from the solved poses.
 void register_submaps(const RunInputs& inputs, const std::vector<RobotMap>& maps,
@@ -143,12 +152,17 @@ void register_submaps(const RunInputs& inputs, const std::vector<RobotMap>& maps
   SubmapRegistrationConfig registration = config.submap_registration;
   registration.icp.prior_translation_sigma = config.pose_graph.loop_translation_sigma;
   registration.icp.prior_rotation_sigma = config.pose_graph.loop_rotation_sigma;
+  // The odometry edges as built, weighed by the assumed random walk: each round measures the
+  // odometry's noise against these, not against the previous round's measurement.
+  const PoseGraph assumed = result.pgo.graph;
   for (std::size_t round = 0; round < config.submap_registration.rounds; ++round) {
     const Stopwatch watch;
     SubmapRegistrationStats stats;
     std::vector<SubmapConstraint> constraints = register_overlapping_submaps(
         robots, result.built, result.pgo.graph, registration, config.fusion.tsdf.voxel_size, stats);
-    const PoseGraph graph = graph_with_submap_edges(result, constraints);
+    PoseGraph graph = graph_with_submap_edges(result, constraints);
+    result.odometry_noise = measure_odometry_noise(assumed, constraints);
+    set_odometry_noise(graph, assumed, result.odometry_noise);
     times.add("submap_registration", watch.seconds());
     result.submap_rounds.push_back(stats);
     spdlog::info(
@@ -164,6 +178,12 @@ void register_submaps(const RunInputs& inputs, const std::vector<RobotMap>& maps
     times.add("pgo", solve.seconds());
     result.submap_constraints = std::move(constraints);
     measure_closure_noise(inputs, config, options, result, times);
+  }
+  for (const OdometryNoiseScale& n : result.odometry_noise) {
+    spdlog::info(
+        "odometry of robot {}: {:.3f} x the assumed translation noise and {:.3f} x the rotation "
+        "noise, measured against {} registrations of its consecutive keyframes",
+        robot_id_of(result.built, n.robot), n.translation, n.rotation, n.pairs);
   }
   if (result.closure_noise) {
     spdlog::info(

@@ -9,6 +9,8 @@
 #include <cstddef>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "multimesh/data/pose_graph.h"
 
 namespace mm::pipeline {
@@ -27,6 +29,11 @@ struct ClosureNoiseEstimate {
 /// optimum are smaller than the noise by what each edge pulled the solution towards itself, so
 /// the estimate is a lower bound: it can show that an assumed noise was too small, not that it
 /// was too large. Fewer than 6 edges give no estimate (closures 0).
+/// The per-axis sigma of 3-vectors with outliers among them: 1.4826 x the median absolute
+/// component first, then, three times, the rms component of the vectors within the 99 % bound of
+/// chi-square with 3 degrees of freedom at the current sigma. 0 for no vectors.
+double clipped_sigma(const std::vector<Eigen::Vector3d>& residuals);
+
 ClosureNoiseEstimate estimate_closure_noise(const PoseGraph& solved,
                                             const std::vector<std::size_t>& edges);
 

@@ -85,6 +85,8 @@ struct GraphRecord {
   double submap_translation_after = 0, submap_rotation_after_deg = 0;
   std::optional<ClosureNoiseEstimate> closure_noise;
   double closure_translation_sigma = 0, closure_rotation_sigma = 0;  ///< given to them
+  /// Per robot id, its odometry's measured noise over the assumed (empty if not measured).
+  std::vector<std::pair<std::string, OdometryNoiseScale>> odometry_noise;
   std::optional<ClosureTruthCounts> truth;
 };
 

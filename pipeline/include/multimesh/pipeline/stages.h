@@ -34,6 +34,7 @@
 #include "multimesh/data/trajectory.h"
 #include "multimesh/pgo/optimize.h"
 #include "multimesh/pipeline/closure_noise.h"
+#include "multimesh/pipeline/odometry_noise.h"
 #include "multimesh/pipeline/closure_refinement.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/evaluation.h"
@@ -142,6 +143,9 @@ struct BackEndResult {
   /// The noise of the closures that came without one (the dataset's), measured from their
   /// residuals at the last solve, and the sigmas they were given: the larger of that and the
   /// assumed PoseGraphNoise loop sigmas (an estimate at the optimum is a lower bound).
+  /// Each robot's odometry noise over the assumed one, measured against the last round's
+  /// registrations of its consecutive keyframes (odometry_noise.h); empty without them.
+  std::vector<OdometryNoiseScale> odometry_noise;
   std::optional<ClosureNoiseEstimate> closure_noise;
   double closure_translation_sigma = 0, closure_rotation_sigma = 0;
   /// The input closures the optimisation kept, in input order.

@@ -1,0 +1,145 @@
+#include "multimesh/pipeline/odometry_noise.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <utility>
+
+#include "multimesh/pipeline/closure_noise.h"
+
+namespace mm::pipeline {
+namespace {
+
+/// Fewer pairs than this measure no scale (as for the closures' noise).
+constexpr std::size_t kMinPairs = 6;
+
+using Matrix6 = Eigen::Matrix<double, 6, 6>;
+using Vector6 = Eigen::Matrix<double, 6, 1>;
+
+/// The adjoint of T on tangent vectors (translation, rotation vector) perturbing on the right:
+/// T exp(delta) = exp(Ad(T) delta) T.
+Matrix6 adjoint(const Pose& T) {
+  const Eigen::Matrix3d R = T.linear();
+  const Eigen::Vector3d t = T.translation();
+  Eigen::Matrix3d t_hat;
+  t_hat << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
+  Matrix6 ad = Matrix6::Zero();
+  ad.topLeftCorner<3, 3>() = R;
+  ad.topRightCorner<3, 3>() = t_hat * R;
+  ad.bottomRightCorner<3, 3>() = R;
+  return ad;
+}
+
+/// The odometry from node `first` to node `last` of one robot (first < last) and its covariance
+/// under the edges' assumed noise, or nothing where an edge is missing (a segment starts). The
+/// chain Z_1 exp(d_1) ... Z_n exp(d_n) is Z exp(sum_k Ad(X_k^-1) d_k) to first order, X_k the
+/// product of the edges after k, so the covariance is sum_k Ad(X_k^-1) Sigma_k Ad(X_k^-1)^T.
+struct Chain {
+  Pose relative = Pose::Identity();
+  Matrix6 covariance = Matrix6::Zero();
+};
+std::optional<Chain> odometry_chain(
+    const std::map<std::pair<Key, Key>, const PoseGraphEdge*>& odometry_edge, Key first, Key last) {
+  const char robot = key_robot(first);
+  Chain chain;
+  // Built from the last edge backwards, so that `relative` is X_k when edge k is added.
+  for (std::uint64_t k = key_index(last); k > key_index(first); --k) {
+    const auto it = odometry_edge.find({make_key(robot, k - 1), make_key(robot, k)});
+    if (it == odometry_edge.end()) return std::nullopt;
+    const Matrix6 ad = adjoint(chain.relative.inverse());
+    chain.covariance += ad * it->second->information.inverse() * ad.transpose();
+    chain.relative = it->second->measurement * chain.relative;
+  }
+  return chain;
+}
+
+/// The difference Z_odometry^-1 Z_registration between the two measurements of one keyframe
+/// pair, in the tangent, whitened by the odometry's assumed covariance: unit variance per
+/// component if the odometry is as noisy as assumed and the registration exact. As two 3-vectors,
+/// for clipped_sigma.
+std::pair<Eigen::Vector3d, Eigen::Vector3d> whitened_difference(const Chain& odometry,
+                                                                const Pose& registered) {
+  const Pose difference = odometry.relative.inverse() * registered;
+  const Eigen::AngleAxisd aa(difference.linear());
+  Vector6 d;
+  d << difference.translation(), aa.angle() * aa.axis();
+  const Vector6 w = odometry.covariance.llt().matrixL().solve(d);
+  return {w.head<3>(), w.tail<3>()};
+}
+
+/// Whitened differences, as translation-part and rotation-part 3-vectors.
+struct Differences {
+  std::vector<Eigen::Vector3d> first, second;
+};
+
+/// One scale for the whole covariance: after whitening, the translation and rotation parts mix,
+/// and every component has the same unit variance under the assumed noise.
+double scale_of(const Differences& d) {
+  std::vector<Eigen::Vector3d> components = d.first;
+  components.insert(components.end(), d.second.begin(), d.second.end());
+  return clipped_sigma(components);
+}
+
+}  // namespace
+
+std::vector<OdometryNoiseScale> measure_odometry_noise(
+    const PoseGraph& graph, const std::vector<SubmapConstraint>& constraints) {
+  std::map<std::pair<Key, Key>, const PoseGraphEdge*> odometry_edge;
+  std::map<char, bool> robots;
+  for (const PoseGraphEdge& e : graph.edges) {
+    if (e.kind != EdgeKind::kOdometry) continue;
+    odometry_edge.emplace(std::make_pair(e.from, e.to), &e);
+    robots[key_robot(e.from)] = true;
+  }
+  std::map<char, Differences> per_robot;
+  Differences all;
+  for (const SubmapConstraint& c : constraints) {
+    if (c.edge.is_inter_robot() || c.edge.from == c.edge.to) continue;
+    const bool forward = key_index(c.edge.from) < key_index(c.edge.to);
+    const Key first = forward ? c.edge.from : c.edge.to;
+    const Key last = forward ? c.edge.to : c.edge.from;
+    const std::optional<Chain> chain = odometry_chain(odometry_edge, first, last);
+    if (!chain) continue;
+    const Pose registered = forward ? c.edge.measurement : c.edge.measurement.inverse();
+    const auto [t, r] = whitened_difference(*chain, registered);
+    for (Differences* d : {&per_robot[key_robot(first)], &all}) {
+      d->first.push_back(t);
+      d->second.push_back(r);
+    }
+  }
+  std::vector<OdometryNoiseScale> scales;
+  if (all.first.size() < kMinPairs) return scales;
+  const double pooled = scale_of(all);
+  for (const auto& [robot, unused] : robots) {
+    const auto it = per_robot.find(robot);
+    const std::size_t pairs = it == per_robot.end() ? 0 : it->second.first.size();
+    const double scale = pairs >= kMinPairs ? scale_of(it->second) : pooled;
+    scales.push_back({robot, pairs, scale, scale});
+  }
+  return scales;
+}
+
+void set_odometry_noise(PoseGraph& graph, const PoseGraph& assumed,
+                        const std::vector<OdometryNoiseScale>& scales) {
+  std::map<char, const OdometryNoiseScale*> of_robot;
+  for (const OdometryNoiseScale& s : scales) of_robot[s.robot] = &s;
+  for (std::size_t e = 0; e < assumed.edges.size() && e < graph.edges.size(); ++e) {
+    const PoseGraphEdge& given = assumed.edges[e];
+    if (given.kind != EdgeKind::kOdometry) continue;
+    const auto it = of_robot.find(key_robot(given.from));
+    // A scale of 0 is two measurements that agree to rounding: nothing to weigh them by.
+    if (it == of_robot.end() || it->second->translation <= 0 || it->second->rotation <= 0) continue;
+    const double t = it->second->translation, r = it->second->rotation;
+    Eigen::Matrix<double, 6, 6>& information = graph.edges[e].information;
+    information = given.information;
+    information.topLeftCorner<3, 3>() /= t * t;
+    information.bottomRightCorner<3, 3>() /= r * r;
+    information.topRightCorner<3, 3>() /= t * r;
+    information.bottomLeftCorner<3, 3>() /= t * r;
+  }
+}
+
+}  // namespace mm::pipeline
