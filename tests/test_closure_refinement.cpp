@@ -6,9 +6,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <random>
 
+#include "fusion_scene.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
+#include "multimesh/pgo/optimize.h"
 #include "multimesh/pipeline/closure_refinement.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/pose_graph_builder.h"
@@ -35,7 +39,7 @@ struct ClosureFixture {
       std::vector<double> keyframes;
       for (std::size_t i = 0; i < odometry.size(); i += 10)
         keyframes.push_back(odometry.poses()[i].timestamp);
-      inputs.push_back({robot.id, odometry, keyframes});
+      inputs.push_back({robot.id, odometry, keyframes, {}});
       truth.emplace(robot.id, read_tum_trajectory(*robot.groundtruth));
     }
     rebuild();
@@ -286,6 +290,139 @@ TEST(ClosureRefinementGates, ASampleThatAgreesGoesOnToEveryClosure) {
   const ClosureRefinementStats whole = defaults_of(f);
   EXPECT_EQ(whole.refined, s.refined);
   EXPECT_DOUBLE_EQ(whole.mean_change_chi2, s.mean_change_chi2);
+}
+
+// ------------------------------------------------------------------------ a corridor
+//
+// A floor and two long walls along x: two views of it hold every motion but sliding along x. An
+// end wall with a box against it, seen from the other end, holds all six.
+
+/// Two robots, each with a keyframe in the corridor (stamp 100) and one at the end (stamp 101),
+/// their odometry exact and held tightly, and their depth frames rendered with Kinect-like noise.
+class CorridorPair {
+ public:
+  CorridorPair() : dir_("closure_refinement_corridor") {
+    Progress::set_enabled(false);
+    PinholeCamera camera = test::test_camera();
+    camera.depth_scale = 5000.0;
+    truth_ = {{test::look_at({4.0, 1.4, 1.2}, {4.3, 0.0, 0.4}),
+               test::look_at({1.4, 1.3, 1.2}, {0.3, 0.2, 0.3})},
+              {test::look_at({4.15, 1.3, 1.25}, {4.5, 0.0, 0.35}),
+               test::look_at({1.5, 1.2, 1.25}, {0.35, 0.25, 0.25})}};
+    const test::Plane floor{Eigen::Vector3d::UnitZ(), 0.0}, wall{Eigen::Vector3d::UnitY(), 0.0},
+        far_wall{Eigen::Vector3d::UnitY(), 2.0}, end_wall{Eigen::Vector3d::UnitX(), 0.0};
+    const test::Box box{{0.2, 0.0, 0.0}, {0.6, 0.5, 0.5}};
+    std::mt19937 rng(3);
+    std::normal_distribution<double> unit(0.0, 1.0);
+    for (std::size_t r = 0; r < 2; ++r) {
+      RobotRecording& robot = robots_.emplace_back();
+      robot.id = std::string(1, char('a' + r));
+      robot.camera = camera;
+      robot.sequence_dir = dir_ / robot.id;
+      std::filesystem::create_directories(robot.sequence_dir / "depth");
+      std::ofstream list(robot.sequence_dir / "depth.txt");
+      std::vector<StampedPose> poses;
+      for (std::size_t k = 0; k < 2; ++k) {
+        DepthImage depth =
+            test::render_depth(camera, truth_[r][k], floor, wall, far_wall, end_wall, box);
+        for (float& z : depth.data) {
+          if (z > 0) z += float((0.0012 + 0.0019 * (z - 0.4) * (z - 0.4)) * unit(rng));
+        }
+        const std::string name = "depth/" + std::to_string(k) + ".png";
+        write_depth_png(robot.sequence_dir / name, depth, camera.depth_scale);
+        list << 100 + k << " " << name << "\n";
+        poses.push_back({100.0 + double(k), truth_[r][k]});
+      }
+      inputs_.push_back({robot.id, Trajectory(poses), {100.0, 101.0}, {}});
+    }
+  }
+
+  /// The true pose of robot r's keyframe k relative to robot a's keyframe k.
+  Pose true_relative(std::size_t k) const { return truth_[0][k].inverse() * truth_[1][k]; }
+  /// The corridor's axis in robot b's first camera (the closure's tangent is b's camera).
+  Eigen::Vector3d axis_in_b() const { return in_b(Eigen::Vector3d::UnitX()); }
+  /// A world direction in robot b's first camera.
+  Eigen::Vector3d in_b(const Eigen::Vector3d& world) const {
+    return truth_[1][0].linear().transpose() * world;
+  }
+  Eigen::Vector3d axis_in_a() const { return truth_[0][0].linear().transpose().col(0); }
+
+  /// The graph of the two closures a-b: in the corridor, measured `slide` metres off along its
+  /// axis, and at the end, exact; the odometry held to a millimetre.
+  BuiltPoseGraph graph(double slide) {
+    closures_.clear();
+    for (std::size_t k = 0; k < 2; ++k) {
+      LoopClosure c{"a", 100.0 + double(k), "b", 100.0 + double(k), true_relative(k), 0};
+      if (k == 0) c.T_ci_cj.translation() += slide * axis_in_a();
+      closures_.push_back({c, k + 1, std::nullopt});
+    }
+    PoseGraphNoise noise;
+    noise.odometry_translation_sigma = noise.odometry_rotation_sigma = 5e-5;
+    noise.odometry_translation_sigma_per_sqrt_m = noise.odometry_rotation_sigma_per_sqrt_m = 5e-5;
+    return build_pose_graph(inputs_, closures_, dir_ / "loop_closures.txt", noise);
+  }
+
+  ClosureRefinementStats refine(const BuiltPoseGraph& built, PoseGraph& graph) const {
+    graph = built.graph;
+    ClosureRefinementConfig config;
+    return refine_loop_closures(graph, built, closures_,
+                                std::vector<bool>(graph.edges.size(), true), robots_, config);
+  }
+
+  /// How far the solve of `graph` leaves b's corridor keyframe from the truth, along the axis.
+  double solved_slide(const BuiltPoseGraph& built, const PoseGraph& graph) const {
+    pgo::PgoOptions options;
+    options.robust = pgo::Robust::kNone;
+    const pgo::PgoResult solved = pgo::optimize_pose_graph(graph, options);
+    const Key a0 = built.nodes.at("a")[0].key, b0 = built.nodes.at("b")[0].key;
+    const Pose relative = solved.graph.vertices.at(a0).inverse() * solved.graph.vertices.at(b0);
+    return (relative.translation() - true_relative(0).translation()).dot(axis_in_a());
+  }
+
+ private:
+  test::TempDir dir_;
+  std::vector<std::vector<Pose>> truth_;
+  std::vector<RobotRecording> robots_;
+  std::vector<RobotOdometry> inputs_;
+  std::vector<NumberedClosure> closures_;
+};
+
+TEST(ClosureRefinementCorridor, TheInformationIsSmallAlongTheCorridorAndTheSolveDoesNotSlide) {
+  CorridorPair corridor;
+  // The corridor closure 3 cm off along the axis, which its two frames cannot see.
+  const BuiltPoseGraph built = corridor.graph(0.03);
+  PoseGraph refined;
+  const ClosureRefinementStats stats = corridor.refine(built, refined);
+  ASSERT_TRUE(stats.applied);
+  EXPECT_EQ(stats.refined, 2u);
+  const PoseGraphEdge& in_corridor = refined.edges.at(built.edge_of_closure[0]);
+
+  // Its refined information: along the axis the closure's own 5 mm is nearly all that is known
+  // (measured 4.2 mm; 2.2 mm while the normals' noise counted as information); across it, the
+  // wall's and the floor's normals, the pairs hold it to a millimetre or less (measured 0.6 and
+  // 0.9 mm, marginals that include the rotations' share).
+  const Eigen::Matrix3d covariance = in_corridor.information.inverse().topLeftCorner<3, 3>();
+  const auto sigma_along = [&](const Eigen::Vector3d& direction) {
+    return std::sqrt(direction.dot(covariance * direction));
+  };
+  const double along = sigma_along(corridor.axis_in_b());
+  EXPECT_GT(along, 0.8 * PoseGraphNoise{}.loop_translation_sigma);
+  EXPECT_LT(sigma_along(corridor.in_b(Eigen::Vector3d::UnitY())), 0.25 * along);
+  EXPECT_LT(sigma_along(corridor.in_b(Eigen::Vector3d::UnitZ())), 0.25 * along);
+  // ICP did not slide along the axis either (the prior holds it where it was measured).
+  const Pose change = built.graph.edges.at(built.edge_of_closure[0]).measurement.inverse() *
+                      in_corridor.measurement;
+  EXPECT_LT(std::abs(change.translation().dot(corridor.axis_in_b())), 0.002)
+      << change.translation().transpose();
+
+  // The solve: the end closure, which sees the box and the end wall, places b along the axis;
+  // the corridor closure's 3 cm there weighs only its own 5 mm against the end's measurement.
+  // Measured 0.9 mm from the truth; weighed as measured (5 mm each way for both) the solve
+  // splits the difference: 15.0 mm.
+  const double slide = corridor.solved_slide(built, refined);
+  EXPECT_LT(std::abs(slide), 0.003) << "measured " << slide;
+  const double as_measured = corridor.solved_slide(built, built.graph);
+  EXPECT_GT(std::abs(as_measured), 0.01) << "measured " << as_measured;
 }
 
 }  // namespace

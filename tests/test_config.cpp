@@ -104,6 +104,7 @@ const std::map<std::string, std::string>& bad_values() {
       {"submap_registration.min_conditioning", "-1"},
       {"submap_registration.max_translation_change", "0"},
       {"submap_registration.max_rotation_change_deg", "0"},
+      {"submap_registration.max_free_space_violation", "0"},
       {"submap_registration.icp_initial_gate", "0"},
       {"submap_registration.icp_final_gate", "0"},
       {"submap_registration.icp_max_iterations", "0"},

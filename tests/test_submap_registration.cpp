@@ -101,12 +101,19 @@ class TwoRobots {
  public:
   TwoRobots(const Scene& scene, const std::vector<std::vector<Pose>>& truth,
             const std::vector<std::vector<Pose>>& solved)
+      : TwoRobots(std::vector<Scene>(truth.size(), scene), truth, solved) {}
+
+  /// Robot r in scenes[r]. The sub-maps' surfaces are all the first scene's (they serve only to
+  /// find which keyframes see one another).
+  TwoRobots(const std::vector<Scene>& scenes, const std::vector<std::vector<Pose>>& truth,
+            const std::vector<std::vector<Pose>>& solved)
       : dir_("submap_registration") {
     camera_ = test::test_camera();
     camera_.depth_scale = kDepthScale;
-    const TriangleMesh surface = scene_surface(scene);
+    const TriangleMesh surface = scene_surface(scenes.front());
     unsigned seed = 1;
     for (std::size_t r = 0; r < truth.size(); ++r) {
+      const Scene& scene = scenes[r];
       const std::string id(1, char('a' + r));
       RobotRecording& rec = recordings_.emplace_back();
       rec.id = id;
@@ -244,6 +251,34 @@ TEST(SubmapRegistration,
     const Pose truth = views[k].inverse() * views[k + 1];
     EXPECT_LT(distance_m(constraints[k].edge.measurement, truth), 3e-3);
   }
+}
+
+TEST(SubmapRegistration, TwoLookAlikeRoomsLaidOnTopOfEachOtherAreNotRegistered) {
+  // Robot b is in another room of the same shape (the same walls and floor), whose two boxes
+  // stand elsewhere; a wrong closure has put the two rooms in one frame. The walls and the floor
+  // agree, so ICP pairs most of b's frame and stays; but b's boxes stand where a's camera saw the
+  // floor and the walls behind them: the frames contradict each other.
+  Scene other_room;
+  other_room.box = {{0.3, 0.9, 0.0}, {0.7, 1.3, 0.4}};
+  other_room.tall = {{1.1, 0.2, 0.0}, {1.4, 0.5, 0.9}};
+  const TwoRobots robots({Scene{}, other_room}, {{kViewA}, {kViewB}}, {{kViewA}, {kViewB}});
+  SubmapRegistrationStats stats;
+  EXPECT_TRUE(robots.run({}, stats).empty());
+  EXPECT_EQ(stats.candidate_pairs, 1u);
+  EXPECT_EQ(stats.contradicted, 1u);
+  // Every other gate passes it: without the free-space test it would be an edge, holding b where
+  // the wrong closure put it.
+  SubmapRegistrationConfig open_gate;
+  open_gate.max_free_space_violation = 1.0;
+  const std::vector<SubmapConstraint> false_overlap = robots.run(open_gate, stats);
+  ASSERT_EQ(false_overlap.size(), 1u);
+  EXPECT_GT(false_overlap[0].free_space_violation, 0.1) << "measured";
+  EXPECT_GT(false_overlap[0].overlap, 0.5) << "measured";
+  // The same two views of one room are registered (the first test), and contradict little.
+  const TwoRobots same_room(Scene{}, {{kViewA}, {kViewB}}, {{kViewA}, {kViewB}});
+  const std::vector<SubmapConstraint> kept = same_room.run({}, stats);
+  ASSERT_EQ(kept.size(), 1u);
+  EXPECT_LT(kept[0].free_space_violation, 0.01) << "measured";
 }
 
 TEST(SubmapRegistration, RobotsOfDifferentGroupsAreNeverCompared) {

@@ -209,6 +209,8 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("max_translation_change", r.max_translation_change, positive(),
             "metres from the solved poses; a larger change is not used");
     v.value("max_rotation_change_deg", r.max_rotation_change_deg, positive(), "degrees");
+    v.value("max_free_space_violation", r.max_free_space_violation, open_unit(),
+            "share of the source seen through by the target; more is a false overlap");
     v.value("icp_initial_gate", r.icp.initial_gate, positive(), "metres; pairing distance first");
     v.value("icp_final_gate", r.icp.final_gate, positive(), "metres; pairing distance at the end");
     v.value("icp_max_iterations", r.icp.max_iterations, at_least(1), "");

@@ -231,6 +231,7 @@ json submap_round_json(const SubmapRegistrationStats& r) {
           {"ill_conditioned", r.ill_conditioned},
           {"not_converged", r.not_converged},
           {"moved_too_far", r.moved_too_far},
+          {"contradicted", r.contradicted},
           {"mean_translation_change_m", r.mean_translation_change},
           {"mean_rotation_change_deg", r.mean_rotation_change_deg},
           {"median_residual_m", r.median_rms}};

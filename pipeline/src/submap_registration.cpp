@@ -299,7 +299,14 @@ std::vector<std::optional<registration::DepthFrame>> depth_frames(
   return frames;
 }
 
-enum class PairOutcome { kRegistered, kLowOverlap, kIllConditioned, kNotConverged, kMovedTooFar };
+enum class PairOutcome {
+  kRegistered,
+  kLowOverlap,
+  kIllConditioned,
+  kNotConverged,
+  kMovedTooFar,
+  kContradicted
+};
 
 struct PairResult {
   PairOutcome outcome = PairOutcome::kLowOverlap;
@@ -330,6 +337,7 @@ PairResult register_pair(const KeyframeView& target, const registration::DepthFr
   c.overlap = result.overlap;
   c.rms = result.rms;
   c.conditioning = result.conditioning;
+  c.free_space_violation = result.free_space_violation;
   c.translation_change = (result.T_target_source.translation() - start.translation()).norm();
   c.rotation_change_deg = rotation_angle_between(result.T_target_source, start) * 180.0 / M_PI;
   if (result.overlap < config.min_overlap) {
@@ -341,6 +349,8 @@ PairResult register_pair(const KeyframeView& target, const registration::DepthFr
   } else if (c.translation_change > config.max_translation_change ||
              c.rotation_change_deg > config.max_rotation_change_deg) {
     r.outcome = PairOutcome::kMovedTooFar;
+  } else if (result.free_space_violation > config.max_free_space_violation) {
+    r.outcome = PairOutcome::kContradicted;
   } else {
     r.outcome = PairOutcome::kRegistered;
   }
@@ -366,6 +376,9 @@ void count(const PairResult& r, SubmapRegistrationStats& stats) {
       break;
     case PairOutcome::kMovedTooFar:
       ++stats.moved_too_far;
+      break;
+    case PairOutcome::kContradicted:
+      ++stats.contradicted;
       break;
   }
 }

@@ -157,9 +157,29 @@ void associate(const SurfaceMap& target, const SurfaceMap& source,
     const Eigen::Vector3d p = target.point(t);
     const Eigen::Vector3d& n = target.normal(t);
     if ((q - p).squaredNorm() > gate * gate) continue;
-    if ((T.linear() * source.normal(i)).dot(n) < min_normal_cos) continue;
-    pairs.push_back({q, n, n.dot(q - p), q.z()});
+    const Eigen::Vector3d source_n = T.linear() * source.normal(i);
+    if (source_n.dot(n) < min_normal_cos) continue;
+    pairs.push_back({q, n, n.dot(q - p), q.z(), source_n});
   }
+}
+
+/// The share of `samples` that T puts in front of the target's measured surface by more than
+/// `gate`, along the target camera's rays.
+double free_space_violation(const SurfaceMap& target, const SurfaceMap& source,
+                            const std::vector<std::size_t>& samples, const Pose& T, double gate) {
+  if (samples.empty()) return 0.0;
+  const PinholeCamera& cam = target.camera();
+  std::size_t violations = 0;
+  for (std::size_t i : samples) {
+    const Eigen::Vector3d q = T * source.point(i);
+    if (q.z() <= 0) continue;
+    const Eigen::Vector2d px = cam.project(q);
+    const int u = int(std::lround(px.x())), v = int(std::lround(px.y()));
+    if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
+    const double seen = target.point(target.index(u, v)).z();
+    if (seen > 0 && q.z() < seen - gate) ++violations;
+  }
+  return double(violations) / double(samples.size());
 }
 
 }  // namespace
@@ -202,11 +222,14 @@ IcpResult refine_relative_pose(const DepthView& target, const DepthView& source,
   settings.convergence = options.convergence;
   settings.solve = {options.tukey_scales, options.prior_translation_sigma,
                     options.prior_rotation_sigma, options.residual_correlation};
-  return detail::iterate(T_target_source, samples.size(), settings,
-                         [&](const Pose& T, double gate, std::vector<Pair>& pairs) {
-                           associate(target_map, source_map, samples, T, gate, min_normal_cos,
-                                     pairs);
-                         });
+  IcpResult result = detail::iterate(T_target_source, samples.size(), settings,
+                                     [&](const Pose& T, double gate, std::vector<Pair>& pairs) {
+                                       associate(target_map, source_map, samples, T, gate,
+                                                 min_normal_cos, pairs);
+                                     });
+  result.free_space_violation = free_space_violation(target_map, source_map, samples,
+                                                     result.T_target_source, options.final_gate);
+  return result;
 }
 
 }  // namespace mm::registration

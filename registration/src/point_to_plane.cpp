@@ -37,6 +37,30 @@ Eigen::Matrix<double, 6, 1> left_difference(const Pose& to, const Pose& from) {
   return delta;
 }
 
+/// J^T W J without the part the target normals' noise adds. A measured normal is n + e, with e
+/// across n of variance s^2 / 2 on each of the two axes (s^2 = E|e|^2), so the Jacobian
+/// J = A n, A = [[q]x; I], gains A e and E[J J^T] = J0 J0^T + A E[e e^T] A^T, where
+/// E[e e^T] = s^2 / 2 (I - n n^T). Summed over the pairs, sum w A (I - n n^T) A^T =
+/// M - J^T W J with M = sum w A A^T = [[sum w (|q|^2 I - q q^T), sum w [q]x]; [sum w [q]x^T,
+/// sum w I]]. Two paired normals disagree by the noise of both: E|n - n_source|^2 = 2 s^2.
+Eigen::Matrix<double, 6, 6> denoised_hessian(const NormalEquations& eq) {
+  if (eq.weight_sum <= 0) return eq.JtJ;
+  const double s2 = eq.normal_disagreement / (2.0 * eq.weight_sum);
+  const Eigen::Vector3d& q = eq.q_sum;
+  Eigen::Matrix3d q_cross;
+  q_cross << 0, -q.z(), q.y(), q.z(), 0, -q.x(), -q.y(), q.x(), 0;
+  Eigen::Matrix<double, 6, 6> M;
+  M.topLeftCorner<3, 3>() = eq.qqT_sum.trace() * Eigen::Matrix3d::Identity() - eq.qqT_sum;
+  M.topRightCorner<3, 3>() = q_cross;
+  M.bottomLeftCorner<3, 3>() = q_cross.transpose();
+  M.bottomRightCorner<3, 3>() = eq.weight_sum * Eigen::Matrix3d::Identity();
+  const Eigen::Matrix<double, 6, 6> H = eq.JtJ - 0.5 * s2 * (M - eq.JtJ);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> solver(H);
+  const double floor = 1e-12 * std::max(solver.eigenvalues()[5], 0.0);
+  const Eigen::Matrix<double, 6, 1> clamped = solver.eigenvalues().cwiseMax(floor);
+  return solver.eigenvectors() * clamped.asDiagonal() * solver.eigenvectors().transpose();
+}
+
 double pair_variance(const NormalEquations& eq, double residual_correlation) {
   return std::max(eq.squared_residuals / double(eq.pairs), 1e-12) * residual_correlation;
 }
@@ -58,6 +82,10 @@ NormalEquations linearise(const std::vector<Pair>& pairs, double tukey_scales,
     eq.Jtr += w * J * pair.r;
     eq.squared_residuals += pair.r * pair.r;
     eq.lever_sum += pair.lever;
+    eq.weight_sum += w;
+    eq.normal_disagreement += w * (pair.n - pair.source_n).squaredNorm();
+    eq.q_sum += w * pair.q;
+    eq.qqT_sum += w * pair.q * pair.q.transpose();
     ++eq.pairs;
   }
   eq.JtJ = eq.JtJ.selfadjointView<Eigen::Upper>();
@@ -95,7 +123,7 @@ Eigen::Matrix<double, 6, 1> gauss_newton_step(const NormalEquations& eq, const P
 
 Eigen::Matrix<double, 6, 6> pairs_information(const NormalEquations& eq,
                                               double residual_correlation) {
-  return eq.JtJ / pair_variance(eq, residual_correlation);
+  return denoised_hessian(eq) / pair_variance(eq, residual_correlation);
 }
 
 Eigen::Matrix<double, 6, 6> prior_information(const SolveSettings& s) {

@@ -17,13 +17,15 @@
 namespace mm::registration::detail {
 
 /// A sample paired with a target point: q = T s in the target frame, the target's normal n, the
-/// point-to-plane residual r = n . (q - p), and the sample's lever arm (its distance from the
-/// target's viewpoint), which scales the rotation columns for the conditioning.
+/// point-to-plane residual r = n . (q - p), the sample's lever arm (its distance from the
+/// target's viewpoint), which scales the rotation columns for the conditioning, and the sample's
+/// own normal turned into the target frame (the two normals' disagreement measures their noise).
 struct Pair {
   Eigen::Vector3d q;
   Eigen::Vector3d n;
   double r;
   double lever;
+  Eigen::Vector3d source_n;
 };
 
 /// Normal equations of one iteration: J^T W J and J^T W r over the pairs, with the update
@@ -34,6 +36,12 @@ struct NormalEquations {
   std::size_t pairs = 0;  ///< pairs with a non-zero weight
   double squared_residuals = 0;
   double lever_sum = 0;
+  /// For the normals' noise (pairs_information): the weights' sum, the weighted squared
+  /// disagreement of the paired normals, and the weighted first and second moments of q.
+  double weight_sum = 0;
+  double normal_disagreement = 0;
+  Eigen::Vector3d q_sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d qqT_sum = Eigen::Matrix3d::Zero();
 };
 
 /// The Gaussian prior on the starting pose (per-axis sigmas; 0 = none) and how many pairs make one
@@ -62,6 +70,11 @@ Eigen::Matrix<double, 6, 1> gauss_newton_step(const NormalEquations& eq, const P
 
 /// The pairs' Hessian over their variance (mean square residual times the residual correlation):
 /// what they measured of the pose, in linearise's left tangent (omega, v) in the target frame.
+/// The Hessian is freed of what the target normals' own noise adds to it (its expectation, from
+/// the noise the paired normals' disagreement measures): a noisy normal tilts every pair's
+/// Jacobian a little, and thousands of them would otherwise claim to hold a direction that the
+/// surfaces do not (sliding along a corridor). Directions left with no information keep a
+/// 1e-12 of the largest eigenvalue, so the matrix stays positive definite.
 Eigen::Matrix<double, 6, 6> pairs_information(const NormalEquations& eq,
                                               double residual_correlation);
 

@@ -147,6 +147,10 @@ struct SubmapRegistrationConfig {
   double min_conditioning = 1e-3;
   double max_translation_change = 0.10;  ///< metres
   double max_rotation_change_deg = 5.0;
+  /// Nor is one whose result puts more than this share of the source's samples in front of what
+  /// the target camera saw (IcpResult::free_space_violation): two look-alike places laid on top
+  /// of each other by a wrong closure, whose walls agree and whose furniture does not.
+  double max_free_space_violation = 0.05;
   /// Depth-frame ICP; its prior on the solved relative pose is PoseGraphNoise's loop-closure noise
   /// (as the closure refinement's), and the edge gets the information of its pairs alone.
   registration::IcpOptions icp;

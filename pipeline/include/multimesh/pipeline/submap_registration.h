@@ -40,6 +40,7 @@ struct SubmapConstraint {
   double overlap = 0;             ///< share of the source's samples paired at the end
   double rms = 0;                 ///< point-to-plane residual at the end, metres
   double conditioning = 0;        ///< IcpResult::conditioning
+  double free_space_violation = 0;  ///< IcpResult::free_space_violation
   double translation_change = 0;  ///< from the solved relative pose, metres
   double rotation_change_deg = 0;
 };
@@ -55,6 +56,7 @@ struct SubmapRegistrationStats {
   std::size_t ill_conditioned = 0;
   std::size_t not_converged = 0;
   std::size_t moved_too_far = 0;
+  std::size_t contradicted = 0;  ///< the frames see through each other: a false overlap
   double mean_translation_change = 0;  ///< metres, over the registered pairs
   double mean_rotation_change_deg = 0;
   double median_rms = 0;  ///< metres, over the registered pairs

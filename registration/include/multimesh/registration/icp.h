@@ -66,6 +66,12 @@ struct IcpResult {
   /// correspondences / samples: the share of the source the target sees.
   double overlap = 0;
   double rms = 0;  ///< point-to-plane residual at the last iteration, metres
+  /// Share of the source's samples that the result puts in front of the target's surface by more
+  /// than the final gate, where the target's camera saw through them to something further away:
+  /// the two frames contradict each other there. A few per cent at most where they see one scene
+  /// (noise, occlusion edges); the furniture that one of two look-alike rooms has and the other
+  /// lacks, where the registration has placed them on top of each other.
+  double free_space_violation = 0;
   /// How well the paired surfaces hold all six directions of motion: the smallest eigenvalue of
   /// the point-to-plane normal matrix per pair, rotations scaled by the mean depth (the largest is
   /// at most 1). 0.006 for the room corner with a box and a sphere of the tests; 0 to rounding for
