@@ -1,6 +1,7 @@
 // Odometry benchmark, our side and the comparison: multimesh's RGB-D odometry (TBB, the machine's
 // threads; run it under taskset/2 cores) on one robot of a dataset, frames loaded first and only
-// tracking timed; then the ATE and RPE (1 s) of ours and, with --compare, of Open3D's trajectory
+// tracking timed, at its tracking width (OdometryOptions::max_width) and again at the recorded
+// resolution (the one Open3D tracks), each printed with its resolution; then the ATE and RPE (1 s) of ours and, with --compare, of Open3D's trajectory
 // from the same frames (bench/open3d_odometry.py), both against the robot's ground truth with the
 // project's one metric implementation (pgo/trajectory_metrics.h), and the ratios.
 //
@@ -83,12 +84,39 @@ pgo::TrajectoryErrors errors_against(const Trajectory& estimate, const Trajector
   return pgo::evaluate_trajectory(estimate, truth, options);
 }
 
-void print_row(const char* label, double ours, double anchor, bool have_anchor) {
-  if (have_anchor) {
-    std::printf("%-34s%12.3f%12.3f%12.2f\n", label, ours, anchor, anchor > 0 ? ours / anchor : 0);
-  } else {
-    std::printf("%-34s%12.3f\n", label, ours);
+/// One tracking run over `frames` with `options`: its result and the tracking time alone.
+struct Tracked {
+  odometry::OdometryResult result;
+  double ms_per_frame = 0;
+  int width = 0, height = 0;  ///< the finest level tracked
+};
+
+Tracked track(const std::vector<Frame>& frames, const RobotRecording& robot,
+              const odometry::OdometryOptions& options, const Arguments& a) {
+  pipeline::TrackingModelOptions model_options;
+  model_options.voxel_size = a.model_voxel;
+  odometry::FrameTracker tracker(
+      robot.camera, options,
+      a.model ? pipeline::make_tsdf_tracking_model(model_options, options) : nullptr);
+  const Stopwatch clock;
+  for (const Frame& f : frames) tracker.track(f);
+  Tracked t;
+  t.ms_per_frame = 1000 * clock.seconds() / double(frames.size());
+  t.result = tracker.result();
+  // The tracker averages 2x2 while the frame is wider than max_width.
+  t.width = robot.camera.width;
+  t.height = robot.camera.height;
+  while (t.width > options.max_width && t.width >= 2 && t.height >= 2) {
+    t.width /= 2;
+    t.height /= 2;
   }
+  return t;
+}
+
+void print_row(const char* label, double ours, double full, double anchor, bool have_anchor) {
+  std::printf("%-34s%12.3f%12.3f", label, ours, full);
+  if (have_anchor) std::printf("%12.3f%12.2f", anchor, anchor > 0 ? ours / anchor : 0);
+  std::printf("\n");
 }
 
 int run(const Arguments& a) {
@@ -104,19 +132,18 @@ int run(const Arguments& a) {
   options.photometric = a.photometric;
   options.photometric_in_all_directions = !a.unregistered_colour;
   if (a.keyframe_overlap >= 0) options.keyframe_min_overlap = a.keyframe_overlap;
-  pipeline::TrackingModelOptions model_options;
-  model_options.voxel_size = a.model_voxel;
-  odometry::FrameTracker tracker(
-      robot.camera, options,
-      a.model ? pipeline::make_tsdf_tracking_model(model_options, options) : nullptr);
-  const Stopwatch clock;
-  for (const Frame& f : frames) tracker.track(f);
-  const double ms_per_frame = 1000 * clock.seconds() / double(frames.size());
-  const odometry::OdometryResult result = tracker.result();
+  const Tracked ours = track(frames, robot, options, a);
+  // The same frames at the recorded resolution (Open3D's), for the time and accuracy it costs.
+  odometry::OdometryOptions full_options = options;
+  full_options.max_width = robot.camera.width;
+  const Tracked full = track(frames, robot, full_options, a);
+  const odometry::OdometryResult& result = ours.result;
   std::filesystem::create_directories(a.out);
   write_tum_trajectory(a.out / "ours.txt", result.trajectory);
+  write_tum_trajectory(a.out / "ours_full_resolution.txt", full.result.trajectory);
   const Trajectory truth = read_tum_trajectory(*robot.groundtruth);
-  const pgo::TrajectoryErrors ours = errors_against(result.trajectory, truth);
+  const pgo::TrajectoryErrors errors = errors_against(result.trajectory, truth);
+  const pgo::TrajectoryErrors full_errors = errors_against(full.result.trajectory, truth);
 
   const bool compare = !a.compare.empty();
   pgo::TrajectoryErrors anchor;
@@ -142,22 +169,36 @@ int run(const Arguments& a) {
   std::printf("%zu frames of robot %s, %zu keyframes, %zu segments, %zu tracking failures (ours)\n",
               frames.size(), robot.id.c_str(), keyframes, result.stats.segments.size(),
               result.stats.failures);
-  std::printf("%-34s%12s%12s%12s\n", "", "multimesh", compare ? "Open3D" : "",
+  // Open3D's script tracks the images as recorded.
+  const std::string resolution = std::to_string(ours.width) + "x" + std::to_string(ours.height);
+  const std::string full_resolution =
+      std::to_string(full.width) + "x" + std::to_string(full.height);
+  std::printf("%-34s%12s%12s%12s%12s\n", "", "multimesh", "full res.", compare ? "Open3D" : "",
               compare ? "ours/O3D" : "");
-  print_row("tracking, ms/frame", ms_per_frame, anchor_ms, compare);
-  print_row("ATE RMSE, cm", 100 * ours.ate_rmse, 100 * anchor.ate_rmse, compare);
-  print_row("RPE (1 s) translation RMSE, cm", 100 * ours.rpe_translation_rmse,
-            100 * anchor.rpe_translation_rmse, compare);
-  print_row("RPE (1 s) rotation RMSE, deg", ours.rpe_rotation_rmse_deg,
-            anchor.rpe_rotation_rmse_deg, compare);
-  std::printf("frames/s (ours): %.1f\n", 1000 / ms_per_frame);
+  std::printf("%-34s%12s%12s%12s\n", "resolution tracked", resolution.c_str(),
+              full_resolution.c_str(), compare ? full_resolution.c_str() : "");
+  print_row("tracking, ms/frame", ours.ms_per_frame, full.ms_per_frame, anchor_ms, compare);
+  print_row("ATE RMSE, cm", 100 * errors.ate_rmse, 100 * full_errors.ate_rmse,
+            100 * anchor.ate_rmse, compare);
+  print_row("RPE (1 s) translation RMSE, cm", 100 * errors.rpe_translation_rmse,
+            100 * full_errors.rpe_translation_rmse, 100 * anchor.rpe_translation_rmse, compare);
+  print_row("RPE (1 s) rotation RMSE, deg", errors.rpe_rotation_rmse_deg,
+            full_errors.rpe_rotation_rmse_deg, anchor.rpe_rotation_rmse_deg, compare);
+  std::printf("frames/s (ours): %.1f at %s, %.1f at %s\n", 1000 / ours.ms_per_frame,
+              resolution.c_str(), 1000 / full.ms_per_frame, full_resolution.c_str());
   const nlohmann::json report = {{"frames", frames.size()},
-                                 {"ms_per_frame", ms_per_frame},
+                                 {"width", ours.width},
+                                 {"height", ours.height},
+                                 {"ms_per_frame", ours.ms_per_frame},
                                  {"segments", result.stats.segments.size()},
                                  {"failures", result.stats.failures},
-                                 {"ate_rmse", ours.ate_rmse},
-                                 {"rpe_translation_rmse", ours.rpe_translation_rmse},
-                                 {"rpe_rotation_rmse_deg", ours.rpe_rotation_rmse_deg},
+                                 {"ate_rmse", errors.ate_rmse},
+                                 {"rpe_translation_rmse", errors.rpe_translation_rmse},
+                                 {"rpe_rotation_rmse_deg", errors.rpe_rotation_rmse_deg},
+                                 {"full_resolution_width", full.width},
+                                 {"full_resolution_height", full.height},
+                                 {"full_resolution_ms_per_frame", full.ms_per_frame},
+                                 {"full_resolution_ate_rmse", full_errors.ate_rmse},
                                  {"open3d_ate_rmse", anchor.ate_rmse},
                                  {"open3d_rpe_translation_rmse", anchor.rpe_translation_rmse},
                                  {"open3d_rpe_rotation_rmse_deg", anchor.rpe_rotation_rmse_deg},

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Odometry benchmark: our RGB-D odometry (bench_odometry, TBB on 2 cores) against Open3D 0.16's
 # hybrid RGB-D odometry (bench/open3d_odometry.py, frame to frame, default OdometryOption, 2 OpenMP
-# threads) on the same frames, in one run: ms/frame, ATE RMSE and RPE (1 s) of both against the
+# threads) on the same frames, in one run, ours both at its tracking width (320) and at the recorded
+# resolution, which Open3D tracks, each with its resolution: ms/frame, ATE RMSE and RPE (1 s) against the
 # ground truth (our one metric implementation scores both trajectories), and the ratios. Datasets:
 # the 1000 real 7-Scenes frames, and robot a of the synthetic default (generated here). Then the
 # depth yardstick (bench/depth_yardstick.py): the same trajectories' 1 s motions against what the
