@@ -1,4 +1,4 @@
-// The odometry's noise measured against registrations of its keyframe pairs
+// The odometry's length scale and noise measured against registrations of its keyframe pairs
 // (pipeline/odometry_noise.h). A robot's odometry edges Z_k = X_k^-1 X_k+1 exp(d_k) carry noise d_k
 // of a known sigma, a tenth of what their information assumes; registrations exact at the true
 // relative poses, of consecutive keyframes or across several edges, measure that tenth. Across
@@ -33,7 +33,9 @@ Pose exp_tangent(const Eigen::Matrix<double, 6, 1>& d) {
 /// One robot walking a curve (0.3 m and 10 degrees of turn a keyframe), its odometry edges as
 /// noisy as `true_fraction` of what their information states.
 struct Robot {
-  Robot(char id, std::size_t keyframes, double true_fraction, unsigned seed) : id(id) {
+  /// `length`: the odometry's translations are that many times the true ones.
+  Robot(char id, std::size_t keyframes, double true_fraction, unsigned seed, double length = 1.0)
+      : id(id) {
     std::mt19937 rng(seed);
     std::normal_distribution<double> unit(0.0, 1.0);
     Pose X = Pose::Identity();
@@ -54,6 +56,7 @@ struct Robot {
       e.to = make_key(id, k + 1);
       e.kind = EdgeKind::kOdometry;
       e.measurement = truth[k].inverse() * truth[k + 1] * exp_tangent(d);
+      e.measurement.translation() *= length;
       e.information.setZero();
       e.information.diagonal() << Eigen::Vector3d::Constant(
           1 / (kAssumedTranslation * kAssumedTranslation)),
@@ -119,6 +122,23 @@ TEST(OdometryNoise, RegistrationsAcrossTenEdgesMeasureTheSameThroughTheAdjoints)
   EXPECT_NEAR(scales[0].translation, 0.1, 0.01);
 }
 
+TEST(OdometryNoise, AnOdometryTwoPerCentLongIsScaledBackBeforeItsNoiseIsMeasured) {
+  // A wheel odometry 2 % long: over registrations across ten edges (3 m) the length error is
+  // 6 cm, six times the noise; fitted, the lengths are 1/1.02 and what is left is the noise.
+  const Robot robot('a', 401, 0.1, 13, 1.02);
+  std::vector<SubmapConstraint> registrations;
+  for (std::size_t k = 0; k + 10 < robot.truth.size(); k += 2) {
+    registrations.push_back(robot.registration(k, k + 10));
+  }
+  const std::vector<OdometryNoiseScale> scales =
+      pipeline::measure_odometry_noise(graph_of({&robot}), registrations);
+  ASSERT_EQ(scales.size(), 1u);
+  // Measured 0.9826 (1/1.02 = 0.9804) and 0.118: the fit leaves 0.2 % of the 2 %, and the noise
+  // is measured within a fifth.
+  EXPECT_NEAR(scales[0].length, 1 / 1.02, 0.003);
+  EXPECT_NEAR(scales[0].translation, 0.1, 0.025);
+}
+
 TEST(OdometryNoise, AWrongRegistrationIsClippedAndARobotWithFewPairsGetsThePooledScale) {
   const Robot a('a', 101, 0.1, 3), b('b', 4, 0.1, 5);
   std::vector<SubmapConstraint> registrations;
@@ -154,7 +174,11 @@ TEST(OdometryNoise, TooFewPairsMeasureNothingAndTheScaleDividesTheInformation) {
   PoseGraph graph = assumed;
   graph.edges.push_back(robot.odometry[0]);  // a registration's edge: not of the graph as built
   graph.edges.back().kind = EdgeKind::kLoopClosure;
-  pipeline::set_odometry_noise(graph, assumed, {{'a', 10, 0.1, 0.5}});
+  pipeline::set_odometry_noise(graph, assumed, {{'a', 10, 0.1, 0.5, 0.99}});
+  EXPECT_TRUE(graph.edges[0].measurement.translation().isApprox(
+      0.99 * robot.odometry[0].measurement.translation(), 1e-12));
+  EXPECT_TRUE(
+      graph.edges[0].measurement.linear().isApprox(robot.odometry[0].measurement.linear(), 1e-12));
   const Eigen::Matrix<double, 6, 6>& information = graph.edges[0].information;
   EXPECT_NEAR(information(0, 0), 1 / std::pow(0.1 * kAssumedTranslation, 2), 1e-6);
   EXPECT_NEAR(information(5, 5), 1 / std::pow(0.5 * kAssumedRotation, 2), 1e-6);

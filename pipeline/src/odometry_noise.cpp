@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <optional>
 #include <utility>
@@ -83,6 +84,53 @@ double scale_of(const Differences& d) {
   return clipped_sigma(components);
 }
 
+/// A keyframe pair measured twice: by the odometry's chain and by a registration.
+struct MeasuredPair {
+  Chain odometry;
+  Pose registered;
+};
+
+/// The length scale L that best maps the odometry's translations onto the registrations': a
+/// chain's translation is linear in its edges' translations (sum of R_k t_k, the rotations
+/// unchanged), so scaling every edge by L scales it by L, and L = sum t_reg . t_odo / sum
+/// |t_odo|^2 in least squares. Pairs whose misfit is beyond 3 times the median misfit (a
+/// registration slid along a wall) are left out of a second fit. 1 without pairs that moved.
+double length_scale(const std::vector<const MeasuredPair*>& pairs) {
+  const auto fit = [&](double misfit_bound) {
+    double num = 0, den = 0;
+    for (const MeasuredPair* p : pairs) {
+      const Eigen::Vector3d t_odo = p->odometry.relative.translation();
+      const Eigen::Vector3d t_reg = p->registered.translation();
+      if ((t_reg - t_odo).norm() > misfit_bound) continue;
+      num += t_reg.dot(t_odo);
+      den += t_odo.squaredNorm();
+    }
+    return den > 0 ? num / den : 1.0;
+  };
+  const double first = fit(std::numeric_limits<double>::infinity());
+  std::vector<double> misfits;
+  for (const MeasuredPair* p : pairs) {
+    misfits.push_back(
+        (p->registered.translation() - first * p->odometry.relative.translation()).norm());
+  }
+  if (misfits.empty()) return 1.0;
+  std::nth_element(misfits.begin(), misfits.begin() + misfits.size() / 2, misfits.end());
+  return fit(3.0 * misfits[misfits.size() / 2]);
+}
+
+/// The whitened differences of `pairs` with the odometry's translations scaled by `length`.
+Differences differences(const std::vector<const MeasuredPair*>& pairs, double length) {
+  Differences d;
+  for (const MeasuredPair* p : pairs) {
+    Chain scaled = p->odometry;
+    scaled.relative.translation() *= length;
+    const auto [t, r] = whitened_difference(scaled, p->registered);
+    d.first.push_back(t);
+    d.second.push_back(r);
+  }
+  return d;
+}
+
 }  // namespace
 
 std::vector<OdometryNoiseScale> measure_odometry_noise(
@@ -94,8 +142,8 @@ std::vector<OdometryNoiseScale> measure_odometry_noise(
     odometry_edge.emplace(std::make_pair(e.from, e.to), &e);
     robots[key_robot(e.from)] = true;
   }
-  std::map<char, Differences> per_robot;
-  Differences all;
+  std::vector<MeasuredPair> measured;
+  std::vector<char> robot_of;
   for (const SubmapConstraint& c : constraints) {
     if (c.edge.is_inter_robot() || c.edge.from == c.edge.to) continue;
     const bool forward = key_index(c.edge.from) < key_index(c.edge.to);
@@ -103,21 +151,26 @@ std::vector<OdometryNoiseScale> measure_odometry_noise(
     const Key last = forward ? c.edge.to : c.edge.from;
     const std::optional<Chain> chain = odometry_chain(odometry_edge, first, last);
     if (!chain) continue;
-    const Pose registered = forward ? c.edge.measurement : c.edge.measurement.inverse();
-    const auto [t, r] = whitened_difference(*chain, registered);
-    for (Differences* d : {&per_robot[key_robot(first)], &all}) {
-      d->first.push_back(t);
-      d->second.push_back(r);
-    }
+    measured.push_back({*chain, forward ? c.edge.measurement : c.edge.measurement.inverse()});
+    robot_of.push_back(key_robot(first));
   }
   std::vector<OdometryNoiseScale> scales;
-  if (all.first.size() < kMinPairs) return scales;
-  const double pooled = scale_of(all);
+  if (measured.size() < kMinPairs) return scales;
+  std::vector<const MeasuredPair*> all;
+  for (const MeasuredPair& p : measured) all.push_back(&p);
+  const double pooled_length = length_scale(all);
+  const double pooled = scale_of(differences(all, pooled_length));
   for (const auto& [robot, unused] : robots) {
-    const auto it = per_robot.find(robot);
-    const std::size_t pairs = it == per_robot.end() ? 0 : it->second.first.size();
-    const double scale = pairs >= kMinPairs ? scale_of(it->second) : pooled;
-    scales.push_back({robot, pairs, scale, scale});
+    std::vector<const MeasuredPair*> own;
+    for (std::size_t k = 0; k < measured.size(); ++k) {
+      if (robot_of[k] == robot) own.push_back(&measured[k]);
+    }
+    OdometryNoiseScale s{robot, own.size(), pooled, pooled, pooled_length};
+    if (own.size() >= kMinPairs) {
+      s.length = length_scale(own);
+      s.translation = s.rotation = scale_of(differences(own, s.length));
+    }
+    scales.push_back(s);
   }
   return scales;
 }
@@ -133,6 +186,7 @@ void set_odometry_noise(PoseGraph& graph, const PoseGraph& assumed,
     // A scale of 0 is two measurements that agree to rounding: nothing to weigh them by.
     if (it == of_robot.end() || it->second->translation <= 0 || it->second->rotation <= 0) continue;
     const double t = it->second->translation, r = it->second->rotation;
+    graph.edges[e].measurement.translation() = it->second->length * given.measurement.translation();
     Eigen::Matrix<double, 6, 6>& information = graph.edges[e].information;
     information = given.information;
     information.topLeftCorner<3, 3>() /= t * t;

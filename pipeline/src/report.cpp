@@ -278,7 +278,8 @@ json graph_json(const GraphRecord& g) {
     for (const auto& [id, n] : g.odometry_noise) {
       robots[id] = {{"keyframe_pairs", n.pairs},
                     {"translation_over_assumed", n.translation},
-                    {"rotation_over_assumed", n.rotation}};
+                    {"rotation_over_assumed", n.rotation},
+                    {"length_scale", n.length}};
     }
     out["odometry_noise"] = robots;
   }

@@ -181,9 +181,9 @@ void register_submaps(const RunInputs& inputs, const std::vector<RobotMap>& maps
   }
   for (const OdometryNoiseScale& n : result.odometry_noise) {
     spdlog::info(
-        "odometry of robot {}: {:.3f} x the assumed translation noise and {:.3f} x the rotation "
-        "noise, measured against {} registrations of its consecutive keyframes",
-        robot_id_of(result.built, n.robot), n.translation, n.rotation, n.pairs);
+        "odometry of robot {}: lengths x {:.4f}, then {:.3f} x the assumed noise, measured "
+        "against {} registrations of its keyframes",
+        robot_id_of(result.built, n.robot), n.length, n.translation, n.pairs);
   }
   if (result.closure_noise) {
     spdlog::info(

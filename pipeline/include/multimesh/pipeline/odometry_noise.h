@@ -15,27 +15,34 @@
 
 namespace mm::pipeline {
 
-/// One robot's odometry noise over its assumed one, per axis: sigma measured / sigma assumed.
+/// One robot's odometry as the registrations measure it: its length scale, and its noise over
+/// the assumed one, per axis (sigma measured / sigma assumed).
 struct OdometryNoiseScale {
   char robot = 0;          ///< the robot's key character
   std::size_t pairs = 0;   ///< keyframe pairs the scales are measured over
   double translation = 1;  ///< of the translation sigma
   double rotation = 1;     ///< of the rotation sigma
+  /// Registered length over odometry length: wheel or visual-inertial odometry is often a per
+  /// cent or so long or short, and the depth is metric. The odometry's translations are
+  /// multiplied by it.
+  double length = 1;
 };
 
-/// For each robot with at least 6 of its odometry edges registered again by `constraints` (edges
-/// from one keyframe to the next of one robot, as the sub-map registration chains them): the
-/// clipped rms (closure_noise.h) of the differences between the two measurements, each component
-/// over the sigma that the odometry edge's (diagonal) information assumes for it. The difference
-/// holds the registration's error as well as the odometry's, so the scale bounds the odometry's
-/// noise from above. Robots with fewer pairs get the scale measured over all robots' pairs
-/// together, if those are 6 or more; otherwise none is given. Ordered by key character.
+/// For each robot with at least 6 keyframe pairs registered again by `constraints` (pairs of one
+/// robot's keyframes, consecutive or further apart): the length scale that fits the odometry's
+/// translations between them to the registrations' best, and then the clipped rms
+/// (closure_noise.h) of the differences between the two measurements, whitened by the
+/// covariance that the odometry edges' information assumes between the two keyframes. The
+/// difference holds the registration's error as well as the odometry's, so the scale bounds the
+/// odometry's noise from above. Robots with fewer pairs get the scale measured over all robots'
+/// pairs together, if those are 6 or more; otherwise none is given. Ordered by key character.
 std::vector<OdometryNoiseScale> measure_odometry_noise(
     const PoseGraph& graph, const std::vector<SubmapConstraint>& constraints);
 
-/// Gives each odometry edge of `graph` of a robot in `scales` the information of the same edge
-/// of `assumed` (the graph as built: edge e of both is the same measurement) divided by the
-/// scales: translation block / t^2, rotation block / r^2, the blocks between / (t r).
+/// Gives each odometry edge of `graph` of a robot in `scales` the measurement of the same edge of
+/// `assumed` (the graph as built: edge e of both is the same measurement) with its translation
+/// times the length scale, and its information divided by the noise scales: translation block
+/// / t^2, rotation block / r^2, the blocks between / (t r).
 void set_odometry_noise(PoseGraph& graph, const PoseGraph& assumed,
                         const std::vector<OdometryNoiseScale>& scales);
 
