@@ -136,6 +136,51 @@ std::string robot_id_of(const BuiltPoseGraph& built, char character) {
   return std::string(1, character);
 }
 
+/// What the rounds measured of the odometry and of the closures without a stated noise.
+void log_measured_noise(const BackEndResult& result, const PipelineConfig& config) {
+  for (const OdometryNoiseScale& n : result.odometry_noise) {
+    spdlog::info(
+        "odometry of robot {}: lengths x {:.4f}, then {:.3f} x the assumed noise, measured "
+        "against {} registrations of its keyframes",
+        robot_id_of(result.built, n.robot), n.length, n.translation, n.pairs);
+  }
+  if (result.closure_noise) {
+    spdlog::info(
+        "loop closures without a stated noise: {:.1f} mm and {:.2f} deg per axis, measured at the "
+        "solved poses over {} closures; given {:.1f} mm and {:.2f} deg (assumed {:.1f} mm and "
+        "{:.2f} deg)",
+        result.closure_noise->translation_sigma * 1000,
+        result.closure_noise->rotation_sigma * 180 / M_PI, result.closure_noise->closures,
+        result.closure_translation_sigma * 1000, result.closure_rotation_sigma * 180 / M_PI,
+        config.pose_graph.loop_translation_sigma * 1000,
+        config.pose_graph.loop_rotation_sigma * 180 / M_PI);
+  }
+}
+
+/// The last round's registrations the final solve kept and rejected, and how far it leaves the
+/// kept ones from what they measured.
+void count_kept_submap_edges(BackEndResult& result) {
+  result.submap_edges_kept = result.submap_edges_rejected = 0;
+  double translation = 0, rotation = 0;
+  const PoseGraph& solved = result.pgo.graph;
+  for (std::size_t e = result.first_submap_edge; e < solved.edges.size(); ++e) {
+    if (!result.pgo.inlier[e]) {
+      ++result.submap_edges_rejected;
+      continue;
+    }
+    ++result.submap_edges_kept;
+    const PoseGraphEdge& edge = solved.edges[e];
+    const Pose solved_relative =
+        solved.vertices.at(edge.from).inverse() * solved.vertices.at(edge.to);
+    translation += (solved_relative.translation() - edge.measurement.translation()).norm();
+    rotation += rotation_angle_between(solved_relative, edge.measurement) * 180.0 / M_PI;
+  }
+  if (result.submap_edges_kept > 0) {
+    result.submap_translation_after = translation / double(result.submap_edges_kept);
+    result.submap_rotation_after_deg = rotation / double(result.submap_edges_kept);
+  }
+}
+
 /// Rounds of sub-map registration at the solved poses, each followed by the robust solve of the
 /// closures and the registrations together, from the solved poses.
 void register_submaps(const RunInputs& inputs, const std::vector<RobotMap>& maps,
@@ -160,10 +205,6 @@ void register_submaps(const RunInputs& inputs, const std::vector<RobotMap>& maps
     SubmapRegistrationStats stats;
     std::vector<SubmapConstraint> constraints = register_overlapping_submaps(
         robots, result.built, result.pgo.graph, registration, config.fusion.tsdf.voxel_size, stats);
-    PoseGraph graph = graph_with_submap_edges(result, constraints);
-    result.odometry_noise = measure_odometry_noise(assumed, constraints);
-    set_odometry_noise(graph, assumed, result.odometry_noise);
-    times.add("submap_registration", watch.seconds());
     result.submap_rounds.push_back(stats);
     spdlog::info(
         "sub-map registration, round {}: {} sub-maps, {} overlapping pairs of them, {} keyframe "
@@ -172,49 +213,22 @@ void register_submaps(const RunInputs& inputs, const std::vector<RobotMap>& maps
         round + 1, stats.submaps, stats.submap_pairs, stats.candidate_pairs, constraints.size(),
         stats.same_robot, stats.mean_translation_change * 1000, stats.mean_rotation_change_deg,
         stats.median_rms * 1000);
-    if (constraints.empty()) break;
+    if (constraints.empty()) {
+      times.add("submap_registration", watch.seconds());
+      break;
+    }
+    PoseGraph graph = graph_with_submap_edges(result, constraints);
+    result.odometry_noise = measure_odometry_noise(assumed, constraints);
+    set_odometry_noise(graph, assumed, result.odometry_noise);
+    times.add("submap_registration", watch.seconds());
     const Stopwatch solve;
     result.pgo = pgo::optimize_pose_graph(graph, options);
     times.add("pgo", solve.seconds());
     result.submap_constraints = std::move(constraints);
     measure_closure_noise(inputs, config, options, result, times);
   }
-  for (const OdometryNoiseScale& n : result.odometry_noise) {
-    spdlog::info(
-        "odometry of robot {}: lengths x {:.4f}, then {:.3f} x the assumed noise, measured "
-        "against {} registrations of its keyframes",
-        robot_id_of(result.built, n.robot), n.length, n.translation, n.pairs);
-  }
-  if (result.closure_noise) {
-    spdlog::info(
-        "loop closures without a stated noise: {:.1f} mm and {:.2f} deg per axis, measured at the "
-        "solved poses over {} closures; given {:.1f} mm and {:.2f} deg (assumed {:.1f} mm and "
-        "{:.2f} deg)",
-        result.closure_noise->translation_sigma * 1000,
-        result.closure_noise->rotation_sigma * 180 / M_PI, result.closure_noise->closures,
-        result.closure_translation_sigma * 1000, result.closure_rotation_sigma * 180 / M_PI,
-        config.pose_graph.loop_translation_sigma * 1000,
-        config.pose_graph.loop_rotation_sigma * 180 / M_PI);
-  }
-  result.submap_edges_kept = result.submap_edges_rejected = 0;
-  double translation = 0, rotation = 0;
-  const PoseGraph& solved = result.pgo.graph;
-  for (std::size_t e = result.first_submap_edge; e < solved.edges.size(); ++e) {
-    if (!result.pgo.inlier[e]) {
-      ++result.submap_edges_rejected;
-      continue;
-    }
-    ++result.submap_edges_kept;
-    const PoseGraphEdge& edge = solved.edges[e];
-    const Pose solved_relative =
-        solved.vertices.at(edge.from).inverse() * solved.vertices.at(edge.to);
-    translation += (solved_relative.translation() - edge.measurement.translation()).norm();
-    rotation += rotation_angle_between(solved_relative, edge.measurement) * 180.0 / M_PI;
-  }
-  if (result.submap_edges_kept > 0) {
-    result.submap_translation_after = translation / double(result.submap_edges_kept);
-    result.submap_rotation_after_deg = rotation / double(result.submap_edges_kept);
-  }
+  log_measured_noise(result, config);
+  count_kept_submap_edges(result);
 }
 
 /// "a, b and c": the ids of `robots`, for a message.
