@@ -136,7 +136,7 @@ TEST(ClosureRefinement, RegistrationsThatDisagreeWithTheClosuresAreNotUsed) {
   PoseGraph graph;
   const ClosureRefinementStats stats = f.refine(config, &graph);
   EXPECT_FALSE(stats.applied);
-  EXPECT_GT(stats.mean_change_chi2, config.max_mean_change_chi2);
+  EXPECT_GT(stats.mean_change_chi2, stats.max_mean_change_chi2);
   EXPECT_TRUE(f.unchanged(graph));
 }
 
@@ -256,20 +256,21 @@ TEST(ClosureRefinementGates, ChangesBeyondTheLimitsKeepTheMeasuredClosure) {
 }
 
 TEST(ClosureRefinementGates, ASampleThatClearlyDisagreesEndsTheRegistrations) {
-  // The 4 cm disagreement of RegistrationsThatDisagreeWithTheClosuresAreNotUsed: a sample of 4
-  // already shows it (mean chi2 far above 1.5 x 6), so only those 4 are registered.
+  // The 4 cm disagreement of RegistrationsThatDisagreeWithTheClosuresAreNotUsed: a sample of 8
+  // already shows it (mean chi2 above the bound for its number), so only those 8 are registered.
+  // (A sample of 4 did not; the bound grows as the number falls: 16.8 for one closure.)
   ClosureFixture f("gate_sample");
   Pose offset = Pose::Identity();
   offset.translation() = Eigen::Vector3d(0.04, 0.0, 0.0);
   f.offset_closures(offset);
   const std::size_t n = f.built.edge_of_closure.size();
-  ASSERT_GT(n, 8u);
+  ASSERT_GT(n, 10u);
   ClosureRefinementConfig config = f.config();
-  config.sample_size = 4;
+  config.sample_size = 8;
   const ClosureRefinementStats sampled = f.refine(config);
-  EXPECT_EQ(sampled.attempted, 4u);
+  EXPECT_EQ(sampled.attempted, 8u);
   EXPECT_FALSE(sampled.applied);
-  EXPECT_GT(sampled.mean_change_chi2, 1.5 * config.max_mean_change_chi2);
+  EXPECT_GT(sampled.mean_change_chi2, sampled.max_mean_change_chi2);
   // A sample as large as the file registers every closure, with the same verdict.
   config.sample_size = n;
   const ClosureRefinementStats all = f.refine(config);

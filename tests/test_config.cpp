@@ -72,7 +72,7 @@ const std::map<std::string, std::string>& bad_values() {
       {"closure_refinement.min_conditioning", "-1"},
       {"closure_refinement.max_translation_change", "0"},
       {"closure_refinement.max_rotation_change_deg", "0"},
-      {"closure_refinement.max_mean_change_chi2", "0"},
+      {"closure_refinement.mean_change_confidence", "1"},
       {"closure_refinement.sample_size", "0"},
       {"closure_refinement.icp_max_width", "15"},
       {"closure_refinement.icp_max_iterations", "0"},

@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <algorithm>
+#include <boost/math/distributions/chi_squared.hpp>
 #include <cmath>
 #include <optional>
 #include <tuple>
@@ -135,8 +136,16 @@ void count(ClosureRefinementStats& stats, const Refinement& r) {
   if (r.outcome != Outcome::kMissingFrame) ++stats.attempted;
 }
 
+/// The `confidence` quantile of the mean of n chi-square variables with 6 degrees of freedom:
+/// their sum is chi-square with 6n.
+double mean_chi2_bound(std::size_t n, double confidence) {
+  const boost::math::chi_squared_distribution<double> sum(6.0 * double(n));
+  return boost::math::quantile(sum, confidence) / double(n);
+}
+
 /// Counts and mean changes over the closures registered so far.
-ClosureRefinementStats summarise(const std::vector<std::optional<Refinement>>& results) {
+ClosureRefinementStats summarise(const std::vector<std::optional<Refinement>>& results,
+                                 double confidence) {
   ClosureRefinementStats stats;
   for (const std::optional<Refinement>& r : results)
     if (r) count(stats, *r);
@@ -144,6 +153,7 @@ ClosureRefinementStats summarise(const std::vector<std::optional<Refinement>>& r
     stats.mean_translation_change /= double(stats.refined);
     stats.mean_rotation_change_deg /= double(stats.refined);
     stats.mean_change_chi2 /= double(stats.refined);
+    stats.max_mean_change_chi2 = mean_chi2_bound(stats.refined, confidence);
   }
   return stats;
 }
@@ -183,18 +193,18 @@ ClosureRefinementStats refine_loop_closures(PoseGraph& graph, const BuiltPoseGra
     });
   };
   // A sample spread over the closures first: if its registrations already disagree with the
-  // closures' noise by half as much again as allowed, the rest would not change the verdict (on
-  // the 7-Scenes split this saves 20 s of registrations).
+  // closures' noise beyond the bound for a sample of its size, the rest would not change the
+  // verdict (on the 7-Scenes split this saves 20 s of registrations).
   const auto [sample, rest] = split_sample(todo.size(), config.sample_size);
   register_picks(sample);
-  ClosureRefinementStats stats = summarise(results);
-  if (stats.refined > 0 && stats.mean_change_chi2 > 1.5 * config.max_mean_change_chi2) return stats;
+  ClosureRefinementStats stats = summarise(results, config.mean_change_confidence);
+  if (stats.refined > 0 && stats.mean_change_chi2 > stats.max_mean_change_chi2) return stats;
   register_picks(rest);
-  stats = summarise(results);
+  stats = summarise(results, config.mean_change_confidence);
   // ICP moving the closures by more than their noise on average is a systematic disagreement
   // between the depth and the poses (as on 7-Scenes), or the closures' noise is understated.
   // Either way mixing the two would bend the graph.
-  if (stats.refined == 0 || stats.mean_change_chi2 > config.max_mean_change_chi2) return stats;
+  if (stats.refined == 0 || stats.mean_change_chi2 > stats.max_mean_change_chi2) return stats;
   stats.applied = true;
   // The refinement replaces the measurement: its information is what the closure and the pairs
   // knew together (the ICP's posterior).

@@ -184,8 +184,9 @@ void visit_config(PipelineConfig& c, V& v) {
     v.value("max_translation_change", r.max_translation_change, positive(),
             "metres; a larger change keeps the closure as measured");
     v.value("max_rotation_change_deg", r.max_rotation_change_deg, positive(), "degrees");
-    v.value("max_mean_change_chi2", r.max_mean_change_chi2, positive(),
-            "use the refinements only if they agree with the closures' noise on average");
+    v.value("mean_change_confidence", r.mean_change_confidence, open_unit(),
+            "use the refinements only if their mean change is within this quantile of the "
+            "closures' noise");
     v.value("sample_size", r.sample_size, at_least(1),
             "closures registered first; the rest are skipped if these clearly disagree");
     v.value("icp_max_width", r.icp.max_width, at_least(16),

@@ -218,6 +218,7 @@ json refinement_json(const ClosureRefinementStats& r) {
           {"mean_translation_change_m", r.mean_translation_change},
           {"mean_rotation_change_deg", r.mean_rotation_change_deg},
           {"mean_change_chi2", r.mean_change_chi2},
+          {"max_mean_change_chi2", r.max_mean_change_chi2},
           {"applied", r.applied}};
 }
 

@@ -52,7 +52,7 @@ void refine_closures(const RunInputs& inputs, const PipelineConfig& config, Back
     result.pgo = resolve_with_inliers(refined, result.pgo, config.pgo);
     times.add("pgo", solve.seconds());
   } else if (stats.refined > 0) {
-    warn_refinement_refused(stats, refinement_config.max_mean_change_chi2);
+    warn_refinement_refused(stats, stats.max_mean_change_chi2);
   }
 }
 

@@ -30,6 +30,9 @@ struct ClosureRefinementStats {
   double mean_rotation_change_deg = 0;
   /// Mean squared Mahalanobis distance of the changes under the measured closures' noise.
   double mean_change_chi2 = 0;
+  /// The bound it was held to: the config's quantile of the mean of `refined` chi-square
+  /// variables with 6 degrees of freedom (0 with nothing refined).
+  double max_mean_change_chi2 = 0;
   /// The refined closures replaced the measured ones (mean_change_chi2 within the config's bound).
   bool applied = false;
 };
@@ -37,12 +40,12 @@ struct ClosureRefinementStats {
 /// Replaces the measurement and information of every loop-closure edge of `graph` (built by
 /// build_pose_graph from `closures`) that `inlier` flags and whose registration passes the
 /// config's tests, unless the registrations disagree with the measured closures as a whole
-/// (mean_change_chi2 above config.max_mean_change_chi2): then `graph` is left as it was. A sample
-/// of config.sample_size closures is registered first, and the others only if the sample does
-/// not already disagree clearly (the counts then cover the sample). Frames are
-/// read from each robot's depth.txt by the closure's stamps; a stamp with no depth frame keeps the
-/// closure as measured (counted). Registrations run in parallel; the result does not depend on the
-/// thread count. Throws InputError for an unreadable image.
+/// (mean_change_chi2 above its bound, max_mean_change_chi2): then `graph` is left as it was. A
+/// sample of config.sample_size closures is registered first, and the others only if the sample
+/// does not already disagree beyond the bound for its number (the counts then cover the sample).
+/// Frames are read from each robot's depth.txt by the closure's stamps; a stamp with no depth frame
+/// keeps the closure as measured (counted). Registrations run in parallel; the result does not
+/// depend on the thread count. Throws InputError for an unreadable image.
 ClosureRefinementStats refine_loop_closures(PoseGraph& graph, const BuiltPoseGraph& built,
                                             const std::vector<NumberedClosure>& closures,
                                             const std::vector<bool>& inlier,

@@ -103,15 +103,17 @@ struct ClosureRefinementConfig {
   double max_translation_change = 0.05;  ///< metres
   double max_rotation_change_deg = 3.0;
   /// The refinements are used only if their changes are, on average, no larger than the measured
-  /// closures' noise allows: the mean over the refined closures of each change's squared
+  /// closures' noise allows: the mean over the n refined closures of each change's squared
   /// Mahalanobis distance under that closure's own information (measured by its registration for
-  /// a detected closure, by closure_noise.h for the dataset's) at most the mean of chi-square with
-  /// 6 degrees of freedom. Depth and poses that disagree systematically (on the 7-Scenes split
-  /// ICP moved closures 13 mm and 0.6 degrees on average, and used, it took the ATE from 3.7 to
-  /// 9.4 mm; docs/pipeline.md has what was found of why) exceed it.
-  double max_mean_change_chi2 = 6.0;
+  /// a detected closure, by closure_noise.h for the dataset's) within this quantile of what n
+  /// closures as noisy as stated give: the mean of n chi-square variables with 6 degrees of
+  /// freedom, chi-square with 6n over n (mean 6; 7.5 at 0.99 for 30 closures, 6.8 for 100). Depth
+  /// and poses that disagree systematically (on the 7-Scenes split ICP moved closures 13 mm and
+  /// 0.6 degrees on average, mean 13.5, and used, it took the ATE from 3.7 to 9.4 mm;
+  /// docs/pipeline.md has what was found of why) exceed it.
+  double mean_change_confidence = 0.99;
   /// Closures registered first, spread over the file; the rest are skipped when these already
-  /// exceed max_mean_change_chi2 by half.
+  /// exceed the bound for their number.
   std::size_t sample_size = 64;
   /// ICP options; its prior on the measured pose is the closure's own noise (its edge's
   /// information), and a refined closure's information is the ICP's posterior.
