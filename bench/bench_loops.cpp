@@ -1,4 +1,4 @@
-// Loop-closure detection benchmark and evaluation (issue 11, item 4): on a dataset with ground
+// Loop-closure detection benchmark and evaluation (precision and recall of the detected closures): on a dataset with ground
 // truth, our detector (bag of words, 3D-3D RANSAC, point-to-plane ICP) beside a plain baseline in
 // the same run on the same keyframes and the same candidate pairs: OpenCV's brute-force ORB
 // matching (ratio 0.8) and cv::solvePnPRansac, without ICP (Kimera-Multi's own recipe is not

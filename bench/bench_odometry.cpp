@@ -80,7 +80,7 @@ std::optional<Arguments> parse(int argc, char** argv) {
 
 pgo::TrajectoryErrors errors_against(const Trajectory& estimate, const Trajectory& truth) {
   pgo::TrajectoryMetricsOptions options;
-  options.rpe_delta_seconds = 1.0;  // issue 11: TUM evaluate_rpe --fixed_delta, 1 s
+  options.rpe_delta_seconds = 1.0;  // TUM evaluate_rpe --fixed_delta, 1 s
   return pgo::evaluate_trajectory(estimate, truth, options);
 }
 

@@ -22,7 +22,7 @@ import yaml
 from depth_yardstick import DepthClouds, depth_motion, motion_error, entry_at, read_tum
 from open3d_odometry import data_lines, pose_matrix
 
-MAX_TRANSLATION_M = 0.05  # issue 11's test of a correct closure
+MAX_TRANSLATION_M = 0.05  # a correct closure: within 5 cm
 MAX_ROTATION_DEG = 3.0
 
 

@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """The fusion suite's report (scripts/bench_fusion.sh): per scene, both sides, the ratios and the
-verdict against issue 14's targets (integration >= 3x Open3D per frame, `map` end to end >= 3x
+verdict against the fusion targets (integration >= 3x Open3D per frame, `map` end to end >= 3x
 Open3D's read + integrate + mesh, marching cubes >= 2x, accuracy within 1.1x of Open3D's where a
 true surface exists), with the frame counts of every side checked equal.
 

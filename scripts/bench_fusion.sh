@@ -15,7 +15,7 @@
 # `multimesh map` end to end as a user runs it (2 cores), each after waiting for a quiet machine.
 # The synthetic datasets are generated here (OUT_DIR/data), never committed.
 # bench/fusion_suite_report.py prints the tables, ratios and verdicts. Run it under
-# `flock /work/team/bench.lock` on the shared machine.
+# `flock` on a lock file shared by every benchmark of the machine.
 #
 # OPEN3D_WAIT_POLICIES=PASSIVE skips the spinning run (on a loaded machine it only measures the
 # contention).
@@ -24,7 +24,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 build="$(cd "${1:-$here/build}" && pwd)"
-out="${2:-$(mktemp -d /tmp/bench_fusion.XXXXXX)}"
+out="${2:-$(mktemp -d "${TMPDIR:-/tmp}"/bench_fusion.XXXXXX)}"
 shift $(($# < 2 ? $# : 2))
 scenes=("$@")
 ((${#scenes[@]})) || scenes=(sevenscenes synth far close)

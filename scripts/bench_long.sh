@@ -16,7 +16,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 build="$(cd "${1:-$here/build}" && pwd)"
-out="${2:-$(mktemp -d /tmp/bench_long.XXXXXX)}"
+out="${2:-$(mktemp -d "${TMPDIR:-/tmp}"/bench_long.XXXXXX)}"
 shift $(($# < 2 ? $# : 2))
 sizes=("$@")
 ((${#sizes[@]})) || sizes=(1x1000 1x3000 1x10000 3x3000)

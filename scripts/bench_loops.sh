@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Loop-detection benchmark (bench/bench_loops.cpp) on the two datasets of issue 11: the synthetic
+# Loop-detection benchmark (bench/bench_loops.cpp) on two datasets: the synthetic
 # default (`multimesh synth`) and 7-Scenes split into 3 robots with odometry and closures left out
 # (`multimesh split --no-odometry --no-closures`). Both are made in a temporary folder and removed.
 # On 7-Scenes, whose poses are KinectFusion's, bench/closure_yardstick.py then judges the closures
@@ -12,7 +12,7 @@ sevenscenes="${2:-$here/../shared/data/rgbd/sevenscenes_1000}"
 for tool in app/multimesh bench/bench_loops; do
   [[ -x "$build/$tool" ]] || { echo "$tool not built in $build" >&2; exit 1; }
 done
-work="$(mktemp -d /tmp/bench_loops.XXXXXX)"
+work="$(mktemp -d "${TMPDIR:-/tmp}"/bench_loops.XXXXXX)"
 trap 'rm -rf "$work"' EXIT
 
 echo "== $(date -u '+%F %T UTC'), commit $(git -C "$here" rev-parse --short HEAD)"

@@ -7,13 +7,13 @@
 # the 1000 real 7-Scenes frames, and robot a of the synthetic default (generated here). Then the
 # depth yardstick (bench/depth_yardstick.py): the same trajectories' 1 s motions against what the
 # depth images register to, beside their error against the ground truth.
-# Run it under `flock /work/team/bench.lock` on the shared machine.
+# Run it under `flock` on a lock file shared by every benchmark of the machine.
 #
 # usage: scripts/bench_odometry.sh [BUILD_DIR] [OUT_DIR]
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$here/build}"
-out="${2:-$(mktemp -d /tmp/bench_odometry.XXXXXX)}"
+out="${2:-$(mktemp -d "${TMPDIR:-/tmp}"/bench_odometry.XXXXXX)}"
 driver="$build/bench/bench_odometry"
 cli="$build/app/multimesh"
 [[ -x "$driver" ]] || { echo "bench_odometry not built in $build (cmake --build $build --target bench_odometry)" >&2; exit 1; }
@@ -42,6 +42,6 @@ bench_one() {  # name dataset robot
 
 bench_one sevenscenes_1000 "$sevenscenes" 0
 bench_one synthetic_default_a "$synthetic" a
-echo "targets (issue 11): ATE and RPE ours/O3D <= 0.5, ours >= 30 frames/s on 2 cores;"
+echo "targets: ATE and RPE ours/O3D <= 0.5, ours >= 30 frames/s on 2 cores;"
 echo "a 1-minute load above 2 means other jobs shared the cores: the timings are then no evidence"
 echo "outputs in $out"
