@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <stdexcept>
 #include <vector>
 
@@ -139,20 +140,28 @@ class SurfaceMap {
   mutable std::vector<std::uint8_t> state_;
 };
 
+/// The target pixel (its index) that a point q in the target frame projects onto, nearest pixel,
+/// or nothing behind the camera or outside the image.
+std::optional<std::size_t> target_pixel(const SurfaceMap& target, const Eigen::Vector3d& q) {
+  if (q.z() <= 0) return std::nullopt;
+  const PinholeCamera& cam = target.camera();
+  const Eigen::Vector2d px = cam.project(q);
+  const int u = int(std::lround(px.x())), v = int(std::lround(px.y()));
+  if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) return std::nullopt;
+  return target.index(u, v);
+}
+
 /// Pairs every sample with the target point it projects onto (nearest pixel), within the gate and
 /// with normals that agree. `pairs` is refilled, so its memory serves every iteration.
 void associate(const SurfaceMap& target, const SurfaceMap& source,
                const std::vector<std::size_t>& samples, const Pose& T, double gate,
                double min_normal_cos, std::vector<Pair>& pairs) {
   pairs.clear();
-  const PinholeCamera& cam = target.camera();
   for (std::size_t i : samples) {
     const Eigen::Vector3d q = T * source.point(i);
-    if (q.z() <= 0) continue;
-    const Eigen::Vector2d px = cam.project(q);
-    const int u = int(std::lround(px.x())), v = int(std::lround(px.y()));
-    if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
-    const std::size_t t = target.index(u, v);
+    const std::optional<std::size_t> pixel = target_pixel(target, q);
+    if (!pixel) continue;
+    const std::size_t t = *pixel;
     if (!target.has_normal(t)) continue;
     const Eigen::Vector3d p = target.point(t);
     const Eigen::Vector3d& n = target.normal(t);
@@ -168,15 +177,12 @@ void associate(const SurfaceMap& target, const SurfaceMap& source,
 double free_space_violation(const SurfaceMap& target, const SurfaceMap& source,
                             const std::vector<std::size_t>& samples, const Pose& T, double gate) {
   if (samples.empty()) return 0.0;
-  const PinholeCamera& cam = target.camera();
   std::size_t violations = 0;
   for (std::size_t i : samples) {
     const Eigen::Vector3d q = T * source.point(i);
-    if (q.z() <= 0) continue;
-    const Eigen::Vector2d px = cam.project(q);
-    const int u = int(std::lround(px.x())), v = int(std::lround(px.y()));
-    if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
-    const double seen = target.point(target.index(u, v)).z();
+    const std::optional<std::size_t> pixel = target_pixel(target, q);
+    if (!pixel) continue;
+    const double seen = target.point(*pixel).z();
     if (seen > 0 && q.z() < seen - gate) ++violations;
   }
   return double(violations) / double(samples.size());
@@ -222,11 +228,11 @@ IcpResult refine_relative_pose(const DepthView& target, const DepthView& source,
   settings.convergence = options.convergence;
   settings.solve = {options.tukey_scales, options.prior_translation_sigma,
                     options.prior_rotation_sigma, options.residual_correlation};
-  IcpResult result = detail::iterate(T_target_source, samples.size(), settings,
-                                     [&](const Pose& T, double gate, std::vector<Pair>& pairs) {
-                                       associate(target_map, source_map, samples, T, gate,
-                                                 min_normal_cos, pairs);
-                                     });
+  IcpResult result =
+      detail::iterate(T_target_source, samples.size(), settings,
+                      [&](const Pose& T, double gate, std::vector<Pair>& pairs) {
+                        associate(target_map, source_map, samples, T, gate, min_normal_cos, pairs);
+                      });
   result.free_space_violation = free_space_violation(target_map, source_map, samples,
                                                      result.T_target_source, options.final_gate);
   return result;
