@@ -7,6 +7,7 @@
 #include <limits>
 #include <map>
 #include <optional>
+#include <set>
 #include <utility>
 
 #include "multimesh/pipeline/closure_noise.h"
@@ -136,11 +137,11 @@ Differences differences(const std::vector<const MeasuredPair*>& pairs, double le
 std::vector<OdometryNoiseScale> measure_odometry_noise(
     const PoseGraph& graph, const std::vector<SubmapConstraint>& constraints) {
   std::map<std::pair<Key, Key>, const PoseGraphEdge*> odometry_edge;
-  std::map<char, bool> robots;
+  std::set<char> robots;
   for (const PoseGraphEdge& e : graph.edges) {
     if (e.kind != EdgeKind::kOdometry) continue;
     odometry_edge.emplace(std::make_pair(e.from, e.to), &e);
-    robots[key_robot(e.from)] = true;
+    robots.insert(key_robot(e.from));
   }
   std::vector<MeasuredPair> measured;
   std::vector<char> robot_of;
@@ -160,7 +161,7 @@ std::vector<OdometryNoiseScale> measure_odometry_noise(
   for (const MeasuredPair& p : measured) all.push_back(&p);
   const double pooled_length = length_scale(all);
   const double pooled = scale_of(differences(all, pooled_length));
-  for (const auto& [robot, unused] : robots) {
+  for (const char robot : robots) {
     std::vector<const MeasuredPair*> own;
     for (std::size_t k = 0; k < measured.size(); ++k) {
       if (robot_of[k] == robot) own.push_back(&measured[k]);
