@@ -48,7 +48,10 @@ class Stages : public ::testing::Test {
     Progress::set_enabled(false);
     dir_ = new test::TempDir("stages");
     summary_ = synth::generate_synthetic_dataset(dir_->path() / "data", test::small_synthetic());
-    inputs_ = new RunInputs(load_run_inputs(dir_->path() / "data"));
+    // The stages at the dataset's own odometry: refining it is the front end's (FrontEnd tests).
+    FrontEndConfig dataset_odometry;
+    dataset_odometry.odometry = OdometrySource::kDataset;
+    inputs_ = new RunInputs(load_run_inputs(dir_->path() / "data", dataset_odometry));
   }
   static void TearDownTestSuite() {
     delete inputs_;
@@ -484,6 +487,15 @@ TEST_F(Stages, LoadLeavesOdometryToTheFrontEndAndNeverUsesTheTruth) {
   EXPECT_TRUE(needs_tracking(load_run_inputs(yaml, FrontEndConfig{}).robots[0]));
 }
 
+TEST_F(Stages, AutoLeavesTheDatasetsOdometryToBeRefinedAsAPrior) {
+  const RunInputs in = load_run_inputs(dir_->path() / "data");
+  for (const RobotInput& r : in.robots) {
+    EXPECT_TRUE(needs_tracking(r)) << r.recording.id;
+    ASSERT_TRUE(r.prior_odometry);
+    EXPECT_EQ(r.prior_odometry->size(), 60u);
+  }
+}
+
 /// The tracked odometry of every robot against its truth.
 void expect_tracked(const RunInputs& in) {
   for (const RobotInput& r : in.robots) {
@@ -543,6 +555,48 @@ TEST(FrontEnd, TracksDetectsAndPlacesTheRobotsFromTheirImagesAlone) {
   ASSERT_EQ(groups, (std::vector<std::vector<std::size_t>>{{0, 1}}));
   const TrajectoryEvaluation e = evaluate_trajectories(in, run.corrections, groups);
   EXPECT_LT(e.ate_after.rmse, 0.01);
+}
+
+// One robot of the synthetic room with its drifting odometry and three dropouts of 1-10 frames,
+// at the defaults (auto: the dataset's odometry refined by the images). The refined trajectory
+// keeps the dataset's frame, has no break left to closures (the prior places the frames the images
+// cannot track), and is closer to the truth than the prior: the images' registration is finer
+// than the synthetic odometry's drift.
+TEST(FrontEnd, RefinesTheDatasetsOdometryAndPlacesItsDropoutsByIt) {
+  Progress::set_enabled(false);
+  const test::TempDir dir("front_end_refine");
+  synth::SynthOptions options;
+  options.robots = 1;
+  options.frames = 200;
+  options.seed = 17;
+  options.faults.dropout_places = 3;
+  synth::generate_synthetic_dataset(dir.path() / "data", options);
+  RunInputs in = load_run_inputs(dir.path() / "data");
+  RobotInput& r = in.robots[0];
+  ASSERT_TRUE(r.prior_odometry);
+  const Trajectory prior = *r.prior_odometry;
+  use_tracked_odometry(r, track_robot(r, FrontEndConfig{}));
+  EXPECT_EQ(r.odometry_source, "refined");
+  ASSERT_TRUE(r.tracking);
+  EXPECT_EQ(r.tracking->segments.size(), 1u);
+  EXPECT_TRUE(r.segment_starts.empty());
+  ASSERT_EQ(r.tracking->breaks.size(), 3u);
+  for (const TrackingBreak& b : r.tracking->breaks) {
+    EXPECT_TRUE(b.bridged);
+    EXPECT_EQ(b.how, "odometry_prior");
+  }
+  // Every depth frame has a pose, the first the prior's own.
+  EXPECT_EQ(r.frames_odometry.size(), 200u);
+  EXPECT_LT((r.odometry.poses().front().pose.translation() -
+             prior.at(r.odometry.poses().front().timestamp)->translation())
+                .norm(),
+            1e-12);
+  const MatchedPositions refined = match_positions(r.frames_odometry, *r.truth);
+  const MatchedPositions given =
+      match_positions(poses_at_depth_stamps(r.recording, prior), *r.truth);
+  const double refined_ate = ate(refined, align_rigid(refined)).rmse;
+  const double given_ate = ate(given, align_rigid(given)).rmse;
+  EXPECT_LT(refined_ate, 0.5 * given_ate) << refined_ate << " m against " << given_ate << " m";
 }
 
 TEST(Report, WritesAHandMadeRecordFieldByField) {
@@ -659,6 +713,9 @@ TEST(FusionLoop, MapAndRunSkipTheSameFrames) {
   const json map_stats = json::parse(std::ifstream(dir / "map" / "stats.json"));
   PipelineConfig config = small_config();
   config.closure_refinement.enabled = false;
+  // The poses `map` fused at: refined ones would also place the frames the dataset has no pose
+  // for.
+  config.frontend.odometry = OdometrySource::kDataset;
   run_pipeline(data, dir / "run", config);
   const json report = json::parse(std::ifstream(dir / "run" / "report.json"));
   const json& robot = report["robots"][0];

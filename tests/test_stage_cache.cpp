@@ -141,13 +141,19 @@ TEST(StageKey, FusionKeysFollowTheSettingsTheStageReads) {
   fusion_changed.fusion.tsdf.max_weight *= 2;
   EXPECT_NE(cache.fusion_key(robot, "fusion", poses, {}, fusion_changed), base);
 
-  const std::string odometry = cache.odometry_key(robot, config);
+  const std::string odometry = cache.odometry_key(robot, config, nullptr);
   PipelineConfig loops_changed = config;  // loop detection comes after tracking
   loops_changed.frontend.detection.min_inliers += 5;
-  EXPECT_EQ(cache.odometry_key(robot, loops_changed), odometry);
+  EXPECT_EQ(cache.odometry_key(robot, loops_changed, nullptr), odometry);
   PipelineConfig tracking_changed = config;
   tracking_changed.frontend.tracking.photometric = !config.frontend.tracking.photometric;
-  EXPECT_NE(cache.odometry_key(robot, tracking_changed), odometry);
+  EXPECT_NE(cache.odometry_key(robot, tracking_changed, nullptr), odometry);
+  // A prior changes the tracked poses, and so does a change of the prior.
+  const std::string refined = cache.odometry_key(robot, config, &poses);
+  EXPECT_NE(refined, odometry);
+  Trajectory moved = poses;
+  moved.poses().back().pose.translation().x() += 1e-3;
+  EXPECT_NE(cache.odometry_key(robot, config, &moved), refined);
 }
 
 // ----------------------------------------------------------------------------- stored stages

@@ -33,6 +33,7 @@ json frame_json(const FrameTrackingQuality& q) {
           {"keyframe", q.keyframe},
           {"in_trajectory", q.in_trajectory},
           {"repeated", q.repeated},
+          {"from_prior", q.from_prior},
           {"failure", tracking_failure_name(q.failure)},
           {"samples", q.samples},
           {"inliers", q.inliers},
@@ -70,6 +71,7 @@ json robot_json(const RobotOdometryStats& r) {
             {"colour_use", r.colour_use},
             {"colour_pull_median", r.colour_pull_median},
             {"repeated_frames", r.repeated_frames},
+            {"unreadable_frames", r.unreadable_frames},
             {"breaks", json::array()}};
   for (const OdometrySegment& s : r.segments) j["segments"].push_back(segment_json(s));
   for (const TrackingBreak& b : r.breaks) j["breaks"].push_back(break_json(b));
@@ -97,7 +99,8 @@ FrameTrackingQuality read_frame(const json& j, const std::string& where) {
   q.segment = field<std::size_t>(j, "segment", at);
   q.keyframe = field<bool>(j, "keyframe", at);
   q.in_trajectory = field<bool>(j, "in_trajectory", at);
-  if (j.contains("repeated")) q.repeated = field<bool>(j, "repeated", at);  // added later
+  if (j.contains("repeated")) q.repeated = field<bool>(j, "repeated", at);        // added later
+  if (j.contains("from_prior")) q.from_prior = field<bool>(j, "from_prior", at);  // added later
   q.failure = tracking_failure_from_name(field<std::string>(j, "failure", at), at);
   q.samples = field<std::size_t>(j, "samples", at);
   q.inliers = field<std::size_t>(j, "inliers", at);
@@ -128,8 +131,9 @@ TrackingBreak read_break(const json& j, const std::string& where) {
   b.frames_missing = field<std::size_t>(j, "frames_missing", at);
   b.bridged = field<bool>(j, "bridged", at);
   b.how = field<std::string>(j, "how", at);
-  if (b.how != "constant_velocity" && b.how != "none") {
-    throw InputError(at + ": how is '" + b.how + "', not constant_velocity or none");
+  if (b.how != "constant_velocity" && b.how != "odometry_prior" && b.how != "none") {
+    throw InputError(at + ": how is '" + b.how +
+                     "', not constant_velocity, odometry_prior or none");
   }
   return b;
 }
@@ -152,6 +156,9 @@ RobotOdometryStats read_robot(const json& j, const std::string& where) {
   }
   if (j.contains("colour_pull_median")) {
     r.colour_pull_median = field<double>(j, "colour_pull_median", at);
+  }
+  if (j.contains("unreadable_frames")) {  // added later
+    r.unreadable_frames = field<std::size_t>(j, "unreadable_frames", at);
   }
   if (j.contains("repeated_frames")) {
     r.repeated_frames = field<std::size_t>(j, "repeated_frames", at);

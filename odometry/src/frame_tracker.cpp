@@ -2,7 +2,9 @@
 // constant-velocity guess; a frame the keyframe no longer covers well becomes the next keyframe;
 // a failed frame opens a break, which the next frame that aligns to the keyframe from the
 // constant-velocity guess bridges, or, after bridge_max_gap_s, a new segment closes at the last
-// trusted pose. With a surface model, every
+// trusted pose. Given a prior odometry (a dataset's own, being refined), its motion replaces the
+// constant velocity as the guess, and a frame that cannot be tracked is placed by it instead of
+// opening a break left to closures. With a surface model, every
 // tracked frame is fused into it and each new keyframe's depth is the model's prediction from the
 // keyframe's pose (KinectFusion's frame-to-model tracking, renewed at keyframes).
 
@@ -58,6 +60,15 @@ struct FrameTracker::State {
       : camera(c), options(o), model(std::move(m)), history(o.residual_history) {}
 
   void start_segment(const FrameTrackingQuality& q);
+  /// Where the frame being tracked should be: the last pose moved by the prior's motion since the
+  /// last placed frame where both have a prior pose, else by the last velocity once per frame
+  /// since the last tracked one.
+  Pose predicted_pose() const;
+  bool can_place_by_prior() const { return prior_now && prior_at_last; }
+  /// Places a frame that could not be tracked at predicted_pose(), inside the open break. A frame
+  /// with depth that ends a gap longer than bridge_max_gap_s becomes the keyframe there: the
+  /// keyframe before the gap may no longer share the view.
+  void place_by_prior(FrameTrackingQuality& q, RgbdPyramid* pyramid, double stamp);
   /// Opens a segment at this frame, the keyframe, at the last trusted pose (identity at first).
   void restart_at(FrameTrackingQuality& q, RgbdPyramid&& pyramid);
   void append(const FrameTrackingQuality& q, const Pose& pose);
@@ -69,6 +80,10 @@ struct FrameTracker::State {
   /// Holds a repeated frame at the last pose. Velocity and stamp stay those of the last frame
   /// tracked, so the next frame is guessed and speed-tested across the real interval.
   void hold(const FrameTrackingQuality& q);
+  /// A frame with depth that ends a gap of more than bridge_max_gap_s since the last tracked one.
+  bool gap_is_long(double stamp) const {
+    return stamp - last_tracked_stamp > options.bridge_max_gap_s;
+  }
   bool keyframe_is_stale(const AlignmentResult& a, const Pose& T_world_camera) const;
   /// A frame that could not be tracked while tracking went on: it opens a break, or adds to the
   /// open one.
@@ -98,8 +113,11 @@ struct FrameTracker::State {
   Pose last_pose = Pose::Identity();
   Pose velocity = Pose::Identity();  ///< last frame-to-frame motion, T_previous_current
   double last_stamp = 0;
-  bool tracking = false;             ///< a segment is open and has a keyframe
-  std::vector<double> colour_pulls;  ///< the colour test's chi-squares so far
+  double last_tracked_stamp = 0;      ///< of the last frame aligned (or starting a segment)
+  std::optional<Pose> prior_now;      ///< the prior's pose of the frame being tracked
+  std::optional<Pose> prior_at_last;  ///< ... and of the last frame placed
+  bool tracking = false;              ///< a segment is open and has a keyframe
+  std::vector<double> colour_pulls;   ///< the colour test's chi-squares so far
   bool colour_tested = false;
   bool colour_seen = false;   ///< a frame had colour the photometric term could use
   DepthImage previous_depth;  ///< the last frame's depth as read
@@ -118,18 +136,14 @@ void FrameTracker::State::miss(const FrameTrackingQuality& q) {
 
 void FrameTracker::State::close_break(bool bridged) {
   open_break->bridged = bridged;
-  open_break->how = bridged ? "constant_velocity" : "none";
+  if (open_break->how != "odometry_prior") open_break->how = bridged ? "constant_velocity" : "none";
   result.stats.breaks.push_back(*open_break);
   open_break.reset();
 }
 
 bool FrameTracker::State::track_against_keyframe(const Frame& frame, RgbdPyramid& pyramid,
                                                  FrameTrackingQuality& q) {
-  // The last motion once for each frame since the last tracked one (more than one across a
-  // break).
-  Pose predicted = last_pose;
-  for (std::size_t k = 0; k <= frames_since_tracked; ++k) predicted = predicted * velocity;
-  const Pose guess = rigid(T_world_keyframe.inverse() * predicted);
+  const Pose guess = rigid(T_world_keyframe.inverse() * predicted_pose());
   // While the colour is tested, each alignment also measures how far the colour held the pose
   // from the geometry's optimum.
   const bool testing_colour = colour_test_open();
@@ -152,7 +166,41 @@ bool FrameTracker::State::track_against_keyframe(const Frame& frame, RgbdPyramid
     T_world_keyframe = pose;
   }
   append(q, pose);
+  last_tracked_stamp = q.timestamp;
   return true;
+}
+
+Pose FrameTracker::State::predicted_pose() const {
+  if (can_place_by_prior()) return rigid(last_pose * (prior_at_last->inverse() * *prior_now));
+  // The last motion once for each frame since the last tracked one (more than one across a
+  // break).
+  Pose predicted = last_pose;
+  for (std::size_t k = 0; k <= frames_since_tracked; ++k) predicted = predicted * velocity;
+  return predicted;
+}
+
+void FrameTracker::State::place_by_prior(FrameTrackingQuality& q, RgbdPyramid* pyramid,
+                                         double stamp) {
+  const Pose pose = predicted_pose();
+  const bool rekey = pyramid != nullptr && gap_is_long(stamp);
+  miss(q);
+  open_break->bridged = true;
+  open_break->how = "odometry_prior";
+  q.from_prior = true;
+  q.in_trajectory = true;
+  if (rekey) {
+    q.keyframe = true;
+    if (model) {
+      model->clear();
+      model->integrate(pyramid->levels[0].depth, pyramid->levels[0].camera, pose);
+    }
+    keyframe = std::move(*pyramid);
+    T_world_keyframe = pose;
+    velocity = Pose::Identity();
+    history.clear();
+    last_tracked_stamp = stamp;
+  }
+  append(q, pose);
 }
 
 void FrameTracker::State::start_segment(const FrameTrackingQuality& q) {
@@ -163,9 +211,13 @@ void FrameTracker::State::start_segment(const FrameTrackingQuality& q) {
   velocity = Pose::Identity();
   history.clear();
   tracking = true;
+  last_tracked_stamp = q.timestamp;
 }
 
 void FrameTracker::State::restart_at(FrameTrackingQuality& q, RgbdPyramid&& pyramid) {
+  // The first segment starts where the prior has the camera, so that the trajectory shares the
+  // prior's frame.
+  if (result.stats.segments.empty() && prior_now) last_pose = *prior_now;
   start_segment(q);
   q.keyframe = true;
   if (model) {
@@ -185,13 +237,16 @@ void FrameTracker::State::append(const FrameTrackingQuality& q, const Pose& pose
   result.trajectory.poses().push_back({q.timestamp, pose});
   last_pose = pose;
   last_stamp = q.timestamp;
+  prior_at_last = prior_now;
   frames_since_tracked = 0;
 }
 
 void FrameTracker::State::hold(const FrameTrackingQuality& q) {
   const double stamp = last_stamp;
+  const std::optional<Pose> prior = prior_at_last;
   append(q, last_pose);
   last_stamp = stamp;
+  prior_at_last = prior;
   ++result.stats.repeated_frames;
 }
 
@@ -243,8 +298,9 @@ FrameTracker::FrameTracker(const PinholeCamera& camera, const OdometryOptions& o
 
 FrameTracker::~FrameTracker() = default;
 
-FrameTrackingQuality FrameTracker::track(const Frame& frame) {
+FrameTrackingQuality FrameTracker::track(const Frame& frame, const std::optional<Pose>& T_prior) {
   State& s = *state_;
+  s.prior_now = T_prior;
   if (frame.depth.width != s.camera.width || frame.depth.height != s.camera.height) {
     throw InputError(frame.depth_path, "frame " + std::to_string(frame.index) +
                                            ": depth image is not of the camera's size");
@@ -280,10 +336,11 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
   } else {
     s.track_against_keyframe(frame, pyramid, q);
   }
-  if (s.tracking && q.failure != TrackingFailure::kNone && !q.keyframe) {
+  if (s.tracking && q.failure != TrackingFailure::kNone && !q.keyframe && s.can_place_by_prior()) {
+    s.place_by_prior(q, has_depth ? &pyramid : nullptr, frame.timestamp);
+  } else if (s.tracking && q.failure != TrackingFailure::kNone && !q.keyframe) {
     q.in_trajectory = false;
-    const double gap = frame.timestamp - s.last_stamp;
-    if (has_depth && gap > s.options.bridge_max_gap_s) {
+    if (has_depth && s.gap_is_long(frame.timestamp)) {
       // Too long to bridge: a new segment starts here, at the last trusted pose, with no
       // odometry edge across the break.
       if (!s.open_break) s.miss(q);
@@ -294,7 +351,7 @@ FrameTrackingQuality FrameTracker::track(const Frame& frame) {
       s.miss(q);
       ++s.frames_since_tracked;
     }
-  } else if (s.open_break && q.in_trajectory) {
+  } else if (s.open_break && q.in_trajectory && !q.from_prior) {
     s.close_break(true);
   }
   if (q.in_trajectory) q.segment = s.result.stats.segments.size() - 1;

@@ -5,6 +5,7 @@
 #include <exception>
 #include <string>
 
+#include "multimesh/data/error.h"
 #include "multimesh/data/frame_prefetcher.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/data/sequence.h"
@@ -14,7 +15,7 @@
 namespace mm::odometry {
 
 OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions& options,
-                              std::shared_ptr<SurfaceModel> model) {
+                              std::shared_ptr<SurfaceModel> model, const Trajectory* prior) {
   options.check();
   const Stopwatch clock;
   SequenceReader reader(robot, SequenceReader::Options{});
@@ -24,12 +25,25 @@ OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions
   // decoding a 640 x 480 depth and colour pair costs about as much as tracking it.
   FramePrefetcher prefetcher(reader);
   std::string first_repeat;  // names the first repeated frame, for the summary
+  std::size_t unreadable = 0;
   for (;;) {
     FramePrefetcher::Item item = prefetcher.next();
-    if (item.error) std::rethrow_exception(item.error);
+    if (item.error) {
+      try {
+        std::rethrow_exception(item.error);
+      } catch (const InputError& e) {
+        // As in fusion: one bad file must not cost the whole recording. The frame is left out
+        // of the odometry, and the next one is tracked across the gap.
+        spdlog::warn("skipped: {}", e.what());
+        ++unreadable;
+        progress.advance();
+        continue;
+      }
+    }
     if (!item.have) break;
     const Frame& frame = item.frame;
-    const FrameTrackingQuality q = tracker.track(frame);
+    const FrameTrackingQuality q =
+        tracker.track(frame, prior ? prior->at(frame.timestamp) : std::nullopt);
     if (q.failure != TrackingFailure::kNone) {
       spdlog::debug("robot {}: frame {} ({:.6f}, {}): tracking failed ({})", robot.id, frame.index,
                     frame.timestamp, frame.depth_path, tracking_failure_name(q.failure));
@@ -43,10 +57,16 @@ OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions
   progress.finish();
   OdometryResult result = tracker.result();
   result.stats.robot = robot.id;
+  result.stats.unreadable_frames = unreadable;
   result.stats.seconds = clock.seconds();
   // One line per break, not per frame: a camera pressed against a cupboard loses a dozen.
   for (const TrackingBreak& b : result.stats.breaks) {
-    if (b.bridged) {
+    if (b.how == "odometry_prior") {
+      spdlog::info(
+          "robot {}: tracking broke off for {} frames from frame {} ({:.6f}); placed by the "
+          "dataset's odometry",
+          robot.id, b.frames_missing, b.first_frame, b.first_stamp);
+    } else if (b.bridged) {
       spdlog::info(
           "robot {}: tracking broke off for {} frames from frame {} ({:.6f}); bridged "
           "from the keyframe before it",

@@ -84,7 +84,8 @@ const Choices<pgo::Init> kInit = {{"chordal", pgo::Init::kChordal},
 
 const Choices<OdometrySource> kOdometrySources = {{"auto", OdometrySource::kAuto},
                                                   {"dataset", OdometrySource::kDataset},
-                                                  {"rgbd", OdometrySource::kRgbd}};
+                                                  {"rgbd", OdometrySource::kRgbd},
+                                                  {"refine", OdometrySource::kRefine}};
 const Choices<ClosureSource> kClosureSources = {{"auto", ClosureSource::kAuto},
                                                 {"dataset", ClosureSource::kDataset},
                                                 {"detect", ClosureSource::kDetect},
@@ -95,7 +96,7 @@ template <typename V>
 void visit_config(PipelineConfig& c, V& v) {
   v.section("frontend", [&] {
     auto& f = c.frontend;
-    v.choice("odometry", f.odometry, kOdometrySources, "auto | dataset | rgbd");
+    v.choice("odometry", f.odometry, kOdometrySources, "auto | dataset | rgbd | refine");
     v.choice("loop_closures", f.loop_closures, kClosureSources, "auto | dataset | detect | both");
     v.value("tracking_max_width", f.tracking.max_width, at_least(16),
             "pixels; wider frames are averaged down for tracking");

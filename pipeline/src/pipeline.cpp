@@ -46,7 +46,8 @@ void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::pa
                    StageCache& cache, StageTimes& times) {
   for (RobotInput& robot : inputs.robots) {
     if (!needs_tracking(robot)) continue;
-    const std::string key = cache.odometry_key(robot.recording, config);
+    const std::string key = cache.odometry_key(
+        robot.recording, config, robot.prior_odometry ? &*robot.prior_odometry : nullptr);
     std::optional<odometry::OdometryResult> tracked = cache.load_odometry(robot.recording.id, key);
     if (!tracked) {
       tracked = timed(times, "odometry", [&] { return track_robot(robot, config.frontend); });

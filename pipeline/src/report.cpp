@@ -420,7 +420,7 @@ std::string summary_line(const RunRecord& record) {
   if (record.graph.closures_detected > 0)
     line << " of " << record.graph.closures_detected << " detected";
   std::size_t tracked = 0;
-  for (const RobotRecord& r : record.robots) tracked += r.odometry_source == "rgbd";
+  for (const RobotRecord& r : record.robots) tracked += r.odometry_source != "dataset";
   if (tracked > 0) line << ", odometry tracked for " << tracked << " robots";
   if (record.trajectories) {
     line.precision(3);

@@ -221,9 +221,11 @@ const std::string& StageCache::fingerprint(const RobotRecording& robot) {
   return it->second;
 }
 
-std::string StageCache::odometry_key(const RobotRecording& robot, const PipelineConfig& config) {
+std::string StageCache::odometry_key(const RobotRecording& robot, const PipelineConfig& config,
+                                     const Trajectory* prior) {
   StageKey key;
   key.add(std::string("odometry")).add(fingerprint(robot));
+  if (prior) key.add(std::string("prior")).add(*prior);
   return key.add(config_values_under(config, "frontend.tracking_")).hex();
 }
 

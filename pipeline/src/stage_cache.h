@@ -63,7 +63,10 @@ class StageCache {
   StageCache(std::filesystem::path dir, bool reuse);
 
   /// The key of a robot's RGB-D odometry: its recording and the tracking settings.
-  std::string odometry_key(const RobotRecording& robot, const PipelineConfig& config);
+  /// The key of a robot's tracking: its recording, the tracking settings, and the prior odometry
+  /// (null: none).
+  std::string odometry_key(const RobotRecording& robot, const PipelineConfig& config,
+                           const Trajectory* prior);
   /// The key of fusion `stage` of a robot at `poses`: its recording, the poses, the segment
   /// starts that split its sub-maps, and the fusion settings.
   std::string fusion_key(const RobotRecording& robot, const std::string& stage,

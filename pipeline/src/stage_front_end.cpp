@@ -15,7 +15,8 @@ odometry::OdometryResult track_robot(const RobotInput& robot, const FrontEndConf
   return odometry::track_sequence(robot.recording, frontend.tracking,
                                   frontend.tracking_model
                                       ? make_tsdf_tracking_model(frontend.model, frontend.tracking)
-                                      : nullptr);
+                                      : nullptr,
+                                  robot.prior_odometry ? &*robot.prior_odometry : nullptr);
 }
 
 void use_tracked_odometry(RobotInput& robot, odometry::OdometryResult result) {
@@ -27,7 +28,7 @@ void use_tracked_odometry(RobotInput& robot, odometry::OdometryResult result) {
                          std::to_string(result.stats.failures) + " tracking failures)");
   }
   robot.odometry = std::move(result.trajectory);
-  robot.odometry_source = "rgbd";
+  robot.odometry_source = robot.prior_odometry ? "refined" : "rgbd";
   robot.segment_starts.clear();
   for (std::size_t s = 1; s < result.stats.segments.size(); ++s) {
     robot.segment_starts.push_back(result.stats.segments[s].first_stamp);

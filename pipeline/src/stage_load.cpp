@@ -41,21 +41,28 @@ RobotInput load_robot(const RobotRecording& recording, const FrontEndConfig& fro
   robot.recording = recording;
   // Ground truth is read for the evaluation only: it is never a pose source.
   if (recording.groundtruth) robot.truth = read_tum_trajectory(*recording.groundtruth);
-  const bool use_dataset = frontend.odometry == OdometrySource::kDataset ||
-                           (frontend.odometry == OdometrySource::kAuto && recording.odometry);
-  if (!use_dataset) return robot;  // the front end tracks it
+  const OdometrySource source = frontend.odometry;
+  if (source == OdometrySource::kRgbd) return robot;  // the front end tracks it
+  if (source == OdometrySource::kAuto && !recording.odometry) return robot;
   if (!recording.odometry) {
-    throw InputError(manifest_path, "robot '" + recording.id +
-                                        "' has no odometry, and frontend.odometry is 'dataset' "
-                                        "(use auto or rgbd to track it from its images)");
+    throw InputError(manifest_path,
+                     "robot '" + recording.id + "' has no odometry, and " +
+                         "frontend.odometry is '" +
+                         (source == OdometrySource::kDataset ? "dataset" : "refine") +
+                         "' (use auto or rgbd to track it from its images)");
   }
-  robot.odometry = read_tum_trajectory(*recording.odometry);
-  robot.odometry_source = "dataset";
-  robot.frames_odometry = poses_at_depth_stamps(recording, robot.odometry);
-  if (robot.frames_odometry.empty()) {
+  Trajectory given = read_tum_trajectory(*recording.odometry);
+  if (poses_at_depth_stamps(recording, given).empty()) {
     throw InputError(*recording.odometry,
                      "robot '" + recording.id + "': no depth frame has an odometry pose");
   }
+  if (source != OdometrySource::kDataset) {
+    robot.prior_odometry = std::move(given);  // the front end refines it
+    return robot;
+  }
+  robot.odometry = std::move(given);
+  robot.odometry_source = "dataset";
+  robot.frames_odometry = poses_at_depth_stamps(recording, robot.odometry);
   return robot;
 }
 

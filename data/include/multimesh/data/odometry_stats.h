@@ -35,6 +35,9 @@ struct FrameTrackingQuality {
   /// The depth image equals the previous frame's value for value: the recorder repeated it
   /// (a dropped frame). Held at the previous pose, not aligned; the other figures are 0.
   bool repeated = false;
+  /// Not tracked (failure says why) but placed by the prior odometry's motion since the last
+  /// placed frame (odometry refined from a dataset's own): in the trajectory, joined by an edge.
+  bool from_prior = false;
   TrackingFailure failure = TrackingFailure::kNone;
   std::size_t samples = 0;     ///< frame pixels with a depth and a normal (finest level)
   std::size_t inliers = 0;     ///< of those, paired with the model at the last iteration
@@ -58,13 +61,15 @@ struct OdometrySegment {
 /// Where tracking broke off: frames with no usable depth, or whose alignment failed, one run of
 /// them. A break the tracker bridged (the first trackable frame after it aligned to the keyframe
 /// before it, from a constant-velocity guess) stays inside one segment, an odometry edge across
-/// it; one it did not starts a new segment, and is left to loop closures.
+/// it; so does one whose frames a prior odometry placed (a dataset's odometry being refined). One
+/// neither bridged starts a new segment, and is left to loop closures.
 struct TrackingBreak {
   std::size_t first_frame = 0;  ///< the first frame not tracked (depth.txt position)
   double first_stamp = 0;
-  std::size_t frames_missing = 0;  ///< frames not in the trajectory between the two sides
+  std::size_t frames_missing = 0;  ///< frames not tracked between the two sides
   bool bridged = false;
-  /// "constant_velocity" (bridged by the tracker), "none" (a new segment starts after it).
+  /// "constant_velocity" (bridged by the tracker), "odometry_prior" (its frames placed by the
+  /// prior odometry's motion), "none" (a new segment starts after it).
   std::string how = "none";
 };
 
@@ -73,7 +78,9 @@ struct RobotOdometryStats {
   std::size_t frames = 0;           ///< frames read
   std::size_t failures = 0;         ///< frames whose failure is not kNone
   std::size_t repeated_frames = 0;  ///< frames whose depth repeated the previous frame's
-  double seconds = 0;               ///< wall time of tracking (images loaded and tracked)
+  /// Frames left out because an image could not be read (named in a warning each).
+  std::size_t unreadable_frames = 0;
+  double seconds = 0;  ///< wall time of tracking (images loaded and tracked)
   /// How colour was used: "all_directions" (registered to depth, or not tested), "degenerate_
   /// directions" (set so, or found not registered by the colour test), "none" (no colour).
   std::string colour_use = "none";

@@ -10,6 +10,7 @@
 
 #include <cstddef>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "multimesh/data/camera.h"
@@ -128,9 +129,14 @@ class FrameTracker {
   FrameTracker(const FrameTracker&) = delete;
   FrameTracker& operator=(const FrameTracker&) = delete;
 
-  /// Tracks the next frame (its pose field is ignored) and returns its quality. Throws
-  /// InputError naming the frame if its depth image is not of the camera's size.
-  FrameTrackingQuality track(const Frame& frame);
+  /// Tracks the next frame (its pose field is ignored) and returns its quality. `T_prior` is the
+  /// frame's pose in a prior odometry (a dataset's own, being refined), if it has one: its motion
+  /// since the last frame placed is the alignment's initial guess instead of the constant
+  /// velocity, and a frame that cannot be tracked is placed by that motion (from_prior) instead
+  /// of opening a break left to loop closures. The trajectory then starts at the prior's first
+  /// pose, in the prior's frame. Throws InputError naming the frame if its depth image is not of
+  /// the camera's size.
+  FrameTrackingQuality track(const Frame& frame, const std::optional<Pose>& T_prior = {});
   /// Everything tracked so far; segments and failure counts are complete.
   OdometryResult result() const;
 
@@ -139,9 +145,14 @@ class FrameTracker {
   std::unique_ptr<State> state_;
 };
 
-/// Reads the robot's recording (depth and colour; its odometry and ground truth are not used)
-/// and tracks every frame, with progress on stderr. Throws InputError naming the file and frame.
+/// Reads the robot's recording (depth and colour; its ground truth is not used) and tracks every
+/// frame, with progress on stderr. With a `prior` (the dataset's odometry, read by the caller),
+/// each frame's pose there, where it has one, is passed to FrameTracker::track: the odometry is
+/// the prior refined by the images. A frame whose image cannot be read is left out with a warning
+/// naming it (unreadable_frames), as fusion leaves it out; a recording that cannot be listed
+/// throws InputError naming the file.
 OdometryResult track_sequence(const RobotRecording& robot, const OdometryOptions& options,
-                              std::shared_ptr<SurfaceModel> model = nullptr);
+                              std::shared_ptr<SurfaceModel> model = nullptr,
+                              const Trajectory* prior = nullptr);
 
 }  // namespace mm::odometry

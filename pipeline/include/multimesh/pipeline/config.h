@@ -25,9 +25,15 @@ namespace mm::pipeline {
 
 /// Where each robot's odometry comes from.
 enum class OdometrySource {
-  kAuto,     ///< the dataset's where it has some, else RGB-D odometry from the images
-  kDataset,  ///< the dataset's; a robot without one is an error
+  kAuto,     ///< refined from the dataset's where it has some, else tracked from the images
+  kDataset,  ///< the dataset's as given; a robot without one is an error
   kRgbd,     ///< always tracked from the images (the dataset's, if any, is not used)
+  /// Tracked from the images with the dataset's odometry as the prior: its motion is each
+  /// frame's initial guess, and it places the frames the images cannot track (so no break is
+  /// left to closures). A robot without one is an error. The images' registration is finer than
+  /// wheel or visual-inertial odometry between consecutive frames, and a sub-map fused at
+  /// drifting poses is blurred for good (docs/odometry.md).
+  kRefine,
 };
 /// Where the loop closures come from.
 enum class ClosureSource {

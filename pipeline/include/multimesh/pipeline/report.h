@@ -20,7 +20,7 @@ struct RobotRecord {
   std::string id;
   char key_character = 0;
   std::size_t depth_frames_with_odometry = 0;
-  std::string odometry_source;                               ///< "dataset" or "rgbd"
+  std::string odometry_source;                               ///< "dataset", "rgbd" or "refined"
   std::size_t tracking_failures = 0, odometry_segments = 1;  ///< of "rgbd" odometry
   /// Of "rgbd" odometry: how it used colour (odometry_stats.h's colour_use) and the colour
   /// test's median chi-square (0 where it did not run).

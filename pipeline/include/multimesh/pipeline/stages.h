@@ -34,10 +34,10 @@
 #include "multimesh/data/trajectory.h"
 #include "multimesh/pgo/optimize.h"
 #include "multimesh/pipeline/closure_noise.h"
-#include "multimesh/pipeline/odometry_noise.h"
 #include "multimesh/pipeline/closure_refinement.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/evaluation.h"
+#include "multimesh/pipeline/odometry_noise.h"
 #include "multimesh/pipeline/pose_graph_builder.h"
 #include "multimesh/pipeline/robot_alignment.h"
 #include "multimesh/pipeline/robot_stages.h"
@@ -63,9 +63,12 @@ struct RobotInput {
   RobotRecording recording;
   /// T_odom_camera: the dataset's as read, or the front end's; empty until one is there.
   Trajectory odometry;
+  /// The dataset's odometry, to be refined by the images (frontend.odometry refine or auto).
+  std::optional<Trajectory> prior_odometry;
   std::optional<Trajectory> truth;  ///< T_world_camera, as read: for evaluation only
   Trajectory frames_odometry;       ///< the odometry at every depth stamp that has a pose
-  /// "dataset" or "rgbd": where `odometry` came from.
+  /// "dataset", "rgbd" or "refined" (the dataset's refined by the images): where `odometry` came
+  /// from.
   std::string odometry_source;
   /// Depth stamps where the odometry starts again after a tracking failure: no odometry edge
   /// crosses them (empty for the dataset's odometry).
@@ -100,7 +103,8 @@ RunInputs load_run_inputs(const std::filesystem::path& dataset,
 
 /// Whether the front end must track `robot` (its odometry is empty).
 bool needs_tracking(const RobotInput& robot);
-/// RGB-D odometry of one robot from its own images (odometry::track_sequence).
+/// RGB-D odometry of one robot from its own images (odometry::track_sequence), with its
+/// prior_odometry as the prior where it has one.
 odometry::OdometryResult track_robot(const RobotInput& robot, const FrontEndConfig& frontend);
 /// Makes `tracked` the robot's odometry: fills odometry, frames_odometry, segment_starts and
 /// tracking. Throws InputError naming the robot if no frame could be tracked.
