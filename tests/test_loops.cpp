@@ -5,10 +5,12 @@
 #include <tbb/global_control.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
 #include "fusion_scene.h"
+#include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/loops/detect.h"
@@ -197,6 +199,45 @@ TEST(Keyframes, ARecordingWithoutColourImagesIsAnErrorNamingTheRobot) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("robot c"), std::string::npos) << e.what();
   }
+}
+
+// Keyframes one per interval (0.33 s: ten frames at 30 Hz), each the interval's slowest-turning
+// frame by the odometry: the camera turns 2 degrees a frame except around one frame per interval.
+TEST(Keyframes, EachIntervalsKeyframeIsItsSlowestTurningFrame) {
+  Progress::set_enabled(false);
+  const test::TempDir dir("loops_slow_keyframes");
+  synth::SynthOptions options;
+  options.robots = 1;
+  options.frames = 60;
+  synth::generate_synthetic_dataset(dir.path(), options);
+  const DatasetManifest manifest = load_dataset(dir.path());
+  const RobotRecording& robot = manifest.robots.at(0);
+  const std::vector<std::size_t> slow = {4, 15, 23, 36, 48, 57};
+  std::vector<StampedPose> poses;
+  Pose T = Pose::Identity();
+  for (std::size_t i = 0; i < options.frames; ++i) {
+    if (i > 0) {
+      // The step into frame i: slow if it ends or starts at a slow frame.
+      const bool near_slow = std::count(slow.begin(), slow.end(), i) > 0 ||
+                             std::count(slow.begin(), slow.end(), i - 1) > 0;
+      const double step_deg = near_slow ? 0.1 : 2.0;
+      T = T * Eigen::Translation3d(0.05, 0, 0) *
+          Eigen::AngleAxisd(step_deg * M_PI / 180.0, Eigen::Vector3d::UnitY());
+    }
+    poses.push_back({options.first_stamp + double(i) / options.frame_rate, T});
+  }
+  const Trajectory odometry(poses);
+  std::vector<std::size_t> picked;
+  for (const Keyframe& k : extract_keyframes(robot, &odometry, {}).keyframes) {
+    picked.push_back(k.frame);
+  }
+  EXPECT_EQ(picked, slow);
+  // Without odometry, each interval's first frame.
+  picked.clear();
+  for (const Keyframe& k : extract_keyframes(robot, nullptr, {}).keyframes) {
+    picked.push_back(k.frame);
+  }
+  EXPECT_EQ(picked, (std::vector<std::size_t>{0, 10, 20, 30, 40, 50}));
 }
 
 TEST(Keyframes, ADepthImageOfAnotherSizeThanItsCameraIsRejected) {

@@ -30,20 +30,49 @@ bool moved_enough(const Trajectory* odometry, double last_stamp, double stamp,
   return step.translation().norm() >= o.min_translation_m || degrees >= o.min_rotation_deg;
 }
 
-/// Indices into depth.txt of the keyframes: spaced by `interval_s` and, with odometry, by motion;
-/// frames without an associated colour image are passed over.
+/// The camera's turn rate (radians per second) between two stamps of the odometry, or none where
+/// the odometry does not cover it. Turning smears a frame's colour, and a rolling shutter's rows
+/// and the depth taken apart from the colour disagree most while turning.
+std::optional<double> turn_rate(const Trajectory* odometry, double before, double after) {
+  if (odometry == nullptr || !(after > before)) return std::nullopt;
+  const std::optional<Pose> a = odometry->at(before), b = odometry->at(after);
+  if (!a || !b) return std::nullopt;
+  return Eigen::AngleAxisd((a->inverse() * *b).linear()).angle() / (after - before);
+}
+
+/// Indices into depth.txt of the keyframes: one per `interval_s` of the recording and, with
+/// odometry, only where the camera moved since the last one; frames without an associated colour
+/// image are passed over. With odometry, each interval's keyframe is its slowest-turning frame
+/// that passes the motion test: the sharpest and most self-consistent view of that stretch.
+/// Without, its first frame.
 std::vector<std::size_t> pick_keyframes(const std::vector<ImageEntry>& depth,
                                         const std::vector<std::optional<std::size_t>>& color,
                                         const Trajectory* odometry, const KeyframeOptions& o) {
   std::vector<std::size_t> picked;
-  for (std::size_t i = 0; i < depth.size(); ++i) {
-    if (!color[i]) continue;
-    if (!picked.empty()) {
-      const double last = depth[picked.back()].timestamp;
-      if (depth[i].timestamp - last < o.interval_s) continue;
-      if (!moved_enough(odometry, last, depth[i].timestamp, o)) continue;
+  auto rate_of = [&](std::size_t i) {
+    const double before = depth[i > 0 ? i - 1 : i].timestamp;
+    const double after = depth[i + 1 < depth.size() ? i + 1 : i].timestamp;
+    return turn_rate(odometry, before, after);
+  };
+  auto is_candidate = [&](std::size_t i) {
+    if (!color[i]) return false;
+    if (picked.empty()) return true;
+    return moved_enough(odometry, depth[picked.back()].timestamp, depth[i].timestamp, o);
+  };
+  std::size_t i = 0;
+  while (i < depth.size()) {
+    // The interval [start, start + interval_s) of the frames from i on.
+    const double start = depth[i].timestamp;
+    std::optional<std::size_t> best;
+    std::optional<double> best_rate;
+    for (; i < depth.size() && depth[i].timestamp - start < o.interval_s; ++i) {
+      if (!is_candidate(i)) continue;
+      const std::optional<double> rate = rate_of(i);
+      if (!best || (rate && (!best_rate || *rate < *best_rate))) best = i, best_rate = rate;
+      if (!rate) break;  // no odometry here: the first candidate, as without odometry
     }
-    picked.push_back(i);
+    if (best) picked.push_back(*best);
+    while (i < depth.size() && depth[i].timestamp - start < o.interval_s) ++i;
   }
   return picked;
 }

@@ -64,9 +64,10 @@ Keyframe make_keyframe(std::size_t frame, double stamp, const PinholeCamera& cam
                        DepthImage depth, const ColorImage& color, const KeyframeOptions& options);
 
 /// Picks keyframes in time (and motion, when `odometry`, the robot's own trajectory, is given:
-/// a hint, never required) and extracts their features. Frames without a colour image within
-/// 20 ms are passed over. Throws InputError naming the robot if its recording has no colour
-/// images, and naming the file for an unreadable image. Shows progress (frames read).
+/// a hint, never required; with it each keyframe is the slowest-turning frame of the interval
+/// after the first one the spacing allows) and extracts their features. Frames without a colour
+/// image within 20 ms are passed over. Throws InputError naming the robot if its recording has no
+/// colour images, and naming the file for an unreadable image. Shows progress (frames read).
 RobotKeyframes extract_keyframes(const RobotRecording& robot, const Trajectory* odometry,
                                  const KeyframeOptions& options);
 
