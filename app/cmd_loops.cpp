@@ -89,9 +89,10 @@ void run(const LoopsCommand& c) {
     pairs += (pairs.empty() ? "" : ", ") + pair + " " + std::to_string(n);
   const loops::LoopStats& s = detection.stats;
   spdlog::info(
-      "loops: {} closures ({}) from {} candidates ({} passed the features) of {} keyframes",
-      closures.size(), pairs.empty() ? "none" : pairs, s.candidates, s.feature_verified,
-      s.keyframes);
+      "loops: {} closures ({}) from {} candidates ({} across odometry breaks, {} passed the "
+      "features) of {} keyframes",
+      closures.size(), pairs.empty() ? "none" : pairs, s.candidates, s.relocalisation_candidates,
+      s.feature_verified, s.keyframes);
   spdlog::info(
       "loops: {:.1f} s: keyframes {:.1f} s, vocabulary {:.1f} s, retrieval {:.2f} s, "
       "verification {:.1f} s ({:.1f} ms a keyframe); wrote {} and {}",

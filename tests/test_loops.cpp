@@ -121,6 +121,35 @@ TEST_F(Room, ClosuresBetweenViewsOfTheSameCornerMatchTheTruePose) {
   EXPECT_EQ(d.stats.verified, 3u);
 }
 
+// One robot's six keyframes of the corner, 0.2 s and 5 cm apart, with an unbridged break in its
+// odometry after the third. Place recognition with one candidate per keyframe proposes at most six
+// of the nine pairs across the break; relocalisation verifies all nine, each at its true pose.
+TEST_F(Room, EveryPairAcrossAnUnbridgedBreakIsVerified) {
+  const Eigen::Vector3d corner(6.5, 5.0, 0.8);
+  std::vector<View> views;
+  for (int i = 0; i < 6; ++i) {
+    views.push_back({test::look_at({3.0 + 0.05 * i, 2.5, 1.3}, corner), 0.2 * i});
+  }
+  std::vector<RobotKeyframes> robots = {render_robot(caster_, "a", views, 31)};
+  robots[0].segment_starts = {0.5};
+  LoopOptions options;
+  options.candidates_per_keyframe = 1;
+  const LoopDetection d = detect_loop_closures(robots, options);
+  EXPECT_GT(d.stats.relocalisation_candidates, 0u);
+  ASSERT_EQ(d.closures.size(), 9u);
+  for (const ClosureEvidence& e : d.closures) {
+    EXPECT_LT(e.closure.stamp_i, 0.5);
+    EXPECT_GT(e.closure.stamp_j, 0.5);
+    const Pose T =
+        views[std::size_t(std::lround(e.closure.stamp_i / 0.2))].T_world_camera.inverse() *
+        views[std::size_t(std::lround(e.closure.stamp_j / 0.2))].T_world_camera;
+    EXPECT_LT((e.closure.T_ci_cj.translation() - T.translation()).norm(), 0.005);  // metres
+    EXPECT_LT(angle_deg(e.closure.T_ci_cj, T), 0.2);
+  }
+  options.relocalisation_keyframes = 0;
+  EXPECT_LT(detect_loop_closures(robots, options).closures.size(), 9u);
+}
+
 TEST_F(Room, TheSameClosuresWithOneAndTwoThreads) {
   const std::vector<RobotKeyframes> input = robots();
   auto run = [&](int threads) {

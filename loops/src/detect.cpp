@@ -76,6 +76,29 @@ std::vector<std::pair<double, std::size_t>> best_matches(const Flattened& f,
   return scored;
 }
 
+/// Relocalisation across each break the tracker did not bridge: the last keyframes of a robot's
+/// segment paired with the first ones of its next, whatever place recognition scores them, so
+/// that the frames on either side of a break are registered to each other wherever the images
+/// allow. Pairs as indices into `f`, first < second.
+std::vector<std::pair<std::size_t, std::size_t>> relocalisation_pairs(const Flattened& f,
+                                                                      const LoopOptions& o) {
+  std::vector<std::pair<std::size_t, std::size_t>> pairs;
+  for (std::size_t k = 1; k < f.keyframes.size(); ++k) {
+    if (f.refs[k].robot != f.refs[k - 1].robot || f.segments[k] == f.segments[k - 1]) continue;
+    // k is the first keyframe after a break: pair the segment before it with the one after.
+    for (std::size_t b = 0; b < o.relocalisation_keyframes && b < k; ++b) {
+      const std::size_t before = k - 1 - b;
+      if (f.refs[before].robot != f.refs[k].robot || f.segments[before] != f.segments[k - 1]) break;
+      for (std::size_t a = 0; a < o.relocalisation_keyframes && k + a < f.keyframes.size(); ++a) {
+        const std::size_t after = k + a;
+        if (f.refs[after].robot != f.refs[k].robot || f.segments[after] != f.segments[k]) break;
+        pairs.emplace_back(before, after);
+      }
+    }
+  }
+  return pairs;
+}
+
 }  // namespace
 
 std::vector<CandidatePair> retrieve_candidates(const std::vector<RobotKeyframes>& robots,
@@ -95,12 +118,18 @@ std::vector<CandidatePair> retrieve_candidates(const std::vector<RobotKeyframes>
   for (std::size_t q = 0; q < best.size(); ++q) {
     for (const auto& [score, k] : best[q]) pairs[{std::min(q, k), std::max(q, k)}] = score;
   }
+  std::size_t relocalisations = 0;
+  for (const auto& pair : relocalisation_pairs(f, options)) {
+    relocalisations += pairs.count(pair) == 0;
+    pairs.emplace(pair, similarity(vectors[pair.first], vectors[pair.second]));
+  }
   std::vector<CandidatePair> candidates;
   for (const auto& [pair, score] : pairs)
     candidates.push_back({f.refs[pair.first], f.refs[pair.second], score});
   if (stats != nullptr) {
     stats->keyframes = f.keyframes.size();
     stats->candidates = candidates.size();
+    stats->relocalisation_candidates = relocalisations;
     stats->seconds_vocabulary = seconds_vocabulary;
     stats->seconds_retrieval = clock.seconds();
   }

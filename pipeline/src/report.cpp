@@ -287,6 +287,7 @@ json graph_json(const GraphRecord& g) {
   if (const auto& d = g.detection) {
     out["loop_detection"] = {{"keyframes", d->keyframes},
                              {"candidates", d->candidates},
+                             {"relocalisation_candidates", d->relocalisation_candidates},
                              {"feature_verified", d->feature_verified},
                              {"verified", d->verified},
                              {"seconds_vocabulary", d->seconds_vocabulary},

@@ -24,6 +24,10 @@ struct LoopOptions {
   /// business), not loop-closure candidates, unless a break in its odometry lies between them
   /// (RobotKeyframes::segment_starts).
   double min_time_gap_s = 3.0;
+  /// Across each break in a robot's odometry that the tracker did not bridge, this many of the
+  /// last keyframes before it are verified against as many of the first after it, whatever place
+  /// recognition scores them: relocalisation, by the same verification as any candidate.
+  std::size_t relocalisation_keyframes = 3;
 
   // Geometric verification on the features.
   double max_descriptor_distance = 64;  ///< bits of 256
@@ -50,9 +54,10 @@ struct LoopOptions {
 
 struct LoopStats {
   std::size_t keyframes = 0;
-  std::size_t candidates = 0;        ///< pairs proposed by place recognition
-  std::size_t feature_verified = 0;  ///< of those, passed the 3D-3D RANSAC
-  std::size_t verified = 0;          ///< of those, passed the registration's checks
+  std::size_t candidates = 0;  ///< pairs proposed by place recognition or relocalisation
+  std::size_t relocalisation_candidates = 0;  ///< of those, proposed across breaks alone
+  std::size_t feature_verified = 0;           ///< of those, passed the 3D-3D RANSAC
+  std::size_t verified = 0;                   ///< of those, passed the registration's checks
   double seconds_vocabulary = 0, seconds_retrieval = 0, seconds_verification = 0;
 };
 
@@ -63,7 +68,8 @@ struct LoopDetection {
   LoopStats stats;
 };
 
-/// Candidate pairs proposed by place recognition, as indices into the flattened keyframe list
+/// Candidate pairs proposed by place recognition, and across each unbridged break
+/// (LoopOptions::relocalisation_keyframes), as indices into the flattened keyframe list
 /// (robots in order, keyframes in order), first < second, sorted. Exposed for benchmarks that
 /// verify the same candidates another way.
 struct KeyframeRef {
