@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <random>
 
 #include "multimesh/pipeline/odometry_noise.h"
@@ -174,7 +175,9 @@ TEST(OdometryNoise, TooFewPairsMeasureNothingAndTheScaleDividesTheInformation) {
   PoseGraph graph = assumed;
   graph.edges.push_back(robot.odometry[0]);  // a registration's edge: not of the graph as built
   graph.edges.back().kind = EdgeKind::kLoopClosure;
-  pipeline::set_odometry_noise(graph, assumed, {{'a', 10, 0.1, 0.5, 0.99}});
+  // Edge 0 confirmed by a registration, the others not.
+  pipeline::set_odometry_noise(graph, assumed,
+                               {{'a', 10, 0.1, 0.5, 0.99, {{make_key('a', 0), make_key('a', 1)}}}});
   EXPECT_TRUE(graph.edges[0].measurement.translation().isApprox(
       0.99 * robot.odometry[0].measurement.translation(), 1e-12));
   EXPECT_TRUE(
@@ -183,6 +186,37 @@ TEST(OdometryNoise, TooFewPairsMeasureNothingAndTheScaleDividesTheInformation) {
   EXPECT_NEAR(information(0, 0), 1 / std::pow(0.1 * kAssumedTranslation, 2), 1e-6);
   EXPECT_NEAR(information(5, 5), 1 / std::pow(0.5 * kAssumedRotation, 2), 1e-6);
   EXPECT_EQ(graph.edges.back().information, robot.odometry[0].information);
+  // An edge no registration confirmed: its length scaled, its assumed information kept.
+  EXPECT_TRUE(graph.edges[1].measurement.translation().isApprox(
+      0.99 * robot.odometry[1].measurement.translation(), 1e-12));
+  EXPECT_EQ(graph.edges[1].information, robot.odometry[1].information);
+}
+
+// A tracker's step 5 cm off (beside an occluder, say) among steps at a tenth of the assumed noise:
+// the registration of that pair disagrees, so that edge keeps the assumed bound while every other
+// edge, confirmed by its own registration, gets the measured tenth.
+TEST(OdometryNoise, AnEdgeItsRegistrationContradictsKeepsTheAssumedNoise) {
+  Robot robot('a', 41, 0.1, 7);
+  robot.odometry[20].measurement.translation().z() += 0.05;  // 50 sigma of the measured noise
+  std::vector<SubmapConstraint> registrations;
+  for (std::size_t k = 0; k + 1 < robot.truth.size(); ++k) {
+    registrations.push_back(robot.registration(k, k + 1));
+  }
+  const PoseGraph assumed = graph_of({&robot});
+  const std::vector<OdometryNoiseScale> scales =
+      pipeline::measure_odometry_noise(assumed, registrations);
+  ASSERT_EQ(scales.size(), 1u);
+  EXPECT_NEAR(scales[0].translation, 0.1, 0.02);  // the wrong step clipped
+  // 39 of 40 confirmed: chi-square 6's 0.99 quantile leaves one in a hundred true ones out, and
+  // measured none here.
+  EXPECT_EQ(scales[0].confirmed.size(), 39u);
+  const std::pair<Key, Key> wrong{make_key('a', 20), make_key('a', 21)};
+  EXPECT_EQ(std::count(scales[0].confirmed.begin(), scales[0].confirmed.end(), wrong), 0);
+  PoseGraph graph = assumed;
+  pipeline::set_odometry_noise(graph, assumed, scales);
+  EXPECT_EQ(graph.edges[20].information, assumed.edges[20].information);
+  EXPECT_NEAR(graph.edges[19].information(0, 0),
+              assumed.edges[19].information(0, 0) / std::pow(scales[0].translation, 2), 1e-6);
 }
 
 }  // namespace

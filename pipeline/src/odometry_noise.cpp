@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <Eigen/LU>
+#include <boost/math/distributions/chi_squared.hpp>
 #include <cstdint>
 #include <limits>
 #include <map>
@@ -89,6 +90,7 @@ double scale_of(const Differences& d) {
 struct MeasuredPair {
   Chain odometry;
   Pose registered;
+  Key first = 0, last = 0;  ///< the chain's nodes, first < last
 };
 
 /// The length scale L that best maps the odometry's translations onto the registrations': a
@@ -132,6 +134,30 @@ Differences differences(const std::vector<const MeasuredPair*>& pairs, double le
   return d;
 }
 
+/// The odometry edges of `pairs` whose chain agrees with its registration at the scale's noise:
+/// the whitened difference's chi-square, at the length and noise scales found, within the 0.99
+/// quantile of chi-square with 6 degrees of freedom. Each edge of an agreeing chain is confirmed.
+std::vector<std::pair<Key, Key>> confirmed_edges(const std::vector<const MeasuredPair*>& pairs,
+                                                 const OdometryNoiseScale& scale) {
+  const double bound =
+      boost::math::quantile(boost::math::chi_squared_distribution<double>(6.0), 0.99);
+  std::set<std::pair<Key, Key>> confirmed;
+  if (scale.translation <= 0) return {};
+  for (const MeasuredPair* p : pairs) {
+    Chain scaled = p->odometry;
+    scaled.relative.translation() *= scale.length;
+    const auto [t, r] = whitened_difference(scaled, p->registered);
+    const double chi2 =
+        (t.squaredNorm() + r.squaredNorm()) / (scale.translation * scale.translation);
+    if (chi2 > bound) continue;
+    const char robot = key_robot(p->first);
+    for (std::uint64_t k = key_index(p->first); k < key_index(p->last); ++k) {
+      confirmed.insert({make_key(robot, k), make_key(robot, k + 1)});
+    }
+  }
+  return {confirmed.begin(), confirmed.end()};
+}
+
 }  // namespace
 
 std::vector<OdometryNoiseScale> measure_odometry_noise(
@@ -152,7 +178,8 @@ std::vector<OdometryNoiseScale> measure_odometry_noise(
     const Key last = forward ? c.edge.to : c.edge.from;
     const std::optional<Chain> chain = odometry_chain(odometry_edge, first, last);
     if (!chain) continue;
-    measured.push_back({*chain, forward ? c.edge.measurement : c.edge.measurement.inverse()});
+    measured.push_back(
+        {*chain, forward ? c.edge.measurement : c.edge.measurement.inverse(), first, last});
     robot_of.push_back(key_robot(first));
   }
   std::vector<OdometryNoiseScale> scales;
@@ -166,11 +193,12 @@ std::vector<OdometryNoiseScale> measure_odometry_noise(
     for (std::size_t k = 0; k < measured.size(); ++k) {
       if (robot_of[k] == robot) own.push_back(&measured[k]);
     }
-    OdometryNoiseScale s{robot, own.size(), pooled, pooled, pooled_length};
+    OdometryNoiseScale s{robot, own.size(), pooled, pooled, pooled_length, {}};
     if (own.size() >= kMinPairs) {
       s.length = length_scale(own);
       s.translation = s.rotation = scale_of(differences(own, s.length));
     }
+    s.confirmed = confirmed_edges(own, s);
     scales.push_back(s);
   }
   return scales;
@@ -179,7 +207,11 @@ std::vector<OdometryNoiseScale> measure_odometry_noise(
 void set_odometry_noise(PoseGraph& graph, const PoseGraph& assumed,
                         const std::vector<OdometryNoiseScale>& scales) {
   std::map<char, const OdometryNoiseScale*> of_robot;
-  for (const OdometryNoiseScale& s : scales) of_robot[s.robot] = &s;
+  std::set<std::pair<Key, Key>> confirmed;
+  for (const OdometryNoiseScale& s : scales) {
+    of_robot[s.robot] = &s;
+    confirmed.insert(s.confirmed.begin(), s.confirmed.end());
+  }
   for (std::size_t e = 0; e < assumed.edges.size() && e < graph.edges.size(); ++e) {
     const PoseGraphEdge& given = assumed.edges[e];
     if (given.kind != EdgeKind::kOdometry) continue;
@@ -190,6 +222,7 @@ void set_odometry_noise(PoseGraph& graph, const PoseGraph& assumed,
     graph.edges[e].measurement.translation() = it->second->length * given.measurement.translation();
     Eigen::Matrix<double, 6, 6>& information = graph.edges[e].information;
     information = given.information;
+    if (confirmed.count({given.from, given.to}) == 0) continue;
     information.topLeftCorner<3, 3>() /= t * t;
     information.bottomRightCorner<3, 3>() /= r * r;
     information.topRightCorner<3, 3>() /= t * r;

@@ -278,6 +278,7 @@ json graph_json(const GraphRecord& g) {
     json robots = json::object();
     for (const auto& [id, n] : g.odometry_noise) {
       robots[id] = {{"keyframe_pairs", n.pairs},
+                    {"confirmed_edges", n.confirmed.size()},
                     {"translation_over_assumed", n.translation},
                     {"rotation_over_assumed", n.rotation},
                     {"length_scale", n.length}};

@@ -141,8 +141,8 @@ void log_measured_noise(const BackEndResult& result, const PipelineConfig& confi
   for (const OdometryNoiseScale& n : result.odometry_noise) {
     spdlog::info(
         "odometry of robot {}: lengths x {:.4f}, then {:.3f} x the assumed noise, measured "
-        "against {} registrations of its keyframes",
-        robot_id_of(result.built, n.robot), n.length, n.translation, n.pairs);
+        "against {} registrations of its keyframes, given to the {} edges they confirm",
+        robot_id_of(result.built, n.robot), n.length, n.translation, n.pairs, n.confirmed.size());
   }
   if (result.closure_noise) {
     spdlog::info(

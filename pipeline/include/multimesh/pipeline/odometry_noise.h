@@ -8,6 +8,7 @@
 
 #include <cstddef>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "multimesh/data/pose_graph.h"
@@ -26,6 +27,13 @@ struct OdometryNoiseScale {
   /// cent or so long or short, and the depth is metric. The odometry's translations are
   /// multiplied by it.
   double length = 1;
+  /// The robot's odometry edges (from, to) that a registration spanning them agrees with at these
+  /// scales: the two measurements' whitened difference within the 0.99 quantile of chi-square with
+  /// 6 degrees of freedom. Only these are given the measured noise. A tracker's steps beside an
+  /// occluder or across a bridged break can be centimetres off with nothing in the bulk's noise
+  /// to say so, and a registration that disagrees with them, or none at all, leaves them the
+  /// assumed bound.
+  std::vector<std::pair<Key, Key>> confirmed;
 };
 
 /// For each robot with at least 6 keyframe pairs registered again by `constraints` (pairs of one
@@ -41,8 +49,9 @@ std::vector<OdometryNoiseScale> measure_odometry_noise(
 
 /// Gives each odometry edge of `graph` of a robot in `scales` the measurement of the same edge of
 /// `assumed` (the graph as built: edge e of both is the same measurement) with its translation
-/// times the length scale, and its information divided by the noise scales: translation block
-/// / t^2, rotation block / r^2, the blocks between / (t r).
+/// times the length scale, and, if the edge is among the robot's `confirmed`, its information
+/// divided by the noise scales: translation block / t^2, rotation block / r^2, the blocks between
+/// / (t r). The others keep the assumed information.
 void set_odometry_noise(PoseGraph& graph, const PoseGraph& assumed,
                         const std::vector<OdometryNoiseScale>& scales);
 
