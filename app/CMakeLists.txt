@@ -9,6 +9,7 @@ add_executable(multimesh
   cmd_eval_traj.cpp
   cmd_map.cpp
   config_args.cpp
+  dataset_args.cpp
   cmd_odometry.cpp
   cmd_loops.cpp
 )

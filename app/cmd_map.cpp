@@ -15,6 +15,7 @@
 
 #include "commands.h"
 #include "config_args.h"
+#include "dataset_args.h"
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
@@ -26,7 +27,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct MapArgs {
-  std::string dataset;
+  DatasetArgs data;
   std::string out;
   std::vector<std::string> robots;
   std::string poses = "groundtruth";
@@ -153,7 +154,7 @@ void run_map(const MapArgs& args) {
     threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
                                                     config.threads);
   }
-  const DatasetManifest dataset = load_dataset(args.dataset);
+  const DatasetManifest dataset = load_dataset(dataset_manifest_for(args.data, args.out));
   std::vector<const RobotRecording*> robots;
   for (const RobotRecording& r : dataset.robots) {
     if (args.robots.empty()) robots.push_back(&r);
@@ -195,7 +196,7 @@ void add_map_command(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<MapArgs>();
   CLI::App* cmd = app.add_subcommand(
       "map", "Fuse each robot's depth (and colour) frames into a TSDF and write its mesh");
-  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder or its dataset.yaml");
+  add_dataset_options(*cmd, args->data);
   cmd->add_option("-o,--out", args->out, "Output folder: OUT/<robot id>/mesh.<format>, stats.json");
   cmd->add_option("--robot", args->robots, "Robot id to fuse (repeatable; default: all)");
   cmd->add_option("--poses", args->poses, "Trajectory to fuse at: groundtruth or odometry")
@@ -206,7 +207,7 @@ void add_map_command(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   add_config_options(*cmd, args->config);
   cmd->callback([args, &exit_code] {
-    if (!args->config.list && (args->dataset.empty() || args->out.empty())) {
+    if (!args->config.list && (args->data.inputs.empty() || args->out.empty())) {
       throw InputError("map: DATASET_DIR and -o OUT are required");
     }
     run_map(*args);

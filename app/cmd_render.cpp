@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "dataset_args.h"
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
@@ -24,7 +25,8 @@ namespace mm::app {
 namespace {
 
 struct RenderArgs {
-  std::string mesh, dataset, out, robot, poses = "groundtruth";
+  std::string mesh, out, robot, poses = "groundtruth";
+  DatasetArgs data;
   std::size_t every = 10;
   std::size_t max_frames = 0;
   double scale_m = 0.10;
@@ -82,7 +84,7 @@ nlohmann::json stats_json(const render::DepthResidualStats& s) {
 void run(const RenderArgs& args) {
   const TriangleMesh mesh = read_mesh(args.mesh);
   if (mesh.triangles.empty()) throw InputError(args.mesh, "the mesh has no triangles");
-  const DatasetManifest manifest = load_dataset(args.dataset);
+  const DatasetManifest manifest = load_dataset(dataset_manifest_for(args.data, args.out));
   const RobotRecording& robot = manifest.robot(args.robot);
   const Trajectory poses = choose_poses(robot, manifest, args.poses);
   const fs::path out = args.out;
@@ -165,7 +167,7 @@ void add_render_command(CLI::App& app, int& exit_code) {
       "images and figures), plus overview pictures of the mesh");
   cmd->add_option("MESH", args->mesh, "Mesh (PLY or OBJ), in the frame of the chosen poses")
       ->required();
-  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder or its dataset.yaml")->required();
+  add_dataset_options(*cmd, args->data);
   cmd->add_option("-o,--out", args->out, "Output folder")->required();
   cmd->add_option("--robot", args->robot, "Robot id")->required();
   cmd->add_option("--poses", args->poses, "groundtruth, odometry, or a TUM trajectory file")

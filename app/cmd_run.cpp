@@ -10,6 +10,7 @@
 
 #include "commands.h"
 #include "config_args.h"
+#include "dataset_args.h"
 #include "multimesh/data/error.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/pipeline.h"
@@ -18,7 +19,8 @@ namespace mm::app {
 namespace {
 
 struct RunArgs {
-  std::string dataset, out;
+  DatasetArgs data;
+  std::string out;
   std::optional<std::string> format;
   bool resume = false;
   ConfigArgs config{
@@ -57,10 +59,11 @@ void run(const RunArgs& a) {
     std::cout << pipeline::config_to_yaml(config);
     return;
   }
-  if (a.dataset.empty() || a.out.empty()) {
-    throw InputError("run: DATASET_DIR and -o OUT are required");
+  if (a.data.inputs.empty() || a.out.empty()) {
+    throw InputError("run: DATASET and -o OUT are required");
   }
-  const pipeline::RunSummary summary = pipeline::run_pipeline(a.dataset, a.out, config, a.resume);
+  const pipeline::RunSummary summary =
+      pipeline::run_pipeline(dataset_manifest_for(a.data, a.out), a.out, config, a.resume);
   spdlog::info("{}", summary.line);
   spdlog::info("wrote {}/report.json", a.out);
 }
@@ -74,7 +77,7 @@ void add_run_command(CLI::App& app, int& exit_code) {
       "The whole pipeline: odometry and loop closures from the images where the dataset has "
       "none, fuse and mesh each robot in its odometry frame, robust pose-graph optimisation "
       "over the loop closures, deform and merge the meshes, render and evaluate");
-  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder or its dataset.yaml");
+  add_dataset_options(*cmd, args->data);
   cmd->add_option("-o,--out", args->out, "Output folder");
   cmd->add_option("--format", args->format,
                   "Merged map format: ply (default), obj or both (output.ply, output.obj)")

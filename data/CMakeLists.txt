@@ -13,6 +13,7 @@ add_library(mm_data
   src/line_reader.cpp
   src/trajectory_io.cpp
   src/dataset.cpp
+  src/tum_folders.cpp
   src/loop_closure_io.cpp
   src/closure_evidence_io.cpp
   src/sequence.cpp

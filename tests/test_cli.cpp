@@ -203,6 +203,49 @@ TEST(CliMap, FusesEachRobotOntoTheTrueSurface) {
   }
 }
 
+// The tiny dataset's robot folders read as plain TUM folders, one robot each, with the camera
+// given: the same maps as through the manifest, and the manifest they were read through written to
+// OUT.
+TEST(CliMap, TumFoldersWithACameraAreRobotsAndTheManifestIsWritten) {
+  const test::TempDir dir("cli_map_tum");
+  const fs::path data = tiny_dataset(dir);
+  const DatasetManifest given = load_dataset(data);
+  const PinholeCamera& c = given.robots[0].camera;
+  std::ostringstream camera;
+  camera.precision(17);
+  camera << c.width << "," << c.height << "," << c.fx << "," << c.fy << "," << c.cx << "," << c.cy
+         << "," << c.depth_scale;
+  const CommandResult r =
+      multimesh(dir, {"map", (data / "robot_a").string(), (data / "robot_b").string(), "--camera",
+                      camera.str(), "-o", (dir / "tum").string(), "--poses", "groundtruth",
+                      "--voxel", "0.04", "--trunc", "0.12"});
+  ASSERT_EQ(r.exit_code, 0) << shown(r);
+  const DatasetManifest read = load_dataset(dir / "tum" / "input_dataset.yaml");
+  ASSERT_EQ(read.robots.size(), 2u);
+  EXPECT_EQ(read.robots[1].id, "b");
+  EXPECT_TRUE(read.robots[1].groundtruth);
+  EXPECT_FALSE(read.robots[1].odometry);  // a TUM folder's odometry is the front end's to make
+  EXPECT_EQ(read.robots[1].camera.fx, c.fx);
+  const CommandResult through_manifest =
+      multimesh(dir, {"map", data.string(), "-o", (dir / "manifest").string(), "--poses",
+                      "groundtruth", "--voxel", "0.04", "--trunc", "0.12"});
+  ASSERT_EQ(through_manifest.exit_code, 0) << shown(through_manifest);
+  for (const char* id : {"a", "b"}) {
+    EXPECT_EQ(read_text(dir / "tum" / id / "mesh.ply"),
+              read_text(dir / "manifest" / id / "mesh.ply"))
+        << id;
+  }
+  // Without a camera, or with one that is not, exit 2 naming what is missing.
+  const CommandResult no_camera =
+      multimesh(dir, {"map", (data / "robot_a").string(), "-o", (dir / "none").string()});
+  EXPECT_EQ(no_camera.exit_code, 2);
+  EXPECT_NE(no_camera.err.find("needs --camera"), std::string::npos) << shown(no_camera);
+  const CommandResult bad_camera = multimesh(
+      dir, {"map", (data / "robot_a").string(), "--camera", "fr9", "-o", (dir / "bad").string()});
+  EXPECT_EQ(bad_camera.exit_code, 2);
+  EXPECT_NE(bad_camera.err.find("--camera 'fr9'"), std::string::npos) << shown(bad_camera);
+}
+
 TEST(CliRender, RendersTheTrueMapWhereTheSensorSawIt) {
   const test::TempDir dir("cli_render");
   const fs::path data = tiny_dataset(dir);

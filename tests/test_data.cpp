@@ -29,6 +29,7 @@
 #include "multimesh/data/pose.h"
 #include "multimesh/data/sequence.h"
 #include "multimesh/data/trajectory.h"
+#include "multimesh/data/tum_folders.h"
 #include "multimesh/data/undistortion.h"
 #include "shared_data.h"
 #include "temp_dir.h"
@@ -1600,4 +1601,30 @@ TEST(OdometryStats, BadFilesNameTheFileAndTheField) {
   std::ofstream(dir / "text.json") << "not json";
   EXPECT_THROW(mm::read_odometry_stats(dir / "text.json"), mm::InputError);
   EXPECT_THROW(mm::tracking_failure_from_name("lost", "frame 3"), mm::InputError);
+}
+
+// TUM's published calibration (vision.in.tum.de, file formats): fr1's colour camera and its
+// distortion, fr3's without; a camera given by its numbers; anything else named in the error.
+TEST(TumFolders, CamerasArePublishedOnesOrGivenNumbers) {
+  const mm::PinholeCamera fr1 = mm::tum_camera("fr1");
+  EXPECT_EQ(fr1.width, 640);
+  EXPECT_DOUBLE_EQ(fr1.fx, 517.3);
+  EXPECT_DOUBLE_EQ(fr1.cy, 255.3);
+  EXPECT_DOUBLE_EQ(fr1.depth_scale, 5000.0);
+  EXPECT_DOUBLE_EQ(fr1.distortion[0], 0.2624);
+  EXPECT_DOUBLE_EQ(fr1.distortion[4], 1.1633);
+  EXPECT_FALSE(mm::tum_camera("fr3").distorted());
+  const mm::PinholeCamera given = mm::tum_camera("320,240,262.5,262.5,159.5,119.5,1000");
+  EXPECT_EQ(given.height, 240);
+  EXPECT_DOUBLE_EQ(given.cx, 159.5);
+  EXPECT_DOUBLE_EQ(given.depth_scale, 1000.0);
+  EXPECT_DOUBLE_EQ(mm::tum_camera("64,48,50,50,31.5,23.5").depth_scale, 5000.0);
+  for (const char* bad : {"fr4", "640,480,525", "640.5,480,525,525,319.5,239.5", "a,b,c,d,e,f"}) {
+    try {
+      mm::tum_camera(bad);
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const mm::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    }
+  }
 }
