@@ -23,3 +23,13 @@ target_link_libraries(multimesh PRIVATE mm_loops)
 # One unity file: every command includes CLI11, JSON and spdlog, whose inline code one file per
 # command compiled eleven times (about 60 % of the program's build time).
 set_target_properties(multimesh PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+
+# multimesh --version names the commit: version.h is regenerated at every build (version.cmake).
+add_custom_target(multimesh_version
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DOUTPUT=${CMAKE_CURRENT_BINARY_DIR}/generated/version.h -DVERSION=${PROJECT_VERSION}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/version.cmake
+  BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/generated/version.h
+  COMMENT "multimesh version and commit")
+add_dependencies(multimesh multimesh_version)
+target_include_directories(multimesh PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)

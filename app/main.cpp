@@ -11,6 +11,7 @@
 #include "commands.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/heap.h"
+#include "version.h"
 
 int main(int argc, char** argv) {
   // Messages and errors go to stderr, beside the progress lines: stdout is for what a command
@@ -23,7 +24,7 @@ int main(int argc, char** argv) {
   CLI::App app{
       "multimesh: fuses RGB-D recordings of several robots into one consistent coloured mesh"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "multimesh 0.1.0");
+  app.set_version_flag("--version", MM_VERSION_STRING);
   int exit_code = 0;
   // Register commands here (see commands.h).
   mm::app::add_run_command(app, exit_code);

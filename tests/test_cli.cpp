@@ -246,6 +246,18 @@ TEST(CliMap, TumFoldersWithACameraAreRobotsAndTheManifestIsWritten) {
   EXPECT_NE(bad_camera.err.find("--camera 'fr9'"), std::string::npos) << shown(bad_camera);
 }
 
+TEST(CliVersion, NamesTheVersionAndTheCommit) {
+  const test::TempDir dir("cli_version");
+  const CommandResult r = multimesh(dir, {"--version"});
+  EXPECT_EQ(r.exit_code, 0) << shown(r);
+  // "multimesh 0.1.0 (<12 hex digits>[ with local changes])", or "(unknown commit)" outside git.
+  EXPECT_TRUE(std::regex_search(
+      r.out,
+      std::regex(
+          R"(^multimesh \d+\.\d+\.\d+ \(([0-9a-f]{12}( with local changes)?|unknown commit)\))")))
+      << shown(r);
+}
+
 TEST(CliRender, RendersTheTrueMapWhereTheSensorSawIt) {
   const test::TempDir dir("cli_render");
   const fs::path data = tiny_dataset(dir);
