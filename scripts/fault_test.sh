@@ -48,6 +48,24 @@ command_of() {
 meshes_of() { (cd "$1" && find . -name '*.ply' -o -name '*.obj' | sort); }
 # Every file of a finished run but report.json (its timings differ from run to run).
 files_of() { (cd "$1" && find . -type f ! -name report.json | sort); }
+# Two files the same byte for byte, or, for odometry_stats.json (whose robots carry the seconds
+# their tracking took), the same JSON but for those seconds.
+same_output() {
+  local a=$1 b=$2
+  if [[ $(basename "$a") != odometry_stats.json ]]; then
+    cmp -s "$a" "$b"
+    return
+  fi
+  python3 - "$a" "$b" <<'PY'
+import json, sys
+def untimed(path):
+    stats = json.load(open(path))
+    for robot in stats.get("robots", []):
+        robot.pop("seconds", None)
+    return stats
+sys.exit(0 if untimed(sys.argv[1]) == untimed(sys.argv[2]) else 1)
+PY
+}
 
 # Starts `cmd` into OUT and SIGKILLs it as soon as its log shows `line` (or fails if it never does).
 kill_at_log_line() {
@@ -107,7 +125,7 @@ kill_test() {
   fi
   local file
   for file in $compared; do
-    cmp -s "$ref/$file" "$out/$file" || fail "$cmd: rerun's $file differs from the uninterrupted run's"
+    same_output "$ref/$file" "$out/$file" || fail "$cmd: rerun's $file differs from the uninterrupted run's"
   done
   [[ $(files_of "$out") == $(files_of "$ref") ]] || fail "$cmd: the rerun wrote other files than the uninterrupted run"
 }
