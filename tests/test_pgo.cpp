@@ -199,7 +199,7 @@ TEST_F(PgoTest, ReachesSeSyncOptimumOnSphere2500) {
   options.robust = Robust::kNone;
   const PgoResult r = optimize_pose_graph(graph, options);
   // SE-Sync's certified optimum 1.687e3 (reference-notes.md) is given to 4 digits: 0.1% is both
-  // the bar and above that rounding (0.03%).
+  // the distance target and above that rounding (0.03%).
   EXPECT_NEAR(r.cost, 1.687e3, 1e-3 * 1.687e3);
   EXPECT_NEAR(se_sync_objective(r.graph), r.cost, 1e-9 * r.cost);
   EXPECT_TRUE(r.converged);
@@ -230,7 +230,7 @@ TEST_F(PgoTest, GncRejectsRandomOutliersAndKeepsTrueClosures) {
       }
     }
     ASSERT_GT(outliers, 50) << fraction;
-    // The bars: at least 98% of the outliers rejected, 95% of the true closures kept.
+    // The robustness targets: at least 98% of the outliers rejected, 95% of the true closures kept.
     EXPECT_GE(rejected_outliers, 0.98 * outliers) << fraction;
     EXPECT_GE(kept_closures, 0.95 * closures) << fraction;
     // And the result within 1e-3 of the trajectory's extent (about 14 m) of the outlier-free one.

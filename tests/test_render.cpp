@@ -78,7 +78,8 @@ TEST(RayCaster, DepthOfATiltedPlaneMatchesTheAnalyticDepth) {
       worst = std::max(worst, std::abs(view.depth.at(u, v) - expected));
     }
   }
-  // 1e-4 m is the bound; float vertices and rays at 3-5 m give about 1e-6 m.
+  // 1e-4 m is the target for the rendered depth; float vertices and rays at 3-5 m give about 1e-6
+  // m.
   EXPECT_LT(worst, 1e-4);
   // The normal faces the camera and is the plane's (sign flipped towards the camera).
   const Eigen::Vector3d normal(view.normal.at(320, 240, 0), view.normal.at(320, 240, 1),
@@ -115,7 +116,7 @@ TEST(RayCaster, DepthOfABoxMatchesSlabIntersection) {
     }
   }
   EXPECT_GT(hits, 20000u);
-  EXPECT_LT(worst, 1e-4);        // issue's bound, as above
+  EXPECT_LT(worst, 1e-4);        // the target, as above
   EXPECT_LE(disagreements, 5u);  // only rays grazing the silhouette to within float precision
   EXPECT_EQ(int(view.color.at(320, 240, 1)), 200);  // flat colour interpolates to itself
 }

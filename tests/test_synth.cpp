@@ -285,7 +285,7 @@ TEST(SynthFusion, GroundTruthPosesReproduceTheMeshAndOdometryIsWorse) {
   const TriangleMesh from_gt = fuse(robot, gt);
   ASSERT_GT(from_gt.num_triangles(), 10000u);
   const meshing::SurfaceDistance accuracy = meshing::surface_distance(from_gt, truth);
-  // The bound: under 5 mm mean at 1 cm voxels (noise 1.5-25 mm per frame, averaged).
+  // The fusion target: under 5 mm mean at 1 cm voxels (noise 1.5-25 mm per frame, averaged).
   EXPECT_LT(accuracy.mean, 0.005);
 
   const TriangleMesh from_odometry = fuse(robot, odometry);
