@@ -1,17 +1,22 @@
 // Odometry benchmark, our side and the comparison: multimesh's RGB-D odometry (TBB, the machine's
 // threads; run it under taskset/2 cores) on one robot of a dataset, frames loaded first and only
 // tracking timed, at its tracking width (OdometryOptions::max_width) and again at the recorded
-// resolution (the one Open3D tracks), each printed with its resolution; then the ATE and RPE (1 s) of ours and, with --compare, of Open3D's trajectory
-// from the same frames (bench/open3d_odometry.py), both against the robot's ground truth with the
-// project's one metric implementation (pgo/trajectory_metrics.h), and the ratios.
+// resolution (the one Open3D tracks), each printed with its resolution; then the ATE and RPE (1 s)
+// of ours and, with --compare, of Open3D's trajectory from the same frames
+// (bench/open3d_odometry.py), both against the robot's ground truth with the project's one metric
+// implementation (pgo/trajectory_metrics.h), and the ratios.
 //
 // usage: bench_odometry DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric]
 //                       [--unregistered-colour] [--model] [--model-voxel M]
-//                       [--keyframe-overlap F]
+//                       [--keyframe-overlap F] [--prior] [--tracking-width-only]
 //                       [--compare OPEN3D.txt --open3d-json OPEN3D.json]
+// --prior: the robot's own odometry is the prior each frame is refined from, as `multimesh run`
+// tracks a dataset that gives odometry (frontend.odometry refine); --tracking-width-only: no
+// second run at the recorded resolution.
 
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -42,6 +47,8 @@ struct Arguments {
   bool model = false;
   double model_voxel = 0.01;
   double keyframe_overlap = -1;
+  bool prior = false;
+  bool tracking_width_only = false;
   std::string compare, open3d_json;
 };
 
@@ -71,6 +78,10 @@ std::optional<Arguments> parse(int argc, char** argv) {
       a.model_voxel = std::stod(argv[++i]);
     } else if (flag == "--no-photometric") {
       a.photometric = false;
+    } else if (flag == "--prior") {
+      a.prior = true;
+    } else if (flag == "--tracking-width-only") {
+      a.tracking_width_only = true;
     } else {
       return std::nullopt;
     }
@@ -88,20 +99,27 @@ pgo::TrajectoryErrors errors_against(const Trajectory& estimate, const Trajector
 struct Tracked {
   odometry::OdometryResult result;
   double ms_per_frame = 0;
-  int width = 0, height = 0;  ///< the finest level tracked
+  double cpu_ms_per_frame = 0;  ///< processor time of all threads: less sensitive to others' load
+  int width = 0, height = 0;    ///< the finest level tracked
 };
 
 Tracked track(const std::vector<Frame>& frames, const RobotRecording& robot,
-              const odometry::OdometryOptions& options, const Arguments& a) {
+              const odometry::OdometryOptions& options, const Arguments& a,
+              const Trajectory* prior) {
   pipeline::TrackingModelOptions model_options;
   model_options.voxel_size = a.model_voxel;
   odometry::FrameTracker tracker(
       robot.camera, options,
       a.model ? pipeline::make_tsdf_tracking_model(model_options, options) : nullptr);
   const Stopwatch clock;
-  for (const Frame& f : frames) tracker.track(f);
+  const std::clock_t cpu_start = std::clock();
+  for (const Frame& f : frames) {
+    tracker.track(f, prior ? prior->at(f.timestamp) : std::nullopt);
+  }
   Tracked t;
   t.ms_per_frame = 1000 * clock.seconds() / double(frames.size());
+  t.cpu_ms_per_frame =
+      1000 * double(std::clock() - cpu_start) / CLOCKS_PER_SEC / double(frames.size());
   t.result = tracker.result();
   // The tracker averages 2x2 while the frame is wider than max_width.
   t.width = robot.camera.width;
@@ -132,11 +150,18 @@ int run(const Arguments& a) {
   options.photometric = a.photometric;
   options.photometric_in_all_directions = !a.unregistered_colour;
   if (a.keyframe_overlap >= 0) options.keyframe_min_overlap = a.keyframe_overlap;
-  const Tracked ours = track(frames, robot, options, a);
+  if (a.prior && !robot.odometry) {
+    throw InputError(manifest.manifest_path, "--prior: robot " + robot.id + " has no odometry");
+  }
+  const std::optional<Trajectory> prior =
+      a.prior ? std::optional<Trajectory>(read_tum_trajectory(*robot.odometry)) : std::nullopt;
+  const Trajectory* prior_ptr = prior ? &*prior : nullptr;
+  const Tracked ours = track(frames, robot, options, a, prior_ptr);
   // The same frames at the recorded resolution (Open3D's), for the time and accuracy it costs.
   odometry::OdometryOptions full_options = options;
   full_options.max_width = robot.camera.width;
-  const Tracked full = track(frames, robot, full_options, a);
+  const Tracked full =
+      a.tracking_width_only ? ours : track(frames, robot, full_options, a, prior_ptr);
   const odometry::OdometryResult& result = ours.result;
   std::filesystem::create_directories(a.out);
   write_tum_trajectory(a.out / "ours.txt", result.trajectory);
@@ -154,13 +179,14 @@ int run(const Arguments& a) {
       anchor_ms = nlohmann::json::parse(std::ifstream(a.open3d_json))["ms_per_frame"];
     }
   }
-  std::size_t keyframes = 0, aligned = 0;
+  std::size_t keyframes = 0, aligned = 0, steps = 0;
   double inlier_sum = 0;
   for (const FrameTrackingQuality& q : result.stats.frame_quality) {
     keyframes += q.keyframe;
-    if (q.repeated) continue;  // held, not aligned: no inliers to count
+    if (q.repeated || q.iterations == 0) continue;  // held or a segment's first: not aligned
     ++aligned;
     inlier_sum += q.inlier_fraction;
+    steps += std::size_t(q.iterations);
   }
   std::printf(
       "mean inlier fraction %.3f; colour %s (test median chi-square %.1f); %zu repeated frames\n",
@@ -169,6 +195,8 @@ int run(const Arguments& a) {
   std::printf("%zu frames of robot %s, %zu keyframes, %zu segments, %zu tracking failures (ours)\n",
               frames.size(), robot.id.c_str(), keyframes, result.stats.segments.size(),
               result.stats.failures);
+  std::printf("Gauss-Newton steps a frame aligned: %.2f (mean over %zu frames)\n",
+              aligned ? double(steps) / double(aligned) : 0.0, aligned);
   // Open3D's script tracks the images as recorded.
   const std::string resolution = std::to_string(ours.width) + "x" + std::to_string(ours.height);
   const std::string full_resolution =
@@ -178,6 +206,8 @@ int run(const Arguments& a) {
   std::printf("%-34s%12s%12s%12s\n", "resolution tracked", resolution.c_str(),
               full_resolution.c_str(), compare ? full_resolution.c_str() : "");
   print_row("tracking, ms/frame", ours.ms_per_frame, full.ms_per_frame, anchor_ms, compare);
+  std::printf("%-34s%12.3f%12.3f\n", "tracking, processor ms/frame", ours.cpu_ms_per_frame,
+              full.cpu_ms_per_frame);
   print_row("ATE RMSE, cm", 100 * errors.ate_rmse, 100 * full_errors.ate_rmse,
             100 * anchor.ate_rmse, compare);
   print_row("RPE (1 s) translation RMSE, cm", 100 * errors.rpe_translation_rmse,
@@ -190,6 +220,7 @@ int run(const Arguments& a) {
                                  {"width", ours.width},
                                  {"height", ours.height},
                                  {"ms_per_frame", ours.ms_per_frame},
+                                 {"cpu_ms_per_frame", ours.cpu_ms_per_frame},
                                  {"segments", result.stats.segments.size()},
                                  {"failures", result.stats.failures},
                                  {"ate_rmse", errors.ate_rmse},
@@ -212,11 +243,12 @@ int run(const Arguments& a) {
 int main(int argc, char** argv) {
   const std::optional<Arguments> arguments = parse(argc, argv);
   if (!arguments) {
-    std::fprintf(stderr,
-                 "usage: %s DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric] "
-                 "[--unregistered-colour] [--model] [--model-voxel M] [--keyframe-overlap F] "
-                 "[--compare OPEN3D.txt --open3d-json OPEN3D.json]\n",
-                 argv[0]);
+    std::fprintf(
+        stderr,
+        "usage: %s DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric] "
+        "[--unregistered-colour] [--model] [--model-voxel M] [--keyframe-overlap F] "
+        "[--prior] [--tracking-width-only] [--compare OPEN3D.txt --open3d-json OPEN3D.json]\n",
+        argv[0]);
     return 2;
   }
   try {

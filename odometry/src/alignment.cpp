@@ -23,8 +23,6 @@
 namespace mm::odometry {
 namespace {
 
-using Vector6f = Eigen::Matrix<float, 6, 1>;
-using Matrix6f = Eigen::Matrix<float, 6, 6>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 
@@ -40,11 +38,49 @@ constexpr int kRowsPerBlock = 8;
 // tenth of the tracking time.
 constexpr std::size_t kScaleSamples = 8192;
 
+// A Jacobian row in 8 floats, the last two zero: whole vector registers, so that the block sums
+// below vectorise.
+struct alignas(16) Jacobian {
+  float v[8] = {};
+};
+
 struct Sample {
-  Vector6f geometric_jacobian = Vector6f::Zero(), photometric_jacobian = Vector6f::Zero();
+  Jacobian geometric_jacobian, photometric_jacobian;
   float geometric_residual = 0, photometric_residual = 0;
   float depth_noise = 1;  ///< the pair's depth noise relative to that at 1 m (residuals are / it)
   bool geometric = false, photometric = false;
+};
+
+// One term's normal equations over a block of rows, in float (a few thousand terms; the blocks'
+// sums are in double). Each pixel adds column j of w J J' as the 8 products (w J_k) J_j, k = 0..7,
+// and w r J to b: the products Eigen's (w J) J' and (w r) J form, element for element, so the
+// sums are bit for bit those of the Matrix6f they replace, in whole vector registers (Eigen does
+// not vectorise 6-element columns).
+struct alignas(16) BlockSums {
+  float H[6][8] = {};
+  float b[8] = {};
+
+  void add(const Jacobian& J, float wt, float r) {
+    float a[8];
+    for (int k = 0; k < 8; ++k) a[k] = wt * J.v[k];
+    for (int j = 0; j < 6; ++j) {
+      for (int k = 0; k < 8; ++k) H[j][k] += a[k] * J.v[j];
+    }
+    const float wr = wt * r;
+    for (int k = 0; k < 8; ++k) b[k] += wr * J.v[k];
+  }
+  Matrix6d hessian() const {
+    Matrix6d out;
+    for (int j = 0; j < 6; ++j) {
+      for (int k = 0; k < 6; ++k) out(k, j) = double(H[j][k]);
+    }
+    return out;
+  }
+  Vector6d gradient() const {
+    Vector6d out;
+    for (int k = 0; k < 6; ++k) out(k) = double(b[k]);
+    return out;
+  }
 };
 
 struct NormalEquations {
@@ -73,8 +109,8 @@ struct NormalEquations {
 struct BilinearAt {
   BilinearAt(int width, float x, float y)
       : i(std::size_t(int(y)) * width + int(x)), w(width), a(x - int(x)), b(y - int(y)) {}
-  float of(const Image<float>& image) const {
-    const float* p = image.data.data() + i;
+  float of(const float* image) const {
+    const float* p = image + i;
     return (1 - b) * ((1 - a) * p[0] + a * p[1]) + b * ((1 - a) * p[w] + a * p[w + 1]);
   }
   std::size_t i;
@@ -82,13 +118,15 @@ struct BilinearAt {
   float a, b;
 };
 
-// Written out: Eigen's vectorised cross product of two Vector3f loads 16 bytes of each 12-byte
-// vector (GCC warns, and AddressSanitizer may stop at it).
-Vector6f jacobian_of(const Eigen::Vector3f& q, const Eigen::Vector3f& d) {
-  Vector6f J;
-  J << d.x(), d.y(), d.z(), q.y() * d.z() - q.z() * d.y(), q.z() * d.x() - q.x() * d.z(),
-      q.x() * d.y() - q.y() * d.x();
-  return J;
+// (d, q x d), written out: Eigen's vectorised cross product of two Vector3f loads 16 bytes of
+// each 12-byte vector (GCC warns, and AddressSanitizer may stop at it).
+void jacobian_of(const Eigen::Vector3f& q, const Eigen::Vector3f& d, Jacobian& J) {
+  J.v[0] = d.x();
+  J.v[1] = d.y();
+  J.v[2] = d.z();
+  J.v[3] = q.y() * d.z() - q.z() * d.y();
+  J.v[4] = q.z() * d.x() - q.x() * d.z();
+  J.v[5] = q.x() * d.y() - q.y() * d.x();
 }
 
 double tukey(double r, double c) {
@@ -108,6 +146,24 @@ double robust_scale(std::vector<float>& abs_residuals, double floor) {
 /// The robust scales of the two terms' residuals; 0 = not measured yet.
 struct RobustScales {
   double geometric = 0, photometric = 0;
+};
+
+// What linearising one pixel of the current frame at a pose reads, copied out of the levels and
+// options: held in registers over a block's loop, where members read through references would be
+// reloaded after every store of a residual.
+struct PixelModel {
+  Eigen::Matrix3f R;
+  Eigen::Vector3f t;
+  float fx, fy, cx, cy;
+  int width, height;  ///< of the reference level
+  double max_pair_distance, max_pair_distance_sq, depth_noise_exponent;
+  float cos_max_angle;
+  bool photometric;
+  const Eigen::Vector3f *cur_points, *cur_normals, *ref_points, *ref_normals;
+  const float *cur_intensity, *ref_intensity, *ref_gradient_u, *ref_gradient_v;
+
+  /// The pixel's point-to-plane and photometric residuals and Jacobians at (R, t).
+  void linearise(std::size_t i, Sample& s) const;
 };
 
 // One Gauss-Newton pass per call, fused: each pixel is linearised and added to the normal
@@ -140,8 +196,7 @@ class LevelAligner {
   NormalEquations pass(const Pose& T, bool accumulate);
   void add_block(const Eigen::Matrix3f& R, const Eigen::Vector3f& t, int block, bool accumulate,
                  NormalEquations& eq);
-  void linearise_pixel(const Eigen::Matrix3f& R, const Eigen::Vector3f& t, std::size_t i,
-                       Sample& s) const;
+  PixelModel pixel_model(const Eigen::Matrix3f& R, const Eigen::Vector3f& t) const;
   void measure_scales();
 
   const PyramidLevel& ref_;
@@ -156,46 +211,71 @@ class LevelAligner {
   std::vector<float> scratch_;
 };
 
-void LevelAligner::linearise_pixel(const Eigen::Matrix3f& R, const Eigen::Vector3f& t,
-                                   std::size_t i, Sample& s) const {
+void PixelModel::linearise(std::size_t i, Sample& s) const {
   s.geometric = s.photometric = false;
-  const Eigen::Vector3f& p = cur_.points[i];
+  const Eigen::Vector3f& p = cur_points[i];
   if (p.z() <= 0) return;
   const Eigen::Vector3f q = R * p + t;
   if (q.z() <= 0) return;
-  const PinholeCamera& c = ref_.camera;
-  const float x = float(c.fx) * q.x() / q.z() + float(c.cx);
-  const float y = float(c.fy) * q.y() / q.z() + float(c.cy);
+  const float x = fx * q.x() / q.z() + cx;
+  const float y = fy * q.y() / q.z() + cy;
   // Nearest pixel; x, y >= -0.5 here, so flooring x + 0.5 rounds (lround is a library call).
   if (x < -0.5f || y < -0.5f) return;
   const int u = int(x + 0.5f), v = int(y + 0.5f);
-  if (u >= c.width || v >= c.height) return;
-  const std::size_t j = std::size_t(v) * c.width + u;
-  const Eigen::Vector3f& target = ref_.points[j];
-  if (target.z() <= 0 || std::abs(target.z() - q.z()) > o_.max_pair_distance) return;
-  const Eigen::Vector3f& n = ref_.normals[j];
-  const Eigen::Vector3f& n_cur = cur_.normals[i];
-  if (n_cur.z() != 0 && n.z() != 0 &&
-      (q - target).squaredNorm() < o_.max_pair_distance * o_.max_pair_distance &&
-      (R * n_cur).dot(n) > cos_max_angle_) {
+  if (u >= width || v >= height) return;
+  const std::size_t j = std::size_t(v) * width + u;
+  const Eigen::Vector3f& target = ref_points[j];
+  if (target.z() <= 0 || std::abs(target.z() - q.z()) > max_pair_distance) return;
+  const Eigen::Vector3f& n = ref_normals[j];
+  const Eigen::Vector3f& n_cur = cur_normals[i];
+  if (n_cur.z() != 0 && n.z() != 0 && (q - target).squaredNorm() < max_pair_distance_sq &&
+      (R * n_cur).dot(n) > cos_max_angle) {
     // Structured-light depth noise grows as z^2 (disparity noise of a fixed fraction of a pixel):
     // each residual is measured in units of its own noise, relative to that at 1 m.
     const float noise =
-        o_.depth_noise_exponent == 2 ? q.z() * q.z() : std::pow(q.z(), o_.depth_noise_exponent);
+        depth_noise_exponent == 2 ? q.z() * q.z() : std::pow(q.z(), depth_noise_exponent);
     s.geometric = true;
     s.depth_noise = noise;
     s.geometric_residual = n.dot(q - target) / noise;
-    s.geometric_jacobian = jacobian_of(q, n) / noise;
+    jacobian_of(q, n, s.geometric_jacobian);
+    for (float& J : s.geometric_jacobian.v) J /= noise;  // the padding stays 0
   }
-  if (!photometric_ || x < 0 || y < 0 || x >= c.width - 1 || y >= c.height - 1) return;
-  const BilinearAt at(c.width, x, y);
-  const float gu = at.of(ref_.gradient_u), gv = at.of(ref_.gradient_v);
+  if (!photometric || x < 0 || y < 0 || x >= width - 1 || y >= height - 1) return;
+  const BilinearAt at(width, x, y);
+  const float gu = at.of(ref_gradient_u), gv = at.of(ref_gradient_v);
   const float iz = 1.0f / q.z();
-  const Eigen::Vector3f g(gu * float(c.fx) * iz, gv * float(c.fy) * iz,
-                          -(gu * float(c.fx) * q.x() + gv * float(c.fy) * q.y()) * iz * iz);
+  const Eigen::Vector3f g(gu * fx * iz, gv * fy * iz,
+                          -(gu * fx * q.x() + gv * fy * q.y()) * iz * iz);
   s.photometric = true;
-  s.photometric_residual = at.of(ref_.intensity) - cur_.intensity.data[i];
-  s.photometric_jacobian = jacobian_of(q, g);
+  s.photometric_residual = at.of(ref_intensity) - cur_intensity[i];
+  jacobian_of(q, g, s.photometric_jacobian);
+}
+
+PixelModel LevelAligner::pixel_model(const Eigen::Matrix3f& R, const Eigen::Vector3f& t) const {
+  const PinholeCamera& c = ref_.camera;
+  PixelModel m;
+  m.R = R;
+  m.t = t;
+  m.fx = float(c.fx);
+  m.fy = float(c.fy);
+  m.cx = float(c.cx);
+  m.cy = float(c.cy);
+  m.width = c.width;
+  m.height = c.height;
+  m.max_pair_distance = o_.max_pair_distance;
+  m.max_pair_distance_sq = o_.max_pair_distance * o_.max_pair_distance;
+  m.depth_noise_exponent = o_.depth_noise_exponent;
+  m.cos_max_angle = cos_max_angle_;
+  m.photometric = photometric_;
+  m.cur_points = cur_.points.data();
+  m.cur_normals = cur_.normals.data();
+  m.ref_points = ref_.points.data();
+  m.ref_normals = ref_.normals.data();
+  m.cur_intensity = photometric_ ? cur_.intensity.data.data() : nullptr;
+  m.ref_intensity = photometric_ ? ref_.intensity.data.data() : nullptr;
+  m.ref_gradient_u = photometric_ ? ref_.gradient_u.data.data() : nullptr;
+  m.ref_gradient_v = photometric_ ? ref_.gradient_v.data.data() : nullptr;
+  return m;
 }
 
 NormalEquations LevelAligner::linearise(const Pose& T) {
@@ -227,12 +307,11 @@ void LevelAligner::add_block(const Eigen::Matrix3f& R, const Eigen::Vector3f& t,
   const double inv_var_g = accumulate ? 1.0 / (scales_.geometric * scales_.geometric) : 0;
   const double inv_var_p =
       accumulate ? o_.photometric_weight / (scales_.photometric * scales_.photometric) : 0;
-  // A block's sums in float (a few thousand terms), the blocks' in double.
-  Matrix6f geometric_H = Matrix6f::Zero(), photometric_H = Matrix6f::Zero();
-  Vector6f geometric_b = Vector6f::Zero(), photometric_b = Vector6f::Zero();
+  const PixelModel model = pixel_model(R, t);
+  BlockSums geometric, photometric;
   Sample s;
   for (std::size_t i = std::size_t(block) * kRowsPerBlock * w; i < end * w; ++i) {
-    linearise_pixel(R, t, i, s);
+    model.linearise(i, s);
     geometric_abs_[i] = s.geometric ? std::abs(s.geometric_residual) : -1.0f;
     photometric_abs_[i] = s.photometric ? std::abs(s.photometric_residual) : -1.0f;
     if (!accumulate) continue;
@@ -240,9 +319,7 @@ void LevelAligner::add_block(const Eigen::Matrix3f& R, const Eigen::Vector3f& t,
       ++eq.pairs;
       const float wt = float(tukey(s.geometric_residual, cg) * inv_var_g);
       if (wt > 0) {
-        const Vector6f& J = s.geometric_jacobian;
-        geometric_H.noalias() += (wt * J) * J.transpose();
-        geometric_b += (wt * s.geometric_residual) * J;
+        geometric.add(s.geometric_jacobian, wt, s.geometric_residual);
         const double metres = double(s.geometric_residual) * s.depth_noise;
         eq.geometric_sq += metres * metres;
         eq.depth_sum += cur_.points[i].z();
@@ -252,18 +329,16 @@ void LevelAligner::add_block(const Eigen::Matrix3f& R, const Eigen::Vector3f& t,
     if (s.photometric) {
       const float wt = float(tukey(s.photometric_residual, cp) * inv_var_p);
       if (wt > 0) {
-        const Vector6f& J = s.photometric_jacobian;
-        photometric_H.noalias() += (wt * J) * J.transpose();
-        photometric_b += (wt * s.photometric_residual) * J;
+        photometric.add(s.photometric_jacobian, wt, s.photometric_residual);
         eq.photometric_sq += double(s.photometric_residual) * s.photometric_residual;
         ++eq.photometric_pairs;
       }
     }
   }
-  eq.geometric_H += geometric_H.cast<double>();
-  eq.photometric_H += photometric_H.cast<double>();
-  eq.geometric_b += geometric_b.cast<double>();
-  eq.photometric_b += photometric_b.cast<double>();
+  eq.geometric_H += geometric.hessian();
+  eq.photometric_H += photometric.hessian();
+  eq.geometric_b += geometric.gradient();
+  eq.photometric_b += photometric.gradient();
 }
 
 void LevelAligner::measure_scales() {
