@@ -114,6 +114,7 @@ const std::map<std::string, std::string>& bad_values() {
       {"deformation.max_iterations", "0"},
       {"merge.voxel_size", "-1"},
       {"merge.view_every", "0"},
+      {"merge.before_voxel_size", "-1"},
       {"render.enabled", "2"},
       {"render.stats_every", "0"},
       {"render.images_per_robot", "-1"},

@@ -91,6 +91,40 @@ TEST_F(Stages, SubmapsMeshedBesideFusionAreTheOnesMeshedInLine) {
   EXPECT_EQ(two.active_voxels, one.active_voxels);
 }
 
+// `run` streams each sub-map's mesh through a file of its own (fuse_robot with a folder): what a
+// stage reads back is, to the bit, the sub-map that fusion holding them in memory makes, and a
+// file that is not the sub-map fused (another run's, cut short) is refused by name.
+TEST_F(Stages, StreamedSubmapsReadBackAsTheSubmapsHeldInMemory) {
+  const RobotInput& robot = inputs_->robots[0];
+  FusionConfig config = small_config().fusion;
+  config.submap_length = 0.3;
+  const FusedMap held = fuse_robot(robot.recording, robot.frames_odometry, config, "held");
+  const fs::path folder = dir_->path() / "streamed_submaps";
+  const FusedMap streamed =
+      fuse_robot(robot.recording, robot.frames_odometry, config, "streamed", {}, folder);
+  EXPECT_EQ(streamed.mesh.num_vertices(), 0u);  // nothing held
+  ASSERT_GE(held.submaps.size(), 3u);
+  ASSERT_EQ(streamed.submaps.size(), held.submaps.size());
+  for (std::size_t k = 0; k < held.submaps.size(); ++k) {
+    EXPECT_TRUE(fs::exists(submap_file(folder, k))) << k;
+    const TriangleMesh a = submap_mesh(held, k), b = submap_mesh(streamed, k);
+    EXPECT_TRUE(b.vertices == a.vertices) << k;
+    EXPECT_TRUE(b.triangles == a.triangles) << k;
+    EXPECT_TRUE(b.colors == a.colors) << k;
+    EXPECT_TRUE(b.normals == a.normals) << k;
+  }
+  EXPECT_TRUE(whole_mesh(streamed).triangles == held.mesh.triangles);
+  EXPECT_EQ(triangle_count(streamed), held.mesh.num_triangles());
+
+  write_mesh(submap_file(folder, 1), submap_mesh(held, 2));
+  try {
+    submap_mesh(streamed, 1);
+    ADD_FAILURE() << "a sub-map file of another size was read";
+  } catch (const OutputError& e) {
+    EXPECT_NE(std::string(e.what()).find("00001.ply"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(Stages, LoadReadsEveryRobotAndTheClosuresWithTheirTruth) {
   ASSERT_EQ(inputs_->robots.size(), 2u);
   for (const RobotInput& r : inputs_->robots) {
@@ -193,9 +227,10 @@ TEST_F(Stages, CorrectionMovesEveryFrameAndKeepsTheMeshTopology) {
     EXPECT_EQ(deformed.triangles, fused.mesh.triangles);
     // Each sub-map moved alone is the same as its part of the whole mesh moved, to the bit.
     ASSERT_EQ(c.deformation.graphs.size(), fused.submaps.size());
+    FusedMap moved = fused;
+    moved.mesh = deformed;
     for (std::size_t k = 0; k < fused.submaps.size(); ++k) {
-      EXPECT_EQ(deformed_submap(fused, c.deformation, k).vertices,
-                submap_mesh(deformed, fused.submaps[k]).vertices);
+      EXPECT_EQ(deformed_submap(fused, c.deformation, k).vertices, submap_mesh(moved, k).vertices);
     }
   }
   // The deformation moved robot b's mesh (its frame differs from the world frame by the robust
@@ -210,22 +245,25 @@ TEST_F(Stages, CorrectionMovesEveryFrameAndKeepsTheMeshTopology) {
 }
 
 TEST_F(Stages, TheMapBeforeCorrectionIsTheMergeOfTheSubmapsWhereTheyLie) {
-  // uncorrected_map is merge_corrected_maps' procedure with the odometry poses and no deformation:
-  // the same mesh to the bit as merging a "correction" that changes nothing.
+  // uncorrected_map is merge_corrected_maps' procedure with the odometry poses and no deformation,
+  // at twice the merged map's voxel: the same mesh to the bit as merging a "correction" that
+  // changes nothing at that voxel.
   const BackEndRun& run = back_end_run(*inputs_);
   const PipelineConfig config = small_config();
   const RobotInput& robot = inputs_->robots[1];
   const TriangleMesh before = uncorrected_map(robot, run.maps[1], config);
   std::vector<RobotCorrection> unchanged(inputs_->robots.size());
   unchanged[1].frames_corrected = robot.frames_odometry;  // no deformation graphs: as fused
-  const TriangleMesh merged = merge_corrected_maps(*inputs_, run.maps, unchanged, {1}, config);
+  PipelineConfig coarse = config;
+  coarse.merge.voxel_size = 2 * config.fusion.tsdf.voxel_size;
+  const TriangleMesh merged = merge_corrected_maps(*inputs_, run.maps, unchanged, {1}, coarse);
   ASSERT_GT(before.num_triangles(), 1000u);
   EXPECT_EQ(before.vertices, merged.vertices);
   EXPECT_EQ(before.triangles, merged.triangles);
   EXPECT_EQ(before.colors, merged.colors);
   // One sheet per surface instead of one per sub-map that saw it: fewer triangles than the
   // concatenated sub-maps (measured 128,040 against 264,970 at 3 cm).
-  EXPECT_LT(double(before.num_triangles()), 0.6 * double(run.maps[1].fused.mesh.num_triangles()));
+  EXPECT_LT(double(before.num_triangles()), 0.6 * double(triangle_count(run.maps[1].fused)));
 }
 
 /// A flat wall z = `depth` over x in [x0, x1], y in [-0.5, 0.5], 1 cm grid, facing the origin

@@ -186,6 +186,40 @@ TEST(StageCache, AFusedMapReadsBackBitForBit) {
   EXPECT_EQ(resuming.reused(), std::vector<std::string>{"fusion a"});
 }
 
+// A fusion that streamed its sub-maps through the cache's folder (fuse_robot with a folder) is
+// stored by their hashes where they are, and read back streamed; a sub-map file changed after
+// its description was written (another run's, killed mid-fusion) makes the stage run again.
+TEST(StageCache, AStreamedFusedMapIsStoredByItsSubmapFiles) {
+  const test::TempDir dir("stage_streamed");
+  const StageCache writer(dir / "stages", false);
+  FusedMap held = small_fused_map();  // two sub-maps of one triangle each
+  held.mesh.vertices.insert(held.mesh.vertices.end(), {{2, 0, 0}, {2, 1, 0}});
+  held.mesh.normals.insert(held.mesh.normals.end(), {{0, 0, 1}, {0, 0, 1}});
+  held.mesh.colors.insert(held.mesh.colors.end(), {Rgb8(4, 5, 6), Rgb8(7, 8, 9)});
+  held.mesh.triangles = {{0, 1, 2}, {3, 4, 5}};
+  held.submaps = {{0.0, 1.0 / 3.0, 0, 3, 0, 1}, {0.4, 0.5, 3, 6, 1, 2}};
+  FusedMap streamed = held;
+  streamed.mesh = TriangleMesh();
+  streamed.submap_folder = writer.submap_folder("a", "fusion");
+  fs::create_directories(streamed.submap_folder);
+  for (std::size_t k = 0; k < held.submaps.size(); ++k) {
+    write_mesh(submap_file(streamed.submap_folder, k), submap_mesh(held, k));
+  }
+  writer.store_fused_map("a", "fusion", "k1", streamed);
+  EXPECT_FALSE(fs::exists(dir / "stages" / "a" / "fusion.ply"));  // no second copy
+
+  StageCache resuming(dir / "stages", true);
+  const std::optional<FusedMap> back = resuming.load_fused_map("a", "fusion", "k1");
+  ASSERT_TRUE(back);
+  EXPECT_EQ(back->submap_folder, streamed.submap_folder);
+  expect_same_meshes(whole_mesh(*back), held.mesh);
+
+  FusedMap other = held;
+  other.mesh.vertices[4].x() += 1.0f;  // a vertex of the second sub-map
+  write_mesh(submap_file(streamed.submap_folder, 1), submap_mesh(other, 1));
+  EXPECT_FALSE(resuming.load_fused_map("a", "fusion", "k1"));
+}
+
 TEST(StageCache, FilesThatDoNotMatchTheirDescriptionAreNotReused) {
   const test::TempDir dir("stage_damaged");
   const StageCache writer(dir / "stages", false);
@@ -296,7 +330,7 @@ TEST(StageCacheRun, AResumedRunReusesEveryStoredStageAndWritesTheSameFiles) {
   // A full run, and its stages left as a killed run leaves them.
   config.output.keep_stages = true;
   run_pipeline(dir / "data", dir / "full", config);
-  ASSERT_TRUE(fs::exists(dir / "full" / "stages" / "a" / "fusion.ply"));
+  ASSERT_TRUE(fs::exists(dir / "full" / "stages" / "a" / "fusion_submaps" / "00000.ply"));
   fs::create_directories(dir / "killed");
   fs::copy(dir / "full" / "stages", dir / "killed" / "stages", fs::copy_options::recursive);
 

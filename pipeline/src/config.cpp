@@ -256,6 +256,8 @@ void visit_config(PipelineConfig& c, V& v) {
             "metres; the merged map's voxels, 0 = fusion.voxel_size");
     v.value("view_every", c.merge.view_every, at_least(1),
             "one virtual view of each corrected sub-map per this many frames");
+    v.value("before_voxel_size", c.merge.before_voxel_size, non_negative(),
+            "metres; the maps before correction, 0 = twice the merged map's");
   });
   v.section("render", [&] {
     auto& r = c.render;

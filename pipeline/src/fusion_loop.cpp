@@ -8,6 +8,7 @@
 
 #include "multimesh/data/error.h"
 #include "multimesh/data/frame_prefetcher.h"
+#include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/data/sequence.h"
 #include "multimesh/data/stopwatch.h"
@@ -25,10 +26,13 @@ meshing::MeshingOptions submap_meshing(const FusionConfig& config) {
   return options;
 }
 
-/// The sub-maps' meshes and sizes, as FusedMap holds them.
+/// The sub-maps' meshes and sizes, as FusedMap holds them: appended to one mesh, or with a
+/// `folder`, each written to its own file there and let go.
 struct SubmapMeshes {
+  std::filesystem::path folder;
   TriangleMesh mesh;
   std::vector<Submap> submaps;
+  std::size_t vertices = 0, triangles = 0;  ///< of all sub-maps so far
   std::size_t active_voxels = 0, blocks = 0, memory_bytes = 0;
 
   /// Meshes `volume` and appends the piece as a sub-map of frames [first, last].
@@ -38,12 +42,18 @@ struct SubmapMeshes {
     Submap submap;
     submap.first_stamp = first_stamp;
     submap.last_stamp = last_stamp;
-    submap.first_vertex = mesh.num_vertices();
-    submap.first_triangle = mesh.num_triangles();
-    // An empty piece is not appended: append_mesh would take its missing normals for all.
-    if (piece.num_vertices() > 0) append_mesh(mesh, piece);
-    submap.end_vertex = mesh.num_vertices();
-    submap.end_triangle = mesh.num_triangles();
+    submap.first_vertex = vertices;
+    submap.first_triangle = triangles;
+    vertices += piece.num_vertices();
+    triangles += piece.num_triangles();
+    if (!folder.empty()) {
+      write_mesh(submap_file(folder, submaps.size()), piece);
+    } else if (piece.num_vertices() > 0) {
+      // An empty piece is not appended: append_mesh would take its missing normals for all.
+      append_mesh(mesh, piece);
+    }
+    submap.end_vertex = vertices;
+    submap.end_triangle = triangles;
     submaps.push_back(submap);
     active_voxels += volume.active_voxels();
     blocks += volume.blocks();
@@ -58,7 +68,10 @@ struct SubmapMeshes {
 /// the map is the one meshing in line gives; the loop touches the meshes only through take().
 class SubmapMesher {
  public:
-  explicit SubmapMesher(const FusionConfig& config) : options_(submap_meshing(config)) {}
+  SubmapMesher(const FusionConfig& config, const std::filesystem::path& folder)
+      : options_(submap_meshing(config)) {
+    meshes_.folder = folder;
+  }
   SubmapMesher(const SubmapMesher&) = delete;
   SubmapMesher& operator=(const SubmapMesher&) = delete;
   ~SubmapMesher() {
@@ -152,10 +165,13 @@ const ColorImage* matching_color(const Frame& frame) {
 /// when the path since its first frame reaches config.submap_length or a segment starts.
 class FusionLoop {
  public:
-  explicit FusionLoop(const FusionConfig& config)
+  /// With a `submap_folder`, the sub-maps' meshes go there (fuse_robot).
+  explicit FusionLoop(const FusionConfig& config, const std::filesystem::path& submap_folder = {})
       : config_(config),
         volume_(std::make_unique<tsdf::TsdfVolume>(config.tsdf)),
-        mesher_(config) {}
+        mesher_(config, submap_folder) {
+    out_.submap_folder = submap_folder;
+  }
 
   /// Fuses the frames `reader` gives (see fuse_robot), starting a sub-map at the first frame at
   /// or after each of `segment_starts`.
@@ -272,13 +288,25 @@ class FusionLoop {
   SubmapMesher mesher_;  // last: destroyed first, so no task outlives what it writes
 };
 
+/// An empty folder at `folder` for a fusion's sub-maps: one left by an earlier fusion holds other
+/// sub-maps, and a run killed while writing them leaves some.
+void empty_submap_folder(const std::filesystem::path& folder) {
+  std::error_code ec;
+  std::filesystem::remove_all(folder, ec);
+  if (!ec) std::filesystem::create_directories(folder, ec);
+  if (ec)
+    throw OutputError(folder, "cannot make an empty folder for the sub-maps: " + ec.message());
+}
+
 }  // namespace
 
 FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
                     const FusionConfig& config, const std::string& label,
-                    const std::vector<double>& segment_starts) {
+                    const std::vector<double>& segment_starts,
+                    const std::filesystem::path& submap_folder) {
+  if (!submap_folder.empty()) empty_submap_folder(submap_folder);
   SequenceReader reader(robot, poses, FusionLoop::reader_options(config));
-  FusionLoop loop(config);
+  FusionLoop loop(config, submap_folder);
   Progress progress(label, reader.frames_to_visit());
   loop.fuse(robot, reader, segment_starts, progress);
   progress.finish();

@@ -74,7 +74,7 @@ FusedMap odometry_map_or_stored(StageCache& cache, const RobotInput& robot,
   if (std::optional<FusedMap> stored = cache.load_fused_map(id, "fusion", key)) {
     return std::move(*stored);
   }
-  FusedMap fused = fuse_odometry_map(robot, config);
+  FusedMap fused = fuse_odometry_map(robot, config, cache.submap_folder(id, "fusion"));
   times.add("fusion", fused.integrate_seconds + fused.read_wait_seconds);
   times.add("meshing", fused.mesh_seconds);
   cache.store_fused_map(id, "fusion", key, fused);
@@ -93,7 +93,7 @@ std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& 
     timed(times, "write", [&] {
       create_folder(out / "robots" / robot.recording.id);
       write_robot_mesh(out / "robots" / robot.recording.id / "mesh_odometry",
-                       maps.back().fused.mesh, config.output);
+                       whole_mesh(maps.back().fused), config.output);
     });
   }
   return maps;
@@ -302,8 +302,6 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   if (config.render.enabled || evaluates_meshes) {
     uncorrected = uncorrected_maps(inputs, maps, config, times);
   }
-  // Every map made of the sub-maps is made: on a long path their meshes are the largest thing held.
-  for (RobotMap& map : maps) map.fused.mesh = TriangleMesh();
   evaluate_run(inputs, uncorrected, corrections, merged, reintegrated, config, out, cache, times,
                record);
   if (config.render.enabled) {

@@ -69,7 +69,7 @@ RobotRecord robot_record(const RobotInput& robot, const RobotMap& map,
   r.tsdf_active_voxels = map.fused.active_voxels;
   r.tsdf_memory_bytes = map.fused.memory_bytes;
   // From the sub-maps: the mesh itself is released once the maps made of it are done.
-  r.mesh_odometry_triangles = map.fused.submaps.empty() ? 0 : map.fused.submaps.back().end_triangle;
+  r.mesh_odometry_triangles = triangle_count(map.fused);
   r.mesh_corrected_triangles = r.mesh_odometry_triangles;  // deformation keeps the triangles
   r.initialised_by_alignment = back_end.alignment.initialised.at(id);
   r.integration_seconds = map.fused.integrate_seconds;

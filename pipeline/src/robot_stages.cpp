@@ -1,7 +1,11 @@
 #include "multimesh/pipeline/robot_stages.h"
 
 #include <algorithm>
+#include <cstdio>
+#include <string>
 
+#include "multimesh/data/error.h"
+#include "multimesh/data/io.h"
 #include "multimesh/data/sequence.h"
 #include "multimesh/data/stopwatch.h"
 
@@ -30,7 +34,28 @@ std::vector<double> choose_keyframes(const Trajectory& odometry,
   return stamps;
 }
 
-TriangleMesh submap_mesh(const TriangleMesh& mesh, const Submap& s) {
+std::filesystem::path submap_file(const std::filesystem::path& folder, std::size_t k) {
+  char name[32];
+  std::snprintf(name, sizeof name, "%05zu.ply", k);
+  return folder / name;
+}
+
+TriangleMesh submap_mesh(const FusedMap& fused, std::size_t k) {
+  const Submap& s = fused.submaps.at(k);
+  if (!fused.submap_folder.empty()) {
+    TriangleMesh piece = read_mesh(submap_file(fused.submap_folder, k));
+    // The file must be the sub-map fusion made: one of another run's would be placed by this
+    // run's deformation and registrations.
+    if (piece.num_vertices() != s.end_vertex - s.first_vertex ||
+        piece.num_triangles() != s.end_triangle - s.first_triangle) {
+      throw OutputError(
+          submap_file(fused.submap_folder, k),
+          "this sub-map's mesh is not the one fused: " + std::to_string(piece.num_triangles()) +
+              " triangles, expected " + std::to_string(s.end_triangle - s.first_triangle));
+    }
+    return piece;
+  }
+  const TriangleMesh& mesh = fused.mesh;
   TriangleMesh piece;
   const auto v0 = static_cast<std::ptrdiff_t>(s.first_vertex);
   const auto v1 = static_cast<std::ptrdiff_t>(s.end_vertex);
@@ -45,6 +70,21 @@ TriangleMesh submap_mesh(const TriangleMesh& mesh, const Submap& s) {
     piece.triangles.push_back(mesh.triangles[t] - offset);
   }
   return piece;
+}
+
+TriangleMesh whole_mesh(const FusedMap& fused) {
+  if (fused.submap_folder.empty()) return fused.mesh;
+  TriangleMesh whole;
+  for (std::size_t k = 0; k < fused.submaps.size(); ++k) {
+    const Submap& s = fused.submaps[k];
+    // An empty sub-map adds nothing (append_mesh would take its missing normals for all).
+    if (s.end_vertex > s.first_vertex) append_mesh(whole, submap_mesh(fused, k));
+  }
+  return whole;
+}
+
+std::size_t triangle_count(const FusedMap& fused) {
+  return fused.submaps.empty() ? 0 : fused.submaps.back().end_triangle;
 }
 
 namespace {
@@ -89,13 +129,14 @@ SubmapDeformation deform_submaps(const FusedMap& fused,
                                  const deform::DeformationOptions& options) {
   SubmapDeformation out;
   const Stopwatch watch;
-  for (const Submap& s : fused.submaps) {
+  for (std::size_t k = 0; k < fused.submaps.size(); ++k) {
+    const Submap& s = fused.submaps[k];
     if (s.end_vertex == s.first_vertex) {
       out.graphs.emplace_back();
       continue;
     }
     deform::DeformationGraph graph = deform::DeformationGraph::build(
-        submap_mesh(fused.mesh, s), keyframes_of(keyframes, s), camera, options);
+        submap_mesh(fused, k), keyframes_of(keyframes, s), camera, options);
     graph.optimize();
     add_stats(graph.stats(), out.stats);
     out.graphs.emplace_back(std::move(graph));
@@ -106,7 +147,7 @@ SubmapDeformation deform_submaps(const FusedMap& fused,
 
 TriangleMesh deformed_submap(const FusedMap& fused, const SubmapDeformation& deformation,
                              std::size_t k) {
-  TriangleMesh piece = submap_mesh(fused.mesh, fused.submaps.at(k));
+  TriangleMesh piece = submap_mesh(fused, k);
   if (!deformation.graphs.empty() && deformation.graphs.at(k)) {
     deformation.graphs[k]->deform_in_place(piece, 0, piece.num_vertices());
   }
@@ -114,7 +155,7 @@ TriangleMesh deformed_submap(const FusedMap& fused, const SubmapDeformation& def
 }
 
 TriangleMesh deformed_mesh(const FusedMap& fused, const SubmapDeformation& deformation) {
-  TriangleMesh out = fused.mesh;
+  TriangleMesh out = whole_mesh(fused);
   if (deformation.graphs.empty()) return out;
   for (std::size_t k = 0; k < fused.submaps.size(); ++k) {
     const Submap& s = fused.submaps[k];

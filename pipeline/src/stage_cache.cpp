@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 #include <xxhash.h>
 
+#include <cassert>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -21,7 +22,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 // Bumped when a stored stage's layout or meaning changes, so that older files are not reused.
-constexpr std::uint64_t kStageCacheVersion = 1;
+constexpr std::uint64_t kStageCacheVersion = 2;
 
 StageKey::StageKey() : state_(XXH3_createState()) {
   XXH3_64bits_reset(static_cast<XXH3_state_t*>(state_));
@@ -295,10 +296,19 @@ std::optional<FusedMap> StageCache::load_fused_map(const std::string& robot,
   if (!description) return std::nullopt;
   const fs::path mesh_file = file(robot, stage, ".ply");
   try {
-    if (file_hash(mesh_file) != description->at("mesh_hash")) return std::nullopt;
     FusedMap map;
-    map.mesh = read_mesh(mesh_file);
     map.submaps = submaps_from_json(description->at("submaps"));
+    if (description->contains("submap_hashes")) {
+      map.submap_folder = submap_folder(robot, stage);
+      const auto hashes = description->at("submap_hashes").get<std::vector<std::string>>();
+      if (hashes.size() != map.submaps.size()) return std::nullopt;
+      for (std::size_t k = 0; k < hashes.size(); ++k) {
+        if (file_hash(submap_file(map.submap_folder, k)) != hashes[k]) return std::nullopt;
+      }
+    } else {
+      if (file_hash(mesh_file) != description->at("mesh_hash")) return std::nullopt;
+      map.mesh = read_mesh(mesh_file);
+    }
     map.fused_stamps = description->at("fused_stamps").get<std::vector<double>>();
     map.frames = frame_counts_from_json(description->at("frames"));
     map.active_voxels = description->at("active_voxels").get<std::size_t>();
@@ -320,20 +330,34 @@ void StageCache::store_fused_map(const std::string& robot, const std::string& st
                                  const std::string& key, const FusedMap& map) const {
   const AddSecondsTo timing(seconds_);
   create_folder(dir_ / robot);
-  const fs::path mesh_file = file(robot, stage, ".ply");
-  write_mesh(mesh_file, map.mesh);
-  const json description = {{"key", key},
-                            {"mesh_hash", file_hash(mesh_file)},
-                            {"submaps", submaps_json(map.submaps)},
-                            {"fused_stamps", map.fused_stamps},
-                            {"frames", frame_counts_json(map.frames)},
-                            {"active_voxels", map.active_voxels},
-                            {"blocks", map.blocks},
-                            {"memory_bytes", map.memory_bytes},
-                            {"read_wait_seconds", map.read_wait_seconds},
-                            {"integrate_seconds", map.integrate_seconds},
-                            {"mesh_seconds", map.mesh_seconds}};
+  json description = {{"key", key},
+                      {"submaps", submaps_json(map.submaps)},
+                      {"fused_stamps", map.fused_stamps},
+                      {"frames", frame_counts_json(map.frames)},
+                      {"active_voxels", map.active_voxels},
+                      {"blocks", map.blocks},
+                      {"memory_bytes", map.memory_bytes},
+                      {"read_wait_seconds", map.read_wait_seconds},
+                      {"integrate_seconds", map.integrate_seconds},
+                      {"mesh_seconds", map.mesh_seconds}};
+  if (map.submap_folder.empty()) {
+    const fs::path mesh_file = file(robot, stage, ".ply");
+    write_mesh(mesh_file, map.mesh);
+    description["mesh_hash"] = file_hash(mesh_file);
+  } else {
+    // Streamed sub-maps are already where a resumed run looks for them: only their hashes.
+    assert(map.submap_folder == submap_folder(robot, stage));
+    std::vector<std::string> hashes;
+    for (std::size_t k = 0; k < map.submaps.size(); ++k) {
+      hashes.push_back(file_hash(submap_file(map.submap_folder, k)));
+    }
+    description["submap_hashes"] = hashes;
+  }
   write_text_file_atomically(file(robot, stage, ".json"), description.dump());
+}
+
+fs::path StageCache::submap_folder(const std::string& robot, const std::string& stage) const {
+  return dir_ / robot / (stage + "_submaps");
 }
 
 void StageCache::remove() const {

@@ -9,7 +9,8 @@
 // read back whole, so changed images, poses or settings rerun the stage. Each result is one JSON
 // file (the small fields, doubles written to round-trip exactly) plus, for maps, one binary PLY
 // (floats exact); the JSON is written last and names the PLY's own hash, so a run killed between
-// the two files never pairs a new mesh with an old description.
+// the two files never pairs a new mesh with an old description. A fusion that streams its sub-maps
+// writes them to OUT/stages/<robot>/<stage>_submaps/ as it goes; its JSON names each one's hash.
 
 #include <cstdint>
 #include <filesystem>
@@ -83,8 +84,13 @@ class StageCache {
   /// "reintegration".
   std::optional<FusedMap> load_fused_map(const std::string& robot, const std::string& stage,
                                          const std::string& key);
+  /// A fused map whose sub-maps are streamed (FusedMap::submap_folder) must stream them through
+  /// submap_folder(robot, stage): they are stored where they are, by their hashes.
   void store_fused_map(const std::string& robot, const std::string& stage, const std::string& key,
                        const FusedMap& map) const;
+  /// Where fusion `stage` of a robot streams its sub-maps' meshes:
+  /// OUT/stages/<robot>/<stage>_submaps.
+  std::filesystem::path submap_folder(const std::string& robot, const std::string& stage) const;
 
   /// "<stage> <robot>" of every stage reused so far, in order.
   const std::vector<std::string>& reused() const { return reused_; }

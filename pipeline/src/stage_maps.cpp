@@ -12,9 +12,11 @@ RobotMap map_robot(const RobotInput& robot, const PipelineConfig& config) {
   return robot_map(robot, fuse_odometry_map(robot, config), config);
 }
 
-FusedMap fuse_odometry_map(const RobotInput& robot, const PipelineConfig& config) {
+FusedMap fuse_odometry_map(const RobotInput& robot, const PipelineConfig& config,
+                           const std::filesystem::path& submap_folder) {
   return fuse_robot(robot.recording, robot.odometry, config.fusion,
-                    "fusion " + robot.recording.id + " (odometry)", robot.segment_starts);
+                    "fusion " + robot.recording.id + " (odometry)", robot.segment_starts,
+                    submap_folder);
 }
 
 RobotMap robot_map(const RobotInput& robot, FusedMap fused, const PipelineConfig& config) {
@@ -25,7 +27,7 @@ RobotMap robot_map(const RobotInput& robot, FusedMap fused, const PipelineConfig
   spdlog::info(
       "robot {}: {} frames fused, {} skipped, {} sub-maps, {} keyframes, mesh {} triangles", id,
       map.fused.frames.fused, map.fused.frames.skipped(), map.fused.submaps.size(),
-      map.keyframe_stamps.size(), map.fused.mesh.num_triangles());
+      map.keyframe_stamps.size(), triangle_count(map.fused));
   return map;
 }
 

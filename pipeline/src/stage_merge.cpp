@@ -33,6 +33,17 @@ tsdf::TsdfOptions merged_tsdf_options(const PipelineConfig& config) {
   return options;
 }
 
+/// The merged map's options at the coarser voxel of the maps before correction
+/// (MergeConfig::before_voxel_size), truncation scaled with it.
+tsdf::TsdfOptions before_tsdf_options(const PipelineConfig& config) {
+  tsdf::TsdfOptions options = merged_tsdf_options(config);
+  const double voxel =
+      config.merge.before_voxel_size > 0 ? config.merge.before_voxel_size : 2 * options.voxel_size;
+  options.truncation *= voxel / options.voxel_size;
+  options.voxel_size = voxel;
+  return options;
+}
+
 /// The optimised poses of one in `every` of the frames in the sub-map's time span: the places the
 /// sub-map's surface was seen from, now where the optimisation put them.
 std::vector<Pose> submap_views(const Trajectory& corrected, const Submap& submap,
@@ -190,10 +201,10 @@ TriangleMesh uncorrected_map(const RobotInput& robot, const RobotMap& map,
   const std::vector<RobotSubmaps> submaps = {
       {&robot.recording, &map.fused, &robot.frames_odometry, &as_fused, 0}};
   TriangleMesh uncorrected =
-      fuse_submaps(submaps, merged_tsdf_options(config), config,
+      fuse_submaps(submaps, before_tsdf_options(config), config,
                    "map " + robot.recording.id + " before correction", nullptr);
-  spdlog::info("robot {}: map before correction {} triangles", robot.recording.id,
-               uncorrected.num_triangles());
+  spdlog::info("robot {}: map before correction {} triangles at {} m voxels", robot.recording.id,
+               uncorrected.num_triangles(), before_tsdf_options(config).voxel_size);
   return uncorrected;
 }
 

@@ -151,8 +151,7 @@ std::vector<KeyframeView> keyframe_views(const std::vector<RobotFusedMap>& robot
   std::vector<std::vector<KeyframeView>> views(work.size());
   tbb::parallel_for(std::size_t(0), work.size(), [&](std::size_t w) {
     const RobotFusedMap& robot = robots[work[w].robot];
-    const Submap& s = robot.map->submaps[work[w].submap];
-    const SurfacePoints surface = thin_surface(submap_mesh(robot.map->mesh, s), cell);
+    const SurfacePoints surface = thin_surface(submap_mesh(*robot.map, work[w].submap), cell);
     for (const GraphNode* node : work[w].keyframes) {
       views[w].push_back(keyframe_view(work[w].robot, work[w].submap, *node, surface,
                                        solved.vertices.at(node->key), robot.recording->camera,

@@ -188,6 +188,12 @@ struct MergeConfig {
   /// completeness 0.5-0.7 % lower, and took the merge and the map before correction from 12.3 to
   /// 9.6 s on seed 7 (7-Scenes split 6.4 to 3.5 s).
   std::size_t view_every = 10;
+  /// Voxel size of each robot's map before correction (uncorrected_map), metres; 0 = twice the
+  /// merged map's. Its truncation keeps fusion's ratio too. The map before correction keeps
+  /// every copy of a place that drift moved apart by more than its truncation as a sheet of its
+  /// own, so it grows with the path times the drift; twice the voxel is a quarter of the
+  /// triangles per sheet, and copies up to twice as far apart become one.
+  double before_voxel_size = 0;
 };
 struct OutputConfig {
   bool ply = true;

@@ -4,6 +4,7 @@
 // chosen trajectory's frame, keyframe choice, and deformation onto the optimised trajectory.
 
 #include <cstddef>
+#include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
@@ -21,7 +22,9 @@ namespace mm::pipeline {
 struct Submap {
   double first_stamp = 0;  ///< depth stamps of its first and last fused frames
   double last_stamp = 0;
-  std::size_t first_vertex = 0;  ///< its vertices and triangles in FusedMap::mesh: [first, end)
+  /// Its vertices and triangles in the sub-maps' meshes one after the other (whole_mesh):
+  /// [first, end).
+  std::size_t first_vertex = 0;
   std::size_t end_vertex = 0;
   std::size_t first_triangle = 0;
   std::size_t end_triangle = 0;
@@ -42,8 +45,12 @@ struct FrameCounts {
 };
 
 struct FusedMap {
-  /// The sub-maps' meshes one after the other (each triangle indexes its own sub-map's vertices).
+  /// Held in memory (submap_folder empty): the sub-maps' meshes one after the other, each
+  /// triangle indexing its own sub-map's vertices. Streamed (submap_folder set): empty, and each
+  /// sub-map's mesh is a file of its own there (submap_file), read where it is needed
+  /// (submap_mesh), so that no stage holds all of a long recording's sub-maps.
   TriangleMesh mesh;
+  std::filesystem::path submap_folder;
   std::vector<Submap> submaps;       ///< in time order; one if config.submap_length is 0
   std::vector<double> fused_stamps;  ///< depth stamps of the frames fused, in order
   FrameCounts frames;
@@ -56,9 +63,16 @@ struct FusedMap {
   double mesh_seconds = 0;  ///< fusion stopped for meshing (most of it overlaps fusion)
 };
 
-/// Vertices [first_vertex, end_vertex) of `mesh` with their colours and normals (where it has them)
-/// and the sub-map's triangles, re-indexed from 0.
-TriangleMesh submap_mesh(const TriangleMesh& mesh, const Submap& submap);
+/// The file of sub-map `k` in a folder of streamed sub-maps (FusedMap::submap_folder).
+std::filesystem::path submap_file(const std::filesystem::path& folder, std::size_t k);
+/// Sub-map `k`'s mesh alone, its triangles indexing its own vertices from 0: read from its file if
+/// `fused` streams its sub-maps, else cut out of fused.mesh.
+TriangleMesh submap_mesh(const FusedMap& fused, std::size_t k);
+/// Every sub-map's mesh one after the other (the vertex and triangle ranges of fused.submaps):
+/// fused.mesh, or the streamed sub-maps read and appended. For outputs written whole.
+TriangleMesh whole_mesh(const FusedMap& fused);
+/// The triangles of all sub-maps, from their ranges (no mesh is read).
+std::size_t triangle_count(const FusedMap& fused);
 
 /// The one fusion loop of `map`, `run` and `--reintegrate`. Reads the robot's depth (and colour)
 /// frames (config.every, config.max_frames) on a prefetching thread, fuses each at its pose in
@@ -69,10 +83,13 @@ TriangleMesh submap_mesh(const TriangleMesh& mesh, const Submap& submap);
 /// starts again there after a tracking failure: the poses before and after are not related).
 /// Frames that cannot be used are skipped with a warning and counted (FrameCounts); a robot none
 /// of whose frames can be used throws InputError naming its depth.txt. `label` names the run in
-/// the progress line ("fusion a (odometry)").
+/// the progress line ("fusion a (odometry)"). With a `submap_folder`, each sub-map's mesh is
+/// written there once meshed (binary PLY, submap_file) and not kept: the FusedMap streams them.
+/// The folder is emptied first.
 FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
                     const FusionConfig& config, const std::string& label,
-                    const std::vector<double>& segment_starts = {});
+                    const std::vector<double>& segment_starts = {},
+                    const std::filesystem::path& submap_folder = {});
 
 /// A recording and the poses to fuse it at.
 struct PosedRecording {

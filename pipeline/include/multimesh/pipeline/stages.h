@@ -125,8 +125,10 @@ struct RobotMap {
 /// Fusion + meshing in the robot's odometry frame (fuse_robot), then its keyframes.
 RobotMap map_robot(const RobotInput& robot, const PipelineConfig& config);
 /// The fusion alone, and the map made of it (keyframes chosen on the odometry): map_robot in two
-/// steps, for a fusion stored by an earlier run (`run --resume`).
-FusedMap fuse_odometry_map(const RobotInput& robot, const PipelineConfig& config);
+/// steps, for a fusion stored by an earlier run (`run --resume`). With a `submap_folder`, the
+/// sub-maps' meshes are streamed through it (fuse_robot).
+FusedMap fuse_odometry_map(const RobotInput& robot, const PipelineConfig& config,
+                           const std::filesystem::path& submap_folder = {});
 RobotMap robot_map(const RobotInput& robot, FusedMap fused, const PipelineConfig& config);
 
 // ---- back end: the robots meet
@@ -223,9 +225,9 @@ struct MergedMaps {
 };
 /// The robot's sub-maps as they lie in its odometry frame, seen from its odometry poses and fused
 /// into one surface the way merge_corrected_maps fuses the corrected ones: its map before
-/// correction, at the merged map's voxel size, and of a size that grows with the place mapped,
-/// not with the length of the path (a concatenation of the sub-maps holds one copy of a surface
-/// per visit).
+/// correction, at merge.before_voxel_size (twice the merged map's voxel at the defaults). A
+/// concatenation of the sub-maps would hold one copy of a surface per visit; this holds one per
+/// place that drift moved apart by more than its truncation.
 TriangleMesh uncorrected_map(const RobotInput& robot, const RobotMap& map,
                              const PipelineConfig& config);
 /// Each robot's uncorrected map (odometry frame) at its robust placement: the map before
