@@ -1,16 +1,23 @@
 // Tests of mm_render: Embree ray casting against analytic depth, OSMesa rasterisation against the
-// ray caster, and the consistency statistics and picture.
+// ray caster, the consistency statistics and picture, and the consistency pass over a recording.
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <numeric>
 
+#include "multimesh/data/error.h"
+#include "multimesh/data/io.h"
+#include "multimesh/data/sequence.h"
 #include "multimesh/render/consistency.h"
+#include "multimesh/render/consistency_pass.h"
 #include "multimesh/render/picture_labels.h"
 #include "multimesh/render/rasterizer.h"
 #include "multimesh/render/ray_caster.h"
+#include "temp_dir.h"
 
 namespace mm::render {
 namespace {
@@ -312,6 +319,202 @@ TEST(PictureLabels, TitleBandAndLegendSwatchAreDrawnInPlace) {
   EXPECT_EQ(int(swatch[2]), 180);
   // Below the legend the picture is untouched.
   EXPECT_EQ(int(image.pixel(160, 200)[0]), 255);
+}
+
+TEST(Rasterizer, RecolouredMeshEqualsAFreshUploadPixelForPixel) {
+  const TriangleMesh mesh = test_scene();
+  TriangleMesh recoloured = mesh;
+  for (std::size_t v = 0; v < recoloured.colors.size(); ++v) {
+    recoloured.colors[v] = Rgb8(std::uint8_t(37 * v), std::uint8_t(255 - 11 * v), 90);
+  }
+  RasterOptions options;
+  options.cull_back_faces = true;
+  Rasterizer once(mesh, options);
+  const OverviewView top = top_down_view(mesh, 400, 300);
+  const ColorImage own = once.render(top.camera, top.T_world_camera).color;
+  once.set_colors(recoloured.colors);
+  const ColorImage swapped = once.render(top.camera, top.T_world_camera).color;
+  Rasterizer fresh(recoloured, options);
+  // The same GL state and buffers: the same bytes (tolerance 0), and not those of the own colours.
+  EXPECT_EQ(swapped.data, fresh.render(top.camera, top.T_world_camera).color.data);
+  EXPECT_NE(swapped.data, own.data);
+  once.set_colors(mesh.colors);
+  EXPECT_EQ(once.render(top.camera, top.T_world_camera).color.data, own.data);
+  EXPECT_THROW(once.set_colors(std::vector<Rgb8>(3)), std::invalid_argument);
+}
+
+/// A recording of `mesh` in `dir`: the ray caster's depth (16-bit, 0.2 mm steps) and shaded colour
+/// from `poses`, one frame every 0.1 s from t = 1.
+RobotRecording record(const TriangleMesh& mesh, const Trajectory& poses, const PinholeCamera& cam,
+                      const std::filesystem::path& dir) {
+  std::filesystem::create_directories(dir / "depth");
+  std::filesystem::create_directories(dir / "rgb");
+  std::ofstream depth_list(dir / "depth.txt"), rgb_list(dir / "rgb.txt");
+  const RayCaster caster(mesh);
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    const RenderedView view = caster.render(cam, poses.poses()[i].pose);
+    char name[32];
+    std::snprintf(name, sizeof name, "%06zu.png", i);
+    write_depth_png(dir / "depth" / name, view.depth, cam.depth_scale);
+    write_color_png(dir / "rgb" / name, shaded_color(view, cam));
+    depth_list << poses.poses()[i].timestamp << " depth/" << name << "\n";
+    rgb_list << poses.poses()[i].timestamp << " rgb/" << name << "\n";
+  }
+  return {"a", cam, dir, std::nullopt, std::nullopt};
+}
+
+/// 12 poses around the test scene, looking at its middle.
+Trajectory orbit_of_test_scene() {
+  std::vector<StampedPose> poses;
+  for (int i = 0; i < 12; ++i) {
+    const double a = -2.4 + 0.12 * i;
+    poses.push_back(
+        {1.0 + 0.1 * i, camera_at({2.5 * std::cos(a), 2.5 * std::sin(a), 1.4}, {0.2, 0.8, 0.5})});
+  }
+  return Trajectory(std::move(poses));
+}
+
+/// The test scene moved by 2 cm and half a degree: a map before correction.
+TriangleMesh displaced_test_scene() {
+  TriangleMesh m = test_scene();
+  const Eigen::Matrix3f R = Eigen::AngleAxisf(0.009f, Eigen::Vector3f::UnitZ()).toRotationMatrix();
+  for (Eigen::Vector3f& v : m.vertices) v = R * v + Eigen::Vector3f(0.02f, -0.01f, 0.015f);
+  return m;
+}
+
+struct Picture {
+  std::size_t index;
+  ColorImage image;
+};
+
+struct PassOutput {
+  ConsistencyPassResult result;
+  std::vector<Picture> pictures;
+};
+
+PassOutput run_pass(const RobotRecording& robot, const std::vector<ConsistencyView>& views,
+                    std::size_t pictures) {
+  ConsistencyPassOptions options;
+  options.every = 1;
+  options.pictures = pictures;
+  PassOutput out;
+  out.result = consistency_pass(robot, views, options, [&](const Frame& f, const ColorImage& p) {
+    out.pictures.push_back({f.index, p});
+  });
+  return out;
+}
+
+TEST(ConsistencyPass, FiguresAndPicturesEqualAFrameByFrameWalkWithEveryChannel) {
+  const test::TempDir dir("consistency_pass");
+  const PinholeCamera cam{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
+  const Trajectory poses = orbit_of_test_scene();
+  const RobotRecording robot = record(test_scene(), poses, cam, dir.path());
+  const TriangleMesh before_mesh = displaced_test_scene(), after_mesh = test_scene();
+  const RayCaster before(before_mesh, SceneUse::kFewViews), after(after_mesh);
+  const std::vector<ConsistencyView> views = {{"before", &before, &poses},
+                                              {"after", &after, &poses}};
+  const PassOutput pass = run_pass(robot, views, 3);
+
+  // The reference: every frame read with its colour, each map traced with every channel.
+  SequenceReader reader(robot, poses, {});
+  std::vector<ResidualHistogram> pooled(2);
+  std::vector<RenderedView> rendered_of_picture;
+  std::size_t n = 0;
+  for (Frame frame; reader.next(frame); ++n) {
+    ASSERT_LT(n, pass.result.frames.size());
+    const FrameConsistency& f = pass.result.frames[n];
+    EXPECT_EQ(f.index, frame.index);
+    for (std::size_t v = 0; v < 2; ++v) {
+      const RenderedView full = views[v].map->render(cam, frame.T_world_camera);
+      std::vector<float> residuals = abs_residuals(depth_residual(frame.depth, full.depth));
+      for (float r : residuals) pooled[v].add(r);
+      const DepthResidualStats s = residual_stats(residuals);
+      // Exact (tolerance 0): the depth of a depth-only trace is that of the full one.
+      EXPECT_EQ(f.per_view[v].both_valid, s.both_valid);
+      EXPECT_EQ(f.per_view[v].median_abs_residual_m, s.median_abs_residual_m);
+      EXPECT_EQ(f.per_view[v].inlier_ratio, s.inlier_ratio);
+      if (v == 0 && (n == 2 || n == 6 || n == 10)) rendered_of_picture.push_back(full);
+    }
+    if (n == 6) {
+      // The map moved by 2 cm is seen 2 cm off; the map itself agrees to the depth's 0.2 mm steps.
+      EXPECT_GT(f.per_view[0].median_abs_residual_m, 0.005);
+      EXPECT_LT(f.per_view[1].median_abs_residual_m, 0.0002);
+      EXPECT_GT(f.per_view[1].both_valid, 10000u);
+    }
+  }
+  EXPECT_EQ(n, 12u);
+  EXPECT_EQ(pass.result.frames.size(), 12u);
+  for (std::size_t v = 0; v < 2; ++v) {
+    EXPECT_EQ(pass.result.residuals[v].coarse_counts(1, 40001), pooled[v].coarse_counts(1, 40001));
+    EXPECT_EQ(pass.result.residuals[v].stats().inlier_ratio, pooled[v].stats().inlier_ratio);
+  }
+  // Three pictures, half a step of 4 into each step, in frame order.
+  ASSERT_EQ(pass.pictures.size(), 3u);
+  const int caption_h = 26;  // compose_consistency_image's caption band
+  for (std::size_t p = 0; p < 3; ++p) {
+    EXPECT_EQ(pass.pictures[p].index, 2 + 4 * p);
+    const ColorImage& image = pass.pictures[p].image;
+    ASSERT_EQ(image.width, 3 * cam.width);
+    const ColorImage shaded = shaded_color(rendered_of_picture[p], cam);
+    char name[32];
+    std::snprintf(name, sizeof name, "%06zu.png", 2 + 4 * p);
+    const ColorImage recorded = read_color_image(dir.path() / "rgb" / name);
+    std::size_t differing = 0;
+    for (int v = 0; v < cam.height; ++v) {
+      for (int u = 0; u < cam.width; ++u) {
+        for (int c = 0; c < 3; ++c) {
+          differing += image.at(u, caption_h + v, c) != recorded.at(u, v, c);
+          differing += image.at(cam.width + u, caption_h + v, c) != shaded.at(u, v, c);
+        }
+      }
+    }
+    EXPECT_EQ(differing, 0u);  // the panels are the recorded colour and the map's, byte for byte
+  }
+}
+
+TEST(ConsistencyPass, SameFiguresAndPicturesForAnyThreadCount) {
+  const test::TempDir dir("consistency_threads");
+  const PinholeCamera cam{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
+  const Trajectory poses = orbit_of_test_scene();
+  const RobotRecording robot = record(test_scene(), poses, cam, dir.path());
+  const TriangleMesh before_mesh = displaced_test_scene(), after_mesh = test_scene();
+  const RayCaster before(before_mesh, SceneUse::kFewViews), after(after_mesh);
+  const std::vector<ConsistencyView> views = {{"before", &before, &poses},
+                                              {"after", &after, &poses}};
+  PassOutput one;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = run_pass(robot, views, ConsistencyPassOptions::kAllPictures);
+  }
+  const PassOutput many = run_pass(robot, views, ConsistencyPassOptions::kAllPictures);
+  ASSERT_EQ(one.pictures.size(), 12u);
+  ASSERT_EQ(many.pictures.size(), 12u);
+  for (std::size_t p = 0; p < 12; ++p) {
+    EXPECT_EQ(one.pictures[p].index, many.pictures[p].index);
+    EXPECT_EQ(one.pictures[p].image.data, many.pictures[p].image.data);
+  }
+  for (std::size_t v = 0; v < 2; ++v) {
+    EXPECT_EQ(one.result.residuals[v].coarse_counts(1, 40001),
+              many.result.residuals[v].coarse_counts(1, 40001));
+  }
+}
+
+TEST(ConsistencyPass, AMissingImageNamesTheFirstBrokenFrame) {
+  const test::TempDir dir("consistency_missing");
+  const PinholeCamera cam{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
+  const Trajectory poses = orbit_of_test_scene();
+  const RobotRecording robot = record(test_scene(), poses, cam, dir.path());
+  std::filesystem::remove(dir.path() / "depth" / "000005.png");
+  std::filesystem::remove(dir.path() / "depth" / "000007.png");
+  const TriangleMesh mesh = test_scene();
+  const RayCaster map(mesh);
+  try {
+    run_pass(robot, {{"map", &map, &poses}}, 0);
+    FAIL() << "a missing depth image must throw";
+  } catch (const InputError& e) {
+    // Frames 5 and 7 are in one batch: the error is frame 5's, as a serial walk would report.
+    EXPECT_NE(std::string(e.what()).find("frame 5 "), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

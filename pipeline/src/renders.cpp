@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <functional>
+#include <numeric>
 #include <optional>
 
 #include "multimesh/data/error.h"
@@ -121,25 +123,45 @@ std::vector<std::string> render_overviews(const std::vector<OverviewMesh>& meshe
     views.push_back(v);
   }
   std::vector<std::vector<ColorImage>> pictures(meshes.size());
+  std::vector<std::vector<std::string>> names(meshes.size());
   render::RasterOptions raster_options;
   raster_options.cull_back_faces = true;  // a room seen from outside shows its inside
+  // Entries of one mesh in other colours are drawn one after the other from one upload, recoloured.
+  std::vector<std::size_t> order(meshes.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return std::less<const TriangleMesh*>()(meshes[a].mesh, meshes[b].mesh);
+  });
+  std::optional<render::Rasterizer> rasterizer;
+  const TriangleMesh* uploaded = nullptr;
+  const std::vector<Rgb8>* uploaded_colors = nullptr;
   Progress progress("render overviews", meshes.size() * views.size(), "views");
-  for (std::size_t m = 0; m < meshes.size(); ++m) {
+  for (std::size_t m : order) {
     if (meshes[m].mesh->triangles.empty()) continue;
-    render::Rasterizer rasterizer(*meshes[m].mesh, raster_options);
+    if (meshes[m].mesh != uploaded) {
+      rasterizer.reset();  // one mesh in the GL's memory at a time
+      rasterizer.emplace(*meshes[m].mesh, raster_options);
+      uploaded = meshes[m].mesh;
+      uploaded_colors = &uploaded->colors;
+    }
+    const std::vector<Rgb8>* colors = meshes[m].colors ? meshes[m].colors : &uploaded->colors;
+    if (colors != uploaded_colors) rasterizer->set_colors(*colors);
+    uploaded_colors = colors;
     for (std::size_t v = 0; v < views.size(); ++v) {
-      pictures[m].push_back(rasterizer.render(views[v].camera, views[v].T_world_camera).color);
+      pictures[m].push_back(rasterizer->render(views[v].camera, views[v].T_world_camera).color);
       const std::string view_name = v == 0 ? "top" : "orbit" + std::to_string(v - 1);
       const std::string view_words = v == 0 ? "top view" : "orbit view " + std::to_string(v - 1);
       render::draw_title_and_legend(pictures[m].back(), meshes[m].title + " (" + view_words + ")",
                                     meshes[m].legend);
-      const std::string name = "overviews/" + meshes[m].name + "_" + view_name + ".png";
-      write_color_png(out / name, pictures[m].back());
-      written.push_back(name);
+      names[m].push_back("overviews/" + meshes[m].name + "_" + view_name + ".png");
+      write_color_png(out / names[m].back(), pictures[m].back());
       progress.advance();
     }
   }
   progress.finish();
+  for (const std::vector<std::string>& mesh_names : names) {
+    written.insert(written.end(), mesh_names.begin(), mesh_names.end());
+  }
   // The first two meshes top-down side by side, the second on the left, so that the name reads
   // left to right: the pipeline passes (after, before) and gets before_..._vs_after_..._top.png.
   if (meshes.size() >= 2 && !pictures[0].empty() && !pictures[1].empty()) {

@@ -36,20 +36,22 @@ ConsistencyFigures render_consistency(const std::vector<ConsistencyGroup>& group
                                       const std::map<std::string, Trajectory>& poses_after,
                                       const RenderConfig& config, const std::filesystem::path& out);
 
-/// A mesh to picture: its file name stem, the title drawn into its pictures, and the legend of
-/// its colours (empty when they are the recorded ones).
+/// A mesh to picture: its file name stem, the title drawn into its pictures, the legend of its
+/// colours (empty when they are the recorded ones) and, optionally, colours per vertex to draw it
+/// in instead of its own.
 struct OverviewMesh {
   std::string name;
   std::string title;
   const TriangleMesh* mesh = nullptr;
   std::vector<render::LegendEntry> legend;
+  const std::vector<Rgb8>* colors = nullptr;
 };
 
 /// Top-down and orbit pictures of each mesh into out/overviews/<name>_top.png and
 /// <name>_orbit<i>.png, every mesh from the views that frame the first one, each with its title
-/// (and the view's name) and legend drawn in. The top-down pictures of the first two meshes also
-/// side by side, the second on the left: <second>_vs_<first>_top.png. Returns the paths written,
-/// relative to `out`.
+/// (and the view's name) and legend drawn in; entries of the same mesh share one upload. The
+/// top-down pictures of the first two meshes also side by side, the second on the left:
+/// <second>_vs_<first>_top.png. Returns the paths written, relative to `out`.
 std::vector<std::string> render_overviews(const std::vector<OverviewMesh>& meshes,
                                           const Eigen::Vector3d& up, const RenderConfig& config,
                                           const std::filesystem::path& out);

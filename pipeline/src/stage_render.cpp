@@ -23,11 +23,12 @@ Eigen::Vector3d mean_camera_up(const std::vector<RobotCorrection>& corrections,
 }
 
 /// Each vertex of `mesh` in its robot's colour (deform::robot_color of robot_ids).
-void color_by_robot(TriangleMesh& mesh) {
-  mesh.colors.resize(mesh.num_vertices());
+std::vector<Rgb8> colors_by_robot(const TriangleMesh& mesh) {
+  std::vector<Rgb8> colors(mesh.num_vertices());
   for (std::size_t v = 0; v < mesh.num_vertices(); ++v) {
-    mesh.colors[v] = deform::robot_color(v < mesh.robot_ids.size() ? mesh.robot_ids[v] : 0);
+    colors[v] = deform::robot_color(v < mesh.robot_ids.size() ? mesh.robot_ids[v] : 0);
   }
+  return colors;
 }
 
 /// "robot <id>" in the colour color_by_robot gives it, for each robot of a map.
@@ -88,16 +89,16 @@ RenderResult render_run(const RunInputs& inputs, std::vector<TriangleMesh> uncor
   RenderResult result;
   result.consistency = render_consistency(groups, poses_before, poses_after, config, out);
   if (merged.groups.empty()) return result;
-  // The consistency images are done with the before maps: the first group's is recoloured by
-  // robot in place for its overview, not copied.
-  TriangleMesh after_by_robot = merged.meshes[0];
-  color_by_robot(after_by_robot);
-  TriangleMesh& before_by_robot = group_before[0];
-  color_by_robot(before_by_robot);
+  // The overviews draw the first group's maps in the robots' colours too: colours handed to the
+  // rasteriser beside the mesh, so that neither map is copied to be recoloured.
+  const std::vector<Rgb8> after_by_robot = colors_by_robot(merged.meshes[0]);
+  const std::vector<Rgb8> before_by_robot = colors_by_robot(group_before[0]);
   const std::vector<render::LegendEntry> legend = robot_legend(inputs, merged.groups[0]);
   result.overviews = render_overviews(
-      {{"after_by_robot", "Map after correction, by robot", &after_by_robot, legend},
-       {"before_by_robot", "Map before correction, by robot", &before_by_robot, legend},
+      {{"after_by_robot", "Map after correction, by robot", &merged.meshes[0], legend,
+        &after_by_robot},
+       {"before_by_robot", "Map before correction, by robot", &group_before[0], legend,
+        &before_by_robot},
        {"after_color", "Map after correction, recorded colours", &merged.meshes[0], {}}},
       mean_camera_up(corrections, merged.groups[0]), config, out);
   return result;

@@ -1,7 +1,10 @@
 #include "multimesh/render/consistency_pass.h"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cstdio>
+#include <exception>
 #include <optional>
 
 #include "multimesh/data/error.h"
@@ -10,6 +13,10 @@
 
 namespace mm::render {
 namespace {
+
+// Frames decoded, traced and compared at once: enough to keep every core busy between the serial
+// steps, few enough that their images stay small beside the maps (about 10 MB a frame at VGA).
+constexpr std::size_t kFramesPerBatch = 8;
 
 /// `top` above `bottom` (widths padded to the wider one, black).
 ColorImage stack_vertically(const ColorImage& top, const ColorImage& bottom) {
@@ -33,19 +40,20 @@ std::string caption_of(const RobotRecording& robot, const Frame& frame, const st
   return caption;
 }
 
-/// The frame compared with one view's map; its residuals join `pooled`.
+/// `rendered` (the view's map from the frame's pose) compared with the frame; |residual| of every
+/// compared pixel into `pooled`. With `rendered_color`, the view's picture joins `picture`.
 DepthResidualStats compare(const RobotRecording& robot, const Frame& frame,
-                           const ConsistencyView& view, const Pose& pose, double scale_m,
+                           const ConsistencyView& view, const DepthImage& rendered,
+                           const ColorImage* rendered_color, double scale_m,
                            ResidualHistogram& pooled, ColorImage* picture) {
-  const RenderedView rendered = view.map->render(robot.camera, pose);
   ConsistencyPanels panels;
-  panels.residual = depth_residual(frame.depth, rendered.depth);
+  panels.residual = depth_residual(frame.depth, rendered);
   std::vector<float> residuals = abs_residuals(panels.residual);
   for (float r : residuals) pooled.add(r);
   const DepthResidualStats stats = residual_stats(std::move(residuals));
   if (picture) {
     panels.recorded_color = frame.color;
-    panels.rendered_color = shaded_color(rendered, robot.camera);
+    panels.rendered_color = *rendered_color;
     panels.residual_scale_m = scale_m;
     panels.caption = caption_of(robot, frame, view.name, stats);
     const ColorImage image = compose_consistency_image(panels);
@@ -62,6 +70,48 @@ bool wants_picture(std::size_t sample, std::size_t visits, std::size_t pictures)
   return sample % step == step / 2;
 }
 
+/// One frame of a batch: what the walk over the list decided, then what its worker found.
+struct FrameJob {
+  SequenceReader::FrameToLoad request;
+  bool with_picture = false;
+  Frame frame;
+  bool posed_in_every_view = false;
+  FrameConsistency figures;
+  std::vector<ResidualHistogram> residuals;  ///< per view
+  ColorImage picture;
+  std::exception_ptr error;
+};
+
+/// The frame read (with its colour only if it gets a picture: the others never show it), rendered
+/// from each view's pose and compared. Only depth is traced for frames without a picture.
+void run_job(const RobotRecording& robot, const std::vector<ConsistencyView>& views,
+             const ConsistencyPassOptions& options, const SequenceReader& depth_reader,
+             const SequenceReader& color_reader, FrameJob& job) {
+  job.frame = (job.with_picture ? color_reader : depth_reader).load(job.request);
+  std::vector<Pose> poses = {job.frame.T_world_camera};
+  for (std::size_t v = 1; v < views.size(); ++v) {
+    if (const auto pose = views[v].poses->at(job.frame.timestamp)) poses.push_back(*pose);
+  }
+  if (poses.size() < views.size()) return;
+  job.posed_in_every_view = true;
+  job.figures = {job.frame.index, job.frame.timestamp, {}};
+  job.residuals.resize(views.size());
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    DepthImage depth;
+    ColorImage color;
+    if (job.with_picture) {
+      RenderedView rendered = views[v].map->render(robot.camera, poses[v]);
+      color = shaded_color(rendered, robot.camera);
+      depth = std::move(rendered.depth);
+    } else {
+      depth = views[v].map->render_depth(robot.camera, poses[v]);
+    }
+    job.figures.per_view.push_back(compare(
+        robot, job.frame, views[v], depth, job.with_picture ? &color : nullptr,
+        options.residual_scale_m, job.residuals[v], job.with_picture ? &job.picture : nullptr));
+  }
+}
+
 }  // namespace
 
 ConsistencyPassResult consistency_pass(const RobotRecording& robot,
@@ -72,31 +122,46 @@ ConsistencyPassResult consistency_pass(const RobotRecording& robot,
   SequenceReader::Options reader_options;
   reader_options.every = std::max<std::size_t>(1, options.every);
   reader_options.max_frames = options.max_frames;
+  reader_options.load_color = false;
   SequenceReader reader(robot, *views.front().poses, reader_options);
+  reader_options.load_color = true;
+  SequenceReader color_reader(robot, reader_options);
   const std::size_t visits = reader.frames_to_visit();
   ConsistencyPassResult result;
   result.residuals.resize(views.size());
   Progress progress("render consistency " + robot.id, visits);
-  Frame frame;
-  for (std::size_t sample = 0; reader.next(frame); ++sample) {
-    std::vector<Pose> poses = {frame.T_world_camera};
-    for (std::size_t v = 1; v < views.size(); ++v) {
-      if (const auto pose = views[v].poses->at(frame.timestamp)) poses.push_back(*pose);
+  std::vector<FrameJob> batch;
+  for (std::size_t sample = 0;;) {
+    batch.clear();
+    while (batch.size() < kFramesPerBatch) {
+      const std::optional<SequenceReader::FrameToLoad> request = reader.next_to_load();
+      if (!request) break;
+      FrameJob& job = batch.emplace_back();
+      job.request = *request;
+      job.with_picture = wants_picture(sample++, visits, options.pictures);
     }
-    progress.advance();
-    if (poses.size() < views.size()) {
-      ++result.frames_skipped;
-      continue;
+    if (batch.empty()) break;
+    // Frames are independent: decoding, comparing and composing one overlaps another's rays.
+    tbb::parallel_for(std::size_t(0), batch.size(), [&](std::size_t i) {
+      try {
+        run_job(robot, views, options, reader, color_reader, batch[i]);
+      } catch (...) {
+        batch[i].error = std::current_exception();
+      }
+    });
+    // In frame order, so that pictures, figures and the first error are those of a serial walk.
+    for (FrameJob& job : batch) {
+      if (job.error) std::rethrow_exception(job.error);
+      (job.with_picture ? color_reader : reader).note_loaded(job.frame);
+      progress.advance();
+      if (!job.posed_in_every_view) {
+        ++result.frames_skipped;
+        continue;
+      }
+      for (std::size_t v = 0; v < views.size(); ++v) result.residuals[v].add(job.residuals[v]);
+      if (job.with_picture && picture) picture(job.frame, job.picture);
+      result.frames.push_back(std::move(job.figures));
     }
-    const bool with_picture = wants_picture(sample, visits, options.pictures);
-    ColorImage image;
-    FrameConsistency f{frame.index, frame.timestamp, {}};
-    for (std::size_t v = 0; v < views.size(); ++v) {
-      f.per_view.push_back(compare(robot, frame, views[v], poses[v], options.residual_scale_m,
-                                   result.residuals[v], with_picture ? &image : nullptr));
-    }
-    if (with_picture && picture) picture(frame, image);
-    result.frames.push_back(std::move(f));
   }
   progress.finish();
   result.frames_skipped += reader.frames_skipped();

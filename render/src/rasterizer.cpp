@@ -43,6 +43,7 @@ struct Rasterizer::Impl {
   int fb_width = 0, fb_height = 0;
   GLuint buffers[4] = {0, 0, 0, 0};  // positions, normals, colours, indices
   GLsizei num_indices = 0;
+  std::size_t num_vertices = 0;
 
   void make_current(int width, int height) {
     if (width != fb_width || height != fb_height) {
@@ -58,6 +59,8 @@ struct Rasterizer::Impl {
   }
 
   void upload(const TriangleMesh& mesh);
+  /// Into the colour buffer: `colors` if there is one per vertex, else a uniform grey.
+  void upload_colors(const std::vector<Rgb8>& colors);
 };
 
 Rasterizer::Rasterizer(const TriangleMesh& mesh, RasterOptions options)
@@ -100,12 +103,7 @@ void Rasterizer::Impl::upload(const TriangleMesh& mesh) {
     compute_vertex_normals(shaded);
     source = &shaded;
   }
-  std::vector<std::uint8_t> colors(n * 3, 160);
-  if (mesh.has_colors() && mesh.colors.size() == n) {
-    for (std::size_t i = 0; i < n; ++i) {
-      for (int c = 0; c < 3; ++c) colors[3 * i + c] = mesh.colors[i][c];
-    }
-  }
+  num_vertices = n;
   gl.glGenBuffers(4, buffers);
   gl.glBindBuffer(GL_ARRAY_BUFFER, buffers[0]);
   gl.glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(n * sizeof(Eigen::Vector3f)), mesh.vertices.data(),
@@ -113,8 +111,7 @@ void Rasterizer::Impl::upload(const TriangleMesh& mesh) {
   gl.glBindBuffer(GL_ARRAY_BUFFER, buffers[1]);
   gl.glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(n * sizeof(Eigen::Vector3f)), source->normals.data(),
                   GL_STATIC_DRAW);
-  gl.glBindBuffer(GL_ARRAY_BUFFER, buffers[2]);
-  gl.glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(colors.size()), colors.data(), GL_STATIC_DRAW);
+  upload_colors(mesh.colors);
   gl.glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, buffers[3]);
   gl.glBufferData(GL_ELEMENT_ARRAY_BUFFER,
                   GLsizeiptr(mesh.triangles.size() * sizeof(Eigen::Vector3i)),
@@ -123,6 +120,29 @@ void Rasterizer::Impl::upload(const TriangleMesh& mesh) {
   static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float), "packed positions");
   static_assert(sizeof(Eigen::Vector3i) == 3 * sizeof(GLuint), "packed indices");
   if (gl.glGetError() != GL_NO_ERROR) throw std::runtime_error("OpenGL: cannot upload the mesh");
+}
+
+void Rasterizer::Impl::upload_colors(const std::vector<Rgb8>& mesh_colors) {
+  std::vector<std::uint8_t> colors(num_vertices * 3, 160);
+  if (mesh_colors.size() == num_vertices) {
+    for (std::size_t i = 0; i < num_vertices; ++i) {
+      for (int c = 0; c < 3; ++c) colors[3 * i + c] = mesh_colors[i][c];
+    }
+  }
+  gl.glBindBuffer(GL_ARRAY_BUFFER, buffers[2]);
+  gl.glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(colors.size()), colors.data(), GL_STATIC_DRAW);
+}
+
+void Rasterizer::set_colors(const std::vector<Rgb8>& colors) {
+  if (!colors.empty() && colors.size() != impl_->num_vertices) {
+    throw std::invalid_argument("Rasterizer: " + std::to_string(colors.size()) + " colours for " +
+                                std::to_string(impl_->num_vertices) + " vertices");
+  }
+  impl_->make_current(impl_->fb_width, impl_->fb_height);
+  impl_->upload_colors(colors);
+  if (impl_->gl.glGetError() != GL_NO_ERROR) {
+    throw std::runtime_error("OpenGL: cannot upload the colours");
+  }
 }
 
 RasterView Rasterizer::render(const PinholeCamera& camera, const Pose& T_world_camera) {

@@ -52,7 +52,10 @@ using PictureSink = std::function<void(const Frame& frame, const ColorImage& pic
 
 /// Visits the robot's depth frames (options.every, options.max_frames); each one with a pose in
 /// every view is rendered from each view's pose and compared with its recorded depth. The frames
-/// are read at the first view's poses.
+/// are read at the first view's poses. Frames are read, traced and compared several at once on
+/// the TBB pool, only depth is traced and no colour read for frames without a picture, and the
+/// picture sink is called in frame order from the calling thread: the results are those of a
+/// frame-by-frame walk, for any thread count. A broken frame throws the error of the first one.
 ConsistencyPassResult consistency_pass(const RobotRecording& robot,
                                        const std::vector<ConsistencyView>& views,
                                        const ConsistencyPassOptions& options,

@@ -36,6 +36,11 @@ class Rasterizer {
   Rasterizer(const Rasterizer&) = delete;
   Rasterizer& operator=(const Rasterizer&) = delete;
 
+  /// The vertex colours replaced by `colors` (one per vertex, or none for a mesh's uniform grey;
+  /// std::invalid_argument otherwise), the geometry kept: pictures of one mesh in several
+  /// colourings share one context and upload.
+  void set_colors(const std::vector<Rgb8>& colors);
+
   /// Any image size the GL implementation allows (llvmpipe: up to 16384 x 16384).
   RasterView render(const PinholeCamera& camera, const Pose& T_world_camera);
 
