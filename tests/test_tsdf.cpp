@@ -37,7 +37,7 @@ Eigen::Vector3i on_axis(double z) { return {0, 0, int(std::lround(z / 0.02))}; }
 
 /// DefaultGridOfAFixedSceneIsPinned's grid.
 constexpr std::size_t kPinnedActiveVoxels = 54420;
-constexpr std::uint64_t kPinnedGridHash = 7047455982973176498ull;
+constexpr std::uint64_t kPinnedGridHash = 13933727133089642851ull;
 
 TEST(Tsdf, FrontalPlaneGivesTruncatedDistance) {
   TsdfVolume volume;  // 2 cm voxels, 8 cm truncation, constant weight, band-only update
@@ -115,8 +115,11 @@ TEST(Tsdf, PointToPlaneDistanceIsExactOnATiltedPlane) {
   // A plane 50 degrees off the view direction. The voxel at (0, 0, 0.98), 2 cm in front of the
   // plane along the axis, is 2 cm * cos 50 = 1.29 cm from it; it projects to pixel (160, 120), half
   // a pixel off the axis. The point-to-plane distance is the true one up to float arithmetic
-  // (1e-5 m); its weight is the cosine between that pixel's ray and the normal. The projective
-  // distance is (depth - z) * ray length at that pixel: 1.7 times the true distance.
+  // (1e-5 m); its weight is the cosine between that pixel's ray and the normal, to 1e-4: depth
+  // is not linear in the pixel on a slanted plane, so its tile's second differences read about
+  // 0.01 mm of depth noise, which raises the weight by 5e-5 of itself (measurement_weight in
+  // pixel_planes.cpp). The projective distance is (depth - z) * ray length at that pixel: 1.7
+  // times the true distance.
   const Plane plane = tilted_plane(50);
   const auto camera = mm::test::test_camera();
   const DepthImage depth = mm::test::render_depth(camera, Pose::Identity(), plane);
@@ -126,7 +129,7 @@ TEST(Tsdf, PointToPlaneDistanceIsExactOnATiltedPlane) {
   TsdfVolume plane_volume;
   plane_volume.integrate(depth, nullptr, camera, Pose::Identity());
   EXPECT_NEAR(plane_volume.voxel(index).distance, truth, 1e-5);
-  EXPECT_NEAR(plane_volume.voxel(index).weight, std::abs(plane.normal.dot(ray)) / ray.norm(), 1e-5);
+  EXPECT_NEAR(plane_volume.voxel(index).weight, std::abs(plane.normal.dot(ray)) / ray.norm(), 1e-4);
   TsdfOptions projective;
   projective.distance = mm::tsdf::Distance::kProjective;
   TsdfVolume projective_volume(projective);
@@ -137,11 +140,44 @@ TEST(Tsdf, PointToPlaneDistanceIsExactOnATiltedPlane) {
   EXPECT_FLOAT_EQ(projective_volume.voxel(index).weight, 1.0f);
 }
 
+TEST(Tsdf, WeightIsAHeadOnViewsVarianceOverThisOnes) {
+  // A frontal plane at 2 m whose depths alternate by +-5 mm in a checkerboard. Every second
+  // difference is then 4 * 5 mm, so each tile measures a noise deviation sigma = 20 mm
+  // sqrt(pi / 12) (pixel_planes.cpp), and every central slope is 0: the planes face the optical
+  // axis, at cosine c = 1 / ray to a pixel's ray (ray: its length per unit depth). A measurement
+  // at depth d weighs c (sigma^2 ray^2 + m^2) / (c^2 sigma^2 ray^2 + m^2), m^2 = d^2 / (12 fx fy)
+  // the variance of a position across the pixel's footprint: the depth noise moves the point by
+  // c sigma ray along the normal, a head-on view's by sigma ray. Without the pattern (no noise)
+  // the weight is the cosine c itself. The voxel (1.08, 0.78, 2.00) projects to pixel (316, 233),
+  // 34 degrees off the axis. Float arithmetic: relative error < 1e-5.
+  const auto camera = mm::test::test_camera();
+  const double delta = 0.005;
+  DepthImage checkered = frontal_plane(2.0);
+  for (int v = 0; v < camera.height; ++v) {
+    for (int u = 0; u < camera.width; ++u)
+      checkered.at(u, v) += float((u + v) % 2 ? -delta : delta);
+  }
+  TsdfVolume noisy, clean;
+  noisy.integrate(checkered, nullptr, camera, Pose::Identity());
+  clean.integrate(frontal_plane(2.0), nullptr, camera, Pose::Identity());
+  const Eigen::Vector3i voxel(54, 39, 100);
+  const Eigen::Vector3d ray((316 - camera.cx) / camera.fx, (233 - camera.cy) / camera.fy, 1.0);
+  const double c = 1.0 / ray.norm(), d = 2.0 - delta;  // 316 + 233 is odd
+  const double sigma = 4 * delta * std::sqrt(M_PI / 12), m2 = d * d / (12 * camera.fx * camera.fy);
+  const double head_on = sigma * sigma * ray.squaredNorm();
+  const double expected = c * (head_on + m2) / (c * c * head_on + m2);
+  EXPECT_NEAR(noisy.voxel(voxel).weight, expected, 1e-5 * expected);
+  EXPECT_GT(expected, 1.3 * c);  // the noise lies mostly along this oblique plane
+  EXPECT_NEAR(clean.voxel(voxel).weight, c, 1e-5);
+}
+
 TEST(Tsdf, EveryKthPixelKeepsTheMeasurementOfItsPixel) {
   // The tilted plane above fused from every second pixel: the voxel (0, 0, 0.98) projects to
   // kept pixel (80, 60) (u = 79.75 with the halved camera), which is pixel (160, 120) of the
   // full frame, the one it projects to there. Its distance and weight are those of the full
-  // frame's, to float arithmetic (1e-5).
+  // frame's, to float arithmetic (1e-5), the weight to 2e-4: the kept pixels' footprints and
+  // second differences (the slanted plane's, about 0.01 mm: see the test above) are those of a
+  // coarser image.
   const Plane plane = tilted_plane(50);
   const auto camera = mm::test::test_camera();
   const DepthImage depth = mm::test::render_depth(camera, Pose::Identity(), plane);
@@ -154,7 +190,7 @@ TEST(Tsdf, EveryKthPixelKeepsTheMeasurementOfItsPixel) {
   every_second.integrate(depth, nullptr, camera, Pose::Identity());
   EXPECT_NEAR(every_second.voxel(index).distance, plane.distance(index.cast<double>() * 0.02),
               1e-5);
-  EXPECT_NEAR(every_second.voxel(index).weight, every_pixel.voxel(index).weight, 1e-5);
+  EXPECT_NEAR(every_second.voxel(index).weight, every_pixel.voxel(index).weight, 2e-4);
   // Every voxel both update is within float arithmetic of the other's (the plane is exact from
   // any of its pixels), and a quarter of the pixels still reach most voxels.
   std::size_t both = 0, only_every_pixel = 0;

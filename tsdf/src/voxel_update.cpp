@@ -265,12 +265,10 @@ void update_block_scalar(const BlockBuffers& b, const FrameKernel& f) {
                 : 1.0f;
         const float sdf = along_ray * cosine;
         if (f.neg_behind_limit && !(sdf >= f.neg_behind_limit[tile])) continue;
-        float w = f.grazing_weight ? cosine : 1.0f;
-        if (f.inverse_square) {
-          const float d = f.depth[p];
-          w = w * (1.0f / (d * d));
-          // Voxblox's drop-off behind the surface: full weight down to -voxel, 0 at -truncation.
-          if (sdf < -f.voxel_size) w = w * ((f.truncation + sdf) * inv_trunc_minus_voxel);
+        float w = f.weight[p];
+        // Voxblox's drop-off behind the surface: full weight down to -voxel, 0 at -truncation.
+        if (f.inverse_square && sdf < -f.voxel_size) {
+          w = w * ((f.truncation + sdf) * inv_trunc_minus_voxel);
         }
         if (!(w > 0)) continue;
         const int n = (i << 6) | (j << 3) | k;
@@ -329,11 +327,9 @@ __attribute__((target("avx2"))) void update_block_avx2(const BlockBuffers& b,
       const __m256 limit = _mm256_mask_i32gather_ps(zero, f.neg_behind_limit, tile, band, 4);
       band = _mm256_and_ps(band, _mm256_cmp_ps(sdf, limit, _CMP_GE_OQ));
     }
-    __m256 w = f.grazing_weight ? cosine : one;
+    const __m256i pixel = _mm256_load_si256(reinterpret_cast<const __m256i*>(px));
+    __m256 w = _mm256_mask_i32gather_ps(zero, f.weight, pixel, band, 4);
     if (f.inverse_square) {
-      const __m256i pixel = _mm256_load_si256(reinterpret_cast<const __m256i*>(px));
-      const __m256 d = _mm256_mask_i32gather_ps(one, f.depth, pixel, band, 4);
-      w = _mm256_mul_ps(w, _mm256_div_ps(one, _mm256_mul_ps(d, d)));
       const __m256 dropped = _mm256_mul_ps(w, _mm256_mul_ps(_mm256_add_ps(trunc, sdf), drop_scale));
       w = _mm256_blendv_ps(w, dropped, _mm256_cmp_ps(sdf, minus_voxel, _CMP_LT_OQ));
     }

@@ -41,9 +41,13 @@ struct TsdfOptions {
   double max_depth = 4.0;  ///< metres; farther measurements are ignored
   Weighting weighting = Weighting::kConstant;
   Distance distance = Distance::kPointToPlane;
-  /// With kPointToPlane: a measurement's weight is multiplied by the cosine between its ray and
-  /// the estimated normal, so that grazing views (whose normals and depths are the least
-  /// reliable) count less than head-on ones.
+  /// With kPointToPlane: a measurement's weight is multiplied by the cosine c between its ray and
+  /// the estimated normal (grazing normals are the least reliable), and by the variance a
+  /// head-on view of the pixel would have over the variance of this one's distance along the
+  /// normal. Depth noise of deviation sigma (measured in the pixel's 4 x 4 tile) moves the point
+  /// by c sigma ray along the normal; the footprint adds d^2 / (12 fx fy) at any angle. So on
+  /// noise-free frames grazing views count c, and where the depth noise dominates up to 1 / c:
+  /// their noise lies mostly along the surface (measurement_weight in pixel_planes.cpp).
   bool grazing_weight = true;
   /// Also update voxels of the touched blocks that lie more than `truncation` in front of the
   /// surface (to +truncation), as Open3D and Voxblox's voxel carving do. Off by default: a grazing
