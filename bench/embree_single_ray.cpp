@@ -8,6 +8,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "multimesh/data/sequence.h"
+
 namespace mm::bench {
 
 struct SingleRayCaster::Scene {
@@ -23,7 +25,8 @@ struct SingleRayCaster::Scene {
   }
 };
 
-SingleRayCaster::SingleRayCaster(const TriangleMesh& mesh) : scene_(std::make_unique<Scene>()) {
+SingleRayCaster::SingleRayCaster(const TriangleMesh& mesh, render::SceneUse use)
+    : scene_(std::make_unique<Scene>()) {
   Scene& s = *scene_;
   for (const Eigen::Vector3f& v : mesh.vertices)
     s.vertices.insert(s.vertices.end(), {v.x(), v.y(), v.z()});
@@ -34,7 +37,8 @@ SingleRayCaster::SingleRayCaster(const TriangleMesh& mesh) : scene_(std::make_un
   s.device = rtcNewDevice(nullptr);
   if (s.device == nullptr) throw std::runtime_error("Embree: cannot create a device");
   s.scene = rtcNewScene(s.device);
-  rtcSetSceneBuildQuality(s.scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneBuildQuality(s.scene, use == render::SceneUse::kManyViews ? RTC_BUILD_QUALITY_HIGH
+                                                                       : RTC_BUILD_QUALITY_MEDIUM);
   RTCGeometry geometry = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_TRIANGLE);
   rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                              s.vertices.data(), 0, 3 * sizeof(float), mesh.vertices.size());
@@ -88,6 +92,32 @@ DepthImage SingleRayCaster::render_depth(const PinholeCamera& camera,
         }
       });
   return depth;
+}
+
+SingleRayPassResult single_ray_consistency_pass(const RobotRecording& robot,
+                                                const std::vector<SingleRayView>& views,
+                                                std::size_t every) {
+  SequenceReader::Options options;
+  options.every = every;
+  SequenceReader reader(robot, *views.front().poses, options);
+  SingleRayPassResult result;
+  result.residuals.resize(views.size());
+  result.frames.resize(views.size());
+  for (Frame frame; reader.next(frame);) {
+    std::vector<Pose> poses = {frame.T_world_camera};
+    for (std::size_t v = 1; v < views.size(); ++v) {
+      if (const auto pose = views[v].poses->at(frame.timestamp)) poses.push_back(*pose);
+    }
+    if (poses.size() < views.size()) continue;
+    for (std::size_t v = 0; v < views.size(); ++v) {
+      const DepthImage rendered = views[v].map->render_depth(robot.camera, poses[v]);
+      std::vector<float> residuals =
+          render::abs_residuals(render::depth_residual(frame.depth, rendered));
+      for (float r : residuals) result.residuals[v].add(r);
+      result.frames[v].push_back(render::residual_stats(std::move(residuals)));
+    }
+  }
+  return result;
 }
 
 }  // namespace mm::bench
