@@ -1,6 +1,9 @@
 // Stage "render" (stages.h): consistency images and overviews of the map before and after.
 
+#include <tbb/global_control.h>
+
 #include <cstdint>
+#include <future>
 
 #include "multimesh/deform/merge.h"
 #include "multimesh/pipeline/stages.h"
@@ -87,20 +90,32 @@ RenderResult render_run(const RunInputs& inputs, std::vector<TriangleMesh> uncor
     groups.push_back({{inputs.robots[r].recording}, &before_meshes[r], &merged.lone.at(r)});
   }
   RenderResult result;
-  result.consistency = render_consistency(groups, poses_before, poses_after, config, out);
-  if (merged.groups.empty()) return result;
+  if (merged.groups.empty()) {
+    result.consistency = render_consistency(groups, poses_before, poses_after, config, out);
+    return result;
+  }
   // The overviews draw the first group's maps in the robots' colours too: colours handed to the
   // rasteriser beside the mesh, so that neither map is copied to be recoloured.
   const std::vector<Rgb8> after_by_robot = colors_by_robot(merged.meshes[0]);
   const std::vector<Rgb8> before_by_robot = colors_by_robot(group_before[0]);
   const std::vector<render::LegendEntry> legend = robot_legend(inputs, merged.groups[0]);
-  result.overviews = render_overviews(
-      {{"after_by_robot", "Map after correction, by robot", &merged.meshes[0], legend,
-        &after_by_robot},
-       {"before_by_robot", "Map before correction, by robot", &group_before[0], legend,
-        &before_by_robot},
-       {"after_color", "Map after correction, recorded colours", &merged.meshes[0], {}}},
-      mean_camera_up(corrections, merged.groups[0]), config, out);
+  const std::vector<OverviewMesh> overview_meshes = {
+      {"after_by_robot", "Map after correction, by robot", &merged.meshes[0], legend,
+       &after_by_robot},
+      {"before_by_robot", "Map before correction, by robot", &group_before[0], legend,
+       &before_by_robot},
+      {"after_color", "Map after correction, recorded colours", &merged.meshes[0], {}}};
+  const Eigen::Vector3d up = mean_camera_up(corrections, merged.groups[0]);
+  const auto draw_overviews = [&] { return render_overviews(overview_meshes, up, config, out); };
+  // llvmpipe sets up the triangles of a draw on one thread: with more than one core the overviews
+  // are drawn beside the consistency pass, whose frames keep the pool busy. Both only read the
+  // maps, and their files are the same either way.
+  const bool beside =
+      tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism) > 1;
+  std::future<std::vector<std::string>> overviews;
+  if (beside) overviews = std::async(std::launch::async, draw_overviews);
+  result.consistency = render_consistency(groups, poses_before, poses_after, config, out);
+  result.overviews = beside ? overviews.get() : draw_overviews();
   return result;
 }
 
