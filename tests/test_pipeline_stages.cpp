@@ -179,6 +179,41 @@ TEST_F(Stages, RecordingsFusedTogetherAreOneMapAndABadOneIsNamedWithItsOwnCounts
       << message;
 }
 
+// The reference fusion at true poses rides along with the odometry fusion's reading of the
+// frames (RidingFusion): the same mesh, to the bit, as fusing both recordings again at their true
+// poses; and where it missed frames (a robot whose odometry lacks some), it says so.
+TEST_F(Stages, AFusionRidingAlongIsTheFusionOfTheRecordingsReadAgain) {
+  const RobotInput& a = inputs_->robots[0];
+  const RobotInput& b = inputs_->robots[1];
+  FusionConfig config = small_config().fusion;
+  config.tsdf.integrate_color = false;
+  const FusedMap again =
+      fuse_recordings({{&a.recording, &*a.truth}, {&b.recording, &*b.truth}}, config, "again");
+
+  RidingFusion rider(config);
+  for (const RobotInput* robot : {&a, &b}) {
+    rider.start(robot->recording, *robot->truth);
+    fuse_robot(robot->recording, robot->frames_odometry, small_config().fusion, "odometry", {}, {},
+               &rider);
+  }
+  ASSERT_TRUE(rider.complete());
+  const FusedMap ridden = rider.finish();
+  ASSERT_GT(again.mesh.num_triangles(), 1000u);
+  EXPECT_TRUE(ridden.mesh.vertices == again.mesh.vertices);
+  EXPECT_TRUE(ridden.mesh.triangles == again.mesh.triangles);
+  EXPECT_TRUE(ridden.mesh.normals == again.mesh.normals);
+  EXPECT_EQ(ridden.frames.fused, again.frames.fused);
+  EXPECT_EQ(ridden.fused_stamps, again.fused_stamps);
+
+  // Robot a's odometry ends 20 frames early: those frames are read by no odometry fusion.
+  std::vector<StampedPose> shorter(a.frames_odometry.poses().begin(),
+                                   a.frames_odometry.poses().end() - 20);
+  RidingFusion missing(config);
+  missing.start(a.recording, *a.truth);
+  fuse_robot(a.recording, Trajectory(shorter), small_config().fusion, "shorter", {}, {}, &missing);
+  EXPECT_FALSE(missing.complete());
+}
+
 /// The stages up to the back end, shared by the tests below.
 struct BackEndRun {
   std::vector<RobotMap> maps;

@@ -4,7 +4,9 @@
 #include <tbb/task_group.h>
 
 #include <algorithm>
+#include <cassert>
 #include <memory>
+#include <optional>
 
 #include "multimesh/data/error.h"
 #include "multimesh/data/frame_prefetcher.h"
@@ -165,10 +167,13 @@ const ColorImage* matching_color(const Frame& frame) {
 /// when the path since its first frame reaches config.submap_length or a segment starts.
 class FusionLoop {
  public:
-  /// With a `submap_folder`, the sub-maps' meshes go there (fuse_robot).
-  explicit FusionLoop(const FusionConfig& config, const std::filesystem::path& submap_folder = {})
+  /// With a `submap_folder`, the sub-maps' meshes go there, and with a `rider` every frame fused
+  /// goes there too (fuse_robot).
+  explicit FusionLoop(const FusionConfig& config, const std::filesystem::path& submap_folder = {},
+                      RidingFusion* rider = nullptr)
       : config_(config),
         volume_(std::make_unique<tsdf::TsdfVolume>(config.tsdf)),
+        rider_(rider),
         mesher_(config, submap_folder) {
     out_.submap_folder = submap_folder;
   }
@@ -247,6 +252,7 @@ class FusionLoop {
     const tsdf::IntegrationStats stats =
         volume_->integrate(frame.depth, color, robot.camera, frame.T_world_camera);
     out_.integrate_seconds += integrate.seconds();
+    if (rider_) rider_->fuse(frame);
     progress.advance();
     if (stats.valid_pixels == 0) {
       ++out_.frames.no_depth_in_range;
@@ -285,8 +291,22 @@ class FusionLoop {
   double submap_first_ = 0, submap_path_ = 0;
   Eigen::Vector3d last_position_ = Eigen::Vector3d::Zero();
   std::vector<std::string> notes_;
+  RidingFusion* rider_ = nullptr;
   SubmapMesher mesher_;  // last: destroyed first, so no task outlives what it writes
 };
+
+/// The depth.txt indices of the frames fuse_recordings would fuse of `robot` at `poses`: those
+/// with a finite pose, in order (their images are not read: one that cannot be read is skipped
+/// there, and then missing here from what the rider fused).
+std::vector<std::size_t> frames_with_poses(const RobotRecording& robot, const Trajectory& poses,
+                                           const FusionConfig& config) {
+  SequenceReader reader(robot, poses, FusionLoop::reader_options(config));
+  std::vector<std::size_t> indices;
+  while (const auto request = reader.next_to_load()) {
+    if (request->pose.matrix().allFinite()) indices.push_back(request->index);
+  }
+  return indices;
+}
 
 /// An empty folder at `folder` for a fusion's sub-maps: one left by an earlier fusion holds other
 /// sub-maps, and a run killed while writing them leaves some.
@@ -300,13 +320,84 @@ void empty_submap_folder(const std::filesystem::path& folder) {
 
 }  // namespace
 
+struct RidingFusion::State {
+  explicit State(const FusionConfig& c) : config(c), volume(c.tsdf) {}
+
+  /// Whether the recording being fused got exactly the frames it should have.
+  void close_recording() {
+    if (poses) complete = complete && fused_indices == expected_indices;
+    fused_indices.clear();
+  }
+
+  FusionConfig config;
+  tsdf::TsdfVolume volume;
+  const Trajectory* poses = nullptr;
+  PinholeCamera camera;
+  std::vector<std::size_t> expected_indices, fused_indices;
+  bool complete = true;
+  double first_stamp = 0;
+  FusedMap out;
+};
+
+RidingFusion::RidingFusion(const FusionConfig& config) : state_(std::make_unique<State>(config)) {}
+
+RidingFusion::~RidingFusion() = default;
+
+void RidingFusion::start(const RobotRecording& robot, const Trajectory& poses) {
+  state_->close_recording();
+  state_->poses = &poses;
+  state_->camera = robot.camera;
+  state_->expected_indices = frames_with_poses(robot, poses, state_->config);
+}
+
+void RidingFusion::fuse(const Frame& frame) {
+  State& s = *state_;
+  assert(s.poses && "RidingFusion::start before the first frame");
+  const std::optional<Pose> pose = s.poses->at(frame.timestamp);
+  if (!pose || !pose->matrix().allFinite()) return;
+  s.fused_indices.push_back(frame.index);
+  if (s.out.fused_stamps.empty()) s.first_stamp = frame.timestamp;
+  const ColorImage* color = s.config.tsdf.integrate_color ? matching_color(frame) : nullptr;
+  const Stopwatch watch;
+  const tsdf::IntegrationStats stats = s.volume.integrate(frame.depth, color, s.camera, *pose);
+  s.out.integrate_seconds += watch.seconds();
+  ++s.out.frames.visited;
+  if (stats.valid_pixels == 0) {
+    ++s.out.frames.no_depth_in_range;
+    return;
+  }
+  s.out.fused_stamps.push_back(frame.timestamp);
+  ++s.out.frames.fused;
+}
+
+bool RidingFusion::complete() const {
+  return state_->complete && state_->fused_indices == state_->expected_indices;
+}
+
+FusedMap RidingFusion::finish() {
+  State& s = *state_;
+  s.close_recording();
+  s.poses = nullptr;
+  const Stopwatch watch;
+  SubmapMeshes meshes;
+  const double last = s.out.fused_stamps.empty() ? s.first_stamp : s.out.fused_stamps.back();
+  meshes.append(s.volume, submap_meshing(s.config), s.first_stamp, last);
+  s.out.mesh_seconds = watch.seconds();
+  s.out.mesh = std::move(meshes.mesh);
+  s.out.submaps = std::move(meshes.submaps);
+  s.out.active_voxels = meshes.active_voxels;
+  s.out.blocks = meshes.blocks;
+  s.out.memory_bytes = meshes.memory_bytes;
+  return std::move(s.out);
+}
+
 FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
                     const FusionConfig& config, const std::string& label,
                     const std::vector<double>& segment_starts,
-                    const std::filesystem::path& submap_folder) {
+                    const std::filesystem::path& submap_folder, RidingFusion* rider) {
   if (!submap_folder.empty()) empty_submap_folder(submap_folder);
   SequenceReader reader(robot, poses, FusionLoop::reader_options(config));
-  FusionLoop loop(config, submap_folder);
+  FusionLoop loop(config, submap_folder, rider);
   Progress progress(label, reader.frames_to_visit());
   loop.fuse(robot, reader, segment_starts, progress);
   progress.finish();

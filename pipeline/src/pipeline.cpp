@@ -64,17 +64,33 @@ void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::pa
   timed(times, "write", [&] { write_front_end_outputs(out, inputs); });
 }
 
+/// Whether the evaluation fuses every robot at its true poses (its reference fusion).
+bool fuses_at_true_poses(const RunInputs& inputs, const PipelineConfig& config) {
+  return config.evaluation.groundtruth_fusion && inputs.all_robots_have_truth() &&
+         inputs.manifest.ground_truth_mesh.has_value();
+}
+
+/// The fusion at true poses is a reference for the geometric figures alone: fused without colour,
+/// it has the same surface (colour does not enter the distances or weights) for less work.
+PipelineConfig geometry_only(const PipelineConfig& config) {
+  PipelineConfig geometry = config;
+  geometry.fusion.tsdf.integrate_color = false;
+  return geometry;
+}
+
 /// The robot's odometry-frame fusion, or the one an earlier run stored under the same key
-/// (`--resume`). `times` gets its seconds under "fusion" and "meshing" only if it ran.
+/// (`--resume`). `times` gets its seconds under "fusion" and "meshing" only if it ran; a `rider`
+/// gets its frames only then.
 FusedMap odometry_map_or_stored(StageCache& cache, const RobotInput& robot,
-                                const PipelineConfig& config, StageTimes& times) {
+                                const PipelineConfig& config, StageTimes& times,
+                                RidingFusion* rider) {
   const std::string& id = robot.recording.id;
   const std::string key =
       cache.fusion_key(robot.recording, "fusion", robot.odometry, robot.segment_starts, config);
   if (std::optional<FusedMap> stored = cache.load_fused_map(id, "fusion", key)) {
     return std::move(*stored);
   }
-  FusedMap fused = fuse_odometry_map(robot, config, cache.submap_folder(id, "fusion"));
+  FusedMap fused = fuse_odometry_map(robot, config, cache.submap_folder(id, "fusion"), rider);
   times.add("fusion", fused.integrate_seconds + fused.read_wait_seconds);
   times.add("meshing", fused.mesh_seconds);
   cache.store_fused_map(id, "fusion", key, fused);
@@ -82,12 +98,15 @@ FusedMap odometry_map_or_stored(StageCache& cache, const RobotInput& robot,
 }
 
 /// Per robot, its data alone: the odometry-frame map, written as robots/<id>/mesh_odometry if
-/// config.output.robot_meshes.
+/// config.output.robot_meshes. With a `truth_rider`, each robot's frames are fused at its true
+/// poses too as they are read (RidingFusion).
 std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& config,
-                                 const fs::path& out, StageCache& cache, StageTimes& times) {
+                                 const fs::path& out, StageCache& cache, StageTimes& times,
+                                 RidingFusion* truth_rider) {
   std::vector<RobotMap> maps;
   for (const RobotInput& robot : inputs.robots) {
-    FusedMap fused = odometry_map_or_stored(cache, robot, config, times);
+    if (truth_rider) truth_rider->start(robot.recording, *robot.truth);
+    FusedMap fused = odometry_map_or_stored(cache, robot, config, times, truth_rider);
     maps.push_back(robot_map(robot, std::move(fused), config));
     if (!config.output.robot_meshes) continue;
     timed(times, "write", [&] {
@@ -175,12 +194,13 @@ std::vector<TriangleMesh> uncorrected_maps(const RunInputs& inputs,
 
 /// The robots `robots` fused again together into one TSDF at `poses_of(r)` (fuse_recordings), as
 /// fusion `stage` ("groundtruth_fusion" or "reintegration", also its entry in `times`), or the map
-/// an earlier run stored under the same key (in the cache's folder named by the robots, "a+b+c").
+/// an earlier run stored under the same key (in the cache's folder named by the robots, "a+b+c"),
+/// or the same fusion made `ridden` along with the first reading of the frames (RidingFusion).
 template <typename Poses>
 TriangleMesh fused_reference(const RunInputs& inputs, const std::vector<std::size_t>& robots,
                              Poses&& poses_of, const PipelineConfig& config,
                              const std::string& stage, const std::string& what, StageCache& cache,
-                             StageTimes& times) {
+                             StageTimes& times, std::optional<FusedMap> ridden = std::nullopt) {
   std::vector<PosedRecording> recordings;
   std::string key, id;
   for (std::size_t r : robots) {
@@ -192,7 +212,9 @@ TriangleMesh fused_reference(const RunInputs& inputs, const std::vector<std::siz
   if (std::optional<FusedMap> stored = cache.load_fused_map(id, stage, key)) {
     return std::move(stored->mesh);
   }
-  FusedMap fused = fuse_recordings(recordings, config.fusion, "fusion " + id + " (" + what + ")");
+  FusedMap fused =
+      ridden ? std::move(*ridden)
+             : fuse_recordings(recordings, config.fusion, "fusion " + id + " (" + what + ")");
   times.add(stage, fused.integrate_seconds + fused.read_wait_seconds + fused.mesh_seconds);
   cache.store_fused_map(id, stage, key, fused);
   return std::move(fused.mesh);
@@ -201,7 +223,8 @@ TriangleMesh fused_reference(const RunInputs& inputs, const std::vector<std::siz
 /// The optional ground-truth figures: trajectories, then meshes (with their reference fusion).
 void evaluate_run(const RunInputs& inputs, const std::vector<TriangleMesh>& uncorrected,
                   const std::vector<RobotCorrection>& corrections, const MergedMaps& merged,
-                  const std::optional<TriangleMesh>& reintegrated, const PipelineConfig& config,
+                  const std::optional<TriangleMesh>& reintegrated,
+                  std::optional<FusedMap> ridden_truth_fusion, const PipelineConfig& config,
                   const fs::path& out, StageCache& cache, StageTimes& times, RunRecord& record) {
   if (!inputs.all_robots_have_truth()) return;
   record.trajectories = timed(times, "evaluation", [&] {
@@ -209,17 +232,14 @@ void evaluate_run(const RunInputs& inputs, const std::vector<TriangleMesh>& unco
   });
   if (!inputs.manifest.ground_truth_mesh) return;
   std::optional<TriangleMesh> truth_fusion;
-  if (config.evaluation.groundtruth_fusion) {
+  if (fuses_at_true_poses(inputs, config)) {
     std::vector<std::size_t> every_robot(inputs.robots.size());
     std::iota(every_robot.begin(), every_robot.end(), 0);
-    // A reference for the geometric figures alone: fused without colour, it has the same surface
-    // (colour does not enter the distances or weights) for less work.
-    PipelineConfig geometry_only = config;
-    geometry_only.fusion.tsdf.integrate_color = false;
     truth_fusion = fused_reference(
         inputs, every_robot,
-        [&](std::size_t r) -> const Trajectory& { return *inputs.robots[r].truth; }, geometry_only,
-        "groundtruth_fusion", "ground truth", cache, times);
+        [&](std::size_t r) -> const Trajectory& { return *inputs.robots[r].truth; },
+        geometry_only(config), "groundtruth_fusion", "ground truth", cache, times,
+        std::move(ridden_truth_fusion));
     timed(times, "write",
           [&] { write_mesh(out / "merged_groundtruth_fusion.ply", *truth_fusion); });
   }
@@ -278,7 +298,17 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
       timed(times, "load", [&] { return load_run_inputs(dataset_dir, config.frontend); });
   StageCache cache(out / "stages", resume);
   run_front_end(inputs, config, out, cache, times);
-  std::vector<RobotMap> maps = map_robots(inputs, config, out, cache, times);
+  // The reference fusion at true poses rides along with the first reading of the frames. Not
+  // when resuming: a stored fusion, read instead of fused, gives it no frames.
+  std::optional<RidingFusion> truth_rider;
+  if (!resume && fuses_at_true_poses(inputs, config)) {
+    truth_rider.emplace(geometry_only(config).fusion);
+  }
+  std::vector<RobotMap> maps =
+      map_robots(inputs, config, out, cache, times, truth_rider ? &*truth_rider : nullptr);
+  std::optional<FusedMap> ridden_truth_fusion;
+  if (truth_rider && truth_rider->complete()) ridden_truth_fusion = truth_rider->finish();
+  truth_rider.reset();  // its TSDF
   const BackEndResult back_end = run_back_end(inputs, maps, config, times);
   const std::vector<RobotCorrection> corrections =
       correct_robots(inputs, maps, back_end, config, out, times);
@@ -302,8 +332,8 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   if (config.render.enabled || evaluates_meshes) {
     uncorrected = uncorrected_maps(inputs, maps, config, times);
   }
-  evaluate_run(inputs, uncorrected, corrections, merged, reintegrated, config, out, cache, times,
-               record);
+  evaluate_run(inputs, uncorrected, corrections, merged, reintegrated,
+               std::move(ridden_truth_fusion), config, out, cache, times, record);
   if (config.render.enabled) {
     record.render = timed(times, "render", [&] {
       return render_run(inputs, std::move(uncorrected), corrections, merged,

@@ -13,10 +13,10 @@ RobotMap map_robot(const RobotInput& robot, const PipelineConfig& config) {
 }
 
 FusedMap fuse_odometry_map(const RobotInput& robot, const PipelineConfig& config,
-                           const std::filesystem::path& submap_folder) {
+                           const std::filesystem::path& submap_folder, RidingFusion* rider) {
   return fuse_robot(robot.recording, robot.odometry, config.fusion,
                     "fusion " + robot.recording.id + " (odometry)", robot.segment_starts,
-                    submap_folder);
+                    submap_folder, rider);
 }
 
 RobotMap robot_map(const RobotInput& robot, FusedMap fused, const PipelineConfig& config) {

@@ -5,11 +5,13 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "multimesh/data/dataset.h"
+#include "multimesh/data/frame.h"
 #include "multimesh/data/mesh.h"
 #include "multimesh/data/trajectory.h"
 #include "multimesh/deform/deformation_graph.h"
@@ -74,6 +76,8 @@ TriangleMesh whole_mesh(const FusedMap& fused);
 /// The triangles of all sub-maps, from their ranges (no mesh is read).
 std::size_t triangle_count(const FusedMap& fused);
 
+class RidingFusion;
+
 /// The one fusion loop of `map`, `run` and `--reintegrate`. Reads the robot's depth (and colour)
 /// frames (config.every, config.max_frames) on a prefetching thread, fuses each at its pose in
 /// `poses` (interpolated at its depth stamp) into TSDFs and meshes them with marching cubes. A new
@@ -85,11 +89,11 @@ std::size_t triangle_count(const FusedMap& fused);
 /// of whose frames can be used throws InputError naming its depth.txt. `label` names the run in
 /// the progress line ("fusion a (odometry)"). With a `submap_folder`, each sub-map's mesh is
 /// written there once meshed (binary PLY, submap_file) and not kept: the FusedMap streams them.
-/// The folder is emptied first.
+/// The folder is emptied first. With a `rider`, every frame fused is also fused into it.
 FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
                     const FusionConfig& config, const std::string& label,
                     const std::vector<double>& segment_starts = {},
-                    const std::filesystem::path& submap_folder = {});
+                    const std::filesystem::path& submap_folder = {}, RidingFusion* rider = nullptr);
 
 /// A recording and the poses to fuse it at.
 struct PosedRecording {
@@ -104,6 +108,34 @@ struct PosedRecording {
 /// first and last frame fused, whichever recordings they are of.
 FusedMap fuse_recordings(const std::vector<PosedRecording>& recordings, const FusionConfig& config,
                          const std::string& label);
+
+/// A second fusion that rides along with fuse_robot's reading of the frames, so that a reference
+/// fused at other poses (the ground truth's) does not read and decode every frame again: each
+/// frame fuse_robot fuses is also fused into this one TSDF at the pose `poses` gives at its stamp.
+/// Robots are added in turn (start), each before fuse_robot reads it. What it makes is
+/// fuse_recordings of the same recordings and poses, bit for bit, if it fused exactly the frames
+/// that would, in the same order; complete() tells, and a caller that gets false fuses them again.
+class RidingFusion {
+ public:
+  /// `config` as fuse_recordings would get it (its submap_length is ignored).
+  explicit RidingFusion(const FusionConfig& config);
+  ~RidingFusion();
+  RidingFusion(const RidingFusion&) = delete;
+  RidingFusion& operator=(const RidingFusion&) = delete;
+
+  /// The recording fuse_robot reads next, and its poses for this fusion (kept by pointer).
+  void start(const RobotRecording& robot, const Trajectory& poses);
+  /// Called by fuse_robot with each frame it fused (depth.txt index `frame.index`).
+  void fuse(const Frame& frame);
+  /// Whether every recording started was fused frame for frame as fuse_recordings would.
+  bool complete() const;
+  /// The map, meshed once (one Submap); its integrate_seconds are this fusion's own.
+  FusedMap finish();
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
 
 /// The trajectory's poses at every depth stamp of the robot's depth.txt where it has one.
 Trajectory poses_at_depth_stamps(const RobotRecording& robot, const Trajectory& trajectory);

@@ -126,9 +126,11 @@ struct RobotMap {
 RobotMap map_robot(const RobotInput& robot, const PipelineConfig& config);
 /// The fusion alone, and the map made of it (keyframes chosen on the odometry): map_robot in two
 /// steps, for a fusion stored by an earlier run (`run --resume`). With a `submap_folder`, the
-/// sub-maps' meshes are streamed through it (fuse_robot).
+/// sub-maps' meshes are streamed through it, and with a `rider` its frames are fused there too
+/// (fuse_robot).
 FusedMap fuse_odometry_map(const RobotInput& robot, const PipelineConfig& config,
-                           const std::filesystem::path& submap_folder = {});
+                           const std::filesystem::path& submap_folder = {},
+                           RidingFusion* rider = nullptr);
 RobotMap robot_map(const RobotInput& robot, FusedMap fused, const PipelineConfig& config);
 
 // ---- back end: the robots meet
