@@ -8,7 +8,11 @@
 // usage: bench_fusion DATASET_DIR OUT_DIR [--compare MESH.ply] [--truth MESH.ply] [--frames N]
 //                     [--voxel M] [--trunc M] [--max-depth M] [--threads N] [--no-color]
 //                     [--no-behind-bound] [--min-behind VOXELS] [--projective]
-//                     [--no-grazing-weight] [--carve]
+//                     [--no-grazing-weight] [--carve] [--split]
+//
+// --split (with --truth): the accuracy of each mesh also by the distance of its triangles to the
+// nearest camera centre of the trajectory and by the cosine between their normal and the
+// direction to that camera, to see at which range and incidence two fusions differ.
 
 #include <sys/resource.h>
 #include <tbb/global_control.h>
@@ -20,6 +24,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -35,7 +40,6 @@
 #include "multimesh/tsdf/tsdf_volume.h"
 
 namespace {
-
 
 double peak_rss_mb() {
   rusage usage{};
@@ -56,13 +60,14 @@ struct Arguments {
   std::string compare, truth;
   std::size_t max_frames = 0;
   int threads = 2;
+  bool split = false;
   mm::tsdf::TsdfOptions tsdf;
 };
 
 const char* const kUsage =
     "usage: %s DATASET_DIR OUT_DIR [--compare MESH.ply] [--truth MESH.ply] [--frames N]"
     " [--voxel M] [--trunc M] [--max-depth M] [--threads N] [--no-color] [--no-behind-bound]"
-    " [--min-behind VOXELS] [--projective] [--no-grazing-weight] [--carve]\n";
+    " [--min-behind VOXELS] [--projective] [--no-grazing-weight] [--carve] [--split]\n";
 
 /// The settings of the Open3D side unless told otherwise: 2 cm voxels, 8 cm truncation, depth
 /// (0, 4] m, colour; everything else at the library's defaults (those of `multimesh map`).
@@ -100,6 +105,8 @@ bool parse(int argc, char** argv, Arguments& a) {
       a.tsdf.grazing_weight = false;
     } else if (arg == "--carve") {
       a.tsdf.carve_free_space = true;
+    } else if (arg == "--split") {
+      a.split = true;
     } else {
       std::fprintf(stderr, "unknown argument %s\n", argv[i]);
       return false;
@@ -116,6 +123,7 @@ struct FusionTimes {
   double end_to_end_seconds = 0;  ///< from the first read to the mesh
   double end_to_end_cpu_seconds = 0;
   std::size_t blocks_touched = 0;
+  std::vector<Eigen::Vector3d> camera_centres;  ///< world frame, one per frame
 };
 
 mm::TriangleMesh fuse_and_mesh(mm::SequenceReader& reader, const mm::PinholeCamera& camera,
@@ -135,6 +143,7 @@ mm::TriangleMesh fuse_and_mesh(mm::SequenceReader& reader, const mm::PinholeCame
         volume.integrate(frame.depth, rgb, camera, frame.T_world_camera).blocks_touched;
     times.integrate_cpu_seconds += process_cpu_seconds() - cpu_start;
     times.integrate_ms.push_back(1000.0 * integrate_watch.seconds());
+    times.camera_centres.push_back(frame.T_world_camera.translation());
   }
   const mm::Stopwatch mesh_watch;
   const double mesh_cpu_start = process_cpu_seconds();
@@ -177,6 +186,85 @@ void add_truth_figures(nlohmann::json& report, const std::string& prefix,
   report[prefix + "accuracy_median_mm"] = 1000.0 * accuracy.median;
   report[prefix + "completeness"] =
       mm::meshing::completeness(truth, mesh, 2.5 * voxel_size, sampling);
+}
+
+/// Where each triangle was seen from: the distance from its centroid to the nearest camera centre
+/// (every tenth frame's) and the |cosine| between its normal and the direction to that camera.
+struct TriangleViews {
+  std::vector<double> distance, cosine;
+};
+
+TriangleViews triangle_views(const mm::TriangleMesh& mesh,
+                             const std::vector<Eigen::Vector3d>& centres) {
+  std::vector<Eigen::Vector3d> kept;
+  for (std::size_t i = 0; i < centres.size(); i += 10) kept.push_back(centres[i]);
+  TriangleViews views;
+  views.distance.resize(mesh.num_triangles());
+  views.cosine.resize(mesh.num_triangles());
+  for (std::size_t t = 0; t < mesh.num_triangles(); ++t) {
+    const Eigen::Vector3i& tri = mesh.triangles[t];
+    const Eigen::Vector3d a = mesh.vertices[tri[0]].cast<double>();
+    const Eigen::Vector3d b = mesh.vertices[tri[1]].cast<double>();
+    const Eigen::Vector3d c = mesh.vertices[tri[2]].cast<double>();
+    const Eigen::Vector3d centroid = (a + b + c) / 3;
+    double best = std::numeric_limits<double>::infinity();
+    Eigen::Vector3d nearest = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector3d& centre : kept) {
+      const double d2 = (centroid - centre).squaredNorm();
+      if (d2 < best) {
+        best = d2;
+        nearest = centre;
+      }
+    }
+    const Eigen::Vector3d normal = (b - a).cross(c - a).normalized();
+    views.distance[t] = std::sqrt(best);
+    views.cosine[t] = std::abs(normal.dot((nearest - centroid).normalized()));
+  }
+  return views;
+}
+
+/// The triangles of `mesh` whose key lies in [lo, hi), on the whole vertex array (only the
+/// triangles are sampled).
+mm::TriangleMesh triangles_in(const mm::TriangleMesh& mesh, const std::vector<double>& key,
+                              double lo, double hi) {
+  mm::TriangleMesh part;
+  part.vertices = mesh.vertices;
+  for (std::size_t t = 0; t < mesh.num_triangles(); ++t) {
+    if (key[t] >= lo && key[t] < hi) part.triangles.push_back(mesh.triangles[t]);
+  }
+  return part;
+}
+
+/// Per bin of camera distance and of incidence: each mesh's share of its own area there (through
+/// its samples) and its mean distance to the true surface.
+nlohmann::json split_accuracy(const std::vector<const mm::TriangleMesh*>& meshes,
+                              const mm::TriangleMesh& truth,
+                              const std::vector<Eigen::Vector3d>& centres, double voxel_size) {
+  mm::meshing::SurfaceSampling sampling;
+  sampling.spacing = std::min(0.005, voxel_size / 4);
+  const std::vector<std::pair<double, double>> distances = {
+      {0, 1}, {1, 2}, {2, 3}, {3, 4}, {4, 1e9}};
+  const std::vector<std::pair<double, double>> cosines = {
+      {0, 0.5}, {0.5, 0.7}, {0.7, 0.85}, {0.85, 0.95}, {0.95, 1.01}};
+  nlohmann::json out;
+  for (std::size_t m = 0; m < meshes.size(); ++m) {
+    const TriangleViews views = triangle_views(*meshes[m], centres);
+    const double all = double(mm::meshing::sample_surface(*meshes[m], sampling).size());
+    auto bins = [&](const char* name, const std::vector<double>& key, const auto& edges) {
+      for (std::size_t b = 0; b < edges.size(); ++b) {
+        const auto part = triangles_in(*meshes[m], key, edges[b].first, edges[b].second);
+        const auto d = mm::meshing::surface_distance(part, truth, sampling);
+        auto& bin = out[name][b];
+        bin["from"] = edges[b].first;
+        bin["to"] = std::min(edges[b].second, 1e3);
+        bin[m == 0 ? "area_share" : "other_area_share"] = double(d.samples) / all;
+        bin[m == 0 ? "accuracy_mean_mm" : "other_accuracy_mean_mm"] = 1000.0 * d.mean;
+      }
+    };
+    bins("by_camera_distance_m", views.distance, distances);
+    bins("by_incidence_cosine", views.cosine, cosines);
+  }
+  return out;
 }
 
 int run(int argc, char** argv) {
@@ -222,6 +310,12 @@ int run(int argc, char** argv) {
     report["symmetric_mean_distance"] = mm::meshing::symmetric_mean_distance(mesh, other);
     if (!args.truth.empty())
       add_truth_figures(report, "other_", other, truth, args.tsdf.voxel_size);
+    if (args.split && !args.truth.empty()) {
+      report["split"] =
+          split_accuracy({&mesh, &other}, truth, times.camera_centres, args.tsdf.voxel_size);
+    }
+  } else if (args.split && !args.truth.empty()) {
+    report["split"] = split_accuracy({&mesh}, truth, times.camera_centres, args.tsdf.voxel_size);
   }
   mm::write_text_file_atomically(args.out_dir / "ours.json", report.dump(2) + "\n");
   std::printf("%s\n", report.dump(2).c_str());
