@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <numeric>
 
 #include "multimesh/data/error.h"
@@ -241,6 +242,21 @@ TEST(Consistency, ResidualStatisticsOfKnownImages) {
   EXPECT_NEAR(r.residual.at(1, 0), -0.02, 1e-6);
   EXPECT_EQ(r.valid.at(0, 1), 0);
   EXPECT_THROW(depth_residual(recorded, DepthImage(3, 2)), std::invalid_argument);
+}
+
+TEST(Consistency, AbsoluteResidualsWithoutTheImagesAreThoseOfTheResidualImage) {
+  DepthImage recorded(7, 5, 0.0f), rendered(7, 5, 0.0f);
+  for (std::size_t i = 0; i < recorded.data.size(); ++i) {
+    // Both valid, one missing, the other missing, a NaN and an infinity among them.
+    recorded.data[i] = i % 5 == 1 ? 0.0f : 1.0f + 0.013f * float(i);
+    rendered.data[i] = i % 7 == 2 ? 0.0f : 1.5f - 0.011f * float(i);
+  }
+  recorded.data[3] = std::numeric_limits<float>::quiet_NaN();
+  rendered.data[4] = std::numeric_limits<float>::infinity();
+  const std::vector<float> direct = abs_depth_residuals(recorded, rendered);
+  EXPECT_EQ(direct, abs_residuals(depth_residual(recorded, rendered)));  // bit for bit, in order
+  EXPECT_EQ(direct.size(), 22u);  // 35 pixels less 7 + 5 missing (1 in both) and 2 non-finite
+  EXPECT_THROW(abs_depth_residuals(recorded, DepthImage(5, 7, 1.0f)), std::invalid_argument);
 }
 
 TEST(Consistency, PooledHistogramGivesTheMedianWithinHalfABinAndTheExactInlierRatio) {

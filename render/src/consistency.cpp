@@ -28,6 +28,19 @@ DepthResidual depth_residual(const DepthImage& recorded, const DepthImage& rende
   return r;
 }
 
+std::vector<float> abs_depth_residuals(const DepthImage& recorded, const DepthImage& rendered) {
+  if (recorded.width != rendered.width || recorded.height != rendered.height) {
+    throw std::invalid_argument("abs_depth_residuals: images of different sizes");
+  }
+  std::vector<float> out;
+  out.reserve(recorded.data.size());  // pages only as far as written: no copies as it grows
+  for (std::size_t i = 0; i < recorded.data.size(); ++i) {
+    const float a = recorded.data[i], b = rendered.data[i];
+    if (a > 0 && b > 0 && std::isfinite(a) && std::isfinite(b)) out.push_back(std::abs(a - b));
+  }
+  return out;
+}
+
 std::vector<float> abs_residuals(const DepthResidual& residual) {
   std::vector<float> out;
   for (std::size_t i = 0; i < residual.residual.data.size(); ++i) {

@@ -46,19 +46,22 @@ DepthResidualStats compare(const RobotRecording& robot, const Frame& frame,
                            const ConsistencyView& view, const DepthImage& rendered,
                            const ColorImage* rendered_color, double scale_m,
                            ResidualHistogram& pooled, ColorImage* picture) {
+  if (!picture) {
+    std::vector<float> residuals = abs_depth_residuals(frame.depth, rendered);
+    for (float r : residuals) pooled.add(r);
+    return residual_stats(std::move(residuals));
+  }
   ConsistencyPanels panels;
   panels.residual = depth_residual(frame.depth, rendered);
   std::vector<float> residuals = abs_residuals(panels.residual);
   for (float r : residuals) pooled.add(r);
   const DepthResidualStats stats = residual_stats(std::move(residuals));
-  if (picture) {
-    panels.recorded_color = frame.color;
-    panels.rendered_color = *rendered_color;
-    panels.residual_scale_m = scale_m;
-    panels.caption = caption_of(robot, frame, view.name, stats);
-    const ColorImage image = compose_consistency_image(panels);
-    *picture = picture->width == 0 ? image : stack_vertically(*picture, image);
-  }
+  panels.recorded_color = frame.color;
+  panels.rendered_color = *rendered_color;
+  panels.residual_scale_m = scale_m;
+  panels.caption = caption_of(robot, frame, view.name, stats);
+  const ColorImage image = compose_consistency_image(panels);
+  *picture = picture->width == 0 ? image : stack_vertically(*picture, image);
   return stats;
 }
 

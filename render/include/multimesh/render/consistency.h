@@ -35,6 +35,9 @@ DepthResidualStats residual_stats(std::vector<float> abs_residuals,
                                   double inlier_threshold_m = 0.03);
 /// |residual| of every valid pixel.
 std::vector<float> abs_residuals(const DepthResidual& residual);
+/// abs_residuals(depth_residual(recorded, rendered)) without the two images in between, for
+/// frames whose residual is not drawn. Throws std::invalid_argument if the images differ in size.
+std::vector<float> abs_depth_residuals(const DepthImage& recorded, const DepthImage& rendered);
 
 /// |residual|s pooled over many frames in memory that does not grow with them: a histogram of
 /// kBinWidthM bins up to kMaxM (larger ones in one last bin) and an exact count of those within
