@@ -8,13 +8,17 @@
 //
 // usage: bench_odometry DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric]
 //                       [--unregistered-colour] [--model] [--model-voxel M]
-//                       [--keyframe-overlap F] [--prior] [--tracking-width-only]
-//                       [--compare OPEN3D.txt --open3d-json OPEN3D.json]
+//                       [--keyframe-overlap F] [--step-noise-chi2 X] [--prior]
+//                       [--tracking-width-only]
+//                       [--compare OPEN3D.txt --open3d-json OPEN3D.json | --open3d SCRIPT]
+// --open3d: runs the anchor (bench/open3d_odometry.py, 2 OpenMP threads, with --prior when ours
+// has it) on the same robot and frames in this run, before ours, and compares with its output.
 // --prior: the robot's own odometry is the prior each frame is refined from, as `multimesh run`
 // tracks a dataset that gives odometry (frontend.odometry refine); --tracking-width-only: no
 // second run at the recorded resolution.
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <exception>
@@ -47,9 +51,11 @@ struct Arguments {
   bool model = false;
   double model_voxel = 0.01;
   double keyframe_overlap = -1;
+  double step_noise_chi2 = -1;
   bool prior = false;
   bool tracking_width_only = false;
   std::string compare, open3d_json;
+  std::string open3d_script;  ///< run the anchor here and compare with it
 };
 
 std::optional<Arguments> parse(int argc, char** argv) {
@@ -64,6 +70,8 @@ std::optional<Arguments> parse(int argc, char** argv) {
       a.robot = argv[++i];
     } else if (flag == "--frames" && has_value) {
       a.frames = std::stoul(argv[++i]);
+    } else if (flag == "--open3d" && has_value) {
+      a.open3d_script = argv[++i];
     } else if (flag == "--compare" && has_value) {
       a.compare = argv[++i];
     } else if (flag == "--open3d-json" && has_value) {
@@ -78,6 +86,8 @@ std::optional<Arguments> parse(int argc, char** argv) {
       a.model_voxel = std::stod(argv[++i]);
     } else if (flag == "--no-photometric") {
       a.photometric = false;
+    } else if (flag == "--step-noise-chi2" && has_value) {
+      a.step_noise_chi2 = std::stod(argv[++i]);
     } else if (flag == "--prior") {
       a.prior = true;
     } else if (flag == "--tracking-width-only") {
@@ -137,10 +147,30 @@ void print_row(const char* label, double ours, double full, double anchor, bool 
   std::printf("\n");
 }
 
-int run(const Arguments& a) {
+// Runs the anchor on the same robot and frames; its trajectory and timing land in OUT/open3d.*.
+void run_open3d(Arguments& a, const std::string& robot) {
+  std::string command = "OMP_NUM_THREADS=2 /usr/bin/python3 '" + a.open3d_script + "' '" +
+                        a.dataset.string() + "' '" + a.out.string() + "' --robot '" + robot + "'";
+  if (a.frames) command += " --frames " + std::to_string(a.frames);
+  if (a.prior) command += " --prior";
+  command += " > '" + (a.out / "open3d.log").string() + "'";
+  std::printf("running the anchor: %s\n", command.c_str());
+  std::fflush(stdout);
+  if (std::system(command.c_str()) != 0) {
+    throw OutputError(a.out / "open3d.log", "the Open3D anchor failed (its log says why)");
+  }
+  a.compare = (a.out / "open3d.txt").string();
+  a.open3d_json = (a.out / "open3d.json").string();
+}
+
+int run(Arguments a) {
   const DatasetManifest manifest = load_dataset(a.dataset);
   const RobotRecording& robot = a.robot.empty() ? manifest.robots.at(0) : manifest.robot(a.robot);
   if (!robot.groundtruth) throw InputError(manifest.manifest_path, "robot has no ground truth");
+  if (!a.open3d_script.empty()) {
+    std::filesystem::create_directories(a.out);
+    run_open3d(a, robot.id);
+  }
   SequenceReader::Options read_options;
   read_options.max_frames = a.frames;
   SequenceReader reader(robot, read_options);
@@ -150,6 +180,7 @@ int run(const Arguments& a) {
   options.photometric = a.photometric;
   options.photometric_in_all_directions = !a.unregistered_colour;
   if (a.keyframe_overlap >= 0) options.keyframe_min_overlap = a.keyframe_overlap;
+  if (a.step_noise_chi2 >= 0) options.step_noise_chi2 = a.step_noise_chi2;
   if (a.prior && !robot.odometry) {
     throw InputError(manifest.manifest_path, "--prior: robot " + robot.id + " has no odometry");
   }
@@ -214,8 +245,8 @@ int run(const Arguments& a) {
             100 * full_errors.rpe_translation_rmse, 100 * anchor.rpe_translation_rmse, compare);
   print_row("RPE (1 s) rotation RMSE, deg", errors.rpe_rotation_rmse_deg,
             full_errors.rpe_rotation_rmse_deg, anchor.rpe_rotation_rmse_deg, compare);
-  std::printf("frames/s (ours): %.1f at %s, %.1f at %s\n", 1000 / ours.ms_per_frame,
-              resolution.c_str(), 1000 / full.ms_per_frame, full_resolution.c_str());
+  print_row("tracking, frames/s", 1000 / ours.ms_per_frame, 1000 / full.ms_per_frame,
+            anchor_ms > 0 ? 1000 / anchor_ms : 0, compare && anchor_ms > 0);
   const nlohmann::json report = {{"frames", frames.size()},
                                  {"width", ours.width},
                                  {"height", ours.height},
@@ -243,12 +274,12 @@ int run(const Arguments& a) {
 int main(int argc, char** argv) {
   const std::optional<Arguments> arguments = parse(argc, argv);
   if (!arguments) {
-    std::fprintf(
-        stderr,
-        "usage: %s DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric] "
-        "[--unregistered-colour] [--model] [--model-voxel M] [--keyframe-overlap F] "
-        "[--prior] [--tracking-width-only] [--compare OPEN3D.txt --open3d-json OPEN3D.json]\n",
-        argv[0]);
+    std::fprintf(stderr,
+                 "usage: %s DATASET_DIR OUT_DIR [--robot ID] [--frames N] [--no-photometric] "
+                 "[--unregistered-colour] [--model] [--model-voxel M] [--keyframe-overlap F] "
+                 "[--step-noise-chi2 X] [--prior] [--tracking-width-only] [--compare OPEN3D.txt "
+                 "--open3d-json OPEN3D.json]\n",
+                 argv[0]);
     return 2;
   }
   try {

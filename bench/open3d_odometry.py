@@ -3,9 +3,14 @@
 (o3d.pipelines.odometry.compute_rgbd_odometry, RGBDOdometryJacobianFromHybridTerm, default
 OdometryOption), frame to frame and chained, on one robot of a dataset in our format. Frames are
 loaded first; only compute_rgbd_odometry is timed. A frame whose odometry fails keeps the previous
-pose (counted). Writes OUT_DIR/open3d.txt (TUM, first pose identity) and OUT_DIR/open3d.json.
+pose (counted; with --prior it moves by the prior's motion instead). Writes OUT_DIR/open3d.txt
+(TUM) and OUT_DIR/open3d.json.
 
 usage: /usr/bin/python3 bench/open3d_odometry.py DATASET_DIR OUT_DIR [--robot ID] [--frames N]
+                                                 [--prior]
+--prior: the robot's own odometry (dataset.yaml's `odometry`) gives each frame's initial guess,
+its motion since the frame before, and the first pose, as multimesh's refinement of a dataset's
+odometry does; without it each frame starts from no motion and the first pose is the identity.
 (Debian's python3-open3d; the pyenv python on PATH has no open3d.) Pin its threads with
 OMP_NUM_THREADS=2.
 """
@@ -95,6 +100,17 @@ def pinhole(cam):
         int(cam["width"]), int(cam["height"]), cam["fx"], cam["fy"], cam["cx"], cam["cy"])
 
 
+def read_prior(dataset_dir, robot_id, stamps):
+    """The robot's given odometry at each stamp (the nearest pose), as 4x4 matrices."""
+    robot, _, _ = load_robot(dataset_dir, robot_id)
+    if "odometry" not in robot:
+        sys.exit("--prior: robot %s of %s has no odometry" % (robot_id, dataset_dir))
+    poses = [(float(v[0]), pose_matrix([float(x) for x in v[1:8]]))
+             for v in data_lines(os.path.join(dataset_dir, robot["odometry"]))]
+    prior_stamps = [t for t, _ in poses]
+    return [poses[nearest(prior_stamps, t)][1] for t in stamps]
+
+
 def load_frames(dataset_dir, robot_id, max_frames):
     _, cam, seq = load_robot(dataset_dir, robot_id)
     depth = read_list(os.path.join(seq, "depth.txt"))
@@ -120,21 +136,25 @@ def main():
     robot_id = args[args.index("--robot") + 1] if "--robot" in args else None
     max_frames = int(args[args.index("--frames") + 1]) if "--frames" in args else 0
     frames, intrinsic = load_frames(dataset_dir, robot_id, max_frames)
+    prior = read_prior(dataset_dir, robot_id, [t for t, _ in frames]) if "--prior" in args else None
     option = o3d.pipelines.odometry.OdometryOption()
     jacobian = o3d.pipelines.odometry.RGBDOdometryJacobianFromHybridTerm()
-    pose = np.eye(4)
+    pose = prior[0].copy() if prior else np.eye(4)
     lines = [tum_line(frames[0][0], pose)]
     failures = 0
     seconds = 0.0
     for k in range(1, len(frames)):
+        guess = np.linalg.inv(prior[k - 1]) @ prior[k] if prior else np.eye(4)
         start = time.perf_counter()
         ok, T_prev_cur, _ = o3d.pipelines.odometry.compute_rgbd_odometry(
-            frames[k][1], frames[k - 1][1], intrinsic, np.eye(4), jacobian, option)
+            frames[k][1], frames[k - 1][1], intrinsic, guess, jacobian, option)
         seconds += time.perf_counter() - start
         if ok:
             pose = pose @ T_prev_cur
         else:
             failures += 1
+            if prior:
+                pose = pose @ guess  # placed by the prior's motion, as ours places such a frame
         lines.append(tum_line(frames[k][0], pose))
     os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(out_dir, "open3d.txt"), "w") as f:

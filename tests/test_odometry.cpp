@@ -388,6 +388,39 @@ TEST(Odometry, AModelOfTheSegmentHoldsTheStartWhenThePathReturnsToIt) {
   EXPECT_LT(degrees(model_error), 0.5 * degrees(keyframe_error));
 }
 
+std::size_t steps_taken(const OdometryResult& r) {
+  std::size_t n = 0;
+  for (const FrameTrackingQuality& q : r.stats.frame_quality) n += std::size_t(q.iterations);
+  return n;
+}
+
+TEST(Odometry, StopsWhereTheStepIsWithinTheEstimatesNoise) {
+  // Noisy depth re-pairs pixels at every step, so the steps stall at a chi-square of a few
+  // instead of falling to the 1e-5 `convergence`: without the noise rule (the default) nearly
+  // every level runs all its steps. 30: registration/icp.h's allowance for residuals that share
+  // their errors, where a step is within one standard deviation of the estimate.
+  const Sequence s = room_sequence(30);
+  OdometryOptions within_noise;
+  within_noise.step_noise_chi2 = 30;
+  const OdometryResult stopped = track(s.frames, within_noise);
+  const OdometryResult full = track(s.frames);
+  ASSERT_EQ(stopped.trajectory.size(), s.frames.size());
+  ASSERT_EQ(full.trajectory.size(), s.frames.size());
+  EXPECT_EQ(stopped.stats.failures, 0u);
+  // Measured 212 steps against 497 (0.43).
+  EXPECT_LT(double(steps_taken(stopped)), 0.6 * double(steps_taken(full)));
+  // The steps left out are each within one standard deviation of the estimate: the two end
+  // poses differ by measured 0.57 mm and 0.007 degrees; the end is 1.2 mm and 0.007 degrees off
+  // the truth, 1.1 mm and 0.001 degrees with every step.
+  const Pose apart =
+      full.trajectory.poses().back().pose.inverse() * stopped.trajectory.poses().back().pose;
+  EXPECT_LT(apart.translation().norm(), 0.003);
+  EXPECT_LT(degrees(apart), 0.03);
+  const Pose error = final_error(stopped, s);
+  EXPECT_LT(error.translation().norm(), 0.02);
+  EXPECT_LT(degrees(error), 0.3);
+}
+
 TEST(Odometry, IsIdenticalWithOneAndTwoThreads) {
   const Sequence s = room_sequence(8);
   OdometryResult one, two;
@@ -419,6 +452,9 @@ TEST(Odometry, OptionsOutOfRangeAreErrorsThatNameTheOption) {
   OdometryOptions bad_width;
   bad_width.max_width = 0;
   EXPECT_THROW(FrameTracker(kCamera, bad_width), InputError);
+  OdometryOptions bad_stop;
+  bad_stop.step_noise_chi2 = -1;
+  EXPECT_THROW(bad_stop.check(), InputError);
 }
 
 TEST(Odometry, AFrameOfAnotherSizeThanTheCameraIsAnErrorNamingIt) {

@@ -17,6 +17,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "multimesh/odometry/odometry.h"
 
@@ -408,18 +409,29 @@ bool restrict_photometric(NormalEquations& eq, double degenerate_conditioning) {
   return !projector.isZero();
 }
 
+struct Step {
+  Vector6d xi;
+  double chi2;  ///< xi' H xi in the information it was solved with: its size in its own sigmas
+};
+
 // Gauss-Newton step, lightly damped so that a direction no term observes (a flat wall without
 // texture) keeps its guess instead of taking a step of rounding noise.
 // With `rotation_only`, the step turns the camera and does not move it.
-Vector6d solve_step(const NormalEquations& eq, bool rotation_only) {
+
+Step solve_step(const NormalEquations& eq, bool rotation_only) {
   const Matrix6d H = eq.geometric_H + eq.photometric_H;
   const double damping = 1e-6 * H.trace() / 6 + 1e-12;
   const Matrix6d damped = H + damping * Matrix6d::Identity();
   const Vector6d b = eq.geometric_b + eq.photometric_b;
-  if (!rotation_only) return -damped.ldlt().solve(b);
-  Vector6d xi = Vector6d::Zero();
-  xi.tail<3>() = -damped.bottomRightCorner<3, 3>().ldlt().solve(b.tail<3>());
-  return xi;
+  Step step;
+  if (!rotation_only) {
+    step.xi = -damped.ldlt().solve(b);
+  } else {
+    step.xi = Vector6d::Zero();
+    step.xi.tail<3>() = -damped.bottomRightCorner<3, 3>().ldlt().solve(b.tail<3>());
+  }
+  step.chi2 = -step.xi.dot(b);
+  return step;
 }
 
 Pose exp_left(const Vector6d& xi) {
@@ -466,6 +478,11 @@ AlignmentResult align_frames(const RgbdPyramid& reference, const RgbdPyramid& cu
   for (int level = levels - 1; level >= 0; --level) {
     LevelAligner aligner(reference.levels[level], current.levels[level], options, scales);
     const int steps = options.iterations[std::size_t(levels - 1 - level)];
+    // The first half of the coarsest level's steps only turn the camera: from frame to frame
+    // the image moves mostly by the camera's turn, and a full step from afar would explain the
+    // turn of a distant wall by a sideways move (a false minimum that keeps both).
+    int rotation_steps = level == levels - 1 ? steps / 2 : 0;
+    std::optional<NormalEquations> before_last_step;
     for (int k = 0; k < steps; ++k) {
       aligner.set_photometric(photometric);
       NormalEquations eq = aligner.linearise(T);
@@ -473,22 +490,37 @@ AlignmentResult align_frames(const RgbdPyramid& reference, const RgbdPyramid& cu
       if (photometric && !options.photometric_in_all_directions) {
         photometric = restrict_photometric(eq, options.degenerate_conditioning);
       }
-      // The first half of the coarsest level's steps only turn the camera: from frame to frame
-      // the image moves mostly by the camera's turn, and a full step from afar would explain the
-      // turn of a distant wall by a sideways move (a false minimum that keeps both).
-      const bool rotation_only = level == levels - 1 && k < steps / 2;
-      const Vector6d xi = solve_step(eq, rotation_only);
-      T = exp_left(xi) * T;
+      bool rotation_only = k < rotation_steps;
+      Step step = solve_step(eq, rotation_only);
+      if (rotation_only && step.chi2 < options.step_noise_chi2) {
+        // The turn is found: the full steps start from the same linearisation.
+        rotation_steps = k;
+        rotation_only = false;
+        step = solve_step(eq, false);
+      }
+      T = exp_left(step.xi) * T;
       ++result.iterations;
-      if (!rotation_only && xi.head<3>().norm() + xi.tail<3>().norm() < options.convergence) break;
+      if (rotation_only) continue;
+      if (step.chi2 < options.step_noise_chi2) {
+        // What this linearisation measured holds at the final pose, within its noise. The
+        // colour test reads the gradients' balance, which the last step moves, at the pose itself.
+        if (!measure_colour_pull) before_last_step = eq;
+        break;
+      }
+      const Vector6d& xi = step.xi;
+      if (xi.head<3>().norm() + xi.tail<3>().norm() < options.convergence) break;
     }
     if (level == 0) {
-      // The quality of the final pose, not of the one before the last step.
-      aligner.set_photometric(photometric);
-      NormalEquations eq = aligner.linearise(T);
-      if (photometric && !options.photometric_in_all_directions) {
-        restrict_photometric(eq, options.degenerate_conditioning);
+      // The quality of the final pose: re-measured there unless the last step was within the
+      // estimate's noise.
+      if (!before_last_step) {
+        aligner.set_photometric(photometric);
+        before_last_step = aligner.linearise(T);
+        if (photometric && !options.photometric_in_all_directions) {
+          restrict_photometric(*before_last_step, options.degenerate_conditioning);
+        }
       }
+      const NormalEquations& eq = *before_last_step;
       record_quality(eq, result);
       result.samples = aligner.geometric_samples();
       if (measure_colour_pull && eq.photometric_pairs > 0) result.colour_pull = colour_pull(eq);

@@ -22,6 +22,7 @@ void OdometryOptions::check() const {
           "give 1 to 6 pyramid levels (steps per level, coarsest first)");
   for (int steps : iterations) require(steps >= 1, "iterations", "each level needs >= 1 step");
   require(convergence > 0, "convergence", "must be positive");
+  require(step_noise_chi2 >= 0, "step_noise_chi2", "must not be negative");
   require(min_depth > 0 && max_depth > min_depth, "min_depth/max_depth",
           "need 0 < min_depth < max_depth");
   require(max_pair_distance > 0, "max_pair_distance", "must be positive");

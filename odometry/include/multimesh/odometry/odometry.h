@@ -30,6 +30,20 @@ struct OdometryOptions {
   std::vector<int> iterations = {10, 8, 5};
   /// A level stops when its update moves less than this (metres, and radians times 1 m).
   double convergence = 1e-5;
+  /// ... or, above 0, when its step's chi-square xi' H xi in the information it was solved with
+  /// is below this (the step within that many variances of the estimate, every pixel taken as
+  /// independent). Noisy depth re-pairs pixels and the robust scales follow the residuals at
+  /// every step, so the steps stall at a chi-square of about 2 instead of falling to
+  /// `convergence`: on the synthetic room 4.6 of the finest level's 5 steps were taken. Where
+  /// this stops a level, its last linearisation also gives the frame's quality (within that noise
+  /// of the final pose; measured at the pose while the colour test runs), and a rotation-only
+  /// step below it ends the rotation-only steps. Off by default: each early stop leaves the frame
+  /// biased towards its guess, and the biases add up along the path. At 30 (registration/icp.h's
+  /// allowance for neighbouring residuals that share their errors) the steps fell to a third and
+  /// the tracking time to about half, but the far synthetic scene's ATE doubled; at 1 the time
+  /// fell by about a tenth and the room test with unregistered colour ended 5.1 cm off instead of
+  /// 3.2 (docs/odometry.md).
+  double step_noise_chi2 = 0.0;
   double min_depth = 0.1;  ///< metres; other depths are not used
   double max_depth = 4.0;
   /// A frame point pairs with the keyframe pixel it projects to if they are closer than this and
