@@ -234,8 +234,10 @@ int run(Arguments a) {
       std::to_string(full.width) + "x" + std::to_string(full.height);
   std::printf("%-34s%12s%12s%12s%12s\n", "", "multimesh", "full res.", compare ? "Open3D" : "",
               compare ? "ours/O3D" : "");
+  const std::string recorded =
+      std::to_string(robot.camera.width) + "x" + std::to_string(robot.camera.height);
   std::printf("%-34s%12s%12s%12s\n", "resolution tracked", resolution.c_str(),
-              full_resolution.c_str(), compare ? full_resolution.c_str() : "");
+              full_resolution.c_str(), compare ? recorded.c_str() : "");
   print_row("tracking, ms/frame", ours.ms_per_frame, full.ms_per_frame, anchor_ms, compare);
   std::printf("%-34s%12.3f%12.3f\n", "tracking, processor ms/frame", ours.cpu_ms_per_frame,
               full.cpu_ms_per_frame);
