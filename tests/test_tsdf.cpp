@@ -37,7 +37,7 @@ Eigen::Vector3i on_axis(double z) { return {0, 0, int(std::lround(z / 0.02))}; }
 
 /// DefaultGridOfAFixedSceneIsPinned's grid.
 constexpr std::size_t kPinnedActiveVoxels = 54420;
-constexpr std::uint64_t kPinnedGridHash = 13933727133089642851ull;
+constexpr std::uint64_t kPinnedGridHash = 5642678788664770194ull;
 
 TEST(Tsdf, FrontalPlaneGivesTruncatedDistance) {
   TsdfVolume volume;  // 2 cm voxels, 8 cm truncation, constant weight, band-only update
@@ -117,8 +117,8 @@ TEST(Tsdf, PointToPlaneDistanceIsExactOnATiltedPlane) {
   // a pixel off the axis. The point-to-plane distance is the true one up to float arithmetic
   // (1e-5 m); its weight is the cosine between that pixel's ray and the normal, to 1e-4: depth
   // is not linear in the pixel on a slanted plane, so its tile's second differences read about
-  // 0.01 mm of depth noise, which raises the weight by 5e-5 of itself (measurement_weight in
-  // pixel_planes.cpp). The projective distance is (depth - z) * ray length at that pixel: 1.7
+  // 0.01 mm of depth noise, which raises the weight by 5e-5 of itself (grazing_factor in
+  // voxel_update.cpp). The projective distance is (depth - z) * ray length at that pixel: 1.7
   // times the true distance.
   const Plane plane = tilted_plane(50);
   const auto camera = mm::test::test_camera();

@@ -21,9 +21,7 @@ struct RowSettings {
   float min_depth, max_depth;
   float jump;  ///< neighbours whose depth differs by more lie on another surface
   bool point_to_plane;
-  bool grazing_weight;    ///< weigh by the noise of the plane's distance (measurement_weight)
-  bool inverse_square;    ///< and by 1 / depth^2
-  float footprint_scale;  ///< 1 / (12 fx fy): a pixel's footprint variance per depth^2
+  float inverse_footprint;  ///< 12 fx fy: depth^2 over the variance of a pixel's footprint
 };
 
 /// Eight pixels at once (GCC vector extension: the same IEEE operations lane by lane as on a
@@ -117,26 +115,13 @@ MM_INLINE T towards(T e, T d, T gain) {
   return pick(gain < constant<T>(1.0f), d + gain * (e - d), e);
 }
 
-/// The weight of a pixel's measurements: the variance a head-on view of the same pixel would have
-/// over the variance of this one's distance along the normal, times the cosine c between ray and
-/// normal (the normal's own reliability, which is what remains on noise-free frames). Depth noise
-/// of deviation sigma (the tile's) moves the pixel's point along its ray by sigma ray per unit
-/// depth, that is by c sigma ray along the normal; the pixel's footprint adds the variance of a
-/// uniform position across it, d^2 / (12 fx fy), whatever the angle. So grazing views count less
-/// where the footprint dominates, as c, and more where the depth noise does, up to 1 / c: their
-/// noise lies mostly along the surface. Times 1 / d^2 with the inverse-square weighting.
+/// The share of a pixel's variance along its ray that its depth noise has against its footprint:
+/// q = sigma^2 ray^2 / m^2, sigma the tile's noise deviation, m^2 = d^2 / (12 fx fy) the variance
+/// of a position uniform across the pixel's footprint. The kernel weighs a measurement
+/// c (q + 1) / (c^2 q + 1) (voxel_update.cpp, grazing_factor). 0 without depth.
 template <typename T>
-MM_INLINE T measurement_weight(T d, T ray, T normal2, T noise_variance, const RowSettings& s) {
-  const T one = constant<T>(1.0f);
-  T w = one;
-  if (s.grazing_weight) {
-    const T cosine2 = one / normal2;
-    const T footprint = d * d * constant<T>(s.footprint_scale);
-    const T head_on = noise_variance * (ray * ray);
-    w = root(cosine2) * (head_on + footprint) / (head_on * cosine2 + footprint);
-  }
-  if (s.inverse_square) w = w / (d * d);
-  return w;
+MM_INLINE T noise_share(T d, T ray, T noise_variance, const RowSettings& s) {
+  return noise_variance * (ray * ray) * constant<T>(s.inverse_footprint) / (d * d);
 }
 
 /// The plane of pixels at depth d, ray (x, y, 1) in the camera frame; writes slot `i` (T = float:
@@ -145,7 +130,7 @@ MM_INLINE T measurement_weight(T d, T ray, T normal2, T noise_variance, const Ro
 template <typename T>
 MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, T noise_variance,
                               T row_power, T column_power, const RowSettings& s, float* nx,
-                              float* ny, float* nz, float* offset, float* edge, float* weight,
+                              float* ny, float* nz, float* offset, float* edge, float* share,
                               int i) {
   const auto valid = (d >= s.min_depth) & (d <= s.max_depth);
   const T px = x * d, py = y * d, pz = d;
@@ -187,20 +172,17 @@ MM_INLINE void plane_of_pixel(T d, T x, float y, const Neighbours<T>& nb, T nois
     store(nx + i, zero);
     store(ny + i, zero);
     store(nz + i, -ray);
-    store(weight + i, pick(valid, measurement_weight(d, ray, ray * ray, noise_variance, s), zero));
+    store(share + i, pick(valid, noise_share(d, ray, noise_variance, s), zero));
     return;
   }
   // The tangent plane through P, normal c, scaled so that n . X + d ray is the distance along
   // the ray (n . P = -d ray): n = c d ray / -(c . P), facing the camera, |n| = 1 / cosine between
   // ray and normal. One division: normalising c first would cancel out.
   const T factor = -d_ray / pick(has_plane, along, one);
-  const T ax = pick(has_plane, cx * factor, zero), ay = pick(has_plane, cy * factor, zero);
-  const T az = pick(has_plane, cz * factor, -ray);
-  store(nx + i, ax);
-  store(ny + i, ay);
-  store(nz + i, az);
-  const T normal2 = ax * ax + ay * ay + az * az;
-  store(weight + i, pick(valid, measurement_weight(d, ray, normal2, noise_variance, s), zero));
+  store(nx + i, pick(has_plane, cx * factor, zero));
+  store(ny + i, pick(has_plane, cy * factor, zero));
+  store(nz + i, pick(has_plane, cz * factor, -ray));
+  store(share + i, pick(valid, noise_share(d, ray, noise_variance, s), zero));
 }
 
 /// Per column of a tile row, the sums its first pass adds up.
@@ -301,12 +283,12 @@ MM_AVX2_CLONES void tile_statistics_of_row(const float* up, const float* row, co
 MM_AVX2_CLONES void planes_of_row(const float* up, const float* row, const float* down,
                                   const float* xs, float y, float y_up, float y_down, int width,
                                   const TilePriors& priors, const RowSettings& s, float* nx,
-                                  float* ny, float* nz, float* offset, float* edge, float* weight) {
+                                  float* ny, float* nz, float* offset, float* edge, float* share) {
   // Columns 0 and width - 1 have one horizontal neighbour (the other reads as depth 0).
   for (const int u : {0, width - 1}) {
     plane_of_pixel(row[u], xs[u], y, neighbours_of(up, row, down, xs, y_up, y_down, width, u),
                    priors.noise_variance[u], priors.row_slope_power[u],
-                   priors.column_slope_power[u], s, nx, ny, nz, offset, edge, weight, u);
+                   priors.column_slope_power[u], s, nx, ny, nz, offset, edge, share, u);
     if (width == 1) break;  // one column: do it once
   }
   int u = 1;
@@ -314,12 +296,12 @@ MM_AVX2_CLONES void planes_of_row(const float* up, const float* row, const float
     plane_of_pixel(load<V8>(row + u), load<V8>(xs + u), y,
                    neighbours_of_eight(up, row, down, xs, y_up, y_down, u),
                    load<V8>(priors.noise_variance + u), load<V8>(priors.row_slope_power + u),
-                   load<V8>(priors.column_slope_power + u), s, nx, ny, nz, offset, edge, weight, u);
+                   load<V8>(priors.column_slope_power + u), s, nx, ny, nz, offset, edge, share, u);
   }
   for (; u + 1 < width; ++u) {
     plane_of_pixel(row[u], xs[u], y, neighbours_of(up, row, down, xs, y_up, y_down, width, u),
                    priors.noise_variance[u], priors.row_slope_power[u],
-                   priors.column_slope_power[u], s, nx, ny, nz, offset, edge, weight, u);
+                   priors.column_slope_power[u], s, nx, ny, nz, offset, edge, share, u);
   }
 }
 
@@ -428,7 +410,7 @@ void PixelPlanes::resize(int w, int h) {
   height = h;
   const std::size_t n = std::size_t(w) * std::size_t(h);
   plane.resize(4 * n);
-  weight.resize(n);
+  noise_share.resize(n);
   tile_cols = (w + kExtentTile - 1) / kExtentTile;
   tile_rows = (h + kExtentTile - 1) / kExtentTile;
   const std::size_t tiles = std::size_t(tile_cols) * std::size_t(tile_rows);
@@ -445,13 +427,8 @@ void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
   for (int v = 0; v < camera.height; ++v) ys[std::size_t(v)] = float((v - camera.cy) / camera.fy);
   const UsableDepths depths = usable_depths(options);
   const bool point_to_plane = options.distance == Distance::kPointToPlane;
-  const RowSettings s{depths.lo,
-                      depths.hi,
-                      float(options.truncation),
-                      point_to_plane,
-                      point_to_plane && options.grazing_weight,
-                      options.weighting == Weighting::kInverseSquareDepth,
-                      float(1.0 / (12.0 * camera.fx * camera.fy))};
+  const RowSettings s{depths.lo, depths.hi, float(options.truncation), point_to_plane,
+                      float(12.0 * camera.fx * camera.fy)};
   const int w = camera.width, h = camera.height;
   const std::vector<float> zeros(std::size_t(w), 0.0f);
   const float none = std::numeric_limits<float>::max();
@@ -467,7 +444,7 @@ void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
                           sums_start + 3 * w, sums_start + 4 * w, sums_start + 5 * w,
                           sums_start + 6 * w, sums_start + 7 * w};
     float* priors_start = sums_start + 8 * w;
-    float* weight = priors_start + 3 * w;
+    float* share = priors_start + 3 * w;
     const TilePriors priors{priors_start, priors_start + w, priors_start + 2 * w};
     for (int tr = r.begin(); tr < r.end(); ++tr) {
       std::fill(col_edges, col_edges + w, 0.0f);
@@ -501,10 +478,10 @@ void compute_pixel_planes(const DepthImage& depth, const PinholeCamera& camera,
         planes_of_row(up, row, down, xs.data(), ys[std::size_t(v)],
                       v > 0 ? ys[std::size_t(v) - 1] : 0.0f,
                       v + 1 < h ? ys[std::size_t(v) + 1] : 0.0f, w, priors, s, nx, ny, nz, offset,
-                      edge, weight);
+                      edge, share);
         const std::size_t at = std::size_t(v) * std::size_t(w);
         pack_row(w, nx, ny, nz, offset, planes.plane.data() + 4 * at);
-        std::copy(weight, weight + w, planes.weight.data() + at);
+        std::copy(share, share + w, planes.noise_share.data() + at);
         fold_row_into_columns(w, row, edge, v == 0 || v + 1 == h, s, col_edges, col_missing,
                               col_z_min);
       }

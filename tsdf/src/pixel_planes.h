@@ -32,9 +32,10 @@ constexpr int kExtentTileShift = 2;
 struct PixelPlanes {
   int width = 0, height = 0;
   std::vector<float> plane;  ///< 4 per pixel
-  /// Per pixel, the weight of its measurements before the drop-off behind the surface
-  /// (measurement_weight in pixel_planes.cpp); 0 where the pixel has no depth.
-  std::vector<float> weight;
+  /// Per pixel, the variance its depth noise gives its point along the ray over the variance of
+  /// a position across its footprint (noise_share in pixel_planes.cpp), for the kernel's
+  /// grazing factor; 0 where the pixel has no depth.
+  std::vector<float> noise_share;
   /// Per tile of kExtentTile^2 pixels (row-major, tile_cols per row): whether the visible surface
   /// ends inside it (a hole of missing pixels, or the near side of a depth jump larger than the
   /// truncation; neither scattered dropouts nor the image border end a surface), and its nearest

@@ -104,11 +104,13 @@ void find_blocks(TsdfVolume::Grids& grids, const std::vector<std::array<int, 3>>
 }
 
 detail::FrameKernel frame_kernel(const TsdfOptions& options, const detail::PixelPlanes& planes,
-                                 const float* neg_behind_limit, const ColorImage* color,
-                                 const PinholeCamera& camera, const Pose& T_world_camera) {
+                                 const float* neg_behind_limit, const DepthImage& depth,
+                                 const ColorImage* color, const PinholeCamera& camera,
+                                 const Pose& T_world_camera) {
   detail::FrameKernel f;
   f.planes = &planes;
-  f.weight = planes.weight.data();
+  f.depth = depth.data.data();
+  f.noise_share = planes.noise_share.data();
   f.rgb = color ? color->data.data() : nullptr;
   f.width = camera.width;
   f.height = camera.height;
@@ -121,6 +123,7 @@ detail::FrameKernel frame_kernel(const TsdfOptions& options, const detail::Pixel
   f.max_weight = float(options.max_weight);
   f.carve = options.carve_free_space;
   f.point_to_plane = options.distance == Distance::kPointToPlane;
+  f.grazing_weight = f.point_to_plane && options.grazing_weight;
   f.inverse_square = options.weighting == Weighting::kInverseSquareDepth;
   f.neg_behind_limit = neg_behind_limit;
   f.tile_cols = planes.tile_cols;
@@ -271,8 +274,8 @@ IntegrationStats TsdfVolume::integrate_pixels(const DepthImage& depth, const Col
   // (3) Update each block in its own task.
   const detail::FrameKernel f =
       frame_kernel(options_, scratch.planes,
-                   options_.bound_behind_band ? scratch.neg_behind_limit.data() : nullptr, color,
-                   camera, T_world_camera);
+                   options_.bound_behind_band ? scratch.neg_behind_limit.data() : nullptr, depth,
+                   color, camera, T_world_camera);
   const bool simd = options_.use_simd && detail::cpu_has_avx2();
   std::vector<Block>& blocks = scratch.blocks;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 8), [&](const auto& r) {

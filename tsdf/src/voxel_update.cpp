@@ -52,6 +52,23 @@ inline void fold_in_color(const BlockBuffers& b, const FrameKernel& f, int n, fl
   for (int ch = 0; ch < 3; ++ch) c[ch] = (c[ch] * w_old + float(rgb[ch]) * w) / w_sum;
 }
 
+/// A measurement's weight for its grazing angle: c (q + 1) / (c^2 q + 1) for cosine c between
+/// ray and normal and noise share q (PixelPlanes::noise_share). It is c times the variance a
+/// head-on view of the pixel would have over this one's along the normal: depth noise of
+/// deviation sigma moves the point by c sigma ray along the normal (sigma ray head-on), and the
+/// footprint adds the same variance at any angle. So grazing views weigh c where the footprint
+/// dominates (noise-free frames) and up to 1 / c where the depth noise does: their noise lies
+/// mostly along the surface.
+inline float grazing_factor(float cosine, float share) {
+  return cosine * (share + 1.0f) / (cosine * cosine * share + 1.0f);
+}
+
+__attribute__((target("avx2"))) inline __m256 grazing_factor(__m256 cosine, __m256 share) {
+  const __m256 one = _mm256_set1_ps(1.0f);
+  return _mm256_div_ps(_mm256_mul_ps(cosine, _mm256_add_ps(share, one)),
+                       _mm256_add_ps(_mm256_mul_ps(_mm256_mul_ps(cosine, cosine), share), one));
+}
+
 /// The planes of lanes lo and hi in the low and high halves of one register.
 __attribute__((target("avx2"))) inline __m256 two_planes(const float* planes, int lo, int hi) {
   return _mm256_set_m128(_mm_loadu_ps(planes + 4 * std::size_t(hi)),
@@ -218,12 +235,17 @@ __attribute__((target("avx2"))) inline void fold_column(const BlockBuffers& b, c
 /// 2, 4, 6 and 8 on sevenscenes.
 constexpr int kPrefetchAhead = 4;
 
-/// Asks for the cache lines of the planes of a column's pixels ahead of their use: the plane
-/// loads are what the kernel waits on (a 4.9 MB table read in no cache-friendly order).
-__attribute__((target("avx2"))) inline void prefetch_planes(const float* planes, const int px[8]) {
+/// Asks for the cache lines of the planes and noise shares of a column's pixels ahead of their
+/// use: the plane loads are what the kernel waits on (a 4.9 MB table read in no cache-friendly
+/// order), and the shares' gather would wait likewise. The 8 shares of a column mostly lie on
+/// one line: the first and last lanes' lines are asked for.
+__attribute__((target("avx2"))) inline void prefetch_planes(const float* planes,
+                                                            const float* shares, const int px[8]) {
   for (int k = 0; k < 8; ++k) {
     _mm_prefetch(reinterpret_cast<const char*>(planes + 4 * std::size_t(px[k])), _MM_HINT_T0);
   }
+  _mm_prefetch(reinterpret_cast<const char*>(shares + std::size_t(px[0])), _MM_HINT_T0);
+  _mm_prefetch(reinterpret_cast<const char*>(shares + std::size_t(px[7])), _MM_HINT_T0);
 }
 
 }  // namespace
@@ -265,10 +287,12 @@ void update_block_scalar(const BlockBuffers& b, const FrameKernel& f) {
                 : 1.0f;
         const float sdf = along_ray * cosine;
         if (f.neg_behind_limit && !(sdf >= f.neg_behind_limit[tile])) continue;
-        float w = f.weight[p];
-        // Voxblox's drop-off behind the surface: full weight down to -voxel, 0 at -truncation.
-        if (f.inverse_square && sdf < -f.voxel_size) {
-          w = w * ((f.truncation + sdf) * inv_trunc_minus_voxel);
+        float w = f.grazing_weight ? grazing_factor(cosine, f.noise_share[p]) : 1.0f;
+        if (f.inverse_square) {
+          const float d = f.depth[p];
+          w = w * (1.0f / (d * d));
+          // Voxblox's drop-off behind the surface: full weight down to -voxel, 0 at -truncation.
+          if (sdf < -f.voxel_size) w = w * ((f.truncation + sdf) * inv_trunc_minus_voxel);
         }
         if (!(w > 0)) continue;
         const int n = (i << 6) | (j << 3) | k;
@@ -295,11 +319,11 @@ __attribute__((target("avx2"))) void update_block_avx2(const BlockBuffers& b,
   BlockProjection proj;
   project_block(base, f, proj);
   for (int q = 0; q < std::min(kPrefetchAhead, proj.count); ++q) {
-    prefetch_planes(planes, proj.pixel[proj.columns[q]]);
+    prefetch_planes(planes, f.noise_share, proj.pixel[proj.columns[q]]);
   }
   for (int q = 0; q < proj.count; ++q) {
     if (q + kPrefetchAhead < proj.count) {
-      prefetch_planes(planes, proj.pixel[proj.columns[q + kPrefetchAhead]]);
+      prefetch_planes(planes, f.noise_share, proj.pixel[proj.columns[q + kPrefetchAhead]]);
     }
     const int n = proj.columns[q], i = n / kDim, j = n % kDim;
     const Column c = column_of(base, f, i, j);
@@ -328,8 +352,13 @@ __attribute__((target("avx2"))) void update_block_avx2(const BlockBuffers& b,
       band = _mm256_and_ps(band, _mm256_cmp_ps(sdf, limit, _CMP_GE_OQ));
     }
     const __m256i pixel = _mm256_load_si256(reinterpret_cast<const __m256i*>(px));
-    __m256 w = _mm256_mask_i32gather_ps(zero, f.weight, pixel, band, 4);
+    __m256 w = one;
+    if (f.grazing_weight) {
+      w = grazing_factor(cosine, _mm256_mask_i32gather_ps(zero, f.noise_share, pixel, band, 4));
+    }
     if (f.inverse_square) {
+      const __m256 d = _mm256_mask_i32gather_ps(one, f.depth, pixel, band, 4);
+      w = _mm256_mul_ps(w, _mm256_div_ps(one, _mm256_mul_ps(d, d)));
       const __m256 dropped = _mm256_mul_ps(w, _mm256_mul_ps(_mm256_add_ps(trunc, sdf), drop_scale));
       w = _mm256_blendv_ps(w, dropped, _mm256_cmp_ps(sdf, minus_voxel, _CMP_LT_OQ));
     }

@@ -24,14 +24,16 @@ struct BlockBuffers {
 /// Everything the update needs from one frame, in float.
 struct FrameKernel {
   const PixelPlanes* planes;
-  const float* weight;      ///< per pixel, its measurements' weight (PixelPlanes::weight)
-  const std::uint8_t* rgb;  ///< null without colour
+  const float* depth;        ///< the frame's depth image (for the 1 / z^2 weight)
+  const float* noise_share;  ///< per pixel, PixelPlanes::noise_share (for the grazing factor)
+  const std::uint8_t* rgb;   ///< null without colour
   int width, height;
   float fx, fy, cx, cy;
   float truncation, voxel_size, max_weight;
   bool carve;           ///< also update voxels in front of the band (to +truncation)
   bool point_to_plane;  ///< the distance is the along-ray distance times the plane's cosine
-  bool inverse_square;  ///< Voxblox's drop-off behind the surface
+  bool grazing_weight;  ///< weight times grazing_factor (voxel_update.cpp)
+  bool inverse_square;  ///< weight times 1 / depth^2, and Voxblox's drop-off behind the surface
   double origin_c[3];   ///< camera-frame position of voxel index (0, 0, 0)
   float step_x[3], step_y[3], step_z[3];  ///< camera-frame step per voxel index
   float z_steps[3][8];                    ///< step_z * k for k = 0..7, per component

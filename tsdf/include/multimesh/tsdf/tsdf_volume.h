@@ -47,7 +47,7 @@ struct TsdfOptions {
   /// normal. Depth noise of deviation sigma (measured in the pixel's 4 x 4 tile) moves the point
   /// by c sigma ray along the normal; the footprint adds d^2 / (12 fx fy) at any angle. So on
   /// noise-free frames grazing views count c, and where the depth noise dominates up to 1 / c:
-  /// their noise lies mostly along the surface (measurement_weight in pixel_planes.cpp).
+  /// their noise lies mostly along the surface (grazing_factor in voxel_update.cpp).
   bool grazing_weight = true;
   /// Also update voxels of the touched blocks that lie more than `truncation` in front of the
   /// surface (to +truncation), as Open3D and Voxblox's voxel carving do. Off by default: a grazing
