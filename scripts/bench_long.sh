@@ -3,7 +3,7 @@
 # built-in defaults on synthetic sequences of growing length, each under /usr/bin/time for its
 # peak resident memory. Prints per run: robots x frames, wall seconds, milliseconds per frame,
 # peak RSS, and the stages that took longest (report.json); then whether time grew linearly
-# (seconds per frame within 1.5x of the shortest run's) and every peak stayed under 4 GB. On the
+# (seconds per frame within 1.5x of the shortest run's) and every peak stayed within 2 GB. On the
 # first size it also measures `run --resume` after the run (its stored stages kept): the time a
 # resumed run saves. The datasets are made in OUT_DIR and removed after each run.
 #
@@ -65,7 +65,7 @@ for size in "${sizes[@]}"; do
   ms=$(python3 -c "print(f'{1000 * $seconds / $total_frames:.1f}')")
   printf '%-9s %8.1f %9s %7.2f GB %12.1f  %s\n' "$size" "$seconds" "$ms" \
     "$(python3 -c "print($peak_kb / 1048576)")" "$synth_s" "$(slowest_stages "$run/report.json")"
-  python3 -c "import sys; sys.exit(0 if $peak_kb <= 4 * 1048576 else 1)" || verdict="over 4 GB at $size"
+  python3 -c "import sys; sys.exit(0 if $peak_kb <= 2 * 1048576 else 1)" || verdict="over 2 GB at $size"
   if [[ -z $first_ms ]]; then
     first_ms=$ms
     read -r resumed _ < <(measure "$out/resume_$size.log" "$mm" run "$data" -o "$run" --resume)
@@ -77,4 +77,4 @@ for size in "${sizes[@]}"; do
   fi
   rm -rf "$data" "$run"
 done
-echo "verdict (peak RSS <= 4 GB, ms/frame within 1.5x of the shortest run's): $verdict"
+echo "verdict (peak RSS <= 2 GB, ms/frame within 1.5x of the shortest run's): $verdict"
