@@ -61,6 +61,15 @@ struct SubmapMeshes {
     blocks += volume.blocks();
     memory_bytes = std::max(memory_bytes, volume.memory_bytes());
   }
+
+  /// The meshes and sizes handed to the map they were made for.
+  void move_into(FusedMap& map) {
+    map.mesh = std::move(mesh);
+    map.submaps = std::move(submaps);
+    map.active_voxels = active_voxels;
+    map.blocks = blocks;
+    map.memory_bytes = memory_bytes;
+  }
 };
 
 /// Closed sub-maps meshed, appended and freed in a TBB task while the loop fuses the next one's
@@ -214,11 +223,7 @@ class FusionLoop {
     const Stopwatch watch;
     SubmapMeshes meshes = mesher_.take(*volume_, submap_first_, out_.fused_stamps.back());
     out_.mesh_seconds += watch.seconds();
-    out_.mesh = std::move(meshes.mesh);
-    out_.submaps = std::move(meshes.submaps);
-    out_.active_voxels = meshes.active_voxels;
-    out_.blocks = meshes.blocks;
-    out_.memory_bytes = meshes.memory_bytes;
+    meshes.move_into(out_);
     return std::move(out_);
   }
 
@@ -383,11 +388,7 @@ FusedMap RidingFusion::finish() {
   const double last = s.out.fused_stamps.empty() ? s.first_stamp : s.out.fused_stamps.back();
   meshes.append(s.volume, submap_meshing(s.config), s.first_stamp, last);
   s.out.mesh_seconds = watch.seconds();
-  s.out.mesh = std::move(meshes.mesh);
-  s.out.submaps = std::move(meshes.submaps);
-  s.out.active_voxels = meshes.active_voxels;
-  s.out.blocks = meshes.blocks;
-  s.out.memory_bytes = meshes.memory_bytes;
+  meshes.move_into(s.out);
   return std::move(s.out);
 }
 
