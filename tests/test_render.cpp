@@ -403,6 +403,29 @@ struct Picture {
   ColorImage image;
 };
 
+/// The test scene recorded from its orbit, and two maps of it seen from the same poses: the scene
+/// moved by 2 cm ("before") and the scene itself ("after").
+struct TwoMapRecording {
+  explicit TwoMapRecording(const std::string& name)
+      : dir(name),
+        poses(orbit_of_test_scene()),
+        robot(record(test_scene(), poses, cam, dir.path())),
+        before_mesh(displaced_test_scene()),
+        after_mesh(test_scene()),
+        before(before_mesh, SceneUse::kFewViews),
+        after(after_mesh) {}
+  std::vector<ConsistencyView> views() const {
+    return {{"before", &before, &poses}, {"after", &after, &poses}};
+  }
+
+  test::TempDir dir;
+  PinholeCamera cam{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
+  Trajectory poses;
+  RobotRecording robot;
+  TriangleMesh before_mesh, after_mesh;
+  RayCaster before, after;
+};
+
 struct PassOutput {
   ConsistencyPassResult result;
   std::vector<Picture> pictures;
@@ -421,14 +444,11 @@ PassOutput run_pass(const RobotRecording& robot, const std::vector<ConsistencyVi
 }
 
 TEST(ConsistencyPass, FiguresAndPicturesEqualAFrameByFrameWalkWithEveryChannel) {
-  const test::TempDir dir("consistency_pass");
-  const PinholeCamera cam{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
-  const Trajectory poses = orbit_of_test_scene();
-  const RobotRecording robot = record(test_scene(), poses, cam, dir.path());
-  const TriangleMesh before_mesh = displaced_test_scene(), after_mesh = test_scene();
-  const RayCaster before(before_mesh, SceneUse::kFewViews), after(after_mesh);
-  const std::vector<ConsistencyView> views = {{"before", &before, &poses},
-                                              {"after", &after, &poses}};
+  const TwoMapRecording rec("consistency_pass");
+  const PinholeCamera& cam = rec.cam;
+  const Trajectory& poses = rec.poses;
+  const RobotRecording& robot = rec.robot;
+  const std::vector<ConsistencyView> views = rec.views();
   const PassOutput pass = run_pass(robot, views, 3);
 
   // The reference: every frame read with its colour, each map traced with every channel.
@@ -474,7 +494,7 @@ TEST(ConsistencyPass, FiguresAndPicturesEqualAFrameByFrameWalkWithEveryChannel) 
     const ColorImage shaded = shaded_color(rendered_of_picture[p], cam);
     char name[32];
     std::snprintf(name, sizeof name, "%06zu.png", 2 + 4 * p);
-    const ColorImage recorded = read_color_image(dir.path() / "rgb" / name);
+    const ColorImage recorded = read_color_image(rec.dir.path() / "rgb" / name);
     std::size_t differing = 0;
     for (int v = 0; v < cam.height; ++v) {
       for (int u = 0; u < cam.width; ++u) {
@@ -489,14 +509,11 @@ TEST(ConsistencyPass, FiguresAndPicturesEqualAFrameByFrameWalkWithEveryChannel) 
 }
 
 TEST(ConsistencyPass, SameFiguresAndPicturesForAnyThreadCount) {
-  const test::TempDir dir("consistency_threads");
-  const PinholeCamera cam{160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
-  const Trajectory poses = orbit_of_test_scene();
-  const RobotRecording robot = record(test_scene(), poses, cam, dir.path());
-  const TriangleMesh before_mesh = displaced_test_scene(), after_mesh = test_scene();
-  const RayCaster before(before_mesh, SceneUse::kFewViews), after(after_mesh);
-  const std::vector<ConsistencyView> views = {{"before", &before, &poses},
-                                              {"after", &after, &poses}};
+  const TwoMapRecording rec("consistency_threads");
+  const PinholeCamera& cam = rec.cam;
+  const Trajectory& poses = rec.poses;
+  const RobotRecording& robot = rec.robot;
+  const std::vector<ConsistencyView> views = rec.views();
   PassOutput one;
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
