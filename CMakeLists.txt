@@ -90,7 +90,13 @@ add_library(mm_rosbag INTERFACE)
 target_include_directories(mm_rosbag SYSTEM INTERFACE ${ROSBAG_ROS2_INCLUDE_DIRS})
 target_link_libraries(mm_rosbag INTERFACE ${ROSBAG_STORAGE_LIBRARY} PkgConfig::ROSCPP_SERIALIZATION)
 
+# A fleet over several processes (mpi/): Debian's Open MPI.
+# Its C interface, from C++: the C++ bindings are deprecated and left out.
+set(MPI_CXX_SKIP_MPICXX ON)
+find_package(MPI REQUIRED COMPONENTS CXX)
+
 add_subdirectory(data)
+add_subdirectory(mpi)
 add_subdirectory(bag)
 add_subdirectory(tsdf)
 add_subdirectory(meshing)

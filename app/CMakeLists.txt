@@ -17,7 +17,7 @@ add_executable(multimesh
   cmd_grid.cpp
 )
 target_link_libraries(multimesh PRIVATE mm_synth mm_render)
-target_link_libraries(multimesh PRIVATE mm_pgo)
+target_link_libraries(multimesh PRIVATE mm_pgo mm_mpi)
 target_link_libraries(multimesh PRIVATE mm_tsdf mm_meshing)
 target_link_libraries(multimesh PRIVATE mm_data CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 target_link_libraries(multimesh PRIVATE mm_pipeline TBB::tbb)

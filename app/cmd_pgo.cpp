@@ -1,6 +1,7 @@
 // `multimesh pgo GRAPH.g2o [MORE.g2o ...] -o OUT.g2o`: robust pose-graph optimisation (seed section
 // 3.1). A multi-robot graph (GTSAM symbol keys of more than one robot) is first robustly
-// initialised (equations 4-6) into the lowest robot's frame.
+// initialised (equations 4-6) into the lowest robot's frame. With --mpi (under mpirun) the files
+// are shared out over the ranks and the back end runs distributed (pgo/distributed.h).
 
 #include <spdlog/spdlog.h>
 
@@ -13,6 +14,8 @@
 #include "commands.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/io.h"
+#include "multimesh/mpi/mpi_exchange.h"
+#include "multimesh/pgo/distributed.h"
 #include "multimesh/pgo/optimize.h"
 #include "multimesh/pgo/robust_init.h"
 
@@ -26,6 +29,8 @@ struct PgoCommand {
   std::string robust = "gnc";
   std::string init = "chordal";
   bool robust_init = true;
+  bool mpi = false;
+  std::string mpi_mode = "distributed";
   pgo::PgoOptions options;
   pgo::RobustInitOptions init_options;
 };
@@ -62,15 +67,53 @@ nlohmann::json init_json(const pgo::RobustInitResult& init) {
           {"pairs", pairs}};
 }
 
+void set_options(PgoCommand& c) {
+  c.options.robust = c.robust == "none" ? pgo::Robust::kNone : pgo::Robust::kGnc;
+  c.options.init = c.init == "vertices"   ? pgo::Init::kVertices
+                   : c.init == "odometry" ? pgo::Init::kOdometry
+                                          : pgo::Init::kChordal;
+}
+
+// The optimised graph and the summary (on rank 0 of a distributed run).
+void report(const PgoCommand& c, const pgo::PgoResult& r, nlohmann::json stats) {
+  write_g2o(c.output, r.graph);
+  nlohmann::json rejected = nlohmann::json::array();
+  for (std::size_t e = 0; e < r.graph.edges.size(); ++e) {
+    if (r.graph.edges[e].kind == EdgeKind::kLoopClosure && !r.inlier[e]) {
+      rejected.push_back({r.graph.edges[e].from, r.graph.edges[e].to});
+    }
+  }
+  spdlog::info(
+      "pgo: {} poses, {} edges; cost {:.6g} (from {:.6g}); {} loop closures kept, {} rejected; "
+      "{} LM + {} Newton iterations, {} GNC steps; {:.2f} s",
+      r.graph.vertices.size(), r.graph.edges.size(), r.cost, r.initial_cost, r.inliers, r.outliers,
+      r.iterations, r.newton_iterations, r.gnc_iterations, r.seconds);
+  if (c.stats.empty()) return;
+  stats["cost"] = r.cost;
+  stats["initial_cost"] = r.initial_cost;
+  stats["seconds"] = r.seconds;
+  stats["initialization_seconds"] = r.initialization_seconds;
+  stats["iterations"] = r.iterations;
+  stats["newton_iterations"] = r.newton_iterations;
+  stats["gnc_iterations"] = r.gnc_iterations;
+  stats["gnc_relaxation_iterations"] = r.gnc_relaxation_iterations;
+  stats["inliers"] = r.inliers;
+  stats["outliers"] = r.outliers;
+  stats["rejected_edges"] = rejected;
+  stats["edge_weights"] = r.edge_weights;
+  stats["components"] = r.components;
+  stats["converged"] = r.converged;
+  stats["poses"] = r.graph.vertices.size();
+  stats["edges"] = r.graph.edges.size();
+  write_text_file_atomically(c.stats, stats.dump(2) + "\n");
+}
+
 void run(PgoCommand& c) {
   std::vector<std::filesystem::path> files(c.graphs.begin(), c.graphs.end());
   PoseGraph graph = read_g2o(files);
   std::set<char> robots;
   for (const auto& [key, pose] : graph.vertices) robots.insert(key_robot(key));
-  c.options.robust = c.robust == "none" ? pgo::Robust::kNone : pgo::Robust::kGnc;
-  c.options.init = c.init == "vertices"   ? pgo::Init::kVertices
-                   : c.init == "odometry" ? pgo::Init::kOdometry
-                                          : pgo::Init::kChordal;
+  set_options(c);
   nlohmann::json stats;
   if (robots.size() > 1 && c.robust_init) {
     const pgo::RobustInitResult init = pgo::robust_initialize(graph, c.init_options);
@@ -81,38 +124,75 @@ void run(PgoCommand& c) {
     c.options.initialization_weights = init.edge_weights;
     stats["initialization"] = init_json(init);
   }
-  const pgo::PgoResult r = pgo::optimize_pose_graph(graph, c.options);
-  write_g2o(c.output, r.graph);
+  report(c, pgo::optimize_pose_graph(graph, c.options), stats);
+}
 
-  nlohmann::json rejected = nlohmann::json::array();
-  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
-    if (graph.edges[e].kind == EdgeKind::kLoopClosure && !r.inlier[e]) {
-      rejected.push_back({graph.edges[e].from, graph.edges[e].to});
-    }
+// Every rank's messages per stage, gathered on rank 0 for the summary.
+nlohmann::json traffic_json(Exchange& exchange) {
+  nlohmann::json mine = nlohmann::json::object();
+  for (const auto& [stage, t] : exchange.traffic()) {
+    mine[stage] = {
+        {"bytes_sent", t.sent}, {"bytes_received", t.received}, {"collectives", t.messages}};
   }
-  spdlog::info(
-      "pgo: {} poses, {} edges; cost {:.6g} (from {:.6g}); {} loop closures kept, {} rejected; "
-      "{} LM + {} Newton iterations, {} GNC steps; {:.2f} s",
-      graph.vertices.size(), graph.edges.size(), r.cost, r.initial_cost, r.inliers, r.outliers,
-      r.iterations, r.newton_iterations, r.gnc_iterations, r.seconds);
-  if (!c.stats.empty()) {
-    stats["cost"] = r.cost;
-    stats["initial_cost"] = r.initial_cost;
-    stats["seconds"] = r.seconds;
-    stats["initialization_seconds"] = r.initialization_seconds;
-    stats["iterations"] = r.iterations;
-    stats["newton_iterations"] = r.newton_iterations;
-    stats["gnc_iterations"] = r.gnc_iterations;
-    stats["gnc_relaxation_iterations"] = r.gnc_relaxation_iterations;
-    stats["inliers"] = r.inliers;
-    stats["outliers"] = r.outliers;
-    stats["rejected_edges"] = rejected;
-    stats["edge_weights"] = r.edge_weights;
-    stats["components"] = r.components;
-    stats["converged"] = r.converged;
-    stats["poses"] = graph.vertices.size();
-    stats["edges"] = graph.edges.size();
-    write_text_file_atomically(c.stats, stats.dump(2) + "\n");
+  const std::vector<std::string> all = exchange.all_gather(mine.dump());
+  nlohmann::json ranks = nlohmann::json::array();
+  for (const std::string& text : all) ranks.push_back(nlohmann::json::parse(text));
+  return ranks;
+}
+
+void run_over_ranks(PgoCommand& c, MpiExchange& exchange) {
+  const std::vector<std::filesystem::path> files(c.graphs.begin(), c.graphs.end());
+  const std::vector<std::size_t> mine =
+      pgo::files_of_rank(files.size(), exchange.rank(), exchange.size());
+  PoseGraphShare share;
+  std::string error;
+  try {
+    share = read_g2o_share(files, mine);
+  } catch (const InputError& e) {
+    error = e.what();
+  }
+  if (const std::string first = exchange.first_error(error); !first.empty())
+    throw InputError(first);
+  set_options(c);
+  pgo::DistributedOptions options;
+  options.mode =
+      c.mpi_mode == "gather" ? pgo::DistributedMode::kGather : pgo::DistributedMode::kDistributed;
+  options.pgo = c.options;
+  options.init = c.init_options;
+  options.robust_init = c.robust_init;
+  options.file_names = c.graphs;
+  const pgo::DistributedResult r = pgo::optimize_distributed(std::move(share), exchange, options);
+  const nlohmann::json traffic = traffic_json(exchange);
+  if (exchange.rank() != 0) return;
+  nlohmann::json stats;
+  if (r.initialized) {
+    spdlog::info("pgo: robust initialisation placed {} robots (robot {}'s frame is the world)",
+                 r.init.T_world_robot.size(), robot_label(r.init.root));
+    stats["initialization"] = init_json(r.init);
+  }
+  spdlog::info("pgo: {} ranks, {} mode: {} sweeps ({} GNC) over {} colours", exchange.size(),
+               c.mpi_mode, r.sweeps, r.gnc_sweeps, r.colours);
+  stats["ranks"] = exchange.size();
+  stats["mpi_mode"] = c.mpi_mode;
+  stats["sweeps"] = r.sweeps;
+  stats["gnc_sweeps"] = r.gnc_sweeps;
+  stats["colours"] = r.colours;
+  stats["traffic"] = traffic;
+  report(c, r.pgo, stats);
+}
+
+// A distributed run: an error found on one rank alone ends every rank (MPI_Abort), since the
+// others would wait for its messages forever; errors all ranks agree on end each normally.
+void run_distributed(PgoCommand& c) {
+  MpiExchange exchange;
+  if (exchange.rank() != 0) spdlog::set_level(spdlog::level::critical);
+  try {
+    run_over_ranks(c, exchange);
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    spdlog::critical("rank {}: {}", exchange.rank(), e.what());
+    exchange.abort(1);
   }
 }
 
@@ -144,8 +224,15 @@ void add_pgo_command(CLI::App& app, int& exit_code) {
                   "Robust initialisation: inlier closures a robot pair needs")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  cmd->add_flag("--mpi", c->mpi,
+                "Share the files out over the ranks of mpirun (contiguous blocks in the order "
+                "given), rank 0 writing the outputs");
+  cmd->add_option("--mpi-mode", c->mpi_mode,
+                  "With --mpi: gather the graph on rank 0, or solve it distributed")
+      ->check(CLI::IsMember({"distributed", "gather"}))
+      ->capture_default_str();
   cmd->callback([c, &exit_code] {
-    run(*c);
+    c->mpi ? run_distributed(*c) : run(*c);
     exit_code = 0;
   });
 }

@@ -10,7 +10,7 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
 set(MM_INSTALLED_STAGES data tsdf meshing pgo registration odometry loops deform render synth
-                        pipeline bag grid report)
+                        pipeline bag grid report mpi)
 set(MM_PACKAGE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/multimesh)
 
 foreach(stage ${MM_INSTALLED_STAGES})

@@ -25,6 +25,7 @@ add_library(mm_data
   src/obj_writer.cpp
   src/assimp_reader.cpp
   src/g2o_io.cpp
+  src/exchange.cpp
   src/odometry_stats_io.cpp
   src/occupancy_map_io.cpp
 )

@@ -2,12 +2,16 @@
 add_library(mm_pgo
   src/chordal_residual.cpp
   src/graph_checks.cpp
+  src/relaxation_systems.cpp
   src/chordal_init.cpp
   src/ceres_solver.cpp
   src/newton_refine.cpp
   src/gnc.cpp
   src/optimize.cpp
   src/robust_init.cpp
+  src/distributed_graph.cpp
+  src/distributed_descent.cpp
+  src/distributed.cpp
   src/trajectory_metrics.cpp
   src/outliers.cpp
 )

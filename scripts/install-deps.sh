@@ -15,6 +15,7 @@ packages=(
   chromium  # tests/test_report.cpp only: the run's page read by a headless browser
   # bag/ (multimesh import-bag): ROS 1 bags read without ROS, and the messages they hold.
   librosbag-storage-dev libsensor-msgs-dev libnav-msgs-dev libtf2-msgs-dev libgeometry-msgs-dev
+  libopenmpi-dev openmpi-bin  # mpi/: a fleet over several processes (mpirun)
 )
 # Benchmark anchors only (Open3D, the reference we measure against); not needed to build or test.
 # time: /usr/bin/time's peak memory for scripts/bench_long.sh.

@@ -47,6 +47,25 @@ mm_add_test(test_tsdf LIBS mm_tsdf TBB::tbb)
 mm_add_test(test_meshing LIBS mm_meshing TBB::tbb)
 mm_add_test(test_deform LIBS mm_deform Ceres::ceres)  # Ceres: the eq. 11 energy test
 mm_add_test(test_pgo LIBS mm_pgo mm_data)
+# The back end over MPI ranks: one executable, run by mpirun on 1, 2 and 3 ranks (its own main).
+add_executable(test_pgo_distributed test_pgo_distributed.cpp)
+target_link_libraries(test_pgo_distributed PRIVATE mm_pgo mm_mpi mm_data GTest::gtest)
+target_include_directories(test_pgo_distributed PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(test_pgo_distributed PRIVATE MM_SHARED_DIR="${MM_SHARED_DIR}")
+if(MPIEXEC_EXECUTABLE)
+  foreach(n 1 2 3)
+    add_test(NAME pgo_distributed.ranks_${n}
+             COMMAND ${MPIEXEC_EXECUTABLE} --allow-run-as-root --oversubscribe ${MPIEXEC_NUMPROC_FLAG}
+                     ${n} $<TARGET_FILE:test_pgo_distributed>)
+    set_tests_properties(pgo_distributed.ranks_${n} PROPERTIES LABELS "pgo_distributed"
+                         TIMEOUT 900 PROCESSORS ${n})
+  endforeach()
+else()
+  # Outside CI a machine without mpirun skips these (77); under CI=true it is a failure.
+  add_test(NAME pgo_distributed.mpirun_missing
+           COMMAND sh -c "echo 'mpirun not found (Debian package openmpi-bin)'; [ \"$CI\" != true ] && exit 77; exit 1")
+  set_tests_properties(pgo_distributed.mpirun_missing PROPERTIES SKIP_RETURN_CODE 77)
+endif()
 mm_add_test(test_registration LIBS mm_registration)
 mm_add_test(test_pipeline LIBS mm_pipeline mm_synth mm_meshing nlohmann_json::nlohmann_json
             SLOW "PipelineEndToEnd.*")

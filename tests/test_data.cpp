@@ -1442,6 +1442,59 @@ TEST(G2o, MultiRobotFilesMergeAndDropRepeatedInterRobotEdges) {
   EXPECT_EQ(mm::key_robot(graph.vertices.begin()->first), 'a');
 }
 
+TEST(G2o, SharesMergedAreTheGraphReadWhole) {
+  // Three files, each robot's in one, shared out as a distributed run would: file 0 alone, files
+  // 1-2 together. Every edge of the shares, put together and merged, is read_g2o's list: the same
+  // edges in the same order, a copy in another file dropped, a repeat within one file kept.
+  TempDir dir;
+  const mm::Key a0 = mm::make_key('a', 0), a1 = mm::make_key('a', 1);
+  const mm::Key b0 = mm::make_key('b', 0), c0 = mm::make_key('c', 0);
+  write_text(dir / "a.g2o", g2o_vertex(a0, 0) + g2o_vertex(a1, 1) + g2o_edge(a0, a1) +
+                                g2o_edge(a1, b0) + g2o_edge(a1, c0));
+  write_text(dir / "b.g2o", g2o_vertex(b0, 5) + g2o_edge(a1, b0) + g2o_edge(a1, b0));
+  write_text(dir / "c.g2o", g2o_vertex(c0, 7) + g2o_edge(a1, c0) + g2o_edge(b0, c0));
+  const std::vector<std::filesystem::path> files = {dir / "a.g2o", dir / "b.g2o", dir / "c.g2o"};
+  const mm::PoseGraph whole = mm::read_g2o(files);
+  ASSERT_EQ(whole.edges.size(), 5u);  // a0-a1, a1-b0, a1-c0, a1-b0 (b's second), b0-c0
+
+  const mm::PoseGraphShare first = mm::read_g2o_share(files, {0});
+  const mm::PoseGraphShare rest = mm::read_g2o_share(files, {1, 2});
+  EXPECT_EQ(first.vertices.size(), 2u);
+  EXPECT_EQ(rest.vertices.size(), 2u);
+  EXPECT_EQ(first.edges.size(), 3u);  // edges to b and c kept though their vertices are elsewhere
+  EXPECT_EQ(rest.edges.size(), 4u);   // b's a1-b0 twice, c's a1-c0, b0-c0
+  EXPECT_EQ(rest.origins[0].file, 1u);
+  EXPECT_EQ(rest.origins[0].line, 2u);
+  mm::PoseGraphShare both = rest;  // in the wrong order on purpose: merging sorts by origin
+  both.edges.insert(both.edges.end(), first.edges.begin(), first.edges.end());
+  both.origins.insert(both.origins.end(), first.origins.begin(), first.origins.end());
+  const mm::PoseGraphShare merged = mm::merge_edge_copies(both);
+  ASSERT_EQ(merged.edges.size(), whole.edges.size());
+  for (std::size_t e = 0; e < whole.edges.size(); ++e) {
+    EXPECT_EQ(merged.edges[e].from, whole.edges[e].from) << e;
+    EXPECT_EQ(merged.edges[e].to, whole.edges[e].to) << e;
+  }
+  EXPECT_EQ(merged.origins[3].file, 1u);  // the kept repeat is b's second a1-b0
+  EXPECT_EQ(merged.origins[3].line, 3u);
+}
+
+TEST(G2o, PerRobotFilesReadBackAsTheGraph) {
+  TempDir dir;
+  const mm::Key a0 = mm::make_key('a', 0), a1 = mm::make_key('a', 1);
+  const mm::Key b0 = mm::make_key('b', 0);
+  write_text(dir / "g.g2o", g2o_vertex(a0, 0) + g2o_vertex(a1, 1) + g2o_vertex(b0, 2) +
+                                g2o_edge(a0, a1) + g2o_edge(b0, a1) + g2o_edge(a1, b0));
+  const mm::PoseGraph graph = mm::read_g2o({dir / "g.g2o"});
+  const std::vector<std::filesystem::path> files = mm::write_g2o_per_robot(dir.path(), graph);
+  ASSERT_EQ(files.size(), 2u);
+  EXPECT_EQ(files[0].filename(), "a.g2o");
+  EXPECT_EQ(files[1].filename(), "b.g2o");
+  const mm::PoseGraph back = mm::read_g2o(files);
+  EXPECT_EQ(back.vertices.size(), 3u);
+  EXPECT_EQ(back.edges.size(), 3u);  // each edge once, in the file of its first vertex
+  EXPECT_EQ(mm::read_g2o_share(files, {1}).edges.size(), 1u);  // b0-a1
+}
+
 TEST(G2o, BadGraphsNameFileAndLine) {
   TempDir dir;
   const std::string head = g2o_vertex(0, 0) + g2o_vertex(1, 1);  // lines 1-2

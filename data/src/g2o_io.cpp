@@ -10,6 +10,7 @@
 #include <map>
 #include <set>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "line_reader.h"
@@ -27,10 +28,7 @@ constexpr const char* kEdgeTag = "EDGE_SE3:QUAT";
 // 4x4 pose matrix agrees this closely: the shared files print 6-7 decimals.
 constexpr double kSameValueTolerance = 1e-6;
 
-struct Origin {
-  std::size_t file = 0;  // index into the list of files
-  std::size_t line = 0;
-};
+using Origin = G2oOrigin;
 
 Pose parse_pose(const detail::LineReader& reader, const std::vector<std::string_view>& tokens,
                 std::size_t first) {
@@ -86,6 +84,31 @@ bool same_edge(const PoseGraphEdge& a, const PoseGraphEdge& b) {
 
 /// Reads files one after the other into one graph, remembering where each item came from so that
 /// errors found only at the end (an edge to a vertex no file defines) still name a file and line.
+}  // namespace
+
+// An inter-robot edge appears in both robots' files: the copy from another file is the same
+// measurement, not a second one, and is dropped. Repeats within one file are kept (two sensors
+// can measure the same pair). Each kept edge can absorb one copy per other file: a file that
+// repeats a measurement twice has two copies, matching two kept edges, not one.
+bool G2oEdgeCopies::keep(const PoseGraphEdge& edge, G2oOrigin origin) {
+  std::vector<std::size_t>& same_pair = kept_of_pair_[{edge.from, edge.to}];
+  for (std::size_t k : same_pair) {
+    Kept& kept = kept_[k];
+    if (kept.origin.file != origin.file && kept.absorbed_files.count(origin.file) == 0 &&
+        same_edge(kept.edge, edge)) {
+      kept.absorbed_files.insert(origin.file);
+      return false;
+    }
+  }
+  same_pair.push_back(kept_.size());
+  kept_.push_back({edge, origin, {}});
+  return true;
+}
+
+namespace {
+
+/// Reads files one after the other into one graph, remembering where each item came from so that
+/// errors found only at the end (an edge to a vertex no file defines) still name a file and line.
 class G2oReader {
  public:
   explicit G2oReader(const std::vector<fs::path>& files) : files_(files) {}
@@ -94,6 +117,15 @@ class G2oReader {
     for (std::size_t f = 0; f < files_.size(); ++f) read_file(f);
     check_edge_vertices();
     return std::move(graph_);
+  }
+
+  /// Only the files `mine`; edges may name vertices that these files do not define.
+  PoseGraphShare read_share(const std::vector<std::size_t>& mine) {
+    for (std::size_t f : mine) {
+      if (f >= files_.size()) throw std::invalid_argument("read_g2o_share: no such file index");
+      read_file(f);
+    }
+    return {std::move(graph_.vertices), std::move(graph_.edges), std::move(edge_origin_)};
   }
 
  private:
@@ -157,25 +189,10 @@ class G2oReader {
     }
   }
 
-  // An inter-robot edge appears in both robots' files: the copy from another file is the same
-  // measurement, not a second one, and is dropped. Repeats within one file are kept (two sensors
-  // can measure the same pair).
-  // Each kept edge can absorb one copy per other file: a file that repeats a measurement twice
-  // has two copies, matching two kept edges, not one.
   void add_edge(PoseGraphEdge edge, Origin origin) {
-    std::vector<std::size_t>& same_pair = edges_of_pair_[{edge.from, edge.to}];
-    for (std::size_t e : same_pair) {
-      std::set<std::size_t>& absorbed = files_absorbed_[e];
-      if (edge_origin_[e].file != origin.file && absorbed.count(origin.file) == 0 &&
-          same_edge(graph_.edges[e], edge)) {
-        absorbed.insert(origin.file);
-        return;
-      }
-    }
-    same_pair.push_back(graph_.edges.size());
+    if (!copies_.keep(edge, origin)) return;
     graph_.edges.push_back(std::move(edge));
     edge_origin_.push_back(origin);
-    files_absorbed_.emplace_back();
   }
 
   void check_edge_vertices() const {
@@ -194,8 +211,7 @@ class G2oReader {
   PoseGraph graph_;
   std::map<Key, Origin> vertex_origin_;
   std::vector<Origin> edge_origin_;
-  std::vector<std::set<std::size_t>> files_absorbed_;  // per kept edge: files whose copy it is
-  std::map<std::pair<Key, Key>, std::vector<std::size_t>> edges_of_pair_;
+  G2oEdgeCopies copies_;
   std::set<std::string> warned_tags_;
   std::size_t cross_blocks_dropped_ = 0;  // in the current file
   std::size_t first_dropped_line_ = 0;
@@ -206,6 +222,45 @@ class G2oReader {
 PoseGraph read_g2o(const std::vector<fs::path>& files) {
   if (files.empty()) throw InputError("read_g2o: no g2o file given");
   return G2oReader(files).read();
+}
+
+PoseGraphShare read_g2o_share(const std::vector<fs::path>& files,
+                              const std::vector<std::size_t>& mine) {
+  return G2oReader(files).read_share(mine);
+}
+
+PoseGraphShare merge_edge_copies(PoseGraphShare share) {
+  std::vector<std::size_t> order(share.edges.size());
+  for (std::size_t e = 0; e < order.size(); ++e) order[e] = e;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    const G2oOrigin& x = share.origins[a];
+    const G2oOrigin& y = share.origins[b];
+    return std::tie(x.file, x.line) < std::tie(y.file, y.line);
+  });
+  PoseGraphShare merged;
+  merged.vertices = std::move(share.vertices);
+  G2oEdgeCopies copies;
+  for (std::size_t e : order) {
+    if (!copies.keep(share.edges[e], share.origins[e])) continue;
+    merged.edges.push_back(share.edges[e]);
+    merged.origins.push_back(share.origins[e]);
+  }
+  return merged;
+}
+
+std::vector<fs::path> write_g2o_per_robot(const fs::path& folder, const PoseGraph& graph) {
+  std::map<char, PoseGraph> parts;
+  for (const auto& [key, pose] : graph.vertices) parts[key_robot(key)].vertices.emplace(key, pose);
+  for (const PoseGraphEdge& edge : graph.edges) parts[key_robot(edge.from)].edges.push_back(edge);
+  std::vector<fs::path> files;
+  for (const auto& [robot, part] : parts) {
+    const bool printable = robot >= 33 && robot < 127 && robot != '/' && robot != '.';
+    const std::string name =
+        printable ? std::string(1, robot) : std::to_string(static_cast<unsigned char>(robot));
+    files.push_back(folder / (name + ".g2o"));
+    write_g2o(files.back(), part);
+  }
+  return files;
 }
 
 void write_g2o(const fs::path& file, const PoseGraph& graph) {

@@ -169,25 +169,6 @@ Average robust_average(const std::vector<Candidate>& candidates, const Scales& s
   return out;
 }
 
-// The scene's size for the translation threshold: the largest robot's trajectory diameter, taken
-// as twice its largest distance from its centroid so that it does not depend on the robot's frame
-// (an axis-aligned box would).
-double largest_robot_extent(const PoseGraph& graph) {
-  std::map<char, std::vector<Eigen::Vector3d>> positions;
-  for (const auto& [key, pose] : graph.vertices)
-    positions[key_robot(key)].push_back(pose.translation());
-  double extent = 0;
-  for (const auto& [robot, points] : positions) {
-    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    for (const Eigen::Vector3d& p : points) centroid += p;
-    centroid /= static_cast<double>(points.size());
-    double radius = 0;
-    for (const Eigen::Vector3d& p : points) radius = std::max(radius, (p - centroid).norm());
-    extent = std::max(extent, 2 * radius);
-  }
-  return extent > 0 ? extent : 1.0;
-}
-
 bool same_pose(const Pose& a, const Pose& b) {
   return (a.matrix() - b.matrix()).cwiseAbs().maxCoeff() < 1e-9;
 }
@@ -263,7 +244,8 @@ PairCandidates pair_candidates(const PoseGraph& graph) {
 /// each candidate's closures weighted by its TLS weight (0 for an unusable pair).
 void average_pairs(const PoseGraph& graph, const PairCandidates& candidates,
                    const RobustInitOptions& options, RobustInitResult& result) {
-  const double scene = largest_robot_extent(graph);
+  const double scene =
+      options.scene_extent > 0 ? options.scene_extent : largest_robot_extent(graph);
   const double s_R = 2 * std::sqrt(2.0) * std::sin(0.5 * options.max_rotation_deg * M_PI / 180);
   const double s_t = options.max_translation_fraction * scene;
   for (const auto& [pair, list] : candidates) {
@@ -325,6 +307,23 @@ void drop_closures_between_groups(const PoseGraph& graph, RobustInitResult& resu
 }
 
 }  // namespace
+
+// The scene's size for the translation threshold: an axis-aligned box would depend on the frame.
+double largest_robot_extent(const PoseGraph& graph) {
+  std::map<char, std::vector<Eigen::Vector3d>> positions;
+  for (const auto& [key, pose] : graph.vertices)
+    positions[key_robot(key)].push_back(pose.translation());
+  double extent = 0;
+  for (const auto& [robot, points] : positions) {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector3d& p : points) centroid += p;
+    centroid /= static_cast<double>(points.size());
+    double radius = 0;
+    for (const Eigen::Vector3d& p : points) radius = std::max(radius, (p - centroid).norm());
+    extent = std::max(extent, 2 * radius);
+  }
+  return extent > 0 ? extent : 1.0;
+}
 
 RobustInitResult robust_initialize(const PoseGraph& graph, const RobustInitOptions& options) {
   index_and_check(graph);

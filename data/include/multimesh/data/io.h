@@ -4,6 +4,8 @@
 
 #include <filesystem>
 #include <functional>
+#include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -46,8 +48,53 @@ TriangleMesh read_mesh(const std::filesystem::path& file);
 /// one warning per tag. An information matrix that is indefinite only through its
 /// translation-rotation cross block (SE-Sync's cubicle.g2o) is read block-diagonal, like SE-Sync.
 PoseGraph read_g2o(const std::vector<std::filesystem::path>& files);
+/// Where an edge was read: its file's index in the whole list of files, and its line.
+struct G2oOrigin {
+  std::size_t file = 0;
+  std::size_t line = 0;
+};
+
+/// One process's share of a graph given as several g2o files: what some of the files hold, each
+/// edge with where it was read. Its edges may name vertices that only other shares define.
+struct PoseGraphShare {
+  std::map<Key, Pose> vertices;
+  std::vector<PoseGraphEdge> edges;
+  std::vector<G2oOrigin> origins;  ///< one per edge
+};
+
+/// read_g2o's rule for copies of one measurement: fed edges in reading order, keeps the first and
+/// drops a same-valued copy from another file (each kept edge absorbs one copy per other file).
+class G2oEdgeCopies {
+ public:
+  /// False when `edge` is a copy of a kept edge from another file.
+  bool keep(const PoseGraphEdge& edge, G2oOrigin origin);
+
+ private:
+  struct Kept {
+    PoseGraphEdge edge;
+    G2oOrigin origin;
+    std::set<std::size_t> absorbed_files;
+  };
+  std::vector<Kept> kept_;
+  std::map<std::pair<Key, Key>, std::vector<std::size_t>> kept_of_pair_;
+};
+
+/// Reads files[k] for each k in `mine` (indices into the whole list, which the origins keep), as
+/// read_g2o reads them, except that edges to vertices these files do not define are kept.
+PoseGraphShare read_g2o_share(const std::vector<std::filesystem::path>& files,
+                              const std::vector<std::size_t>& mine);
+
+/// Edges gathered from several shares, put in reading order (by origin) and merged as read_g2o
+/// merges copies: the shares of every file holding an edge give, together, what read_g2o keeps.
+PoseGraphShare merge_edge_copies(PoseGraphShare share);
+
 /// Vertices first, then edges, so any g2o tool can read it.
 void write_g2o(const std::filesystem::path& file, const PoseGraph& graph);
+/// One file per robot in `folder`, named by the robot's character (its number when not
+/// printable): the robot's vertices, then the edges from them (so each edge is written once).
+/// Returns the files in robot order: read_g2o of them gives the graph again.
+std::vector<std::filesystem::path> write_g2o_per_robot(const std::filesystem::path& folder,
+                                                       const PoseGraph& graph);
 
 /// Writes `contents` to `file` through a temporary name and a rename (for JSON reports and the
 /// like).

@@ -18,6 +18,9 @@ struct RobustInitOptions {
   /// largest robot's trajectory diameter, so the test does not depend on units or frames).
   double max_rotation_deg = 30;
   double max_translation_fraction = 0.2;
+  /// The scene's extent that fraction is of; 0: measured from the graph (largest_robot_extent).
+  /// Given when the graph passed holds only part of the vertices (the distributed back end).
+  double scene_extent = 0;
   /// A pair's transform is used only with at least this many inlier closures (dpgo: 2-5).
   int min_inliers = 3;
   GncSchedule gnc;
@@ -48,6 +51,10 @@ struct RobustInitResult {
   PoseGraph
       graph;  ///< the input with every aligned robot's vertices moved into the root robot's frame
 };
+
+/// The largest robot's trajectory diameter: twice its vertices' largest distance from their
+/// centroid (so that it does not depend on the robot's frame); 1 for an empty graph.
+double largest_robot_extent(const PoseGraph& graph);
 
 /// Robust initialisation of a multi-robot graph whose robots' vertices are each in their own frame.
 /// A robot with no usable link is reported (warning and unaligned_robots) and left in its own
