@@ -20,6 +20,12 @@ target_link_libraries(bench_pgo PRIVATE mm_pgo mm_data mm_bench_common Ceres::ce
 target_compile_definitions(bench_pgo PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
                                              MM_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 
+# The back end over MPI ranks beside the single process, on the multi-robot sets with outliers
+# (mpirun -n R bench_pgo_mpi).
+add_executable(bench_pgo_mpi bench_pgo_mpi.cpp)
+target_link_libraries(bench_pgo_mpi PRIVATE mm_pgo mm_mpi mm_data mm_bench_common spdlog::spdlog)
+target_compile_definitions(bench_pgo_mpi PRIVATE MM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+
 # Fusion: our TSDF + marching cubes against Open3D's ScalableTSDFVolume (scripts/bench_fusion.sh).
 add_executable(bench_fusion bench_fusion.cpp)
 target_link_libraries(bench_fusion PRIVATE mm_tsdf mm_meshing mm_data TBB::tbb

@@ -10,6 +10,7 @@ add_library(mm_pgo
   src/optimize.cpp
   src/robust_init.cpp
   src/distributed_graph.cpp
+  src/distributed_cg.cpp
   src/distributed_descent.cpp
   src/distributed.cpp
   src/trajectory_metrics.cpp

@@ -308,12 +308,14 @@ std::vector<double> distributed_gnc(Descent& d, LocalGraph& local, Exchange& exc
   const std::vector<double> ones(local.graph.edges.size(), 1.0);
   const bool relaxation_first = options.init == Init::kChordal;
   const GncSolve relaxation_step = [&](const std::vector<double>& w) { d.relax(w, anchors); };
-  // A step's weighted problem is solved to the tolerance a single-process step stops at, not by
-  // one sweep: GNC follows the minimiser as mu grows, and a step left far from it (blocks that
-  // have not yet felt each other's move) can end in another basin.
+  // With several colours a step's weighted problem is solved to the tolerance a single-process
+  // step stops at, not by one sweep: GNC follows the minimiser as mu grows, and a step left far
+  // from it (blocks that have not yet felt each other's move) can end in another basin. With one
+  // colour a sweep is the single-process step itself.
   const GncSolve full_cost_step = [&](const std::vector<double>& w) {
+    const int sweeps = d.colours() == 1 ? 1 : kMaxSweepsPerGncStep;
     d.converge(w, options.max_iterations_per_gnc_step, options.gnc_step_function_tolerance, 0,
-               options.gnc_step_function_tolerance, kMaxSweepsPerGncStep);
+               options.gnc_step_function_tolerance, sweeps);
   };
   GncState state;
   state.weights = ones;

@@ -5,17 +5,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "distributed_cg.h"
 #include "relaxation_systems.h"
 
 namespace mm::pgo {
-namespace {
-
-// A linear block Gauss-Seidel over colours stops when a sweep lowers its cost by less than this
-// relatively: the blocks' own solves are good to about 1e-10 (solve_iterative_system).
-constexpr double kRelaxationTolerance = 1e-12;
-constexpr int kMaxRelaxationSweeps = 2000;
-
-}  // namespace
+namespace {}  // namespace
 
 Descent::Descent(LocalGraph& local, Exchange& exchange, const std::vector<Key>& anchors)
     : local_(local),
@@ -149,118 +143,56 @@ void Descent::extrapolate(const std::map<Key, Pose>& x, const std::map<Key, Pose
 
 void Descent::reset_relaxation() { rows_.clear(); }
 
-void Descent::exchange_rows() {
-  std::vector<std::string> to_rank(exchange_.size());
-  for (int r = 0; r < exchange_.size(); ++r) {
-    MessageWriter w;
-    for (Key key : local_.send_keys[r]) w.put_array(rows_[index_.index_of.at(key)].data(), 9);
-    to_rank[r] = w.take();
-  }
-  const std::vector<std::string> received = exchange_.all_to_all(to_rank);
-  for (int r = 0; r < exchange_.size(); ++r) {
-    MessageReader reader(received[r]);
-    for (Key key : local_.receive_keys[r])
-      reader.get_array(rows_[index_.index_of.at(key)].data(), 9);
-  }
-}
-
+// Every rank's own and boundary vertices are unknowns of its local system, so that the rows of
+// its own ones are the whole graph's (distributed_cg.h); only the vertices in `fixed_keys` keep
+// their values.
 void Descent::relax(const std::vector<double>& weights, const std::vector<Key>& fixed_keys) {
   std::vector<int> fixed;
   for (std::size_t v = 0; v < index_.keys.size(); ++v) {
-    const Key key = index_.keys[v];
-    if (!local_.owns(key) || std::binary_search(fixed_keys.begin(), fixed_keys.end(), key))
+    if (std::binary_search(fixed_keys.begin(), fixed_keys.end(), index_.keys[v]))
       fixed.push_back(static_cast<int>(v));
   }
   if (rows_.empty()) {
     for (Key key : index_.keys) rows_.push_back(local_.graph.vertices.at(key).linear().transpose());
   }
-  relax_rotations(weights, fixed);
-  relax_translations(weights, fixed);
-}
-
-void Descent::relax_rotations(const std::vector<double>& weights, const std::vector<int>& fixed) {
   const Unknowns u = number_unknowns(index_.keys.size(), fixed);
-  const auto rotation_cost = [&] {
-    double f = 0;
-    for (std::size_t e = 0; e < weights.size(); ++e) {
-      if (!local_.counted[e]) continue;
-      const auto [i, j] = index_.edge_vertices[e];
-      f += weights[e] * edge_info_[e].kappa *
-           (rows_[j] - measurements_[e].linear().transpose() * rows_[i]).squaredNorm();
-    }
-    return sum_over_ranks(f, exchange_);
-  };
-  double previous = rotation_cost();
-  for (int k = 0; k < kMaxRelaxationSweeps; ++k) {
-    for (int c = 0; c < colours_; ++c) {
-      if (colour_[exchange_.rank()] == c && u.count > 0) {
-        const std::vector<Pose> poses = local_poses();
-        const RelaxationInput in{
-            index_.edge_vertices, edge_info_, measurements_, poses, weights, &rows_};
-        Eigen::MatrixXd start(3 * u.count, 3);
-        for (std::size_t v = 0; v < rows_.size(); ++v) {
-          if (u.of_vertex[v] >= 0) start.middleRows<3>(3 * u.of_vertex[v]) = rows_[v];
-        }
-        const Eigen::MatrixXd x = solve_iterative_system(rotation_system(in, u), start, "rotation");
-        for (std::size_t v = 0; v < rows_.size(); ++v) {
-          if (u.of_vertex[v] >= 0) rows_[v] = x.middleRows<3>(3 * u.of_vertex[v]);
-        }
-      }
-      if (exchange_.size() > 1) exchange_rows();
-    }
-    ++sweeps_;
-    const double f = rotation_cost();
-    if (exchange_.size() == 1 || previous - f <= kRelaxationTolerance * std::max(previous, 1e-300))
-      break;
-    previous = f;
-  }
+  if (max_over_ranks(u.count, exchange_) == 0) return;
+  int iterations = 0;
+
+  // Rotations, unconstrained, from the previous solution; then projected onto SO(3).
+  std::vector<Pose> poses = local_poses();
+  const RelaxationInput rotations_in{
+      index_.edge_vertices, edge_info_, measurements_, poses, weights, &rows_};
+  Eigen::MatrixXd start(3 * u.count, 3);
   for (std::size_t v = 0; v < rows_.size(); ++v) {
-    if (u.of_vertex[v] >= 0)
-      local_.graph.vertices.at(index_.keys[v]).linear() = project_to_so3(rows_[v].transpose());
+    if (u.of_vertex[v] >= 0) start.middleRows<3>(3 * u.of_vertex[v]) = rows_[v];
   }
-  if (exchange_.size() > 1) exchange_boundary(local_, exchange_);
-}
+  const Eigen::MatrixXd x = solve_over_ranks(rotation_system(rotations_in, u), u, 3, index_, local_,
+                                             exchange_, start, &iterations);
+  cg_iterations_ += iterations;
+  std::vector<Eigen::Matrix3d> rotations(index_.keys.size());
+  for (std::size_t v = 0; v < rows_.size(); ++v) {
+    const int k = u.of_vertex[v];
+    if (k >= 0) rows_[v] = x.middleRows<3>(3 * k);
+    rotations[v] = k >= 0 ? project_to_so3(rows_[v].transpose()) : poses[v].linear();
+  }
 
-void Descent::relax_translations(const std::vector<double>& weights,
-                                 const std::vector<int>& fixed) {
-  const Unknowns u = number_unknowns(index_.keys.size(), fixed);
-  const auto translation_cost = [&] {
-    double f = 0;
-    for (std::size_t e = 0; e < weights.size(); ++e) {
-      if (!local_.counted[e]) continue;
-      const PoseGraphEdge& edge = local_.graph.edges[e];
-      const Pose& a = local_.graph.vertices.at(edge.from);
-      const Pose& b = local_.graph.vertices.at(edge.to);
-      f += weights[e] * edge_info_[e].tau *
-           (b.translation() - a.translation() - a.linear() * edge.measurement.translation())
-               .squaredNorm();
-    }
-    return sum_over_ranks(f, exchange_);
-  };
-  double previous = translation_cost();
-  for (int k = 0; k < kMaxRelaxationSweeps; ++k) {
-    by_colour([&] {
-      if (u.count == 0) return;
-      const std::vector<Pose> poses = local_poses();
-      std::vector<Eigen::Matrix3d> rotations;
-      for (const Pose& p : poses) rotations.push_back(p.linear());
-      const RelaxationInput in{index_.edge_vertices, edge_info_, measurements_, poses, weights};
-      Eigen::MatrixXd start(u.count, 3);
-      for (std::size_t v = 0; v < poses.size(); ++v) {
-        if (u.of_vertex[v] >= 0) start.row(u.of_vertex[v]) = poses[v].translation().transpose();
-      }
-      const Eigen::MatrixXd t =
-          solve_iterative_system(translation_system(in, u, rotations), start, "translation");
-      for (std::size_t v = 0; v < poses.size(); ++v) {
-        if (u.of_vertex[v] >= 0)
-          local_.graph.vertices.at(index_.keys[v]).translation() =
-              t.row(u.of_vertex[v]).transpose();
-      }
-    });
-    const double f = translation_cost();
-    if (exchange_.size() == 1 || previous - f <= kRelaxationTolerance * std::max(previous, 1e-300))
-      break;
-    previous = f;
+  // Translations given them.
+  const RelaxationInput translations_in{index_.edge_vertices, edge_info_, measurements_, poses,
+                                        weights};
+  Eigen::MatrixXd previous(u.count, 3);
+  for (std::size_t v = 0; v < poses.size(); ++v) {
+    if (u.of_vertex[v] >= 0) previous.row(u.of_vertex[v]) = poses[v].translation().transpose();
+  }
+  const Eigen::MatrixXd t = solve_over_ranks(translation_system(translations_in, u, rotations), u,
+                                             1, index_, local_, exchange_, previous, &iterations);
+  cg_iterations_ += iterations;
+  for (std::size_t v = 0; v < poses.size(); ++v) {
+    const int k = u.of_vertex[v];
+    if (k < 0) continue;
+    Pose& pose = local_.graph.vertices.at(index_.keys[v]);
+    pose.linear() = rotations[v];
+    pose.translation() = t.row(k).transpose();
   }
 }
 

@@ -1,9 +1,9 @@
 #pragma once
-// Block-coordinate descent over ranks on the seed's cost (section 3.1 (2)) and on its chordal
-// relaxation. A rank's block is its own robots' poses; its copies of other ranks' poses and the
-// graph's anchors are held fixed while it solves. Ranks of one colour share no edge, so they
-// solve at the same time; the colours take turns, each followed by an exchange of the poses at
-// the edges between ranks (Gauss-Seidel over the colours). Internal to mm_pgo.
+// Block-coordinate descent over ranks on the seed's cost (section 3.1 (2)), and its chordal
+// relaxation solved over the ranks. A rank's block is its own robots' poses; its copies of other
+// ranks' poses and the graph's anchors are held fixed while it solves. Ranks of one colour share no
+// edge, so they solve at the same time; the colours take turns, each followed by an exchange of the
+// poses at the edges between ranks (Gauss-Seidel over the colours). Internal to mm_pgo.
 
 #include <map>
 #include <memory>
@@ -36,11 +36,11 @@ class Descent {
   double converge(const std::vector<double>& weights, int lm_iterations, double lm_tolerance,
                   int newton_iterations, double tolerance, int max_sweeps);
 
-  /// The chordal relaxation for `weights`, solved over the ranks: rotations unconstrained (block
-  /// Gauss-Seidel to convergence), projected onto SO(3), then translations. The vertices in
-  /// `fixed` (keys, sorted) keep their current poses; a part that zero weights cut off every fixed
-  /// vertex stays where it was (the proximal term of solve_iterative_system). Every solve after
-  /// the first starts from the previous one's unprojected rotations, as ChordalRelaxation does.
+  /// The chordal relaxation for `weights`, solved over the ranks as ChordalRelaxation's
+  /// solve_iterative solves it (distributed_cg.h): rotations unconstrained, projected onto SO(3),
+  /// then translations. The vertices in `fixed` (keys, sorted) keep their current poses; a part
+  /// that zero weights cut off every fixed vertex stays where it was (the proximal term). Every
+  /// solve after the first starts from the previous one's unprojected rotations.
   void relax(const std::vector<double>& weights, const std::vector<Key>& fixed);
   /// Forgets the warm start of relax() (the next one starts from the current poses).
   void reset_relaxation();
@@ -51,15 +51,14 @@ class Descent {
   int colours() const { return colours_; }
   int sweeps() const { return sweeps_; }
   int iterations() const { return iterations_; }
+  /// Conjugate-gradient iterations of relax(), each one exchange of boundary values.
+  int cg_iterations() const { return cg_iterations_; }
 
  private:
   template <typename Solve>
   void by_colour(Solve&& solve);
   void extrapolate(const std::map<Key, Pose>& x, const std::map<Key, Pose>& x_before, double gamma);
-  void relax_rotations(const std::vector<double>& weights, const std::vector<int>& fixed);
-  void relax_translations(const std::vector<double>& weights, const std::vector<int>& fixed);
   std::vector<Pose> local_poses() const;
-  void exchange_rows();
 
   LocalGraph& local_;
   Exchange& exchange_;
@@ -71,6 +70,7 @@ class Descent {
   int colours_ = 1;
   int sweeps_ = 0;
   int iterations_ = 0;
+  int cg_iterations_ = 0;
   // relax(): per local vertex R^T, unprojected (the warm start); empty until the first call.
   std::vector<Eigen::Matrix3d> rows_;
 };

@@ -74,6 +74,7 @@ class MessageWriter {
   template <typename T>
   void put_array(const T* values, std::size_t count) {
     static_assert(std::is_trivially_copyable_v<T>, "only plain values go into a message");
+    if (count == 0) return;  // an empty vector's data() may be null
     bytes_.append(reinterpret_cast<const char*>(values), sizeof(T) * count);
   }
   const std::string& bytes() const { return bytes_; }
@@ -100,6 +101,7 @@ class MessageReader {
   void get_array(T* values, std::size_t count) {
     static_assert(std::is_trivially_copyable_v<T>, "only plain values come out of a message");
     const std::size_t n = sizeof(T) * count;
+    if (n == 0) return;  // an empty vector's data() may be null
     if (n > bytes_.size() - offset_) throw std::logic_error("MessageReader: read past the end");
     std::memcpy(static_cast<void*>(values), bytes_.data() + offset_, n);
     offset_ += n;
