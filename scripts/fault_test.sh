@@ -7,6 +7,8 @@
 #     same files, byte for byte, as the uninterrupted run (the meshes, for `map`).
 #  2. A full disk (`ulimit -f`) and an unwritable OUT: exit code 3, a message naming the file, no
 #     partial file.
+#  3. One rank of `mpirun -n 3 multimesh pgo --mpi` SIGKILLed mid-solve: the whole run ends with a
+#     non-zero exit, mpirun names the rank, and no output file (nor a temporary) is left.
 # usage: scripts/fault_test.sh [BUILD_DIR]    FAULT_KILLS=20 FAULT_FRAMES=24 by default
 set -uo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -180,11 +182,43 @@ disk_and_permission_tests() {
   done
 }
 
+# The 49-robot grid of ../shared/data (about 20-60 s on 3 ranks): rank 2 is killed 3 s in.
+rank_kill_test() {
+  local set="$here/../shared/data/pose_graphs/multi_robot/blocks_world/49robots"
+  if [[ ! -d $set ]] || ! command -v mpirun >/dev/null; then
+    [[ ${CI:-} == true ]] && fail "rank kill: needs ../shared/data and mpirun under CI"
+    echo "fault_test: rank kill skipped (no ../shared/data or no mpirun)"
+    return
+  fi
+  local out="$work/ranks"
+  mkdir -p "$out"
+  mpirun --allow-run-as-root --oversubscribe -n 3 "$mm" pgo $(ls "$set"/[0-9]*.g2o) \
+    -o "$out/optimised.g2o" --stats "$out/stats.json" --mpi >"$work/ranks.log" 2>&1 &
+  local launcher=$! victim=""
+  for _ in $(seq 1 100); do
+    for pid in $(pgrep -f "$mm pgo" || true); do
+      tr '\0' '\n' <"/proc/$pid/environ" 2>/dev/null | grep -qx OMPI_COMM_WORLD_RANK=2 && victim=$pid
+    done
+    [[ -n $victim ]] && break
+    sleep 0.1
+  done
+  [[ -n $victim ]] || { fail "rank kill: rank 2 never started"; wait "$launcher"; return; }
+  sleep 3
+  kill -9 "$victim"
+  wait "$launcher"
+  local code=$?
+  ((code != 0)) || fail "rank kill: mpirun exited 0 after rank 2 was killed"
+  grep -q "rank 2" "$work/ranks.log" || fail "rank kill: the message does not name rank 2"
+  [[ -z $(ls -A "$out") ]] || fail "rank kill: files left in OUT: $(ls -A "$out")"
+}
+
 kill_test run
 kill_test map
 disk_and_permission_tests
+rank_kill_test
 if ((failures > 0)); then
   echo "fault_test: $failures failure(s)"
   exit 1
 fi
-echo "fault_test: all kills left whole files, reruns succeeded, full disk and unwritable OUT gave exit 3"
+echo "fault_test: all kills left whole files, reruns succeeded, full disk and unwritable OUT gave" \
+  "exit 3, a killed rank ended its run"
