@@ -252,6 +252,7 @@ double initial_mu(const std::vector<double>& costs, const LocalGraph& local, dou
 }
 
 constexpr int kMaxSweepsPerGncStep = 50;
+constexpr double kCompareTolerance = 1e-9;
 
 struct GncState {
   std::vector<double> weights;  // per local edge; odometry stays 1
@@ -449,12 +450,18 @@ DistributedResult descend(LocalGraph local, Exchange& exchange, const Distribute
   }
   std::vector<double> binary(gnc_weights.size());
   for (std::size_t e = 0; e < binary.size(); ++e) binary[e] = gnc_weights[e] >= 0.5 ? 1.0 : 0.0;
-  const auto solve_inliers = [&](const std::vector<double>& weights) {
+  // The candidates (from the GNC estimate, from the inliers' chordal start, the local search's
+  // sets) are compared after descents stopped at kCompareTolerance, within about 1e-8 of their
+  // minima (measured); only the one kept is taken on to the stopping rule. Most sweeps were the
+  // candidates' (the 49-robot grid on 2 ranks: 1,218 of 1,276).
+  const auto solve_inliers = [&](const std::vector<double>& weights, double tolerance) {
     return d.converge(weights, pgo.max_iterations, pgo.function_tolerance,
-                      pgo.max_newton_iterations, options.relative_cost_tolerance,
-                      options.max_sweeps);
+                      pgo.max_newton_iterations, tolerance, options.max_sweeps);
   };
-  double cost = solve_inliers(binary);
+  const auto compare_inliers = [&](const std::vector<double>& weights) {
+    return solve_inliers(weights, kCompareTolerance);
+  };
+  double cost = compare_inliers(binary);
   std::map<Key, Pose> best = d.own_poses();
   const bool rejected_here =
       std::any_of(binary.begin(), binary.end(), [](double w) { return w == 0; });
@@ -463,7 +470,7 @@ DistributedResult descend(LocalGraph local, Exchange& exchange, const Distribute
     d.set_own_poses(start);
     d.reset_relaxation();
     d.relax(binary, component_anchors(local, exchange, binary, nullptr));
-    const double refined = solve_inliers(binary);
+    const double refined = compare_inliers(binary);
     if (refined < cost) {
       cost = refined;
       best = d.own_poses();
@@ -471,13 +478,14 @@ DistributedResult descend(LocalGraph local, Exchange& exchange, const Distribute
   }
   if (gnc) {
     tls_local_search(d, local, exchange, chi_square_quantile(pgo.inlier_probability, 6),
-                     solve_inliers, binary, best, cost);
+                     compare_inliers, binary, best, cost);
     // The weights reported stay consistent with the inlier set (inlier: weight >= 0.5).
     for (std::size_t e = 0; e < binary.size(); ++e) {
       if ((binary[e] > 0) != (gnc_weights[e] >= 0.5)) gnc_weights[e] = binary[e];
     }
   }
   d.set_own_poses(best);
+  cost = solve_inliers(binary, options.relative_cost_tolerance);
   out.sweeps = d.sweeps();
   out.colours = d.colours();
   out.gnc_sweeps = out.pgo.gnc_iterations;
