@@ -88,7 +88,7 @@ format:
 	find app data tsdf meshing deform pgo registration odometry loops render synth pipeline bag grid report tests bench -name '*.cpp' -o -name '*.h' | xargs clang-format -i
 
 tidy: build
-	find app data tsdf meshing deform pgo registration odometry loops render synth pipeline bag grid report -name '*.cpp' | xargs clang-tidy -p $(BUILD) --quiet
+	find app data tsdf meshing deform pgo registration odometry loops render synth pipeline bag grid report mpi -name '*.cpp' | xargs clang-tidy -p $(BUILD) --quiet
 
 clean:
 	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) $(TSAN_BUILD)
