@@ -4,8 +4,9 @@
 // Per set: the single process's seconds, cost and rejected closures (robust_initialize, then
 // optimize_pose_graph, on rank 0 while the others wait); the ranks' seconds, sweeps and bytes
 // sent by all ranks together; whether the inliers are the same (or +kept -rejected closures that
-// the single process did not keep or reject); the relative cost difference; and the ratio of the
-// seconds.
+// the single process did not keep or reject); the relative differences of the cost and of the
+// truncated least-squares objective (the cost plus c^2 per rejected closure, what GNC minimises);
+// and the ratio of the seconds.
 //
 // usage: mpirun -n R bench_pgo_mpi [--fraction F] [--seed N] [--mode distributed|gather] [SET...]
 
@@ -24,6 +25,7 @@
 #include "multimesh/data/stopwatch.h"
 #include "multimesh/mpi/mpi_exchange.h"
 #include "multimesh/pgo/distributed.h"
+#include "multimesh/pgo/gnc.h"
 #include "multimesh/pgo/outliers.h"
 
 namespace fs = std::filesystem;
@@ -102,8 +104,9 @@ int main(int argc, char** argv) {
     std::printf("%d ranks, %s mode, %.0f %% inter-robot outliers (seed %u)\n", ranks.size(),
                 options.mode == mm::pgo::DistributedMode::kGather ? "gather" : "distributed",
                 100 * fraction, seed);
-    std::printf("%-28s %6s %9s %8s | %8s %7s %11s %8s %10s | %6s\n", "set", "robots", "single s",
-                "rejected", "ranks s", "sweeps", "bytes sent", "same", "cost diff", "ratio");
+    std::printf("%-28s %6s %9s %8s | %8s %7s %11s %8s %10s %10s | %6s\n", "set", "robots",
+                "single s", "rejected", "ranks s", "sweeps", "bytes sent", "same", "cost diff",
+                "TLS diff", "ratio");
   }
   for (const fs::path& set : sets) {
     const std::vector<fs::path> files = spoiled_files(ranks, set, scratch, fraction, seed);
@@ -132,13 +135,17 @@ int main(int argc, char** argv) {
         kept_only_here += r.pgo.inlier[e] && !expected.inlier[e];
         rejected_only_here += !r.pgo.inlier[e] && expected.inlier[e];
       }
+      const double c2 = mm::pgo::chi_square_quantile(pgo.inlier_probability, 6);
+      const double tls_single = expected.cost + c2 * expected.outliers;
+      const double tls_ranks = r.pgo.cost + c2 * r.pgo.outliers;
       char same[32];
       std::snprintf(same, sizeof same, "+%d -%d", kept_only_here, rejected_only_here);
-      std::printf("%-28s %6zu %9.3f %8d | %8.3f %7d %11llu %8s %10.2e | %6.2f\n", name.c_str(),
-                  files.size(), single_seconds, expected.outliers, ranks_seconds, r.sweeps,
-                  static_cast<unsigned long long>(sent),
+      std::printf("%-28s %6zu %9.3f %8d | %8.3f %7d %11llu %8s %10.2e %10.2e | %6.2f\n",
+                  name.c_str(), files.size(), single_seconds, expected.outliers, ranks_seconds,
+                  r.sweeps, static_cast<unsigned long long>(sent),
                   r.pgo.inlier == expected.inlier ? "yes" : same,
-                  (r.pgo.cost - expected.cost) / expected.cost, ranks_seconds / single_seconds);
+                  (r.pgo.cost - expected.cost) / expected.cost,
+                  (tls_ranks - tls_single) / tls_single, ranks_seconds / single_seconds);
       std::fflush(stdout);
     }
     ranks.all_gather("");
