@@ -333,6 +333,28 @@ TEST(CliPgo, RejectsTheOutlierAndWritesTheOptimum) {
   }
 }
 
+TEST(CliPgo, WithMpiButNoMpirunItIsOneRankWithTheSameAnswer) {
+  // `--mpi` started without mpirun is a run of one rank: the gathering mode is the plain back end
+  // (the same file, byte for byte), the distributed one rejects the same closure.
+  const test::TempDir dir("cli_pgo_mpi");
+  write_g2o(dir / "in.g2o", circle_graph());
+  const std::string in = (dir / "in.g2o").string();
+  ASSERT_EQ(multimesh(dir, {"pgo", in, "-o", (dir / "plain.g2o").string()}).exit_code, 0);
+  const CommandResult gather = multimesh(
+      dir, {"pgo", in, "-o", (dir / "gather.g2o").string(), "--mpi", "--mpi-mode", "gather"});
+  ASSERT_EQ(gather.exit_code, 0) << shown(gather);
+  EXPECT_EQ(read_text(dir / "gather.g2o"), read_text(dir / "plain.g2o"));
+  const CommandResult distributed =
+      multimesh(dir, {"pgo", in, "-o", (dir / "distributed.g2o").string(), "--mpi", "--stats",
+                      (dir / "stats.json").string()});
+  ASSERT_EQ(distributed.exit_code, 0) << shown(distributed);
+  const json stats = json::parse(read_text(dir / "stats.json"));
+  EXPECT_EQ(stats["ranks"].get<int>(), 1);
+  EXPECT_EQ(stats["mpi_mode"].get<std::string>(), "distributed");
+  ASSERT_EQ(stats["rejected_edges"].size(), 1u);
+  EXPECT_EQ(stats["rejected_edges"][0][0].get<Key>(), make_key('a', 15));
+}
+
 TEST(CliEvalTraj, AteOfARigidlyMovedTrajectoryIsZeroAligned) {
   const test::TempDir dir("cli_eval");
   std::vector<StampedPose> truth, moved;
