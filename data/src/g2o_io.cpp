@@ -10,7 +10,6 @@
 #include <map>
 #include <set>
 #include <string>
-#include <tuple>
 #include <vector>
 
 #include "line_reader.h"
@@ -233,9 +232,7 @@ PoseGraphShare merge_edge_copies(PoseGraphShare share) {
   std::vector<std::size_t> order(share.edges.size());
   for (std::size_t e = 0; e < order.size(); ++e) order[e] = e;
   std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    const G2oOrigin& x = share.origins[a];
-    const G2oOrigin& y = share.origins[b];
-    return std::tie(x.file, x.line) < std::tie(y.file, y.line);
+    return read_before(share.origins[a], share.origins[b]);
   });
   PoseGraphShare merged;
   merged.vertices = std::move(share.vertices);

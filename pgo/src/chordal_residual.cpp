@@ -171,12 +171,17 @@ void evaluate_chordal_residual(const Pose& pose_i, const Pose& pose_j, const Pos
   }
 }
 
-double chordal_edge_cost(const Pose& pose_i, const Pose& pose_j, const PoseGraphEdge& edge) {
-  const EdgeWeights w = edge_weights_from_information(edge.information);
-  const Eigen::Matrix3d dR = pose_j.linear() - pose_i.linear() * edge.measurement.linear();
-  const Eigen::Vector3d dt = pose_j.translation() - pose_i.translation() -
-                             pose_i.linear() * edge.measurement.translation();
+double chordal_edge_cost(const Pose& pose_i, const Pose& pose_j, const Pose& measurement,
+                         const EdgeWeights& w) {
+  const Eigen::Matrix3d dR = pose_j.linear() - pose_i.linear() * measurement.linear();
+  const Eigen::Vector3d dt =
+      pose_j.translation() - pose_i.translation() - pose_i.linear() * measurement.translation();
   return w.kappa * dR.squaredNorm() + w.tau * dt.squaredNorm();
+}
+
+double chordal_edge_cost(const Pose& pose_i, const Pose& pose_j, const PoseGraphEdge& edge) {
+  return chordal_edge_cost(pose_i, pose_j, edge.measurement,
+                           edge_weights_from_information(edge.information));
 }
 
 double se_sync_objective(const PoseGraph& graph, const std::vector<double>& edge_weights) {

@@ -69,9 +69,8 @@ Gathered gather_graph(const LocalGraph& local, const std::vector<double>& values
       items.push_back(std::move(item));
     }
   }
-  std::sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
-    return std::tie(a.origin.file, a.origin.line) < std::tie(b.origin.file, b.origin.line);
-  });
+  std::sort(items.begin(), items.end(),
+            [](const Item& a, const Item& b) { return read_before(a.origin, b.origin); });
   for (Item& item : items) {
     out.graph.edges.push_back(std::move(item.edge));
     out.values.push_back(item.value);
@@ -189,9 +188,8 @@ void distributed_initialization(LocalGraph& local, Exchange& exchange,
         items.push_back(std::move(item));
       }
     }
-    std::sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
-      return std::tie(a.origin.file, a.origin.line) < std::tie(b.origin.file, b.origin.line);
-    });
+    std::sort(items.begin(), items.end(),
+              [](const Item& a, const Item& b) { return read_before(a.origin, b.origin); });
     for (const Item& item : items) separator.edges.push_back(item.edge);
     out.init = robust_initialize(separator, init);
     out.init.graph = {};

@@ -62,9 +62,11 @@ void Descent::by_colour(Solve&& solve) {
 std::vector<double> Descent::edge_costs() const {
   std::vector<double> costs(local_.graph.edges.size());
   for (std::size_t e = 0; e < costs.size(); ++e) {
+    // The weights were read from the information once (edge_info_), not at every evaluation.
     const PoseGraphEdge& edge = local_.graph.edges[e];
-    costs[e] = chordal_edge_cost(local_.graph.vertices.at(edge.from),
-                                 local_.graph.vertices.at(edge.to), edge);
+    costs[e] =
+        chordal_edge_cost(local_.graph.vertices.at(edge.from), local_.graph.vertices.at(edge.to),
+                          edge.measurement, edge_info_[e]);
   }
   return costs;
 }

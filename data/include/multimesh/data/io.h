@@ -53,6 +53,10 @@ struct G2oOrigin {
   std::size_t file = 0;
   std::size_t line = 0;
 };
+/// Reading order: by file, then line (the order of read_g2o's edges).
+inline bool read_before(const G2oOrigin& a, const G2oOrigin& b) {
+  return a.file != b.file ? a.file < b.file : a.line < b.line;
+}
 
 /// One process's share of a graph given as several g2o files: what some of the files hold, each
 /// edge with where it was read. Its edges may name vertices that only other shares define.

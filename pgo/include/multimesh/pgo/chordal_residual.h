@@ -31,6 +31,10 @@ void evaluate_chordal_residual(const Pose& pose_i, const Pose& pose_j, const Pos
 
 /// |r|^2 of one edge at the given poses: the edge's term of the SE-Sync objective (no 1/2).
 double chordal_edge_cost(const Pose& pose_i, const Pose& pose_j, const PoseGraphEdge& edge);
+/// The same with the edge's weights already read from its information (solvers that evaluate it
+/// often).
+double chordal_edge_cost(const Pose& pose_i, const Pose& pose_j, const Pose& measurement,
+                         const EdgeWeights& weights);
 
 /// The SE-Sync objective f = sum over edges of w_e * |r_e|^2 at the graph's vertices;
 /// `edge_weights` (GNC weights) may be empty for all ones. Throws InputError on an edge to an
