@@ -127,19 +127,6 @@ void run(PgoCommand& c) {
   report(c, pgo::optimize_pose_graph(graph, c.options), stats);
 }
 
-// Every rank's messages per stage, gathered on rank 0 for the summary.
-nlohmann::json traffic_json(Exchange& exchange) {
-  nlohmann::json mine = nlohmann::json::object();
-  for (const auto& [stage, t] : exchange.traffic()) {
-    mine[stage] = {
-        {"bytes_sent", t.sent}, {"bytes_received", t.received}, {"collectives", t.messages}};
-  }
-  const std::vector<std::string> all = exchange.all_gather(mine.dump());
-  nlohmann::json ranks = nlohmann::json::array();
-  for (const std::string& text : all) ranks.push_back(nlohmann::json::parse(text));
-  return ranks;
-}
-
 void run_over_ranks(PgoCommand& c, MpiExchange& exchange) {
   const std::vector<std::filesystem::path> files(c.graphs.begin(), c.graphs.end());
   const std::vector<std::size_t> mine =
@@ -162,7 +149,7 @@ void run_over_ranks(PgoCommand& c, MpiExchange& exchange) {
   options.robust_init = c.robust_init;
   options.file_names = c.graphs;
   const pgo::DistributedResult r = pgo::optimize_distributed(std::move(share), exchange, options);
-  const nlohmann::json traffic = traffic_json(exchange);
+  const nlohmann::json traffic = nlohmann::json::parse(gather_traffic_json(exchange));
   if (exchange.rank() != 0) return;
   nlohmann::json stats;
   if (r.initialized) {

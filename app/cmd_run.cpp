@@ -12,6 +12,8 @@
 #include "config_args.h"
 #include "dataset_args.h"
 #include "multimesh/data/error.h"
+#include "multimesh/data/scratch_folder.h"
+#include "multimesh/mpi/mpi_exchange.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/pipeline.h"
 #include "multimesh/report/html_report.h"
@@ -24,6 +26,7 @@ struct RunArgs {
   std::string out;
   std::optional<std::string> format;
   bool resume = false;
+  bool mpi = false;
   ConfigArgs config{
       {},
       {},
@@ -53,6 +56,36 @@ ConfigArgs with_format(ConfigArgs config, const std::optional<std::string>& form
   return config;
 }
 
+/// The run over the ranks of mpirun. An error found on one rank alone ends every rank
+/// (MPI_Abort), since the others would wait for its messages forever; input errors all ranks
+/// agree on end each normally. A rank other than 0 writes nothing into OUT: TUM folders get their
+/// manifest in a folder of its own.
+void run_over_ranks(const RunArgs& a, const pipeline::PipelineConfig& config) {
+  MpiExchange ranks;
+  if (ranks.rank() != 0) spdlog::set_pattern("[rank " + std::to_string(ranks.rank()) + "] %v");
+  try {
+    std::optional<ScratchFolder> manifest_folder;
+    std::filesystem::path manifest;
+    if (ranks.rank() == 0) {
+      manifest = dataset_manifest_for(a.data, a.out);
+    } else {
+      manifest_folder.emplace("manifest-rank" + std::to_string(ranks.rank()));
+      manifest = dataset_manifest_for(a.data, manifest_folder->path());
+    }
+    const pipeline::RunSummary summary =
+        pipeline::run_pipeline(manifest, a.out, config, a.resume, ranks);
+    spdlog::info("{}", summary.line);
+    if (ranks.rank() != 0) return;
+    spdlog::info("wrote {}/report.json", a.out);
+    spdlog::info("wrote {}", report::write_html_report(a.out).string());
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    spdlog::critical("rank {}: {}", ranks.rank(), e.what());
+    ranks.abort(1);
+  }
+}
+
 void run(const RunArgs& a) {
   const pipeline::PipelineConfig config =
       build_config(with_format(a.config, a.format), pipeline::PipelineConfig{});
@@ -62,6 +95,10 @@ void run(const RunArgs& a) {
   }
   if (a.data.inputs.empty() || a.out.empty()) {
     throw InputError("run: DATASET and -o OUT are required");
+  }
+  if (a.mpi) {
+    run_over_ranks(a, config);
+    return;
   }
   const pipeline::RunSummary summary =
       pipeline::run_pipeline(dataset_manifest_for(a.data, a.out), a.out, config, a.resume);
@@ -88,6 +125,10 @@ void add_run_command(CLI::App& app, int& exit_code) {
                 "Reuse each robot's odometry and fusions that an earlier run into OUT stored "
                 "(OUT/stages/) where its images, poses and settings are unchanged; the outputs "
                 "are those of a full run");
+  cmd->add_flag("--mpi", args->mpi,
+                "Share the robots out over the ranks of mpirun (contiguous blocks in manifest "
+                "order): each rank tracks, fuses and meshes its own, rank 0 does the rest and "
+                "alone writes OUT; the outputs are those of a run of one process");
   add_config_options(*cmd, args->config);
   cmd->callback([args, &exit_code] {
     run(*args);

@@ -26,6 +26,7 @@ add_library(mm_data
   src/assimp_reader.cpp
   src/g2o_io.cpp
   src/exchange.cpp
+  src/scratch_folder.cpp
   src/odometry_stats_io.cpp
   src/occupancy_map_io.cpp
 )

@@ -614,7 +614,9 @@ TEST(FrontEnd, TracksDetectsAndPlacesTheRobotsFromTheirImagesAlone) {
   RunInputs in = load_run_inputs(dir.path() / "data", raw_front_end());
   for (RobotInput& r : in.robots) use_tracked_odometry(r, track_robot(r, raw_front_end()));
   expect_tracked(in);
-  detect_closures(in, raw_front_end());
+  std::vector<loops::RobotKeyframes> keyframes;
+  for (const RobotInput& r : in.robots) keyframes.push_back(robot_keyframes(r, raw_front_end()));
+  detect_closures(in, keyframes, raw_front_end());
   expect_true_closures(in);
 
   in.closure_truth = judge_closures_by_truth(in);

@@ -1,5 +1,7 @@
 #include "multimesh/data/exchange.h"
 
+#include <nlohmann/json.hpp>
+
 namespace mm {
 
 std::vector<std::string> Exchange::all_to_all(const std::vector<std::string>& to_rank) {
@@ -40,6 +42,18 @@ std::string Exchange::first_error(const std::string& error) {
     if (!e.empty()) return std::move(e);
   }
   return {};
+}
+
+std::string gather_traffic_json(Exchange& exchange) {
+  nlohmann::json mine = nlohmann::json::object();
+  for (const auto& [stage, t] : exchange.traffic()) {
+    mine[stage] = {
+        {"bytes_sent", t.sent}, {"bytes_received", t.received}, {"collectives", t.messages}};
+  }
+  const std::vector<std::string> all = exchange.all_gather(mine.dump());
+  nlohmann::json ranks = nlohmann::json::array();
+  for (const std::string& text : all) ranks.push_back(nlohmann::json::parse(text));
+  return ranks.dump();
 }
 
 }  // namespace mm

@@ -190,6 +190,17 @@ TrackingFailure tracking_failure_from_name(const std::string& name, const std::s
                    "\" (none, no_depth, too_few_inliers, large_residual, jump)");
 }
 
+std::string robot_odometry_stats_text(const RobotOdometryStats& stats) {
+  return robot_json(stats).dump();
+}
+
+RobotOdometryStats robot_odometry_stats_from_text(const std::string& text,
+                                                  const std::string& where) {
+  const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) throw InputError(where + ": not valid JSON");
+  return read_robot(j, where);
+}
+
 void write_odometry_stats(const fs::path& file, const OdometryStats& stats) {
   json j = {{"format", "multimesh odometry_stats"},
             {"version", kFormatVersion},

@@ -515,9 +515,8 @@ DistributedResult descend(LocalGraph local, Exchange& exchange, const Distribute
 
 std::vector<std::size_t> files_of_rank(std::size_t files, int rank, int ranks) {
   std::vector<std::size_t> mine;
-  const std::size_t begin = files * rank / ranks;
-  const std::size_t end = files * (rank + 1) / ranks;
-  for (std::size_t f = begin; f < end; ++f) mine.push_back(f);
+  const RankShare share = share_of_rank(files, rank, ranks);
+  for (std::size_t f = share.begin; f < share.end; ++f) mine.push_back(f);
   return mine;
 }
 

@@ -17,6 +17,7 @@
 #include "multimesh/meshing/marching_cubes.h"
 #include "multimesh/pipeline/robot_stages.h"
 #include "multimesh/tsdf/tsdf_volume.h"
+#include "outputs.h"
 
 namespace mm::pipeline {
 namespace {
@@ -313,16 +314,6 @@ std::vector<std::size_t> frames_with_poses(const RobotRecording& robot, const Tr
   return indices;
 }
 
-/// An empty folder at `folder` for a fusion's sub-maps: one left by an earlier fusion holds other
-/// sub-maps, and a run killed while writing them leaves some.
-void empty_submap_folder(const std::filesystem::path& folder) {
-  std::error_code ec;
-  std::filesystem::remove_all(folder, ec);
-  if (!ec) std::filesystem::create_directories(folder, ec);
-  if (ec)
-    throw OutputError(folder, "cannot make an empty folder for the sub-maps: " + ec.message());
-}
-
 }  // namespace
 
 struct RidingFusion::State {
@@ -396,7 +387,8 @@ FusedMap fuse_robot(const RobotRecording& robot, const Trajectory& poses,
                     const FusionConfig& config, const std::string& label,
                     const std::vector<double>& segment_starts,
                     const std::filesystem::path& submap_folder, RidingFusion* rider) {
-  if (!submap_folder.empty()) empty_submap_folder(submap_folder);
+  // A folder an earlier (or a killed) fusion left holds other sub-maps.
+  if (!submap_folder.empty()) make_empty_folder(submap_folder);
   SequenceReader reader(robot, poses, FusionLoop::reader_options(config));
   FusionLoop loop(config, submap_folder, rider);
   Progress progress(label, reader.frames_to_visit());

@@ -14,6 +14,13 @@ void create_folder(const fs::path& dir) {
   if (ec) throw OutputError(dir, "cannot create the folder: " + ec.message());
 }
 
+void make_empty_folder(const fs::path& dir) {
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  if (!ec) fs::create_directories(dir, ec);
+  if (ec) throw OutputError(dir, "cannot make an empty folder: " + ec.message());
+}
+
 void write_mesh_formats(const fs::path& stem, const TriangleMesh& mesh,
                         const OutputConfig& config) {
   if (config.ply) write_mesh(fs::path(stem.string() + ".ply"), mesh);

@@ -12,6 +12,8 @@ namespace mm::pipeline {
 
 /// Throws OutputError naming the folder if it cannot be made.
 void create_folder(const std::filesystem::path& dir);
+/// `dir` made empty (what it held removed, or made). Throws OutputError naming it.
+void make_empty_folder(const std::filesystem::path& dir);
 
 /// `stem`.ply and/or `stem`.obj, as the config asks.
 void write_mesh_formats(const std::filesystem::path& stem, const TriangleMesh& mesh,

@@ -7,16 +7,22 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <cassert>
+#include <exception>
 #include <memory>
 #include <numeric>
 #include <optional>
 
+#include "multimesh/data/error.h"
+#include "multimesh/data/exchange.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"
+#include "multimesh/data/scratch_folder.h"
 #include "multimesh/data/stopwatch.h"
 #include "multimesh/pipeline/report.h"
 #include "multimesh/pipeline/stages.h"
 #include "outputs.h"
+#include "robot_messages.h"
 #include "stage_cache.h"
 
 namespace mm::pipeline {
@@ -40,11 +46,30 @@ auto timed(StageTimes& times, const std::string& stage, F&& body) {
   }
 }
 
-/// What the dataset lacks, from its images: each robot's odometry (robot by robot), then the
-/// loop closures (the robots meet), and the closures' truth where there is ground truth.
-void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::path& out,
-                   StageCache& cache, StageTimes& times) {
-  for (RobotInput& robot : inputs.robots) {
+/// Runs `body`, this rank's own work, so that an input error on any rank ends every rank alike
+/// (the others would wait for its messages forever): the rank that found it throws its own
+/// error, every other rank the lowest failing rank's message.
+template <typename F>
+void on_every_rank(Exchange& ranks, F&& body) {
+  std::exception_ptr failure;
+  std::string error;
+  try {
+    body();
+  } catch (const InputError& e) {
+    failure = std::current_exception();
+    error = e.what();
+  }
+  const std::string first = ranks.size() > 1 ? ranks.first_error(error) : error;
+  if (failure && first == error) std::rethrow_exception(failure);
+  if (!first.empty()) throw InputError(first);
+}
+
+/// The robots of `mine` that have no odometry, tracked from their images (or as an earlier run
+/// stored them).
+void track_robots(RunInputs& inputs, RankShare mine, const PipelineConfig& config,
+                  StageCache& cache, StageTimes& times) {
+  for (std::size_t r = mine.begin; r < mine.end; ++r) {
+    RobotInput& robot = inputs.robots[r];
     if (!needs_tracking(robot)) continue;
     const std::string key = cache.odometry_key(
         robot.recording, config, robot.prior_odometry ? &*robot.prior_odometry : nullptr);
@@ -55,8 +80,57 @@ void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::pa
     }
     use_tracked_odometry(robot, std::move(*tracked));
   }
-  if (needs_detection(inputs, config.frontend)) {
-    timed(times, "loop_detection", [&] { detect_closures(inputs, config.frontend); });
+}
+
+/// Rank 0 gets what every other rank made of its own robots: their inputs as read or tracked,
+/// and their keyframes where closures are detected. Nothing to do in a run of one process.
+void gather_robot_inputs(RunInputs& inputs, std::vector<loops::RobotKeyframes>& keyframes,
+                         Exchange& ranks) {
+  if (ranks.size() == 1) return;
+  const std::size_t robots = inputs.robots.size();
+  const RankShare mine = share_of_rank(robots, ranks.rank(), ranks.size());
+  std::vector<std::string> to_rank(ranks.size());
+  if (ranks.rank() != 0) {
+    MessageWriter message;
+    for (std::size_t r = mine.begin; r < mine.end; ++r) {
+      put_robot_input(message, inputs.robots[r]);
+      if (!keyframes.empty()) put_keyframes(message, keyframes[r]);
+    }
+    to_rank[0] = message.take();
+  }
+  const std::vector<std::string> received = ranks.all_to_all(to_rank);
+  if (ranks.rank() != 0) return;
+  for (int k = 1; k < ranks.size(); ++k) {
+    MessageReader message(received[k]);
+    const RankShare theirs = share_of_rank(robots, k, ranks.size());
+    for (std::size_t r = theirs.begin; r < theirs.end; ++r) {
+      get_robot_input(message, inputs.robots[r]);
+      if (!keyframes.empty()) keyframes[r] = get_keyframes(message);
+    }
+    assert(message.at_end());
+  }
+}
+
+/// What the dataset lacks, from its images: each robot's odometry (each rank its own robots,
+/// robot by robot), then on rank 0 the loop closures (the robots meet), and the closures' truth
+/// where there is ground truth.
+void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::path& out,
+                   StageCache& cache, StageTimes& times, Exchange& ranks) {
+  ranks.set_stage("front_end");
+  const RankShare mine = share_of_rank(inputs.robots.size(), ranks.rank(), ranks.size());
+  const bool detects = needs_detection(inputs, config.frontend);
+  std::vector<loops::RobotKeyframes> keyframes(detects ? inputs.robots.size() : 0);
+  on_every_rank(ranks, [&] {
+    track_robots(inputs, mine, config, cache, times);
+    for (std::size_t r = mine.begin; detects && r < mine.end; ++r) {
+      keyframes[r] = timed(times, "loop_detection",
+                           [&] { return robot_keyframes(inputs.robots[r], config.frontend); });
+    }
+  });
+  gather_robot_inputs(inputs, keyframes, ranks);
+  if (ranks.rank() != 0) return;
+  if (detects) {
+    timed(times, "loop_detection", [&] { detect_closures(inputs, keyframes, config.frontend); });
   }
   if (inputs.closure_truth.size() != inputs.closures.size() && inputs.all_robots_have_truth()) {
     inputs.closure_truth = judge_closures_by_truth(inputs);
@@ -97,17 +171,62 @@ FusedMap odometry_map_or_stored(StageCache& cache, const RobotInput& robot,
   return fused;
 }
 
-/// Per robot, its data alone: the odometry-frame map, written as robots/<id>/mesh_odometry if
-/// config.output.robot_meshes. With a `truth_rider`, each robot's frames are fused at its true
-/// poses too as they are read (RidingFusion).
+/// Rank 0 gets every other rank's fusions of its own robots, their sub-maps written where its
+/// own fusion would have streamed them, and their stage seconds (added to `times`). In a run of
+/// one process `fused` is every robot's already.
+std::vector<FusedMap> gather_fused_maps(const RunInputs& inputs,
+                                        std::vector<std::optional<FusedMap>> fused,
+                                        StageCache& cache, StageTimes& times, Exchange& ranks) {
+  const std::size_t robots = inputs.robots.size();
+  if (ranks.size() > 1) {
+    const RankShare mine = share_of_rank(robots, ranks.rank(), ranks.size());
+    std::vector<std::string> to_rank(ranks.size());
+    if (ranks.rank() != 0) {
+      MessageWriter message;
+      for (std::size_t r = mine.begin; r < mine.end; ++r) put_fused_map(message, *fused[r]);
+      put_stage_times(message, times);
+      to_rank[0] = message.take();
+    }
+    const std::vector<std::string> received = ranks.all_to_all(to_rank);
+    if (ranks.rank() != 0) return {};
+    for (int k = 1; k < ranks.size(); ++k) {
+      MessageReader message(received[k]);
+      const RankShare theirs = share_of_rank(robots, k, ranks.size());
+      for (std::size_t r = theirs.begin; r < theirs.end; ++r) {
+        const std::string& id = inputs.robots[r].recording.id;
+        fused[r] = get_fused_map(message, cache.submap_folder(id, "fusion"));
+      }
+      add_stage_times(message, times);
+      assert(message.at_end());
+    }
+  }
+  std::vector<FusedMap> all;
+  for (std::optional<FusedMap>& f : fused) all.push_back(std::move(*f));
+  return all;
+}
+
+/// Per robot, its data alone (each rank its own robots): the odometry-frame map, written as
+/// robots/<id>/mesh_odometry if config.output.robot_meshes. With a `truth_rider`, each robot's
+/// frames are fused at its true poses too as they are read (RidingFusion). Rank 0 gets every
+/// robot's map; the other ranks none.
 std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& config,
                                  const fs::path& out, StageCache& cache, StageTimes& times,
-                                 RidingFusion* truth_rider) {
+                                 RidingFusion* truth_rider, Exchange& ranks) {
+  ranks.set_stage("fusion");
+  const RankShare mine = share_of_rank(inputs.robots.size(), ranks.rank(), ranks.size());
+  std::vector<std::optional<FusedMap>> fused(inputs.robots.size());
+  on_every_rank(ranks, [&] {
+    for (std::size_t r = mine.begin; r < mine.end; ++r) {
+      const RobotInput& robot = inputs.robots[r];
+      if (truth_rider) truth_rider->start(robot.recording, *robot.truth);
+      fused[r] = odometry_map_or_stored(cache, robot, config, times, truth_rider);
+    }
+  });
+  std::vector<FusedMap> all = gather_fused_maps(inputs, std::move(fused), cache, times, ranks);
   std::vector<RobotMap> maps;
-  for (const RobotInput& robot : inputs.robots) {
-    if (truth_rider) truth_rider->start(robot.recording, *robot.truth);
-    FusedMap fused = odometry_map_or_stored(cache, robot, config, times, truth_rider);
-    maps.push_back(robot_map(robot, std::move(fused), config));
+  for (std::size_t r = 0; r < all.size(); ++r) {
+    const RobotInput& robot = inputs.robots[r];
+    maps.push_back(robot_map(robot, std::move(all[r]), config));
     if (!config.output.robot_meshes) continue;
     timed(times, "write", [&] {
       create_folder(out / "robots" / robot.recording.id);
@@ -279,10 +398,17 @@ RunSummary summary_of(const RunRecord& record) {
   return s;
 }
 
+
 }  // namespace
 
 RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
                         const PipelineConfig& config, bool resume) {
+  SingleProcess one;
+  return run_pipeline(dataset_dir, out, config, resume, one);
+}
+
+RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
+                        const PipelineConfig& config, bool resume, Exchange& ranks) {
   const Stopwatch run_watch;
   check_config(config, "config");
   std::unique_ptr<tbb::global_control> threads;
@@ -291,21 +417,45 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
                                                     config.threads);
   }
   StageTimes times;
-  create_folder(out);
-  write_text_file_atomically(out / "config.yaml", config_to_yaml(config));
+  const bool writes_out = ranks.rank() == 0;
+  std::optional<ScratchFolder> scratch;
+  if (writes_out) {
+    create_folder(out);
+    write_text_file_atomically(out / "config.yaml", config_to_yaml(config));
+  } else {
+    scratch.emplace("rank" + std::to_string(ranks.rank()));
+  }
 
-  RunInputs inputs =
-      timed(times, "load", [&] { return load_run_inputs(dataset_dir, config.frontend); });
-  StageCache cache(out / "stages", resume);
-  run_front_end(inputs, config, out, cache, times);
+  RunInputs inputs;
+  ranks.set_stage("load");
+  on_every_rank(ranks, [&] {
+    inputs = timed(times, "load", [&] {
+      return load_run_inputs(dataset_dir, config.frontend, ranks.rank(), ranks.size());
+    });
+  });
+  // A rank other than 0 keeps its robots' stages in its scratch folder until rank 0 has them.
+  StageCache cache(writes_out ? out / "stages" : scratch->path() / "stages", resume && writes_out);
+  run_front_end(inputs, config, out, cache, times, ranks);
   // The reference fusion at true poses rides along with the first reading of the frames. Not
-  // when resuming: a stored fusion, read instead of fused, gives it no frames.
+  // when resuming: a stored fusion, read instead of fused, gives it no frames. Nor over several
+  // processes: it is one TSDF of every robot, fused in their order, which rank 0 fuses alone.
   std::optional<RidingFusion> truth_rider;
-  if (!resume && fuses_at_true_poses(inputs, config)) {
+  if (!resume && ranks.size() == 1 && fuses_at_true_poses(inputs, config)) {
     truth_rider.emplace(geometry_only(config).fusion);
   }
-  std::vector<RobotMap> maps =
-      map_robots(inputs, config, out, cache, times, truth_rider ? &*truth_rider : nullptr);
+  std::vector<RobotMap> maps = map_robots(inputs, config, out, cache, times,
+                                          truth_rider ? &*truth_rider : nullptr, ranks);
+  RunRecord record;
+  record.ranks = ranks.size();
+  if (ranks.size() > 1) {
+    ranks.set_stage("report");
+    record.traffic_json = gather_traffic_json(ranks);
+  }
+  if (!writes_out) {
+    RunSummary done;
+    done.line = "rank " + std::to_string(ranks.rank()) + ": its robots' stages went to rank 0";
+    return done;
+  }
   std::optional<FusedMap> ridden_truth_fusion;
   if (truth_rider && truth_rider->complete()) ridden_truth_fusion = truth_rider->finish();
   truth_rider.reset();  // its TSDF
@@ -325,7 +475,6 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
     timed(times, "write", [&] { write_mesh(out / "merged_reintegrated.ply", *reintegrated); });
   }
 
-  RunRecord record;
   const bool evaluates_meshes =
       inputs.all_robots_have_truth() && inputs.manifest.ground_truth_mesh.has_value();
   std::vector<TriangleMesh> uncorrected;

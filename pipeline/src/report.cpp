@@ -400,7 +400,7 @@ std::string report_json(const RunRecord& record) {
     evaluation["deformation_and_merge_over_reintegration_seconds"] =
         (record.first_group_deformation_seconds + record.first_group_merge_seconds) / reintegration;
   }
-  const json report = {{"dataset", record.dataset},
+  json report = {{"dataset", record.dataset},
                        {"name", record.name},
                        {"output", record.output},
                        {"robot_key_characters", keys},
@@ -410,6 +410,12 @@ std::string report_json(const RunRecord& record) {
                        {"reused_stages", record.reused_stages},
                        {"render", record.render ? render_json(*record.render) : json::object()},
                        {"evaluation", evaluation}};
+  if (record.ranks > 1) {
+    // Only a run over several processes says so: the rest is the same as a run of one.
+    report["ranks"] = {{"count", record.ranks},
+                       {"traffic", json::parse(record.traffic_json)},
+                       {"seconds_summed_over_ranks", true}};
+  }
   return report.dump(2) + "\n";
 }
 

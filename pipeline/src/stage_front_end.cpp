@@ -56,14 +56,17 @@ bool needs_detection(const RunInputs& inputs, const FrontEndConfig& frontend) {
   return false;
 }
 
-void detect_closures(RunInputs& inputs, const FrontEndConfig& frontend) {
-  std::vector<loops::RobotKeyframes> keyframes;
-  for (const RobotInput& robot : inputs.robots) {
-    // The odometry only spaces the keyframes by motion; it is there for every robot by now.
-    const Trajectory* odometry = robot.odometry.empty() ? nullptr : &robot.odometry;
-    keyframes.push_back(loops::extract_keyframes(robot.recording, odometry, frontend.keyframes));
-    keyframes.back().segment_starts = robot.segment_starts;
-  }
+loops::RobotKeyframes robot_keyframes(const RobotInput& robot, const FrontEndConfig& frontend) {
+  // The odometry only spaces the keyframes by motion; it is there for every robot by now.
+  const Trajectory* odometry = robot.odometry.empty() ? nullptr : &robot.odometry;
+  loops::RobotKeyframes keyframes =
+      loops::extract_keyframes(robot.recording, odometry, frontend.keyframes);
+  keyframes.segment_starts = robot.segment_starts;
+  return keyframes;
+}
+
+void detect_closures(RunInputs& inputs, const std::vector<loops::RobotKeyframes>& keyframes,
+                     const FrontEndConfig& frontend) {
   const loops::LoopDetection detection = loops::detect_loop_closures(keyframes, frontend.detection);
   for (const ClosureEvidence& e : detection.closures) {
     inputs.closures.push_back({e.closure, 0, e.information});

@@ -80,15 +80,22 @@ bool use_dataset_closures(const DatasetManifest& manifest, const FrontEndConfig&
 
 }  // namespace
 
-RunInputs load_run_inputs(const fs::path& dataset, const FrontEndConfig& frontend) {
+RunInputs load_run_inputs(const fs::path& dataset, const FrontEndConfig& frontend, int rank,
+                          int ranks) {
   RunInputs inputs;
   inputs.manifest = load_dataset(dataset);
   const DatasetManifest& manifest = inputs.manifest;
   if (manifest.robots.empty()) {
     throw InputError(manifest.manifest_path, "the dataset has no robots");
   }
-  for (const RobotRecording& recording : manifest.robots) {
-    inputs.robots.push_back(load_robot(recording, frontend, manifest.manifest_path));
+  const RankShare mine = share_of_rank(manifest.robots.size(), rank, ranks);
+  for (std::size_t r = 0; r < manifest.robots.size(); ++r) {
+    const RobotRecording& recording = manifest.robots[r];
+    if (!mine.holds(r)) {
+      inputs.robots.emplace_back().recording = recording;
+    } else {
+      inputs.robots.push_back(load_robot(recording, frontend, manifest.manifest_path));
+    }
   }
   inputs.closures_source = "none";
   if (use_dataset_closures(manifest, frontend)) {

@@ -49,6 +49,28 @@ class Exchange {
   std::map<std::string, Traffic> traffic_;
 };
 
+/// The share of `count` items (files, robots) that rank `rank` of `ranks` owns: the contiguous
+/// block [floor(rank count / ranks), floor((rank + 1) count / ranks)) of their order, so that the
+/// shares differ in size by at most one and a rank's items are neighbours.
+struct RankShare {
+  std::size_t begin = 0, end = 0;
+  bool holds(std::size_t item) const { return item >= begin && item < end; }
+};
+inline RankShare share_of_rank(std::size_t count, int rank, int ranks) {
+  return {count * static_cast<std::size_t>(rank) / static_cast<std::size_t>(ranks),
+          count * static_cast<std::size_t>(rank + 1) / static_cast<std::size_t>(ranks)};
+}
+/// The rank whose share holds `item`.
+inline int owner_of_item(std::size_t item, std::size_t count, int ranks) {
+  int rank = 0;
+  while (rank + 1 < ranks && !share_of_rank(count, rank, ranks).holds(item)) ++rank;
+  return rank;
+}
+
+/// Collective: every rank's traffic per stage, as a JSON array in rank order of objects
+/// {stage: {bytes_sent, bytes_received, collectives}} (counted before this gather).
+std::string gather_traffic_json(Exchange& exchange);
+
 /// A run of one process: every message is to itself.
 class SingleProcess final : public Exchange {
  public:

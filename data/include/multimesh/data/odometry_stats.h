@@ -102,4 +102,10 @@ void write_odometry_stats(const std::filesystem::path& file, const OdometryStats
 /// a missing field or an unknown failure name.
 OdometryStats read_odometry_stats(const std::filesystem::path& file);
 
+/// One robot's stats as the JSON the file holds for it, and back: the stats of a robot tracked by
+/// another process of the run, sent as a message. Reading throws InputError naming `where`.
+std::string robot_odometry_stats_text(const RobotOdometryStats& stats);
+RobotOdometryStats robot_odometry_stats_from_text(const std::string& text,
+                                                  const std::string& where);
+
 }  // namespace mm

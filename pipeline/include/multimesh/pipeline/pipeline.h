@@ -18,6 +18,7 @@
 #include <optional>
 #include <string>
 
+#include "multimesh/data/exchange.h"
 #include "multimesh/pipeline/config.h"
 
 namespace mm::pipeline {
@@ -44,5 +45,19 @@ struct RunSummary {
 /// outputs are the same, byte for byte, as those of a run that did everything.
 RunSummary run_pipeline(const std::filesystem::path& dataset, const std::filesystem::path& out,
                         const PipelineConfig& config, bool resume = false);
+
+/// The same run over the processes of `ranks` (every rank calls it alike). Each rank owns a share
+/// of the robots, the contiguous block share_of_rank gives in manifest order, and reads only
+/// their files: it loads their trajectories, tracks those without odometry, extracts their
+/// keyframes where closures are detected, and fuses and meshes them. Rank 0 gets the results
+/// (robot_messages), detects the closures, and runs the rest as a run of one process does; it
+/// alone writes OUT. The outputs are those of a run of one process, byte for byte, but for the
+/// report's seconds (summed over the ranks) and its "ranks" section (each rank's messages per
+/// stage). An input error found on any rank ends every rank with that error. Ranks other than 0
+/// return a summary of their own part. Over several ranks, rank 0 also reads every robot's frames
+/// for what comes after the fusion and needs them (closure refinement, the reference fusion at
+/// true poses, re-integration, the renders).
+RunSummary run_pipeline(const std::filesystem::path& dataset, const std::filesystem::path& out,
+                        const PipelineConfig& config, bool resume, Exchange& ranks);
 
 }  // namespace mm::pipeline

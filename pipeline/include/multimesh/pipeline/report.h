@@ -105,6 +105,10 @@ struct RunRecord {
   /// "<stage> <robot>" of each stage `--resume` took from OUT/stages/ instead of running it.
   std::vector<std::string> reused_stages;
   std::map<std::string, double> seconds;  ///< per stage, and "total"
+  /// A run over several processes: their count, and each rank's messages per stage
+  /// (gather_traffic_json); a run of one process has 1 and none.
+  int ranks = 1;
+  std::string traffic_json;
 };
 
 /// The figures of the stages' results, for the report.

@@ -30,9 +30,11 @@
 
 #include "multimesh/data/closure_evidence.h"
 #include "multimesh/data/dataset.h"
+#include "multimesh/data/exchange.h"
 #include "multimesh/data/mesh.h"
 #include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/trajectory.h"
+#include "multimesh/loops/keyframes.h"
 #include "multimesh/pgo/optimize.h"
 #include "multimesh/pipeline/closure_noise.h"
 #include "multimesh/pipeline/closure_refinement.h"
@@ -96,9 +98,11 @@ struct RunInputs {
 /// dataset's are not read where it says not to use them). A robot's odometry stays empty where
 /// the front end is to track it. Ground truth is read for evaluation only. Throws InputError for
 /// a dataset without robots, a robot without odometry under `frontend.odometry: dataset`, or one
-/// whose depth frames have no odometry pose.
+/// whose depth frames have no odometry pose. In a run over several processes, this one rank
+/// `rank` of `ranks`, a robot outside its share (share_of_rank, in manifest order) gets its
+/// recording alone: its files are for the process that owns it to read.
 RunInputs load_run_inputs(const std::filesystem::path& dataset,
-                          const FrontEndConfig& frontend = {});
+                          const FrontEndConfig& frontend = {}, int rank = 0, int ranks = 1);
 
 // ---- front end: where the dataset has no odometry or no closures
 
@@ -112,9 +116,13 @@ odometry::OdometryResult track_robot(const RobotInput& robot, const FrontEndConf
 void use_tracked_odometry(RobotInput& robot, odometry::OdometryResult tracked);
 /// Whether config asks for closures detected from the images (given what the dataset has).
 bool needs_detection(const RunInputs& inputs, const FrontEndConfig& frontend);
-/// Loop closures detected across every robot's keyframes (loops/), appended to inputs.closures
-/// with their measured information; the robots' odometry spaces the keyframes.
-void detect_closures(RunInputs& inputs, const FrontEndConfig& frontend);
+/// The robot's keyframes for loop detection (loops::extract_keyframes); its odometry spaces them.
+loops::RobotKeyframes robot_keyframes(const RobotInput& robot, const FrontEndConfig& frontend);
+/// Loop closures detected across every robot's keyframes (loops/; `keyframes[r]` is
+/// robot_keyframes of inputs.robots[r]), appended to inputs.closures with their measured
+/// information.
+void detect_closures(RunInputs& inputs, const std::vector<loops::RobotKeyframes>& keyframes,
+                     const FrontEndConfig& frontend);
 
 // ---- per robot: its own data only
 

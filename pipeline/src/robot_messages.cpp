@@ -1,0 +1,211 @@
+// The messages of robot_messages.h: each field in a fixed order, vectors and strings after their
+// length.
+
+#include "robot_messages.h"
+
+#include <cassert>
+#include <fstream>
+#include <iterator>
+#include <type_traits>
+
+#include "multimesh/data/error.h"
+#include "multimesh/data/io.h"
+#include "multimesh/data/odometry_stats.h"
+#include "outputs.h"
+
+namespace mm::pipeline {
+namespace fs = std::filesystem;
+
+namespace {
+
+void put_string(MessageWriter& m, const std::string& s) {
+  m.put<std::uint64_t>(s.size());
+  m.put_array(s.data(), s.size());
+}
+
+std::string get_string(MessageReader& m) {
+  std::string s(m.get<std::uint64_t>(), '\0');
+  m.get_array(s.data(), s.size());
+  return s;
+}
+
+template <typename Vector>
+void put_vector(MessageWriter& m, const Vector& v) {
+  m.put<std::uint64_t>(v.size());
+  m.put_array(v.data(), v.size());
+}
+
+template <typename Vector>
+Vector get_vector(MessageReader& m) {
+  Vector v(m.get<std::uint64_t>());
+  m.get_array(v.data(), v.size());
+  return v;
+}
+
+/// Fixed-size Eigen vectors are their N scalars, contiguous (not trivially copyable as types).
+template <typename Scalar, int N>
+void put_eigen_vectors(MessageWriter& m, const std::vector<Eigen::Matrix<Scalar, N, 1>>& v) {
+  m.put<std::uint64_t>(v.size());
+  for (const auto& x : v) m.put_array(x.data(), N);
+}
+
+template <typename Scalar, int N>
+void get_eigen_vectors(MessageReader& m, std::vector<Eigen::Matrix<Scalar, N, 1>>& v) {
+  v.resize(m.get<std::uint64_t>());
+  for (auto& x : v) m.get_array(x.data(), N);
+}
+
+void put_trajectory(MessageWriter& m, const Trajectory& t) {
+  m.put<std::uint64_t>(t.size());
+  for (const StampedPose& p : t.poses()) {
+    m.put(p.timestamp);
+    m.put_array(p.pose.matrix().data(), 16);
+  }
+  put_vector(m, t.segment_starts());
+}
+
+Trajectory get_trajectory(MessageReader& m) {
+  std::vector<StampedPose> poses(m.get<std::uint64_t>());
+  for (StampedPose& p : poses) {
+    p.timestamp = m.get<double>();
+    m.get_array(p.pose.matrix().data(), 16);
+  }
+  Trajectory t(std::move(poses));
+  t.set_segment_starts(get_vector<std::vector<double>>(m));
+  return t;
+}
+
+void put_optional_trajectory(MessageWriter& m, const std::optional<Trajectory>& t) {
+  m.put<std::uint8_t>(t.has_value());
+  if (t) put_trajectory(m, *t);
+}
+
+std::optional<Trajectory> get_optional_trajectory(MessageReader& m) {
+  if (m.get<std::uint8_t>() == 0) return std::nullopt;
+  return get_trajectory(m);
+}
+
+std::string file_bytes(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw OutputError(file, "cannot read back the sub-map just written");
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+}  // namespace
+
+void put_robot_input(MessageWriter& m, const RobotInput& robot) {
+  put_trajectory(m, robot.odometry);
+  put_optional_trajectory(m, robot.prior_odometry);
+  put_optional_trajectory(m, robot.truth);
+  put_trajectory(m, robot.frames_odometry);
+  put_string(m, robot.odometry_source);
+  put_vector(m, robot.segment_starts);
+  m.put<std::uint8_t>(robot.tracking.has_value());
+  if (robot.tracking) put_string(m, robot_odometry_stats_text(*robot.tracking));
+}
+
+void get_robot_input(MessageReader& m, RobotInput& robot) {
+  robot.odometry = get_trajectory(m);
+  robot.prior_odometry = get_optional_trajectory(m);
+  robot.truth = get_optional_trajectory(m);
+  robot.frames_odometry = get_trajectory(m);
+  robot.odometry_source = get_string(m);
+  robot.segment_starts = get_vector<std::vector<double>>(m);
+  robot.tracking.reset();
+  if (m.get<std::uint8_t>() != 0) {
+    robot.tracking = robot_odometry_stats_from_text(
+        get_string(m), "the tracking stats of robot '" + robot.recording.id + "'");
+  }
+}
+
+void put_fused_map(MessageWriter& m, const FusedMap& map) {
+  static_assert(std::is_trivially_copyable_v<Submap> && std::is_trivially_copyable_v<FrameCounts>);
+  assert(!map.submap_folder.empty());
+  put_vector(m, map.submaps);
+  put_vector(m, map.fused_stamps);
+  m.put(map.frames);
+  m.put<std::uint64_t>(map.active_voxels);
+  m.put<std::uint64_t>(map.blocks);
+  m.put<std::uint64_t>(map.memory_bytes);
+  m.put(map.read_wait_seconds);
+  m.put(map.integrate_seconds);
+  m.put(map.mesh_seconds);
+  for (std::size_t k = 0; k < map.submaps.size(); ++k) {
+    put_string(m, file_bytes(submap_file(map.submap_folder, k)));
+  }
+}
+
+FusedMap get_fused_map(MessageReader& m, const fs::path& submap_folder) {
+  FusedMap map;
+  map.submap_folder = submap_folder;
+  map.submaps = get_vector<std::vector<Submap>>(m);
+  map.fused_stamps = get_vector<std::vector<double>>(m);
+  map.frames = m.get<FrameCounts>();
+  map.active_voxels = m.get<std::uint64_t>();
+  map.blocks = m.get<std::uint64_t>();
+  map.memory_bytes = m.get<std::uint64_t>();
+  map.read_wait_seconds = m.get<double>();
+  map.integrate_seconds = m.get<double>();
+  map.mesh_seconds = m.get<double>();
+  make_empty_folder(submap_folder);
+  for (std::size_t k = 0; k < map.submaps.size(); ++k) {
+    write_text_file_atomically(submap_file(submap_folder, k), get_string(m));
+  }
+  return map;
+}
+
+void put_keyframes(MessageWriter& m, const loops::RobotKeyframes& robot) {
+  put_string(m, robot.robot_id);
+  m.put<std::uint64_t>(robot.frames);
+  put_vector(m, robot.segment_starts);
+  m.put<std::uint64_t>(robot.keyframes.size());
+  for (const loops::Keyframe& k : robot.keyframes) {
+    m.put<std::uint64_t>(k.frame);
+    m.put(k.stamp);
+    m.put(k.camera);
+    m.put(k.depth.width);
+    m.put(k.depth.height);
+    put_vector(m, k.depth.data);
+    put_eigen_vectors(m, k.pixels);
+    put_eigen_vectors(m, k.points);
+    put_vector(m, k.descriptors);
+  }
+}
+
+loops::RobotKeyframes get_keyframes(MessageReader& m) {
+  loops::RobotKeyframes robot;
+  robot.robot_id = get_string(m);
+  robot.frames = m.get<std::uint64_t>();
+  robot.segment_starts = get_vector<std::vector<double>>(m);
+  robot.keyframes.resize(m.get<std::uint64_t>());
+  for (loops::Keyframe& k : robot.keyframes) {
+    k.frame = m.get<std::uint64_t>();
+    k.stamp = m.get<double>();
+    k.camera = m.get<PinholeCamera>();
+    k.depth.width = m.get<int>();
+    k.depth.height = m.get<int>();
+    k.depth.data = get_vector<decltype(k.depth.data)>(m);
+    get_eigen_vectors(m, k.pixels);
+    get_eigen_vectors(m, k.points);
+    k.descriptors = get_vector<decltype(k.descriptors)>(m);
+  }
+  return robot;
+}
+
+void put_stage_times(MessageWriter& m, const StageTimes& times) {
+  m.put<std::uint64_t>(times.all().size());
+  for (const auto& [stage, seconds] : times.all()) {
+    put_string(m, stage);
+    m.put(seconds);
+  }
+}
+
+void add_stage_times(MessageReader& m, StageTimes& times) {
+  const auto stages = m.get<std::uint64_t>();
+  for (std::uint64_t s = 0; s < stages; ++s) {
+    const std::string stage = get_string(m);
+    times.add(stage, m.get<double>());
+  }
+}
+
+}  // namespace mm::pipeline
