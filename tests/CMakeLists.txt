@@ -47,25 +47,39 @@ mm_add_test(test_tsdf LIBS mm_tsdf TBB::tbb)
 mm_add_test(test_meshing LIBS mm_meshing TBB::tbb)
 mm_add_test(test_deform LIBS mm_deform Ceres::ceres)  # Ceres: the eq. 11 energy test
 mm_add_test(test_pgo LIBS mm_pgo mm_data)
-# The back end over MPI ranks: one executable, run by mpirun on 1, 2 and 3 ranks (its own main).
-add_executable(test_pgo_distributed test_pgo_distributed.cpp)
-target_link_libraries(test_pgo_distributed PRIVATE mm_pgo mm_mpi mm_data GTest::gtest)
-target_include_directories(test_pgo_distributed PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_definitions(test_pgo_distributed PRIVATE MM_SHARED_DIR="${MM_SHARED_DIR}")
-if(MPIEXEC_EXECUTABLE)
-  foreach(n 1 2 3)
-    add_test(NAME pgo_distributed.ranks_${n}
-             COMMAND ${MPIEXEC_EXECUTABLE} --allow-run-as-root --oversubscribe ${MPIEXEC_NUMPROC_FLAG}
-                     ${n} $<TARGET_FILE:test_pgo_distributed>)
-    set_tests_properties(pgo_distributed.ranks_${n} PROPERTIES LABELS "pgo_distributed"
-                         TIMEOUT 900 PROCESSORS ${n})
-  endforeach()
-else()
-  # Outside CI a machine without mpirun skips these (77); under CI=true it is a failure.
-  add_test(NAME pgo_distributed.mpirun_missing
-           COMMAND sh -c "echo 'mpirun not found (Debian package openmpi-bin)'; [ \"$CI\" != true ] && exit 77; exit 1")
-  set_tests_properties(pgo_distributed.mpirun_missing PROPERTIES SKIP_RETURN_CODE 77)
-endif()
+# Tests over MPI ranks: one executable each (its own main), run by mpirun on 1, 2 and 3 ranks,
+# labelled LABEL; those on SLOW_RANKS ranks are labelled `slow` too (the sanitizer suite leaves them
+# out). Outside CI a machine without mpirun skips them (77); under CI=true that is a failure.
+function(mm_add_mpi_test name label)
+  cmake_parse_arguments(MPI_TEST "" "" "SLOW_RANKS;LIBS" ${ARGN})
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE ${MPI_TEST_LIBS} mm_mpi GTest::gtest)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE MM_SHARED_DIR="${MM_SHARED_DIR}")
+  if(MPIEXEC_EXECUTABLE)
+    foreach(n 1 2 3)
+      set(labels ${label})
+      if(n IN_LIST MPI_TEST_SLOW_RANKS)
+        list(APPEND labels slow)
+      endif()
+      add_test(NAME ${label}.ranks_${n}
+               COMMAND ${MPIEXEC_EXECUTABLE} --allow-run-as-root --oversubscribe
+                       ${MPIEXEC_NUMPROC_FLAG} ${n} $<TARGET_FILE:${name}>)
+      set_tests_properties(${label}.ranks_${n} PROPERTIES LABELS "${labels}" TIMEOUT 900
+                           PROCESSORS ${n})
+    endforeach()
+  else()
+    add_test(NAME ${label}.mpirun_missing
+             COMMAND sh -c "echo 'mpirun not found (Debian package openmpi-bin)'; [ \"$CI\" != true ] && exit 77; exit 1")
+    set_tests_properties(${label}.mpirun_missing PROPERTIES SKIP_RETURN_CODE 77)
+  endif()
+endfunction()
+# The back end over ranks.
+mm_add_mpi_test(test_pgo_distributed pgo_distributed LIBS mm_pgo mm_data)
+# The whole run over ranks: under the sanitizers on 2 ranks alone (each count runs two pipelines
+# per test).
+mm_add_mpi_test(test_pipeline_mpi pipeline_mpi SLOW_RANKS 1 3
+                LIBS mm_pipeline mm_synth nlohmann_json::nlohmann_json)
 mm_add_test(test_registration LIBS mm_registration)
 mm_add_test(test_pipeline LIBS mm_pipeline mm_synth mm_meshing nlohmann_json::nlohmann_json
             SLOW "PipelineEndToEnd.*")

@@ -1,0 +1,165 @@
+// `multimesh run` over MPI ranks (run_pipeline with an Exchange), which CTest runs under
+// `mpirun -n 1`, `-n 2` and `-n 3`, one thread per rank. The promise is that the ranks' run writes
+// what a run of one process writes, byte for byte: every file of OUT but report.json (whose
+// seconds are the ranks' and which says how many there were) and odometry_stats.json (whose
+// tracking seconds are), and those two equal once their times are left out. Every rank runs
+// every test, in the same order, as the collectives need.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
+#include <optional>
+
+#include "multimesh/data/progress.h"
+#include "multimesh/mpi/mpi_exchange.h"
+#include "multimesh/pipeline/pipeline.h"
+#include "multimesh/synth/synthetic_dataset.h"
+#include "temp_dir.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+mm::MpiExchange* ranks = nullptr;
+
+std::string bytes_of(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+/// The report without what depends on the processes: seconds, the output folder, the ranks.
+json report_without_times(const fs::path& file) {
+  json report = json::parse(bytes_of(file));
+  report.erase("seconds");
+  report.erase("output");
+  report.erase("ranks");
+  for (json& robot : report["robots"]) robot.erase("seconds");
+  if (report["pose_graph"].contains("loop_detection")) {
+    for (const char* stage : {"seconds_vocabulary", "seconds_retrieval", "seconds_verification"})
+      report["pose_graph"]["loop_detection"].erase(stage);
+  }
+  return report;
+}
+
+json stats_without_times(const fs::path& file) {
+  json stats = json::parse(bytes_of(file));
+  for (json& robot : stats["robots"]) robot.erase("seconds");
+  return stats;
+}
+
+/// Rank 0 makes a small synthetic dataset in a folder of its own and every rank runs the pipeline
+/// on it over the ranks; then rank 0 runs it alone and compares every file.
+class OverRanks {
+ public:
+  explicit OverRanks(const mm::pipeline::PipelineConfig& config) {
+    std::string dir;
+    if (ranks->rank() == 0) {
+      folder_.emplace("pipeline_mpi");
+      mm::synth::SynthOptions options;
+      options.robots = 3;
+      // Slow enough for the images to track at 160 x 120, long enough for the robots to meet.
+      options.frames = 90;
+      options.scene.laps = 0.6;
+      options.camera = {160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
+      options.seed = 11;
+      mm::synth::generate_synthetic_dataset(folder_->path() / "data", options);
+      dir = folder_->path().string();
+    }
+    root_ = ranks->broadcast(dir);
+    mm::pipeline::run_pipeline(root_ / "data", root_ / "ranks", config, false, *ranks);
+    if (ranks->rank() == 0) {
+      mm::pipeline::run_pipeline(root_ / "data", root_ / "one", config);
+    }
+  }
+  /// Rank 0 removes the folder once every rank is done with it.
+  ~OverRanks() { ranks->all_gather(""); }
+
+  /// The ranks' output folder (on rank 0).
+  fs::path out() const { return root_ / "ranks"; }
+
+  /// On rank 0: the files of the run of one process, each the same in the ranks' run.
+  void expect_same_outputs() const {
+    if (ranks->rank() != 0) return;
+    std::size_t files = 0;
+    for (const auto& entry : fs::recursive_directory_iterator(root_ / "one")) {
+      if (!entry.is_regular_file()) continue;
+      const fs::path relative = fs::relative(entry.path(), root_ / "one");
+      const fs::path other = root_ / "ranks" / relative;
+      ASSERT_TRUE(fs::exists(other)) << relative;
+      ++files;
+      if (relative.filename() == "report.json") {
+        EXPECT_EQ(report_without_times(entry.path()), report_without_times(other));
+      } else if (relative.filename() == "odometry_stats.json") {
+        EXPECT_EQ(stats_without_times(entry.path()), stats_without_times(other));
+      } else {
+        EXPECT_TRUE(bytes_of(entry.path()) == bytes_of(other)) << relative << " differs";
+      }
+    }
+    EXPECT_GE(files, 6u);  // config, merged map, trajectories, graph, inliers, report at least
+    const json report = json::parse(bytes_of(root_ / "ranks" / "report.json"));
+    if (ranks->size() == 1) {
+      EXPECT_FALSE(report.contains("ranks"));
+      return;
+    }
+    ASSERT_TRUE(report.contains("ranks"));
+    EXPECT_EQ(report["ranks"]["count"], ranks->size());
+    // Every other rank sent its robots' fusion to rank 0, and rank 0 got exactly those bytes.
+    const json& traffic = report["ranks"]["traffic"];
+    std::uint64_t sent = 0;
+    for (int k = 1; k < ranks->size(); ++k) {
+      const std::uint64_t rank_sent = traffic[k]["fusion"]["bytes_sent"];
+      EXPECT_GT(rank_sent, 0u) << "rank " << k;
+      sent += rank_sent;
+    }
+    EXPECT_EQ(traffic[0]["fusion"]["bytes_received"].get<std::uint64_t>(), sent);
+  }
+
+ private:
+  std::optional<mm::test::TempDir> folder_;
+  fs::path root_;
+};
+
+/// One thread per rank, 2 cm voxels: a small run.
+mm::pipeline::PipelineConfig one_thread() {
+  mm::pipeline::PipelineConfig config;
+  config.threads = 1;
+  config.fusion.tsdf.voxel_size = 0.02;
+  config.fusion.tsdf.truncation = 0.08;
+  return config;
+}
+
+// The dataset's odometry refined by the images and its closures: tracking, fusion, the back end,
+// deformation, merge, evaluation and renders.
+TEST(PipelineOverRanks, WritesWhatOneProcessWrites) {
+  OverRanks run(one_thread());
+  run.expect_same_outputs();
+}
+
+// Odometry and closures from the images alone: every rank's keyframes go to rank 0 for detection.
+TEST(PipelineOverRanks, RawRecordingsDetectTheSameClosures) {
+  mm::pipeline::PipelineConfig config = one_thread();
+  config.frontend.odometry = mm::pipeline::OdometrySource::kRgbd;
+  config.frontend.loop_closures = mm::pipeline::ClosureSource::kDetect;
+  config.render.enabled = false;
+  OverRanks run(config);
+  run.expect_same_outputs();
+  if (ranks->rank() == 0) {
+    // Detection found closures to compare (measured: 3 detected, 2 kept).
+    const std::string detected = bytes_of(run.out() / "loop_closures_detected.txt");
+    EXPECT_GE(std::count(detected.begin(), detected.end(), '\n'), 2);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ::testing::InitGoogleTest(&argc, argv);
+  mm::Progress::set_enabled(false);
+  mm::MpiExchange exchange;
+  ranks = &exchange;
+  return RUN_ALL_TESTS();
+}
