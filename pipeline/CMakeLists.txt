@@ -28,6 +28,7 @@ add_library(mm_pipeline
   src/report.cpp
   src/pipeline.cpp
   src/robot_messages.cpp
+  src/robot_ranks.cpp
 )
 target_include_directories(mm_pipeline PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include> PRIVATE src)
 target_link_libraries(mm_pipeline

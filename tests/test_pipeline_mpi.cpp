@@ -51,6 +51,17 @@ json stats_without_times(const fs::path& file) {
   return stats;
 }
 
+void make_dataset(const fs::path& dir) {
+  mm::synth::SynthOptions options;
+  options.robots = 3;
+  // Slow enough for the images to track at 160 x 120, long enough for the robots to meet.
+  options.frames = 90;
+  options.scene.laps = 0.6;
+  options.camera = {160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
+  options.seed = 11;
+  mm::synth::generate_synthetic_dataset(dir, options);
+}
+
 /// Rank 0 makes a small synthetic dataset in a folder of its own and every rank runs the pipeline
 /// on it over the ranks; then rank 0 runs it alone and compares every file.
 class OverRanks {
@@ -59,14 +70,7 @@ class OverRanks {
     std::string dir;
     if (ranks->rank() == 0) {
       folder_.emplace("pipeline_mpi");
-      mm::synth::SynthOptions options;
-      options.robots = 3;
-      // Slow enough for the images to track at 160 x 120, long enough for the robots to meet.
-      options.frames = 90;
-      options.scene.laps = 0.6;
-      options.camera = {160, 120, 131.25, 131.25, 79.5, 59.5, 5000.0};
-      options.seed = 11;
-      mm::synth::generate_synthetic_dataset(folder_->path() / "data", options);
+      make_dataset(folder_->path() / "data");
       dir = folder_->path().string();
     }
     root_ = ranks->broadcast(dir);
@@ -74,6 +78,23 @@ class OverRanks {
     if (ranks->rank() == 0) {
       mm::pipeline::run_pipeline(root_ / "data", root_ / "one", config);
     }
+  }
+
+  /// Rank 0 runs alone first, keeping its stages, which the ranks' run then resumes from.
+  OverRanks(mm::pipeline::PipelineConfig config, const std::string& resumed) : resumed_(true) {
+    std::string dir;
+    config.output.keep_stages = true;
+    if (ranks->rank() == 0) {
+      folder_.emplace("pipeline_mpi_" + resumed);
+      make_dataset(folder_->path() / "data");
+      mm::pipeline::run_pipeline(folder_->path() / "data", folder_->path() / "one", config);
+      fs::create_directories(folder_->path() / "ranks");
+      fs::copy(folder_->path() / "one" / "stages", folder_->path() / "ranks" / "stages",
+               fs::copy_options::recursive);
+      dir = folder_->path().string();
+    }
+    root_ = ranks->broadcast(dir);
+    mm::pipeline::run_pipeline(root_ / "data", root_ / "ranks", config, true, *ranks);
   }
   /// Rank 0 removes the folder once every rank is done with it.
   ~OverRanks() { ranks->all_gather(""); }
@@ -88,11 +109,22 @@ class OverRanks {
     for (const auto& entry : fs::recursive_directory_iterator(root_ / "one")) {
       if (!entry.is_regular_file()) continue;
       const fs::path relative = fs::relative(entry.path(), root_ / "one");
+      if (*relative.begin() == "stages") continue;  // kept for a resumed run: compared below
       const fs::path other = root_ / "ranks" / relative;
       ASSERT_TRUE(fs::exists(other)) << relative;
       ++files;
       if (relative.filename() == "report.json") {
-        EXPECT_EQ(report_without_times(entry.path()), report_without_times(other));
+        json one = report_without_times(entry.path()), over_ranks = report_without_times(other);
+        if (resumed_) {
+          // Every robot's tracking and fusion came from the stored stages, whichever rank owns
+          // it, and so did rank 0's reference fusion at true poses.
+          EXPECT_EQ(over_ranks["reused_stages"],
+                    json({"odometry a", "odometry b", "odometry c", "fusion a", "fusion b",
+                          "fusion c", "groundtruth_fusion a+b+c"}));
+          one.erase("reused_stages");
+          over_ranks.erase("reused_stages");
+        }
+        EXPECT_EQ(one, over_ranks);
       } else if (relative.filename() == "odometry_stats.json") {
         EXPECT_EQ(stats_without_times(entry.path()), stats_without_times(other));
       } else {
@@ -105,6 +137,7 @@ class OverRanks {
       EXPECT_FALSE(report.contains("ranks"));
       return;
     }
+    if (resumed_) return;  // nothing was fused to send
     ASSERT_TRUE(report.contains("ranks"));
     EXPECT_EQ(report["ranks"]["count"], ranks->size());
     // Every other rank sent its robots' fusion to rank 0, and rank 0 got exactly those bytes.
@@ -121,6 +154,7 @@ class OverRanks {
  private:
   std::optional<mm::test::TempDir> folder_;
   fs::path root_;
+  bool resumed_ = false;
 };
 
 /// One thread per rank, 2 cm voxels: a small run.
@@ -152,6 +186,13 @@ TEST(PipelineOverRanks, RawRecordingsDetectTheSameClosures) {
     const std::string detected = bytes_of(run.out() / "loop_closures_detected.txt");
     EXPECT_GE(std::count(detected.begin(), detected.end(), '\n'), 2);
   }
+}
+
+// A run that resumes over the ranks from what a run of one process stored: every stage is taken
+// from rank 0's cache, whichever rank owns the robot now, and the outputs are the same.
+TEST(PipelineOverRanks, ResumesFromTheStagesOfAnotherNumberOfRanks) {
+  OverRanks run(one_thread(), "resumed");
+  run.expect_same_outputs();
 }
 
 }  // namespace

@@ -22,7 +22,8 @@
 #include "multimesh/pipeline/report.h"
 #include "multimesh/pipeline/stages.h"
 #include "outputs.h"
-#include "robot_messages.h"
+#include "robot_ranks.h"
+#include "stage_timing.h"
 #include "stage_cache.h"
 
 namespace mm::pipeline {
@@ -32,102 +33,14 @@ namespace {
 
 const std::vector<double> kNoStarts;  ///< fusions that are one TSDF have no segment starts
 
-template <typename F>
-auto timed(StageTimes& times, const std::string& stage, F&& body) {
-  spdlog::info("stage {}", stage);
-  const Stopwatch watch;
-  if constexpr (std::is_void_v<decltype(body())>) {
-    body();
-    times.add(stage, watch.seconds());
-  } else {
-    auto result = body();
-    times.add(stage, watch.seconds());
-    return result;
-  }
-}
-
-/// Runs `body`, this rank's own work, so that an input error on any rank ends every rank alike
-/// (the others would wait for its messages forever): the rank that found it throws its own
-/// error, every other rank the lowest failing rank's message.
-template <typename F>
-void on_every_rank(Exchange& ranks, F&& body) {
-  std::exception_ptr failure;
-  std::string error;
-  try {
-    body();
-  } catch (const InputError& e) {
-    failure = std::current_exception();
-    error = e.what();
-  }
-  const std::string first = ranks.size() > 1 ? ranks.first_error(error) : error;
-  if (failure && first == error) std::rethrow_exception(failure);
-  if (!first.empty()) throw InputError(first);
-}
-
-/// The robots of `mine` that have no odometry, tracked from their images (or as an earlier run
-/// stored them).
-void track_robots(RunInputs& inputs, RankShare mine, const PipelineConfig& config,
-                  StageCache& cache, StageTimes& times) {
-  for (std::size_t r = mine.begin; r < mine.end; ++r) {
-    RobotInput& robot = inputs.robots[r];
-    if (!needs_tracking(robot)) continue;
-    const std::string key = cache.odometry_key(
-        robot.recording, config, robot.prior_odometry ? &*robot.prior_odometry : nullptr);
-    std::optional<odometry::OdometryResult> tracked = cache.load_odometry(robot.recording.id, key);
-    if (!tracked) {
-      tracked = timed(times, "odometry", [&] { return track_robot(robot, config.frontend); });
-      if (!tracked->trajectory.empty()) cache.store_odometry(robot.recording.id, key, *tracked);
-    }
-    use_tracked_odometry(robot, std::move(*tracked));
-  }
-}
-
-/// Rank 0 gets what every other rank made of its own robots: their inputs as read or tracked,
-/// and their keyframes where closures are detected. Nothing to do in a run of one process.
-void gather_robot_inputs(RunInputs& inputs, std::vector<loops::RobotKeyframes>& keyframes,
-                         Exchange& ranks) {
-  if (ranks.size() == 1) return;
-  const std::size_t robots = inputs.robots.size();
-  const RankShare mine = share_of_rank(robots, ranks.rank(), ranks.size());
-  std::vector<std::string> to_rank(ranks.size());
-  if (ranks.rank() != 0) {
-    MessageWriter message;
-    for (std::size_t r = mine.begin; r < mine.end; ++r) {
-      put_robot_input(message, inputs.robots[r]);
-      if (!keyframes.empty()) put_keyframes(message, keyframes[r]);
-    }
-    to_rank[0] = message.take();
-  }
-  const std::vector<std::string> received = ranks.all_to_all(to_rank);
-  if (ranks.rank() != 0) return;
-  for (int k = 1; k < ranks.size(); ++k) {
-    MessageReader message(received[k]);
-    const RankShare theirs = share_of_rank(robots, k, ranks.size());
-    for (std::size_t r = theirs.begin; r < theirs.end; ++r) {
-      get_robot_input(message, inputs.robots[r]);
-      if (!keyframes.empty()) keyframes[r] = get_keyframes(message);
-    }
-    assert(message.at_end());
-  }
-}
-
 /// What the dataset lacks, from its images: each robot's odometry (each rank its own robots,
 /// robot by robot), then on rank 0 the loop closures (the robots meet), and the closures' truth
 /// where there is ground truth.
 void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::path& out,
                    StageCache& cache, StageTimes& times, Exchange& ranks) {
-  ranks.set_stage("front_end");
-  const RankShare mine = share_of_rank(inputs.robots.size(), ranks.rank(), ranks.size());
   const bool detects = needs_detection(inputs, config.frontend);
-  std::vector<loops::RobotKeyframes> keyframes(detects ? inputs.robots.size() : 0);
-  on_every_rank(ranks, [&] {
-    track_robots(inputs, mine, config, cache, times);
-    for (std::size_t r = mine.begin; detects && r < mine.end; ++r) {
-      keyframes[r] = timed(times, "loop_detection",
-                           [&] { return robot_keyframes(inputs.robots[r], config.frontend); });
-    }
-  });
-  gather_robot_inputs(inputs, keyframes, ranks);
+  const std::vector<loops::RobotKeyframes> keyframes =
+      run_robot_front_ends(inputs, detects, config, cache, times, ranks);
   if (ranks.rank() != 0) return;
   if (detects) {
     timed(times, "loop_detection", [&] { detect_closures(inputs, keyframes, config.frontend); });
@@ -152,59 +65,6 @@ PipelineConfig geometry_only(const PipelineConfig& config) {
   return geometry;
 }
 
-/// The robot's odometry-frame fusion, or the one an earlier run stored under the same key
-/// (`--resume`). `times` gets its seconds under "fusion" and "meshing" only if it ran; a `rider`
-/// gets its frames only then.
-FusedMap odometry_map_or_stored(StageCache& cache, const RobotInput& robot,
-                                const PipelineConfig& config, StageTimes& times,
-                                RidingFusion* rider) {
-  const std::string& id = robot.recording.id;
-  const std::string key =
-      cache.fusion_key(robot.recording, "fusion", robot.odometry, robot.segment_starts, config);
-  if (std::optional<FusedMap> stored = cache.load_fused_map(id, "fusion", key)) {
-    return std::move(*stored);
-  }
-  FusedMap fused = fuse_odometry_map(robot, config, cache.submap_folder(id, "fusion"), rider);
-  times.add("fusion", fused.integrate_seconds + fused.read_wait_seconds);
-  times.add("meshing", fused.mesh_seconds);
-  cache.store_fused_map(id, "fusion", key, fused);
-  return fused;
-}
-
-/// Rank 0 gets every other rank's fusions of its own robots, their sub-maps written where its
-/// own fusion would have streamed them, and their stage seconds (added to `times`). In a run of
-/// one process `fused` is every robot's already.
-std::vector<FusedMap> gather_fused_maps(const RunInputs& inputs,
-                                        std::vector<std::optional<FusedMap>> fused,
-                                        StageCache& cache, StageTimes& times, Exchange& ranks) {
-  const std::size_t robots = inputs.robots.size();
-  if (ranks.size() > 1) {
-    const RankShare mine = share_of_rank(robots, ranks.rank(), ranks.size());
-    std::vector<std::string> to_rank(ranks.size());
-    if (ranks.rank() != 0) {
-      MessageWriter message;
-      for (std::size_t r = mine.begin; r < mine.end; ++r) put_fused_map(message, *fused[r]);
-      put_stage_times(message, times);
-      to_rank[0] = message.take();
-    }
-    const std::vector<std::string> received = ranks.all_to_all(to_rank);
-    if (ranks.rank() != 0) return {};
-    for (int k = 1; k < ranks.size(); ++k) {
-      MessageReader message(received[k]);
-      const RankShare theirs = share_of_rank(robots, k, ranks.size());
-      for (std::size_t r = theirs.begin; r < theirs.end; ++r) {
-        const std::string& id = inputs.robots[r].recording.id;
-        fused[r] = get_fused_map(message, cache.submap_folder(id, "fusion"));
-      }
-      add_stage_times(message, times);
-      assert(message.at_end());
-    }
-  }
-  std::vector<FusedMap> all;
-  for (std::optional<FusedMap>& f : fused) all.push_back(std::move(*f));
-  return all;
-}
-
 /// Per robot, its data alone (each rank its own robots): the odometry-frame map, written as
 /// robots/<id>/mesh_odometry if config.output.robot_meshes. With a `truth_rider`, each robot's
 /// frames are fused at its true poses too as they are read (RidingFusion). Rank 0 gets every
@@ -212,17 +72,7 @@ std::vector<FusedMap> gather_fused_maps(const RunInputs& inputs,
 std::vector<RobotMap> map_robots(const RunInputs& inputs, const PipelineConfig& config,
                                  const fs::path& out, StageCache& cache, StageTimes& times,
                                  RidingFusion* truth_rider, Exchange& ranks) {
-  ranks.set_stage("fusion");
-  const RankShare mine = share_of_rank(inputs.robots.size(), ranks.rank(), ranks.size());
-  std::vector<std::optional<FusedMap>> fused(inputs.robots.size());
-  on_every_rank(ranks, [&] {
-    for (std::size_t r = mine.begin; r < mine.end; ++r) {
-      const RobotInput& robot = inputs.robots[r];
-      if (truth_rider) truth_rider->start(robot.recording, *robot.truth);
-      fused[r] = odometry_map_or_stored(cache, robot, config, times, truth_rider);
-    }
-  });
-  std::vector<FusedMap> all = gather_fused_maps(inputs, std::move(fused), cache, times, ranks);
+  std::vector<FusedMap> all = fuse_robots(inputs, config, cache, times, truth_rider, ranks);
   std::vector<RobotMap> maps;
   for (std::size_t r = 0; r < all.size(); ++r) {
     const RobotInput& robot = inputs.robots[r];

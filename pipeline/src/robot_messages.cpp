@@ -18,17 +18,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-void put_string(MessageWriter& m, const std::string& s) {
-  m.put<std::uint64_t>(s.size());
-  m.put_array(s.data(), s.size());
-}
-
-std::string get_string(MessageReader& m) {
-  std::string s(m.get<std::uint64_t>(), '\0');
-  m.get_array(s.data(), s.size());
-  return s;
-}
-
 template <typename Vector>
 void put_vector(MessageWriter& m, const Vector& v) {
   m.put<std::uint64_t>(v.size());
@@ -93,15 +82,28 @@ std::string file_bytes(const fs::path& file) {
 
 }  // namespace
 
+void put_odometry(MessageWriter& m, const odometry::OdometryResult& odometry) {
+  put_trajectory(m, odometry.trajectory);
+  m.put_string(robot_odometry_stats_text(odometry.stats));
+}
+
+odometry::OdometryResult get_odometry(MessageReader& m, const std::string& robot) {
+  odometry::OdometryResult odometry;
+  odometry.trajectory = get_trajectory(m);
+  odometry.stats =
+      robot_odometry_stats_from_text(m.get_string(), "the tracking stats of robot '" + robot + "'");
+  return odometry;
+}
+
 void put_robot_input(MessageWriter& m, const RobotInput& robot) {
   put_trajectory(m, robot.odometry);
   put_optional_trajectory(m, robot.prior_odometry);
   put_optional_trajectory(m, robot.truth);
   put_trajectory(m, robot.frames_odometry);
-  put_string(m, robot.odometry_source);
+  m.put_string(robot.odometry_source);
   put_vector(m, robot.segment_starts);
   m.put<std::uint8_t>(robot.tracking.has_value());
-  if (robot.tracking) put_string(m, robot_odometry_stats_text(*robot.tracking));
+  if (robot.tracking) m.put_string(robot_odometry_stats_text(*robot.tracking));
 }
 
 void get_robot_input(MessageReader& m, RobotInput& robot) {
@@ -109,12 +111,12 @@ void get_robot_input(MessageReader& m, RobotInput& robot) {
   robot.prior_odometry = get_optional_trajectory(m);
   robot.truth = get_optional_trajectory(m);
   robot.frames_odometry = get_trajectory(m);
-  robot.odometry_source = get_string(m);
+  robot.odometry_source = m.get_string();
   robot.segment_starts = get_vector<std::vector<double>>(m);
   robot.tracking.reset();
   if (m.get<std::uint8_t>() != 0) {
     robot.tracking = robot_odometry_stats_from_text(
-        get_string(m), "the tracking stats of robot '" + robot.recording.id + "'");
+        m.get_string(), "the tracking stats of robot '" + robot.recording.id + "'");
   }
 }
 
@@ -131,7 +133,7 @@ void put_fused_map(MessageWriter& m, const FusedMap& map) {
   m.put(map.integrate_seconds);
   m.put(map.mesh_seconds);
   for (std::size_t k = 0; k < map.submaps.size(); ++k) {
-    put_string(m, file_bytes(submap_file(map.submap_folder, k)));
+    m.put_string(file_bytes(submap_file(map.submap_folder, k)));
   }
 }
 
@@ -149,13 +151,13 @@ FusedMap get_fused_map(MessageReader& m, const fs::path& submap_folder) {
   map.mesh_seconds = m.get<double>();
   make_empty_folder(submap_folder);
   for (std::size_t k = 0; k < map.submaps.size(); ++k) {
-    write_text_file_atomically(submap_file(submap_folder, k), get_string(m));
+    write_text_file_atomically(submap_file(submap_folder, k), m.get_string());
   }
   return map;
 }
 
 void put_keyframes(MessageWriter& m, const loops::RobotKeyframes& robot) {
-  put_string(m, robot.robot_id);
+  m.put_string(robot.robot_id);
   m.put<std::uint64_t>(robot.frames);
   put_vector(m, robot.segment_starts);
   m.put<std::uint64_t>(robot.keyframes.size());
@@ -174,7 +176,7 @@ void put_keyframes(MessageWriter& m, const loops::RobotKeyframes& robot) {
 
 loops::RobotKeyframes get_keyframes(MessageReader& m) {
   loops::RobotKeyframes robot;
-  robot.robot_id = get_string(m);
+  robot.robot_id = m.get_string();
   robot.frames = m.get<std::uint64_t>();
   robot.segment_starts = get_vector<std::vector<double>>(m);
   robot.keyframes.resize(m.get<std::uint64_t>());
@@ -195,7 +197,7 @@ loops::RobotKeyframes get_keyframes(MessageReader& m) {
 void put_stage_times(MessageWriter& m, const StageTimes& times) {
   m.put<std::uint64_t>(times.all().size());
   for (const auto& [stage, seconds] : times.all()) {
-    put_string(m, stage);
+    m.put_string(stage);
     m.put(seconds);
   }
 }
@@ -203,7 +205,7 @@ void put_stage_times(MessageWriter& m, const StageTimes& times) {
 void add_stage_times(MessageReader& m, StageTimes& times) {
   const auto stages = m.get<std::uint64_t>();
   for (std::uint64_t s = 0; s < stages; ++s) {
-    const std::string stage = get_string(m);
+    const std::string stage = m.get_string();
     times.add(stage, m.get<double>());
   }
 }

@@ -10,9 +10,14 @@
 
 #include "multimesh/data/exchange.h"
 #include "multimesh/loops/keyframes.h"
+#include "multimesh/odometry/odometry.h"
 #include "multimesh/pipeline/stages.h"
 
 namespace mm::pipeline {
+
+/// A robot's tracking (as the stage cache stores it).
+void put_odometry(MessageWriter& message, const odometry::OdometryResult& odometry);
+odometry::OdometryResult get_odometry(MessageReader& message, const std::string& robot);
 
 /// Everything of a RobotInput but its recording: the trajectories read or tracked, and the
 /// tracking's stats.

@@ -99,6 +99,11 @@ class MessageWriter {
     if (count == 0) return;  // an empty vector's data() may be null
     bytes_.append(reinterpret_cast<const char*>(values), sizeof(T) * count);
   }
+  /// Its length, then its bytes.
+  void put_string(const std::string& text) {
+    put<std::uint64_t>(text.size());
+    put_array(text.data(), text.size());
+  }
   const std::string& bytes() const { return bytes_; }
   std::string take() { return std::move(bytes_); }
 
@@ -127,6 +132,11 @@ class MessageReader {
     if (n > bytes_.size() - offset_) throw std::logic_error("MessageReader: read past the end");
     std::memcpy(static_cast<void*>(values), bytes_.data() + offset_, n);
     offset_ += n;
+  }
+  std::string get_string() {
+    std::string text(get<std::uint64_t>(), '\0');
+    get_array(text.data(), text.size());
+    return text;
   }
   bool at_end() const { return offset_ == bytes_.size(); }
 
