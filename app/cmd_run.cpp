@@ -57,8 +57,8 @@ ConfigArgs with_format(ConfigArgs config, const std::optional<std::string>& form
 }
 
 /// The run over the ranks of mpirun. An error found on one rank alone ends every rank
-/// (MPI_Abort), since the others would wait for its messages forever; input errors all ranks
-/// agree on end each normally. A rank other than 0 writes nothing into OUT: TUM folders get their
+/// (MPI_Abort, with exit code 3 for an output error as in a run of one process), since the others
+/// would wait for its messages forever; input errors all ranks agree on end each normally. A rank other than 0 writes nothing into OUT: TUM folders get their
 /// manifest in a folder of its own.
 void run_over_ranks(const RunArgs& a, const pipeline::PipelineConfig& config) {
   MpiExchange ranks;
@@ -80,6 +80,9 @@ void run_over_ranks(const RunArgs& a, const pipeline::PipelineConfig& config) {
     spdlog::info("wrote {}", report::write_html_report(a.out).string());
   } catch (const InputError&) {
     throw;
+  } catch (const OutputError& e) {
+    spdlog::critical("rank {}: {}", ranks.rank(), e.what());
+    ranks.abort(3);  // the exit code of an output error in a run of one process
   } catch (const std::exception& e) {
     spdlog::critical("rank {}: {}", ranks.rank(), e.what());
     ranks.abort(1);

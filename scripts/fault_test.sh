@@ -9,6 +9,9 @@
 #     partial file.
 #  3. One rank of `mpirun -n 3 multimesh pgo --mpi` SIGKILLed mid-solve: the whole run ends with a
 #     non-zero exit, mpirun names the rank, and no output file (nor a temporary) is left.
+#  4. One rank of `mpirun -n 3 multimesh run --mpi` SIGKILLed while it tracks its robot: the run
+#     ends with a non-zero exit naming the rank, every file left in OUT is whole, and a rerun on 2
+#     ranks with --resume writes the files of the uninterrupted run of one process, byte for byte.
 # usage: scripts/fault_test.sh [BUILD_DIR]    FAULT_KILLS=20 FAULT_FRAMES=24 by default
 set -uo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -32,13 +35,13 @@ now_ms() { date +%s%3N; }
 "$mm" synth "$work/data" --robots 2 --frames "$frames" --width 160 --height 120 >"$work/synth.log" 2>&1 ||
   { cat "$work/synth.log"; exit 1; }
 
-# The command line of `cmd` writing into OUT. 4 cm voxels and small overviews keep a run to seconds
+# The command line of `cmd` writing into OUT (from DATA, the small set by default). 4 cm voxels and small overviews keep a run to seconds
 # while every writer (meshes, renders, trajectories, g2o, reports) still runs.
 command_of() {
-  local cmd=$1 out=$2
+  local cmd=$1 out=$2 data=${3:-$work/data}
   case $cmd in
     run)
-      echo "$mm run $work/data -o $out --voxel 0.04 --truncation 0.12" \
+      echo "$mm run $data -o $out --voxel 0.04 --truncation 0.12" \
         "--set render.overview_width=256 --set render.overview_height=192" \
         "--set evaluation.sample_spacing=0.04"
       ;;
@@ -183,6 +186,21 @@ disk_and_permission_tests() {
 }
 
 # The 49-robot grid of ../shared/data (about 20-60 s on 3 ranks): rank 2 is killed 3 s in.
+# The pid of rank `rank` among the processes whose command line holds `pattern`; empty if it does
+# not start within 10 s.
+pid_of_rank() {
+  local pattern=$1 rank=$2 pid
+  for _ in $(seq 1 100); do
+    for pid in $(pgrep -f "$pattern" || true); do
+      if tr '\0' '\n' <"/proc/$pid/environ" 2>/dev/null | grep -qx "OMPI_COMM_WORLD_RANK=$rank"; then
+        echo "$pid"
+        return
+      fi
+    done
+    sleep 0.1
+  done
+}
+
 rank_kill_test() {
   local set="$here/../shared/data/pose_graphs/multi_robot/blocks_world/49robots"
   if [[ ! -d $set ]] || ! command -v mpirun >/dev/null; then
@@ -194,14 +212,8 @@ rank_kill_test() {
   mkdir -p "$out"
   mpirun --allow-run-as-root --oversubscribe -n 3 "$mm" pgo $(ls "$set"/[0-9]*.g2o) \
     -o "$out/optimised.g2o" --stats "$out/stats.json" --mpi >"$work/ranks.log" 2>&1 &
-  local launcher=$! victim=""
-  for _ in $(seq 1 100); do
-    for pid in $(pgrep -f "$mm pgo" || true); do
-      tr '\0' '\n' <"/proc/$pid/environ" 2>/dev/null | grep -qx OMPI_COMM_WORLD_RANK=2 && victim=$pid
-    done
-    [[ -n $victim ]] && break
-    sleep 0.1
-  done
+  local launcher=$! victim
+  victim=$(pid_of_rank "$mm pgo" 2)
   [[ -n $victim ]] || { fail "rank kill: rank 2 never started"; wait "$launcher"; return; }
   sleep 3
   kill -9 "$victim"
@@ -212,7 +224,48 @@ rank_kill_test() {
   [[ -z $(ls -A "$out") ]] || fail "rank kill: files left in OUT: $(ls -A "$out")"
 }
 
+run_rank_kill_test() {
+  if ! command -v mpirun >/dev/null; then
+    [[ ${CI:-} == true ]] && fail "run rank kill: needs mpirun under CI"
+    echo "fault_test: run rank kill skipped (no mpirun)"
+    return
+  fi
+  # Three robots, one a rank, long enough (90 frames) that rank 2 is still tracking when killed.
+  local data="$work/data-ranks" ref="$work/run-ranks-ref" out="$work/run-ranks"
+  local log="$work/run-ranks.log" mpirun_n="mpirun --allow-run-as-root --oversubscribe -n"
+  "$mm" synth "$data" --robots 3 --frames 90 --width 160 --height 120 >"$work/synth-ranks.log" 2>&1 ||
+    { fail "run rank kill: synth failed"; return; }
+  $(command_of run "$ref" "$data") >"$work/run-ranks-ref.log" 2>&1 ||
+    { fail "run rank kill: the uninterrupted run failed"; return; }
+  $mpirun_n 3 $(command_of run "$out" "$data") --mpi >"$log" 2>&1 &
+  local launcher=$!
+  local victim
+  victim=$(pid_of_rank "$mm run $data -o $out" 2)
+  [[ -n $victim ]] || { fail "run rank kill: rank 2 never started"; wait "$launcher"; return; }
+  while kill -0 "$victim" 2>/dev/null && ! grep -q "\[rank 2\] stage odometry" "$log"; do sleep 0.01; done
+  kill -9 "$victim" || fail "run rank kill: rank 2 ended before it could be killed"
+  wait "$launcher"
+  local code=$?
+  ((code != 0)) || fail "run rank kill: mpirun exited 0 after rank 2 was killed"
+  grep -q "rank 2" "$log" || fail "run rank kill: the message does not name rank 2"
+  $check "$out" --allow-temporaries >"$work/run-ranks.check" 2>&1 ||
+    { cat "$work/run-ranks.check"; fail "run rank kill: a broken file was left in OUT"; }
+  echo "== run --mpi: rank 2 killed while tracking (exit $code); rerun on 2 ranks with --resume"
+  $mpirun_n 2 $(command_of run "$out" "$data") --mpi --resume >"$work/run-ranks-rerun.log" 2>&1 ||
+    { tail -20 "$work/run-ranks-rerun.log"; fail "run rank kill: the rerun on 2 ranks failed"; return; }
+  $check "$out" || fail "run rank kill: the rerun's outputs do not check (or a temporary was left)"
+  echo "   the rerun reused $(grep -c ' reused from ' "$work/run-ranks-rerun.log") stored stages"
+  local file
+  for file in $(files_of "$ref"); do
+    same_output "$ref/$file" "$out/$file" ||
+      fail "run rank kill: the rerun's $file differs from the uninterrupted run's"
+  done
+  [[ $(files_of "$out") == $(files_of "$ref") ]] ||
+    fail "run rank kill: the rerun wrote other files than the uninterrupted run"
+}
+
 kill_test run
+run_rank_kill_test
 kill_test map
 disk_and_permission_tests
 rank_kill_test

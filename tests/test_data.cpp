@@ -23,10 +23,12 @@
 #include "multimesh/data/closure_evidence.h"
 #include "multimesh/data/dataset.h"
 #include "multimesh/data/error.h"
+#include "multimesh/data/exchange.h"
 #include "multimesh/data/frame_prefetcher.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/pose.h"
+#include "multimesh/data/scratch_folder.h"
 #include "multimesh/data/sequence.h"
 #include "multimesh/data/trajectory.h"
 #include "multimesh/data/tum_folders.h"
@@ -417,6 +419,45 @@ TEST(ImageIo, CorruptPngIsRefusedWithTheFileName) {
 
 // ---------------------------------------------------------------------------------------------
 // Atomic writes
+
+// A scratch folder goes with its owner, and one that a killed process left (its pid gone: none
+// exceeds the kernel's pid_max of at most 2^22) goes when the next one is made.
+TEST(ScratchFolder, IsRemovedWithItAndAGoneProcessesFolderFirst) {
+  const std::filesystem::path left =
+      std::filesystem::temp_directory_path() / "multimesh-test-999999999-abcdef";
+  std::filesystem::create_directories(left / "stages");
+  std::filesystem::path made;
+  {
+    const mm::ScratchFolder scratch("test");
+    made = scratch.path();
+    EXPECT_TRUE(std::filesystem::is_directory(made));
+    EXPECT_NE(made.filename().string().find("-" + std::to_string(getpid()) + "-"),
+              std::string::npos);
+    EXPECT_FALSE(std::filesystem::exists(left));
+  }
+  EXPECT_FALSE(std::filesystem::exists(made));
+}
+
+// The shares of the ranks are contiguous, cover every item once, and differ by at most one.
+TEST(RankShare, ContiguousBlocksCoverEveryItemOnce) {
+  for (int ranks = 1; ranks <= 5; ++ranks) {
+    for (std::size_t count = 0; count <= 11; ++count) {
+      std::size_t next = 0, smallest = count, largest = 0;
+      for (int r = 0; r < ranks; ++r) {
+        const mm::RankShare share = mm::share_of_rank(count, r, ranks);
+        EXPECT_EQ(share.begin, next);
+        next = share.end;
+        smallest = std::min(smallest, share.end - share.begin);
+        largest = std::max(largest, share.end - share.begin);
+        for (std::size_t i = share.begin; i < share.end; ++i) {
+          EXPECT_EQ(mm::owner_of_item(i, count, ranks), r);
+        }
+      }
+      EXPECT_EQ(next, count);
+      EXPECT_LE(largest - smallest, 1u);
+    }
+  }
+}
 
 TEST(AtomicWrite, ThrowingWriterLeavesNothing) {
   TempDir dir;

@@ -9,7 +9,8 @@ namespace mm {
 
 class ScratchFolder {
  public:
-  /// A new empty folder in the system's temporary folder, named "multimesh-<what>-XXXXXX".
+  /// A new empty folder in the system's temporary folder, "multimesh-<what>-<pid>-XXXXXX"; the
+  /// folders a killed process of this kind left there (its pid gone) are removed first.
   /// Throws OutputError if it cannot be made.
   explicit ScratchFolder(const std::string& what);
   ~ScratchFolder();
