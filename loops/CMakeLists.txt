@@ -6,6 +6,7 @@ add_library(mm_loops
   src/vocabulary.cpp
   src/verification.cpp
   src/detect.cpp
+  src/keyframe_messages.cpp
   src/options.cpp
 )
 target_include_directories(mm_loops PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)

@@ -185,6 +185,14 @@ TEST(PipelineOverRanks, RawRecordingsDetectTheSameClosures) {
     // Detection found closures to compare (measured: 3 detected, 2 kept).
     const std::string detected = bytes_of(run.out() / "loop_closures_detected.txt");
     EXPECT_GE(std::count(detected.begin(), detected.end(), '\n'), 2);
+    if (ranks->size() > 1) {
+      // The ranks met in detection: word counts went to rank 0, keyframes only for candidates.
+      const json traffic = json::parse(bytes_of(run.out() / "report.json"))["ranks"]["traffic"];
+      for (int k = 1; k < ranks->size(); ++k) {
+        EXPECT_GT(traffic[k]["loop_descriptors"]["bytes_sent"].get<std::uint64_t>(), 0u);
+        EXPECT_TRUE(traffic[k].contains("loop_verification"));
+      }
+    }
   }
 }
 

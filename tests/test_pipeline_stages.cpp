@@ -616,7 +616,7 @@ TEST(FrontEnd, TracksDetectsAndPlacesTheRobotsFromTheirImagesAlone) {
   expect_tracked(in);
   std::vector<loops::RobotKeyframes> keyframes;
   for (const RobotInput& r : in.robots) keyframes.push_back(robot_keyframes(r, raw_front_end()));
-  detect_closures(in, keyframes, raw_front_end());
+  add_detected_closures(in, loops::detect_loop_closures(keyframes, raw_front_end().detection));
   expect_true_closures(in);
 
   in.closure_truth = judge_closures_by_truth(in);

@@ -118,23 +118,23 @@ std::uint32_t Vocabulary::word(const BinaryDescriptor& d) const {
   return nodes_[node].word;
 }
 
-std::vector<WordVector> word_vectors(const Vocabulary& vocabulary,
-                                     const std::vector<const Keyframe*>& keyframes) {
-  // Term frequencies first (parallel over keyframes), then the inverse document frequency
+WordCounts word_counts(const Vocabulary& vocabulary, const Keyframe& keyframe) {
+  WordCounts counts;
+  for (const BinaryDescriptor& d : keyframe.descriptors) counts[vocabulary.word(d)] += 1;
+  return counts;
+}
+
+std::vector<WordVector> tf_idf_vectors(const std::vector<WordCounts>& counts, std::size_t words) {
   // idf(w) = log(N / n_w) over these keyframes, which needs them all.
-  std::vector<std::map<std::uint32_t, double>> counts(keyframes.size());
-  tbb::parallel_for(std::size_t(0), keyframes.size(), [&](std::size_t k) {
-    for (const BinaryDescriptor& d : keyframes[k]->descriptors) counts[k][vocabulary.word(d)] += 1;
-  });
-  std::vector<double> documents(vocabulary.words(), 0);
+  std::vector<double> documents(words, 0);
   for (const auto& c : counts) {
     for (const auto& [word, n] : c) documents[word] += 1;
   }
-  std::vector<WordVector> vectors(keyframes.size());
-  for (std::size_t k = 0; k < keyframes.size(); ++k) {
+  std::vector<WordVector> vectors(counts.size());
+  for (std::size_t k = 0; k < counts.size(); ++k) {
     double norm = 0;
     for (const auto& [word, n] : counts[k]) {
-      const double weight = n * std::log(double(keyframes.size()) / documents[word]);
+      const double weight = n * std::log(double(counts.size()) / documents[word]);
       if (weight <= 0) continue;  // a word in every keyframe tells none apart
       vectors[k].entries.emplace_back(word, weight);
       norm += weight;

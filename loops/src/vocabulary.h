@@ -5,6 +5,7 @@
 // vocabulary, and one trained on the data fits the data's textures.
 
 #include <cstdint>
+#include <map>
 #include <vector>
 
 #include "multimesh/loops/keyframes.h"
@@ -42,9 +43,13 @@ struct WordVector {
   std::vector<std::pair<std::uint32_t, double>> entries;  ///< sorted by word
 };
 
-/// One vector per keyframe; idf over these keyframes. Parallel over keyframes, deterministic.
-std::vector<WordVector> word_vectors(const Vocabulary& vocabulary,
-                                     const std::vector<const Keyframe*>& keyframes);
+/// A keyframe's term frequencies: how many of its descriptors fall in each word. Its compact
+/// descriptor for place recognition (what Kimera-Multi's robots exchange instead of images).
+using WordCounts = std::map<std::uint32_t, double>;
+WordCounts word_counts(const Vocabulary& vocabulary, const Keyframe& keyframe);
+
+/// One vector per keyframe of `counts` (a vocabulary of `words` words); idf over these keyframes.
+std::vector<WordVector> tf_idf_vectors(const std::vector<WordCounts>& counts, std::size_t words);
 
 double similarity(const WordVector& a, const WordVector& b);
 

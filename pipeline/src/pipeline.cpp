@@ -38,13 +38,10 @@ const std::vector<double> kNoStarts;  ///< fusions that are one TSDF have no seg
 /// where there is ground truth.
 void run_front_end(RunInputs& inputs, const PipelineConfig& config, const fs::path& out,
                    StageCache& cache, StageTimes& times, Exchange& ranks) {
-  const bool detects = needs_detection(inputs, config.frontend);
-  const std::vector<loops::RobotKeyframes> keyframes =
-      run_robot_front_ends(inputs, detects, config, cache, times, ranks);
+  const std::optional<loops::LoopDetection> detection = run_robot_front_ends(
+      inputs, needs_detection(inputs, config.frontend), config, cache, times, ranks);
   if (ranks.rank() != 0) return;
-  if (detects) {
-    timed(times, "loop_detection", [&] { detect_closures(inputs, keyframes, config.frontend); });
-  }
+  if (detection) add_detected_closures(inputs, *detection);
   if (inputs.closure_truth.size() != inputs.closures.size() && inputs.all_robots_have_truth()) {
     inputs.closure_truth = judge_closures_by_truth(inputs);
   }

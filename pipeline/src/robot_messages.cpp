@@ -31,19 +31,6 @@ Vector get_vector(MessageReader& m) {
   return v;
 }
 
-/// Fixed-size Eigen vectors are their N scalars, contiguous (not trivially copyable as types).
-template <typename Scalar, int N>
-void put_eigen_vectors(MessageWriter& m, const std::vector<Eigen::Matrix<Scalar, N, 1>>& v) {
-  m.put<std::uint64_t>(v.size());
-  for (const auto& x : v) m.put_array(x.data(), N);
-}
-
-template <typename Scalar, int N>
-void get_eigen_vectors(MessageReader& m, std::vector<Eigen::Matrix<Scalar, N, 1>>& v) {
-  v.resize(m.get<std::uint64_t>());
-  for (auto& x : v) m.get_array(x.data(), N);
-}
-
 void put_trajectory(MessageWriter& m, const Trajectory& t) {
   m.put<std::uint64_t>(t.size());
   for (const StampedPose& p : t.poses()) {
@@ -154,44 +141,6 @@ FusedMap get_fused_map(MessageReader& m, const fs::path& submap_folder) {
     write_text_file_atomically(submap_file(submap_folder, k), m.get_string());
   }
   return map;
-}
-
-void put_keyframes(MessageWriter& m, const loops::RobotKeyframes& robot) {
-  m.put_string(robot.robot_id);
-  m.put<std::uint64_t>(robot.frames);
-  put_vector(m, robot.segment_starts);
-  m.put<std::uint64_t>(robot.keyframes.size());
-  for (const loops::Keyframe& k : robot.keyframes) {
-    m.put<std::uint64_t>(k.frame);
-    m.put(k.stamp);
-    m.put(k.camera);
-    m.put(k.depth.width);
-    m.put(k.depth.height);
-    put_vector(m, k.depth.data);
-    put_eigen_vectors(m, k.pixels);
-    put_eigen_vectors(m, k.points);
-    put_vector(m, k.descriptors);
-  }
-}
-
-loops::RobotKeyframes get_keyframes(MessageReader& m) {
-  loops::RobotKeyframes robot;
-  robot.robot_id = m.get_string();
-  robot.frames = m.get<std::uint64_t>();
-  robot.segment_starts = get_vector<std::vector<double>>(m);
-  robot.keyframes.resize(m.get<std::uint64_t>());
-  for (loops::Keyframe& k : robot.keyframes) {
-    k.frame = m.get<std::uint64_t>();
-    k.stamp = m.get<double>();
-    k.camera = m.get<PinholeCamera>();
-    k.depth.width = m.get<int>();
-    k.depth.height = m.get<int>();
-    k.depth.data = get_vector<decltype(k.depth.data)>(m);
-    get_eigen_vectors(m, k.pixels);
-    get_eigen_vectors(m, k.points);
-    k.descriptors = get_vector<decltype(k.descriptors)>(m);
-  }
-  return robot;
 }
 
 void put_stage_times(MessageWriter& m, const StageTimes& times) {

@@ -9,7 +9,6 @@
 #include <string>
 
 #include "multimesh/data/exchange.h"
-#include "multimesh/loops/keyframes.h"
 #include "multimesh/odometry/odometry.h"
 #include "multimesh/pipeline/stages.h"
 
@@ -31,10 +30,6 @@ void put_fused_map(MessageWriter& message, const FusedMap& map);
 /// The map, its sub-maps' files written into `submap_folder` (emptied first) under the names the
 /// owner gave them, so that they are the files the owner's fusion wrote, byte for byte.
 FusedMap get_fused_map(MessageReader& message, const std::filesystem::path& submap_folder);
-
-/// A robot's keyframes for loop detection: depth images, features and descriptors.
-void put_keyframes(MessageWriter& message, const loops::RobotKeyframes& keyframes);
-loops::RobotKeyframes get_keyframes(MessageReader& message);
 
 /// Stage seconds, to be summed over the ranks.
 void put_stage_times(MessageWriter& message, const StageTimes& times);

@@ -106,9 +106,9 @@ PerRobot track_robots(RunInputs& inputs, const PipelineConfig& config, StageCach
 }
 
 /// Rank 0 gets what every other rank made of its own robots: their inputs as read or tracked
-/// (and stores the tracking done there), and their keyframes where closures are detected.
-void gather_robot_inputs(RunInputs& inputs, std::vector<loops::RobotKeyframes>& keyframes,
-                         const PerRobot& tracked_here, StageCache& cache, Exchange& ranks) {
+/// (and stores the tracking done there).
+void gather_robot_inputs(RunInputs& inputs, const PerRobot& tracked_here, StageCache& cache,
+                         Exchange& ranks) {
   if (ranks.size() == 1) return;
   const RankShare mine = my_robots(inputs, ranks);
   std::vector<std::string> to_rank(ranks.size());
@@ -118,7 +118,6 @@ void gather_robot_inputs(RunInputs& inputs, std::vector<loops::RobotKeyframes>& 
       put_robot_input(message, inputs.robots[r]);
       const auto tracked = tracked_here.find(r);
       message.put_string(tracked == tracked_here.end() ? "" : tracked->second);
-      if (!keyframes.empty()) put_keyframes(message, keyframes[r]);
     }
     to_rank[0] = message.take();
   }
@@ -133,10 +132,29 @@ void gather_robot_inputs(RunInputs& inputs, std::vector<loops::RobotKeyframes>& 
       if (const std::string key = message.get_string(); !key.empty()) {
         cache.store_odometry(robot.recording.id, key, {robot.odometry, *robot.tracking});
       }
-      if (!keyframes.empty()) keyframes[r] = get_keyframes(message);
     }
     assert(message.at_end());
   }
+}
+
+/// The closures detected over the ranks: each rank extracts its robots' keyframes, and loop
+/// detection passes between the ranks only what it needs (loops::detect_loop_closures).
+loops::LoopDetection detect_over_ranks(const RunInputs& inputs, const PipelineConfig& config,
+                                       StageTimes& times, Exchange& ranks) {
+  const RankShare mine = my_robots(inputs, ranks);
+  std::vector<loops::RobotKeyframes> keyframes(inputs.robots.size());
+  on_every_rank(ranks, [&] {
+    for (std::size_t r = 0; r < inputs.robots.size(); ++r) {
+      if (mine.holds(r)) {
+        keyframes[r] = timed(times, "loop_detection",
+                             [&] { return robot_keyframes(inputs.robots[r], config.frontend); });
+      }
+      keyframes[r].robot_id = inputs.robots[r].recording.id;
+    }
+  });
+  return timed(times, "loop_detection", [&] {
+    return loops::detect_loop_closures(keyframes, config.frontend.detection, ranks);
+  });
 }
 
 /// Rank 0 gets the fusions the other ranks made (writing their sub-maps where its own fusion
@@ -201,23 +219,18 @@ void on_every_rank(Exchange& ranks, const std::function<void()>& body) {
   if (!first.empty()) throw InputError(first);
 }
 
-std::vector<loops::RobotKeyframes> run_robot_front_ends(RunInputs& inputs, bool detects,
-                                                        const PipelineConfig& config,
-                                                        StageCache& cache, StageTimes& times,
-                                                        Exchange& ranks) {
+std::optional<loops::LoopDetection> run_robot_front_ends(RunInputs& inputs, bool detects,
+                                                         const PipelineConfig& config,
+                                                         StageCache& cache, StageTimes& times,
+                                                         Exchange& ranks) {
   ranks.set_stage("front_end");
   const PerRobot tracked_here = track_robots(inputs, config, cache, times, ranks);
-  std::vector<loops::RobotKeyframes> keyframes(detects ? inputs.robots.size() : 0);
-  const RankShare mine = my_robots(inputs, ranks);
-  on_every_rank(ranks, [&] {
-    for (std::size_t r = mine.begin; detects && r < mine.end; ++r) {
-      keyframes[r] = timed(times, "loop_detection",
-                           [&] { return robot_keyframes(inputs.robots[r], config.frontend); });
-    }
-  });
-  gather_robot_inputs(inputs, keyframes, tracked_here, cache, ranks);
-  if (ranks.rank() != 0) return {};
-  return keyframes;
+  std::optional<loops::LoopDetection> detection;
+  if (detects) detection = detect_over_ranks(inputs, config, times, ranks);
+  ranks.set_stage("front_end");
+  gather_robot_inputs(inputs, tracked_here, cache, ranks);
+  if (ranks.rank() != 0) return std::nullopt;
+  return detection;
 }
 
 std::vector<FusedMap> fuse_robots(const RunInputs& inputs, const PipelineConfig& config,

@@ -10,10 +10,12 @@
 // a run resumes with any number of ranks. On other ranks `cache` is a scratch folder's, where
 // their fusions stream their sub-maps until they are sent.
 
+#include <functional>
+#include <optional>
 #include <vector>
 
 #include "multimesh/data/exchange.h"
-#include "multimesh/loops/keyframes.h"
+#include "multimesh/loops/detect.h"
 #include "multimesh/pipeline/config.h"
 #include "multimesh/pipeline/stages.h"
 #include "stage_cache.h"
@@ -26,12 +28,13 @@ namespace mm::pipeline {
 void on_every_rank(Exchange& ranks, const std::function<void()>& body);
 
 /// Every rank: tracks its robots that have no odometry (or takes the tracking rank 0 has stored),
-/// and extracts their keyframes if `detects`. Rank 0 then holds every robot's inputs, and gets
-/// every robot's keyframes (empty on other ranks, or if not `detects`).
-std::vector<loops::RobotKeyframes> run_robot_front_ends(RunInputs& inputs, bool detects,
-                                                        const PipelineConfig& config,
-                                                        StageCache& cache, StageTimes& times,
-                                                        Exchange& ranks);
+/// and if `detects` extracts their keyframes and detects the loop closures with the other ranks
+/// (loops::detect_loop_closures over the ranks). Rank 0 then holds every robot's inputs and gets
+/// the detection (none on the other ranks, or if not `detects`).
+std::optional<loops::LoopDetection> run_robot_front_ends(RunInputs& inputs, bool detects,
+                                                         const PipelineConfig& config,
+                                                         StageCache& cache, StageTimes& times,
+                                                         Exchange& ranks);
 
 /// Every rank: its robots' odometry-frame fusions (or those rank 0 has stored), each frame also
 /// fused into `rider` if one is given (a run of one process). Rank 0 gets every robot's, in robot

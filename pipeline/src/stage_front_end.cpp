@@ -65,9 +65,7 @@ loops::RobotKeyframes robot_keyframes(const RobotInput& robot, const FrontEndCon
   return keyframes;
 }
 
-void detect_closures(RunInputs& inputs, const std::vector<loops::RobotKeyframes>& keyframes,
-                     const FrontEndConfig& frontend) {
-  const loops::LoopDetection detection = loops::detect_loop_closures(keyframes, frontend.detection);
+void add_detected_closures(RunInputs& inputs, const loops::LoopDetection& detection) {
   for (const ClosureEvidence& e : detection.closures) {
     inputs.closures.push_back({e.closure, 0, e.information});
   }

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "multimesh/data/closure_evidence.h"
+#include "multimesh/data/exchange.h"
 #include "multimesh/loops/keyframes.h"
 #include "multimesh/registration/icp.h"
 
@@ -88,5 +89,19 @@ std::vector<CandidatePair> retrieve_candidates(const std::vector<RobotKeyframes>
 /// of threads. Shows progress (candidates verified).
 LoopDetection detect_loop_closures(const std::vector<RobotKeyframes>& robots,
                                    const LoopOptions& options);
+
+/// The same over the ranks of `ranks` (every rank calls it alike), each holding the keyframes of
+/// its own robots only: `robots` lists every robot in the same order on every rank, with its
+/// robot_id and segment_starts, and keyframes for the robots of this rank's share
+/// (share_of_rank over the robots). What passes between the ranks, the way Kimera-Multi's robots
+/// share places: each keyframe's stamp, segment and descriptor count; the descriptors of the
+/// vocabulary's training sample, which every rank then trains alike; each keyframe's word
+/// counts (its compact descriptor) to rank 0, which retrieves the candidates and sends them to
+/// every rank; then, for each candidate, the second keyframe (depth and features) to the owner of
+/// the first, which verifies the pair; and the verdicts to rank 0. Rank 0 returns exactly what the
+/// function above returns for every robot's keyframes; the other ranks an empty detection.
+/// Traffic is counted under "loop_descriptors" and "loop_verification".
+LoopDetection detect_loop_closures(const std::vector<RobotKeyframes>& robots,
+                                   const LoopOptions& options, Exchange& ranks);
 
 }  // namespace mm::loops

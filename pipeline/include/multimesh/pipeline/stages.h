@@ -34,6 +34,7 @@
 #include "multimesh/data/mesh.h"
 #include "multimesh/data/odometry_stats.h"
 #include "multimesh/data/trajectory.h"
+#include "multimesh/loops/detect.h"
 #include "multimesh/loops/keyframes.h"
 #include "multimesh/pgo/optimize.h"
 #include "multimesh/pipeline/closure_noise.h"
@@ -118,11 +119,9 @@ void use_tracked_odometry(RobotInput& robot, odometry::OdometryResult tracked);
 bool needs_detection(const RunInputs& inputs, const FrontEndConfig& frontend);
 /// The robot's keyframes for loop detection (loops::extract_keyframes); its odometry spaces them.
 loops::RobotKeyframes robot_keyframes(const RobotInput& robot, const FrontEndConfig& frontend);
-/// Loop closures detected across every robot's keyframes (loops/; `keyframes[r]` is
-/// robot_keyframes of inputs.robots[r]), appended to inputs.closures with their measured
-/// information.
-void detect_closures(RunInputs& inputs, const std::vector<loops::RobotKeyframes>& keyframes,
-                     const FrontEndConfig& frontend);
+/// The loop closures detected across the robots' keyframes (loops::detect_loop_closures of each
+/// robot's robot_keyframes) appended to inputs.closures with their measured information.
+void add_detected_closures(RunInputs& inputs, const loops::LoopDetection& detection);
 
 // ---- per robot: its own data only
 
