@@ -76,9 +76,10 @@ function(mm_add_mpi_test name label)
 endfunction()
 # The back end over ranks.
 mm_add_mpi_test(test_pgo_distributed pgo_distributed LIBS mm_pgo mm_data)
-# The whole run over ranks: under the sanitizers on 2 ranks alone (each count runs two pipelines
-# per test).
-mm_add_mpi_test(test_pipeline_mpi pipeline_mpi SLOW_RANKS 1 3
+# The whole run over ranks: each count runs two pipelines per test, over 15 minutes under the
+# sanitizers on 2 cores, so they are left out there; test_loops runs detection over ranks (as
+# threads) under them.
+mm_add_mpi_test(test_pipeline_mpi pipeline_mpi SLOW_RANKS 1 2 3
                 LIBS mm_pipeline mm_synth nlohmann_json::nlohmann_json)
 mm_add_test(test_registration LIBS mm_registration)
 mm_add_test(test_pipeline LIBS mm_pipeline mm_synth mm_meshing nlohmann_json::nlohmann_json

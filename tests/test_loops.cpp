@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "fusion_scene.h"
 #include "multimesh/data/dataset.h"
@@ -19,6 +20,7 @@
 #include "multimesh/synth/scene.h"
 #include "multimesh/synth/synthetic_dataset.h"
 #include "temp_dir.h"
+#include "thread_ranks.h"
 
 namespace mm::loops {
 namespace {
@@ -165,6 +167,42 @@ TEST_F(Room, TheSameClosuresWithOneAndTwoThreads) {
     EXPECT_EQ(one[k].inliers, two[k].inliers);
     EXPECT_EQ(one[k].score, two[k].score);
   }
+}
+
+// Over ranks (threads standing in for an mpirun's processes), each holding its own robot's
+// keyframes alone: rank 0 gets the single process's closures exactly, and the others none; what
+// crossed is the descriptors' words and, for the candidates, the other robot's keyframes.
+TEST_F(Room, OverTwoRanksTheClosuresOfOneProcess) {
+  const std::vector<RobotKeyframes> input = robots();
+  const LoopDetection one = detect_loop_closures(input, {});
+  ASSERT_FALSE(one.closures.empty());
+  test::ThreadRanks ranks(2);
+  std::vector<LoopDetection> got(2);
+  std::vector<std::map<std::string, Exchange::Traffic>> traffic(2);
+  ranks.run([&](Exchange& exchange) {
+    std::vector<RobotKeyframes> mine = input;
+    mine[1 - exchange.rank()].keyframes.clear();  // rank r owns robot r
+    got[exchange.rank()] = detect_loop_closures(mine, {}, exchange);
+    traffic[exchange.rank()] = exchange.traffic();
+  });
+  ASSERT_EQ(got[0].closures.size(), one.closures.size());
+  EXPECT_TRUE(got[1].closures.empty());
+  for (std::size_t k = 0; k < one.closures.size(); ++k) {
+    EXPECT_EQ(got[0].closures[k].closure.robot_i, one.closures[k].closure.robot_i);
+    EXPECT_EQ(got[0].closures[k].closure.stamp_j, one.closures[k].closure.stamp_j);
+    EXPECT_EQ(got[0].closures[k].closure.T_ci_cj.matrix(), one.closures[k].closure.T_ci_cj.matrix());
+    EXPECT_EQ(got[0].closures[k].information, one.closures[k].information);
+    EXPECT_EQ(got[0].closures[k].inliers, one.closures[k].inliers);
+    EXPECT_EQ(got[0].closures[k].score, one.closures[k].score);
+  }
+  EXPECT_EQ(got[0].stats.candidates, one.stats.candidates);
+  EXPECT_EQ(got[0].stats.feature_verified, one.stats.feature_verified);
+  // Robot b's keyframes went to rank 0, which verifies the pairs whose first keyframe is robot
+  // a's. No pair has robot b's first and robot a's second (candidates are ordered by robot), so
+  // rank 0 sent nothing for verification.
+  EXPECT_GT(traffic[1].at("loop_verification").sent, 0u);
+  EXPECT_EQ(traffic[0].at("loop_verification").sent, 0u);
+  EXPECT_GT(traffic[1].at("loop_descriptors").sent, 0u);
 }
 
 /// Two identical textured boxes 2.5 m apart on a floor, a third box beside the first only. Seen
