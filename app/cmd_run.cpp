@@ -58,8 +58,8 @@ ConfigArgs with_format(ConfigArgs config, const std::optional<std::string>& form
 
 /// The run over the ranks of mpirun. An error found on one rank alone ends every rank
 /// (MPI_Abort, with exit code 3 for an output error as in a run of one process), since the others
-/// would wait for its messages forever; input errors all ranks agree on end each normally. A rank other than 0 writes nothing into OUT: TUM folders get their
-/// manifest in a folder of its own.
+/// would wait for its messages forever; input errors all ranks agree on end each normally. A rank
+/// other than 0 writes nothing into OUT: TUM folders get their manifest in a folder of its own.
 void run_over_ranks(const RunArgs& a, const pipeline::PipelineConfig& config) {
   MpiExchange ranks;
   if (ranks.rank() != 0) spdlog::set_pattern("[rank " + std::to_string(ranks.rank()) + "] %v");

@@ -190,7 +190,8 @@ TEST_F(Room, OverTwoRanksTheClosuresOfOneProcess) {
   for (std::size_t k = 0; k < one.closures.size(); ++k) {
     EXPECT_EQ(got[0].closures[k].closure.robot_i, one.closures[k].closure.robot_i);
     EXPECT_EQ(got[0].closures[k].closure.stamp_j, one.closures[k].closure.stamp_j);
-    EXPECT_EQ(got[0].closures[k].closure.T_ci_cj.matrix(), one.closures[k].closure.T_ci_cj.matrix());
+    EXPECT_EQ(got[0].closures[k].closure.T_ci_cj.matrix(),
+              one.closures[k].closure.T_ci_cj.matrix());
     EXPECT_EQ(got[0].closures[k].information, one.closures[k].information);
     EXPECT_EQ(got[0].closures[k].inliers, one.closures[k].inliers);
     EXPECT_EQ(got[0].closures[k].score, one.closures[k].score);

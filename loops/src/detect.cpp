@@ -9,11 +9,11 @@
 #include <tuple>
 #include <type_traits>
 
+#include "keyframe_messages.h"
 #include "multimesh/data/error.h"
 #include "multimesh/data/progress.h"
 #include "multimesh/data/splitmix.h"
 #include "multimesh/data/stopwatch.h"
-#include "keyframe_messages.h"
 #include "verification.h"
 #include "vocabulary.h"
 
@@ -105,8 +105,7 @@ std::vector<BinaryDescriptor> training_sample(const KeyframeIndex& index,
 
 /// Each keyframe's word counts, counted where the keyframe is and gathered on rank 0 in keyframe
 /// order (empty on the other ranks).
-std::vector<WordCounts> gather_word_counts(const Vocabulary& vocabulary,
-                                           const KeyframeIndex& index,
+std::vector<WordCounts> gather_word_counts(const Vocabulary& vocabulary, const KeyframeIndex& index,
                                            const std::vector<RobotKeyframes>& robots,
                                            Exchange& ranks) {
   const RankShare mine = my_robots(robots, ranks);
@@ -320,9 +319,9 @@ std::vector<std::pair<std::size_t, Verification>> verify_mine(
       const CandidatePair& p = candidates[mine[i]];
       const std::uint64_t seed = splitmix64(p.first.robot * 0x10000 + p.first.keyframe) ^
                                  splitmix64(p.second.robot * 0x10000 + p.second.keyframe + 1);
-      Verification v = verify_pair(robots[p.first.robot].robot_id, keyframe(p.first),
-                                   robots[p.second.robot].robot_id, keyframe(p.second), options,
-                                   seed);
+      Verification v =
+          verify_pair(robots[p.first.robot].robot_id, keyframe(p.first),
+                      robots[p.second.robot].robot_id, keyframe(p.second), options, seed);
       v.evidence.score = p.score;
       results[i] = {mine[i], std::move(v)};
     });

@@ -23,8 +23,8 @@
 #include "multimesh/pipeline/stages.h"
 #include "outputs.h"
 #include "robot_ranks.h"
-#include "stage_timing.h"
 #include "stage_cache.h"
+#include "stage_timing.h"
 
 namespace mm::pipeline {
 namespace fs = std::filesystem;
@@ -245,7 +245,6 @@ RunSummary summary_of(const RunRecord& record) {
   return s;
 }
 
-
 }  // namespace
 
 RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
@@ -290,8 +289,8 @@ RunSummary run_pipeline(const fs::path& dataset_dir, const fs::path& out,
   if (!resume && ranks.size() == 1 && fuses_at_true_poses(inputs, config)) {
     truth_rider.emplace(geometry_only(config).fusion);
   }
-  std::vector<RobotMap> maps = map_robots(inputs, config, out, cache, times,
-                                          truth_rider ? &*truth_rider : nullptr, ranks);
+  std::vector<RobotMap> maps =
+      map_robots(inputs, config, out, cache, times, truth_rider ? &*truth_rider : nullptr, ranks);
   RunRecord record;
   record.ranks = ranks.size();
   if (ranks.size() > 1) {

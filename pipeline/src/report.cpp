@@ -401,15 +401,15 @@ std::string report_json(const RunRecord& record) {
         (record.first_group_deformation_seconds + record.first_group_merge_seconds) / reintegration;
   }
   json report = {{"dataset", record.dataset},
-                       {"name", record.name},
-                       {"output", record.output},
-                       {"robot_key_characters", keys},
-                       {"robots", robots},
-                       {"pose_graph", graph_json(record.graph)},
-                       {"seconds", record.seconds},
-                       {"reused_stages", record.reused_stages},
-                       {"render", record.render ? render_json(*record.render) : json::object()},
-                       {"evaluation", evaluation}};
+                 {"name", record.name},
+                 {"output", record.output},
+                 {"robot_key_characters", keys},
+                 {"robots", robots},
+                 {"pose_graph", graph_json(record.graph)},
+                 {"seconds", record.seconds},
+                 {"reused_stages", record.reused_stages},
+                 {"render", record.render ? render_json(*record.render) : json::object()},
+                 {"evaluation", evaluation}};
   if (record.ranks > 1) {
     // Only a run over several processes says so: the rest is the same as a run of one.
     report["ranks"] = {{"count", record.ranks},

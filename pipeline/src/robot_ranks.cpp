@@ -242,8 +242,8 @@ std::vector<FusedMap> fuse_robots(const RunInputs& inputs, const PipelineConfig&
   on_every_rank(ranks, [&] {
     for (std::size_t r = mine.begin; r < mine.end; ++r) {
       const RobotInput& robot = inputs.robots[r];
-      keys[r] = cache.fusion_key(robot.recording, "fusion", robot.odometry, robot.segment_starts,
-                                 config);
+      keys[r] =
+          cache.fusion_key(robot.recording, "fusion", robot.odometry, robot.segment_starts, config);
     }
   });
   std::vector<std::optional<FusedMap>> fused(inputs.robots.size());

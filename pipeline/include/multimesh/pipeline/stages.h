@@ -102,8 +102,8 @@ struct RunInputs {
 /// whose depth frames have no odometry pose. In a run over several processes, this one rank
 /// `rank` of `ranks`, a robot outside its share (share_of_rank, in manifest order) gets its
 /// recording alone: its files are for the process that owns it to read.
-RunInputs load_run_inputs(const std::filesystem::path& dataset,
-                          const FrontEndConfig& frontend = {}, int rank = 0, int ranks = 1);
+RunInputs load_run_inputs(const std::filesystem::path& dataset, const FrontEndConfig& frontend = {},
+                          int rank = 0, int ranks = 1);
 
 // ---- front end: where the dataset has no odometry or no closures
 
