@@ -158,41 +158,49 @@ loops::LoopDetection detect_over_ranks(const RunInputs& inputs, const PipelineCo
 }
 
 /// Rank 0 gets the fusions the other ranks made (writing their sub-maps where its own fusion
-/// would have streamed them, and storing them) and their stage seconds. `fused` holds this rank's
+/// would have streamed them, and storing them) and their stage seconds. One robot at a time, so
+/// that neither end holds more than one robot's sub-maps in a message. `fused` holds this rank's
 /// fusions, and on rank 0 those it had stored too.
 std::vector<FusedMap> gather_fused_maps(const RunInputs& inputs,
                                         std::vector<std::optional<FusedMap>> fused,
                                         const PerRobot& fused_here, StageCache& cache,
                                         StageTimes& times, Exchange& ranks) {
-  if (ranks.size() > 1) {
-    const RankShare mine = my_robots(inputs, ranks);
+  const std::size_t robots = inputs.robots.size();
+  for (std::size_t r = 0; ranks.size() > 1 && r < robots; ++r) {
+    const int owner = owner_of_item(r, robots, ranks.size());
+    if (owner == 0) continue;
     std::vector<std::string> to_rank(ranks.size());
-    if (ranks.rank() != 0) {
+    if (ranks.rank() == owner) {
       MessageWriter message;
-      for (std::size_t r = mine.begin; r < mine.end; ++r) {
-        const auto here = fused_here.find(r);
-        message.put<std::uint8_t>(here != fused_here.end());
-        if (here == fused_here.end()) continue;  // rank 0 had it stored
+      const auto here = fused_here.find(r);
+      message.put<std::uint8_t>(here != fused_here.end());
+      if (here != fused_here.end()) {  // else rank 0 had it stored
         message.put_string(here->second);
         put_fused_map(message, *fused[r]);
       }
-      put_stage_times(message, times);
       to_rank[0] = message.take();
+      fused[r].reset();  // its sub-maps' files go with the scratch folder
     }
+    const std::vector<std::string> received = ranks.all_to_all(to_rank);
+    if (ranks.rank() != 0) continue;
+    MessageReader message(received[owner]);
+    if (message.get<std::uint8_t>() == 0) continue;
+    const std::string& id = inputs.robots[r].recording.id;
+    const std::string key = message.get_string();
+    fused[r] = get_fused_map(message, cache.submap_folder(id, "fusion"));
+    cache.store_fused_map(id, "fusion", key, *fused[r]);
+    assert(message.at_end());
+  }
+  if (ranks.size() > 1) {
+    MessageWriter message;
+    if (ranks.rank() != 0) put_stage_times(message, times);
+    std::vector<std::string> to_rank(ranks.size());
+    to_rank[0] = message.take();
     const std::vector<std::string> received = ranks.all_to_all(to_rank);
     if (ranks.rank() != 0) return {};
     for (int k = 1; k < ranks.size(); ++k) {
-      MessageReader message(received[k]);
-      const RankShare theirs = share_of_rank(inputs.robots.size(), k, ranks.size());
-      for (std::size_t r = theirs.begin; r < theirs.end; ++r) {
-        if (message.get<std::uint8_t>() == 0) continue;
-        const std::string& id = inputs.robots[r].recording.id;
-        const std::string key = message.get_string();
-        fused[r] = get_fused_map(message, cache.submap_folder(id, "fusion"));
-        cache.store_fused_map(id, "fusion", key, *fused[r]);
-      }
-      add_stage_times(message, times);
-      assert(message.at_end());
+      MessageReader reader(received[k]);
+      add_stage_times(reader, times);
     }
   }
   std::vector<FusedMap> all;
