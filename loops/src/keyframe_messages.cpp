@@ -27,12 +27,10 @@ void put_keyframe(MessageWriter& m, const Keyframe& k) {
   m.put(k.camera);
   m.put(k.depth.width);
   m.put(k.depth.height);
-  m.put<std::uint64_t>(k.depth.data.size());
-  m.put_array(k.depth.data.data(), k.depth.data.size());
+  m.put_vector(k.depth.data);
   put_eigen_vectors(m, k.pixels);
   put_eigen_vectors(m, k.points);
-  m.put<std::uint64_t>(k.descriptors.size());
-  m.put_array(k.descriptors.data(), k.descriptors.size());
+  m.put_vector(k.descriptors);
 }
 
 Keyframe get_keyframe(MessageReader& m) {
@@ -42,12 +40,10 @@ Keyframe get_keyframe(MessageReader& m) {
   k.camera = m.get<PinholeCamera>();
   k.depth.width = m.get<int>();
   k.depth.height = m.get<int>();
-  k.depth.data.resize(m.get<std::uint64_t>());
-  m.get_array(k.depth.data.data(), k.depth.data.size());
+  k.depth.data = m.get_vector<decltype(k.depth.data)>();
   get_eigen_vectors(m, k.pixels);
   get_eigen_vectors(m, k.points);
-  k.descriptors.resize(m.get<std::uint64_t>());
-  m.get_array(k.descriptors.data(), k.descriptors.size());
+  k.descriptors = m.get_vector<std::vector<BinaryDescriptor>>();
   return k;
 }
 

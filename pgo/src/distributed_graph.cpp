@@ -225,8 +225,7 @@ std::vector<Key> component_anchors(const LocalGraph& local, Exchange& exchange,
   for (const auto& [key, up] : parent) {
     if (root_of(parent, key) == key) names.push_back(key);
   }
-  w.put<std::uint64_t>(names.size());
-  w.put_array(names.data(), names.size());
+  w.put_vector(names);
   std::vector<Key> crossings;
   for (std::size_t e = 0; e < local.graph.edges.size(); ++e) {
     const PoseGraphEdge& edge = local.graph.edges[e];
@@ -235,8 +234,7 @@ std::vector<Key> component_anchors(const LocalGraph& local, Exchange& exchange,
     crossings.push_back(root_of(parent, own));
     crossings.push_back(local.owns(edge.from) ? edge.to : edge.from);
   }
-  w.put<std::uint64_t>(crossings.size());
-  w.put_array(crossings.data(), crossings.size());
+  w.put_vector(crossings);
   std::set<Key> served;
   for (const std::vector<Key>& keys : local.send_keys) served.insert(keys.begin(), keys.end());
   for (Key key : served) {
@@ -248,11 +246,8 @@ std::vector<Key> component_anchors(const LocalGraph& local, Exchange& exchange,
   std::vector<Key> all_crossings;
   for (const std::string& bytes : exchange.all_gather(w.take())) {
     MessageReader r(bytes);
-    std::vector<Key> keys(r.get<std::uint64_t>());
-    r.get_array(keys.data(), keys.size());
-    for (Key k : keys) global[k] = k;
-    std::vector<Key> pairs(r.get<std::uint64_t>());
-    r.get_array(pairs.data(), pairs.size());
+    for (Key k : r.get_vector<std::vector<Key>>()) global[k] = k;
+    const auto pairs = r.get_vector<std::vector<Key>>();
     all_crossings.insert(all_crossings.end(), pairs.begin(), pairs.end());
     while (!r.at_end()) {
       const Key key = r.get<Key>();

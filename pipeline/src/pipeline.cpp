@@ -7,13 +7,10 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
-#include <cassert>
-#include <exception>
 #include <memory>
 #include <numeric>
 #include <optional>
 
-#include "multimesh/data/error.h"
 #include "multimesh/data/exchange.h"
 #include "multimesh/data/io.h"
 #include "multimesh/data/progress.h"

@@ -18,26 +18,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-template <typename Vector>
-void put_vector(MessageWriter& m, const Vector& v) {
-  m.put<std::uint64_t>(v.size());
-  m.put_array(v.data(), v.size());
-}
-
-template <typename Vector>
-Vector get_vector(MessageReader& m) {
-  Vector v(m.get<std::uint64_t>());
-  m.get_array(v.data(), v.size());
-  return v;
-}
-
 void put_trajectory(MessageWriter& m, const Trajectory& t) {
   m.put<std::uint64_t>(t.size());
   for (const StampedPose& p : t.poses()) {
     m.put(p.timestamp);
     m.put_array(p.pose.matrix().data(), 16);
   }
-  put_vector(m, t.segment_starts());
+  m.put_vector(t.segment_starts());
 }
 
 Trajectory get_trajectory(MessageReader& m) {
@@ -47,7 +34,7 @@ Trajectory get_trajectory(MessageReader& m) {
     m.get_array(p.pose.matrix().data(), 16);
   }
   Trajectory t(std::move(poses));
-  t.set_segment_starts(get_vector<std::vector<double>>(m));
+  t.set_segment_starts(m.get_vector<std::vector<double>>());
   return t;
 }
 
@@ -88,7 +75,7 @@ void put_robot_input(MessageWriter& m, const RobotInput& robot) {
   put_optional_trajectory(m, robot.truth);
   put_trajectory(m, robot.frames_odometry);
   m.put_string(robot.odometry_source);
-  put_vector(m, robot.segment_starts);
+  m.put_vector(robot.segment_starts);
   m.put<std::uint8_t>(robot.tracking.has_value());
   if (robot.tracking) m.put_string(robot_odometry_stats_text(*robot.tracking));
 }
@@ -99,7 +86,7 @@ void get_robot_input(MessageReader& m, RobotInput& robot) {
   robot.truth = get_optional_trajectory(m);
   robot.frames_odometry = get_trajectory(m);
   robot.odometry_source = m.get_string();
-  robot.segment_starts = get_vector<std::vector<double>>(m);
+  robot.segment_starts = m.get_vector<std::vector<double>>();
   robot.tracking.reset();
   if (m.get<std::uint8_t>() != 0) {
     robot.tracking = robot_odometry_stats_from_text(
@@ -110,8 +97,8 @@ void get_robot_input(MessageReader& m, RobotInput& robot) {
 void put_fused_map(MessageWriter& m, const FusedMap& map) {
   static_assert(std::is_trivially_copyable_v<Submap> && std::is_trivially_copyable_v<FrameCounts>);
   assert(!map.submap_folder.empty());
-  put_vector(m, map.submaps);
-  put_vector(m, map.fused_stamps);
+  m.put_vector(map.submaps);
+  m.put_vector(map.fused_stamps);
   m.put(map.frames);
   m.put<std::uint64_t>(map.active_voxels);
   m.put<std::uint64_t>(map.blocks);
@@ -127,8 +114,8 @@ void put_fused_map(MessageWriter& m, const FusedMap& map) {
 FusedMap get_fused_map(MessageReader& m, const fs::path& submap_folder) {
   FusedMap map;
   map.submap_folder = submap_folder;
-  map.submaps = get_vector<std::vector<Submap>>(m);
-  map.fused_stamps = get_vector<std::vector<double>>(m);
+  map.submaps = m.get_vector<std::vector<Submap>>();
+  map.fused_stamps = m.get_vector<std::vector<double>>();
   map.frames = m.get<FrameCounts>();
   map.active_voxels = m.get<std::uint64_t>();
   map.blocks = m.get<std::uint64_t>();

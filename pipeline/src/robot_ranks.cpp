@@ -96,7 +96,9 @@ PerRobot track_robots(RunInputs& inputs, const PipelineConfig& config, StageCach
         tracked = get_odometry(reader, robot.recording.id);
       } else {
         tracked = timed(times, "odometry", [&] { return track_robot(robot, config.frontend); });
-        if (!tracked.trajectory.empty()) cache.store_odometry(robot.recording.id, key, tracked);
+        // Only rank 0's cache is ever read: another rank's tracking is stored there on arrival.
+        if (ranks.rank() == 0 && !tracked.trajectory.empty())
+          cache.store_odometry(robot.recording.id, key, tracked);
         tracked_here[r] = key;
       }
       use_tracked_odometry(robot, std::move(tracked));
@@ -270,7 +272,9 @@ std::vector<FusedMap> fuse_robots(const RunInputs& inputs, const PipelineConfig&
       fused[r] = fuse_odometry_map(robot, config, cache.submap_folder(id, "fusion"), rider);
       times.add("fusion", fused[r]->integrate_seconds + fused[r]->read_wait_seconds);
       times.add("meshing", fused[r]->mesh_seconds);
-      cache.store_fused_map(id, "fusion", key, *fused[r]);
+      // Only rank 0's cache is ever read (its description hashes every sub-map's file): another
+      // rank's fusion is stored there on arrival.
+      if (ranks.rank() == 0) cache.store_fused_map(id, "fusion", key, *fused[r]);
       fused_here[r] = key;
     }
   });

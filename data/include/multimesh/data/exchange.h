@@ -99,6 +99,12 @@ class MessageWriter {
     if (count == 0) return;  // an empty vector's data() may be null
     bytes_.append(reinterpret_cast<const char*>(values), sizeof(T) * count);
   }
+  /// Its length, then its values.
+  template <typename Vector>
+  void put_vector(const Vector& values) {
+    put<std::uint64_t>(values.size());
+    put_array(values.data(), values.size());
+  }
   /// Its length, then its bytes.
   void put_string(const std::string& text) {
     put<std::uint64_t>(text.size());
@@ -132,6 +138,13 @@ class MessageReader {
     if (n > bytes_.size() - offset_) throw std::logic_error("MessageReader: read past the end");
     std::memcpy(static_cast<void*>(values), bytes_.data() + offset_, n);
     offset_ += n;
+  }
+  /// What put_vector wrote, as a `Vector` (std::vector or alike).
+  template <typename Vector>
+  Vector get_vector() {
+    Vector values(get<std::uint64_t>());
+    get_array(values.data(), values.size());
+    return values;
   }
   std::string get_string() {
     std::string text(get<std::uint64_t>(), '\0');
